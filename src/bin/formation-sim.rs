@@ -1,0 +1,262 @@
+//! `formation-sim`: runs a scenario in one process (the reference the distributed run
+//! must reproduce), writes the time series and prints the summary.
+
+use anyhow::{Context, Result};
+use clap::{Parser, Subcommand};
+use formation::control::ControllerKind;
+use formation::scenario::Scenario;
+use formation::sim::{run, RunOutput};
+use std::io::{IsTerminal, Write};
+use std::path::{Path, PathBuf};
+use std::process::ExitCode;
+
+#[derive(Parser)]
+#[command(name = "formation-sim", version, about = "Run an AUV formation scenario in one process")]
+struct Cli {
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Subcommand)]
+enum Command {
+    /// Run a scenario with each controller it lists; write CSV time series and a summary.
+    Run {
+        /// Scenario file.
+        #[arg(default_value = "scenarios/paper.toml")]
+        scenario: PathBuf,
+        /// Run folder for the output (created).
+        #[arg(long, default_value = "runs/latest")]
+        out: PathBuf,
+        /// Run only this follower law instead of the scenario's list.
+        #[arg(long, value_parser = parse_kind)]
+        controller: Option<ControllerKind>,
+        /// Print the summary as JSON on stdout instead of a table.
+        #[arg(long)]
+        json: bool,
+    },
+    /// Validate a scenario file and say what it holds.
+    Check { scenario: PathBuf },
+    /// Show the vehicle coefficients derived from a vehicle file's [hull]; with --write,
+    /// (re)write its [derived] section (creates the paper vehicle if the file is missing).
+    Vehicle {
+        #[arg(default_value = "scenarios/vehicles/paper-auv.toml")]
+        file: PathBuf,
+        #[arg(long)]
+        write: bool,
+    },
+}
+
+fn parse_kind(s: &str) -> Result<ControllerKind, String> {
+    match s {
+        "pd" => Ok(ControllerKind::Pd),
+        "baseline" => Ok(ControllerKind::Baseline),
+        _ => Err(format!("unknown controller `{s}`; use `pd` (paper eq. 27) or `baseline` (ref. [13])")),
+    }
+}
+
+fn main() -> ExitCode {
+    match run_cli(Cli::parse()) {
+        Ok(code) => code,
+        Err(e) => {
+            eprintln!("error: {e:#}");
+            ExitCode::from(2)
+        }
+    }
+}
+
+fn run_cli(cli: Cli) -> Result<ExitCode> {
+    match cli.command {
+        Command::Run { scenario, out, controller, json } => {
+            let s = formation::files::load_scenario(&scenario)?;
+            let kinds = controller.map(|k| vec![k]).unwrap_or_else(|| s.run.controllers.clone());
+            std::fs::create_dir_all(&out).with_context(|| format!("cannot create run folder {}", out.display()))?;
+            let mut outputs = Vec::new();
+            for kind in kinds {
+                let started = std::time::Instant::now();
+                let output = run(&s, kind, progress_printer(kind));
+                let wall = started.elapsed().as_secs_f64();
+                write_run(&out, &s, &output)?;
+                outputs.push((output, wall));
+            }
+            let summary = summary_json(&s, &outputs);
+            std::fs::write(out.join("summary.json"), serde_json::to_string_pretty(&summary)?)?;
+            let table = summary_table(&s, &outputs);
+            std::fs::write(out.join("summary.md"), &table)?;
+            if json {
+                println!("{}", serde_json::to_string_pretty(&summary)?);
+            } else {
+                print!("{table}");
+                println!("\nTime series and summary in {}/", out.display());
+            }
+            Ok(ExitCode::SUCCESS)
+        }
+        Command::Check { scenario } => {
+            let s = formation::files::load_scenario(&scenario)?;
+            println!(
+                "{}: ok — {} followers, {} topology modes, {} steps of {} s, controllers {:?}",
+                scenario.display(),
+                s.followers(),
+                s.topology.modes.len(),
+                s.run.steps(),
+                s.run.control_period,
+                s.run.controllers.iter().map(|k| k.name()).collect::<Vec<_>>()
+            );
+            Ok(ExitCode::SUCCESS)
+        }
+        Command::Vehicle { file, write } => {
+            let hull = if file.exists() {
+                let text = std::fs::read_to_string(&file)?;
+                let table: toml_hull::HullOnly = toml_hull::parse(&text).with_context(|| format!("{}: [hull]", file.display()))?;
+                table.hull
+            } else if write {
+                formation::scenario::paper_hull()
+            } else {
+                anyhow::bail!("{} does not exist; pass --write to create the paper vehicle there", file.display());
+            };
+            let text = formation::scenario::vehicle_file_text(&hull);
+            if write {
+                std::fs::write(&file, &text)?;
+                eprintln!("wrote {}", file.display());
+            } else {
+                print!("{text}");
+            }
+            Ok(ExitCode::SUCCESS)
+        }
+    }
+}
+
+/// Reads only the [hull] of a vehicle file (its [derived] may be stale: that is why one
+/// regenerates it).
+mod toml_hull {
+    #[derive(serde::Deserialize)]
+    pub struct HullOnly {
+        pub hull: formation::model::HullSpec,
+    }
+    pub fn parse(text: &str) -> anyhow::Result<HullOnly> {
+        #[derive(serde::Deserialize)]
+        struct Any {
+            hull: formation::model::HullSpec,
+            #[allow(dead_code)]
+            derived: Option<serde::de::IgnoredAny>,
+        }
+        let a: Any = formation_toml(text)?;
+        Ok(HullOnly { hull: a.hull })
+    }
+    fn formation_toml<T: serde::de::DeserializeOwned>(text: &str) -> anyhow::Result<T> {
+        formation::scenario::from_toml(text).map_err(|e| anyhow::anyhow!(e))
+    }
+}
+
+fn progress_printer(kind: ControllerKind) -> impl FnMut(u64, u64) {
+    let tty = std::io::stderr().is_terminal();
+    move |n, total| {
+        if tty {
+            eprint!("\r{:>8}: {:5.1} %", kind.name(), 100.0 * n as f64 / total as f64);
+            if n == total {
+                eprintln!();
+            }
+            let _ = std::io::stderr().flush();
+        }
+    }
+}
+
+fn write_run(out: &Path, s: &Scenario, o: &RunOutput) -> Result<()> {
+    let dir = out.join(o.kind.name());
+    std::fs::create_dir_all(&dir)?;
+    for (id, records) in o.records.iter().enumerate() {
+        let mut w = std::io::BufWriter::new(std::fs::File::create(dir.join(format!("auv{id}.csv")))?);
+        writeln!(
+            w,
+            "t,x,y,z,theta,psi,x_dot,y_dot,z_dot,theta_dot,psi_dot,x_ddot,y_ddot,z_ddot,theta_ddot,psi_ddot,\
+             u,v,w,q,r,U_x,U_y,U_z,U_theta,U_psi,T_u,T_v,T_w,delta_s_deg,delta_r_deg,saturated,authority,heard,topology,delay,formation_error"
+        )?;
+        for (k, r) in records.iter().enumerate() {
+            let (t, active, delay) = o.channel[k];
+            write!(w, "{t:.3}")?;
+            for v in [&r.eta, &r.eta_dot, &r.eta_ddot, &r.nu, &r.u_cmd] {
+                for x in v.iter() {
+                    write!(w, ",{x:.9e}")?;
+                }
+            }
+            for x in r.actuators.iter().take(3) {
+                write!(w, ",{x:.6}")?;
+            }
+            for x in r.actuators.iter().skip(3) {
+                write!(w, ",{:.6}", x.to_degrees())?;
+            }
+            let err = if id == 0 { 0.0 } else { o.errors[id - 1][k] };
+            writeln!(w, ",{},{},{},{},{delay:.6},{err:.6}", r.saturated, r.authority, r.heard, active.number())?;
+        }
+    }
+    let mut w = std::io::BufWriter::new(std::fs::File::create(dir.join("switches.csv"))?);
+    writeln!(w, "t,mode")?;
+    for (t, m) in &o.switches {
+        writeln!(w, "{t:.6},{}", m + 1)?;
+    }
+    writeln!(w, "{:.6},0", s.switching_ends)?;
+    Ok(())
+}
+
+fn summary_json(s: &Scenario, outputs: &[(RunOutput, f64)]) -> serde_json::Value {
+    serde_json::json!({
+        "scenario": s.name,
+        "gains": s.gains,
+        "steps": s.run.steps(),
+        "controllers": outputs.iter().map(|(o, wall)| serde_json::json!({
+            "controller": o.kind.name(),
+            "wall_seconds": wall,
+            "metrics": o.metrics,
+        })).collect::<Vec<_>>(),
+    })
+}
+
+fn fmt_time(t: Option<f64>) -> String {
+    t.map(|t| format!("{t:.1} s")).unwrap_or_else(|| "never".into())
+}
+
+fn summary_table(s: &Scenario, outputs: &[(RunOutput, f64)]) -> String {
+    let mut out = format!(
+        "# {} — {} s, {} followers, α = {}, β = {}, γ = {}\n\nConverged: formation error below {} m to the end of the run. \
+         Steady state: RMS error over the last {} s.\n\n",
+        s.name,
+        s.run.duration,
+        s.followers(),
+        s.gains.alpha,
+        s.gains.beta,
+        s.gains.gamma,
+        s.metrics.convergence_threshold,
+        s.metrics.steady_state_window
+    );
+    out += "| controller | follower | converged after | steady-state error (m) | max error (m) | peak T_u, T_v, T_w (N) | peak δ_s, δ_r (°) | time saturated | last saturated |\n";
+    out += "|---|---|---|---|---|---|---|---|---|\n";
+    for (o, _) in outputs {
+        for f in &o.metrics.followers {
+            out += &format!(
+                "| {} | {} | {} | {:.4} | {:.2} | {:.0}, {:.0}, {:.0} | {:.1}, {:.1} | {:.1} % | {} |\n",
+                o.kind.name(),
+                f.id,
+                fmt_time(f.convergence_time),
+                f.steady_state_error,
+                f.max_error,
+                f.peak_thrust[0],
+                f.peak_thrust[1],
+                f.peak_thrust[2],
+                f.peak_fin_angle_deg[0],
+                f.peak_fin_angle_deg[1],
+                100.0 * f.saturated_share,
+                fmt_time(f.last_saturated)
+            );
+        }
+    }
+    out += "\n";
+    for (o, wall) in outputs {
+        out += &format!(
+            "- {}: formation converged after {}; leader's RMS distance to its path {:.3} m; wall time {:.2} s\n",
+            o.kind.name(),
+            fmt_time(o.metrics.formation_convergence_time),
+            o.metrics.leader_tracking_rms,
+            wall
+        );
+    }
+    out
+}
