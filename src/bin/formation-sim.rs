@@ -165,28 +165,8 @@ fn write_run(out: &Path, s: &Scenario, o: &RunOutput) -> Result<()> {
     std::fs::create_dir_all(&dir)?;
     for (id, records) in o.records.iter().enumerate() {
         let mut w = std::io::BufWriter::new(std::fs::File::create(dir.join(format!("auv{id}.csv")))?);
-        writeln!(
-            w,
-            "t,x,y,z,theta,psi,x_dot,y_dot,z_dot,theta_dot,psi_dot,x_ddot,y_ddot,z_ddot,theta_ddot,psi_ddot,\
-             u,v,w,q,r,U_x,U_y,U_z,U_theta,U_psi,T_u,T_v,T_w,delta_s_deg,delta_r_deg,saturated,authority,heard,topology,delay,formation_error"
-        )?;
-        for (k, r) in records.iter().enumerate() {
-            let (t, active, delay) = o.channel[k];
-            write!(w, "{t:.3}")?;
-            for v in [&r.eta, &r.eta_dot, &r.eta_ddot, &r.nu, &r.u_cmd] {
-                for x in v.iter() {
-                    write!(w, ",{x:.9e}")?;
-                }
-            }
-            for x in r.actuators.iter().take(3) {
-                write!(w, ",{x:.6}")?;
-            }
-            for x in r.actuators.iter().skip(3) {
-                write!(w, ",{:.6}", x.to_degrees())?;
-            }
-            let err = if id == 0 { 0.0 } else { o.errors[id - 1][k] };
-            writeln!(w, ",{},{},{},{},{delay:.6},{err:.6}", r.saturated, r.authority, r.heard, active.number())?;
-        }
+        let errors = if id == 0 { None } else { Some(o.errors[id - 1].as_slice()) };
+        formation::record::write_vehicle_csv(&mut w, records, &o.channel, errors)?;
     }
     let mut w = std::io::BufWriter::new(std::fs::File::create(dir.join("switches.csv"))?);
     writeln!(w, "t,mode")?;

@@ -16,6 +16,7 @@ pub mod linearization;
 pub mod metrics;
 pub mod model;
 pub mod path;
+pub mod record;
 pub mod rng;
 pub mod scenario;
 pub mod sim;

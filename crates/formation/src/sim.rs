@@ -16,7 +16,6 @@ use crate::metrics::{Metrics, MetricsAccumulator};
 use crate::model::{kinematics, Actuators, State, Vehicle};
 use crate::rng::{Rng, Stream};
 use crate::scenario::Scenario;
-use crate::topology::ActiveTopology;
 use crate::Vector5;
 
 /// What one agent did at one step.
@@ -161,8 +160,8 @@ pub struct RunOutput {
     pub kind: ControllerKind,
     /// records[vehicle][k]
     pub records: Vec<Vec<StepRecord>>,
-    /// (time, active topology, delay τ(t)) at the recorded steps.
-    pub channel: Vec<(f64, ActiveTopology, f64)>,
+    /// Topology in force and delay τ(t) at the recorded steps.
+    pub channel: Vec<crate::record::ChannelState>,
     pub switches: Vec<(f64, usize)>,
     pub metrics: Metrics,
     /// Formation error of each follower at the recorded steps: errors[follower-1][k].
@@ -211,7 +210,7 @@ pub fn run(scenario: &Scenario, kind: ControllerKind, mut progress: impl FnMut(u
             for (f, e) in errors.iter().enumerate() {
                 out.errors[f].push(*e);
             }
-            out.channel.push((t, active, scenario.channel.delay.at(t)));
+            out.channel.push(crate::record::ChannelState { active, delay: scenario.channel.delay.at(t) });
         }
         if n % 1000 == 0 {
             progress(n, steps);

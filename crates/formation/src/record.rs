@@ -1,0 +1,47 @@
+//! Time-series output: one CSV table per vehicle, written to any `io::Write` (the
+//! callers own the files). Numbers use Rust's shortest round-trip form, so a reader
+//! gets back the exact f64 and two runs can be compared to the last bit.
+
+use crate::sim::StepRecord;
+use crate::topology::ActiveTopology;
+use std::io::{self, Write};
+
+/// Column names, in order; angles in rad except the rudder columns (deg).
+pub const COLUMNS: &str = "t,x,y,z,theta,psi,x_dot,y_dot,z_dot,theta_dot,psi_dot,x_ddot,y_ddot,z_ddot,theta_ddot,psi_ddot,\
+u,v,w,q,r,U_x,U_y,U_z,U_theta,U_psi,T_u,T_v,T_w,delta_s_deg,delta_r_deg,saturated,authority,heard,topology,delay,formation_error";
+
+/// Channel state at a recorded step: topology in force and delay τ(t).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct ChannelState {
+    pub active: ActiveTopology,
+    pub delay: f64,
+}
+
+/// Writes the header and one row per record. `formation_error` is None for the leader
+/// or where the writer does not know the leader's state.
+pub fn write_vehicle_csv(
+    w: &mut impl Write,
+    records: &[StepRecord],
+    channel: &[ChannelState],
+    formation_error: Option<&[f64]>,
+) -> io::Result<()> {
+    writeln!(w, "{COLUMNS}")?;
+    for (k, r) in records.iter().enumerate() {
+        write!(w, "{}", r.time)?;
+        for v in [&r.eta, &r.eta_dot, &r.eta_ddot, &r.nu, &r.u_cmd] {
+            for x in v.iter() {
+                write!(w, ",{x}")?;
+            }
+        }
+        for x in r.actuators.iter().take(3) {
+            write!(w, ",{x}")?;
+        }
+        for x in r.actuators.iter().skip(3) {
+            write!(w, ",{}", x.to_degrees())?;
+        }
+        let c = channel[k];
+        let err = formation_error.map(|e| e[k]).unwrap_or(0.0);
+        writeln!(w, ",{},{},{},{},{},{err}", r.saturated, r.authority, r.heard, c.active.number(), c.delay)?;
+    }
+    Ok(())
+}
