@@ -4,5 +4,6 @@
 set -euo pipefail
 cd "$(dirname "$0")/.."
 bash scripts/setup.sh
-cargo build --release --locked --bin formation-sim
+cargo build --release --locked --bin formation-sim --bin formation-figures
 ./target/release/formation-sim run scenarios/paper.toml --out runs/paper "$@"
+./target/release/formation-figures runs/paper

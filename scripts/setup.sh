@@ -4,7 +4,7 @@
 # Idempotent and quiet when everything is there.
 set -euo pipefail
 need=()
-for pkg in libopenblas-dev libgfortran-12-dev; do
+for pkg in libopenblas-dev libgfortran-12-dev fonts-dejavu-core; do
   dpkg-query -W -f='${Status}' "$pkg" 2>/dev/null | grep -q "install ok installed" || need+=("$pkg")
 done
 if [ ${#need[@]} -gt 0 ]; then
