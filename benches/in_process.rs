@@ -44,7 +44,12 @@ fn main() {
     let root = std::path::Path::new(env!("CARGO_MANIFEST_DIR"));
     let paper = formation::files::load_scenario(&root.join("scenarios/paper.toml")).expect("paper scenario");
     let simulated = paper.run.duration;
-    println!("in-process run of `{}` ({} s simulated, {} steps), best of runs:", paper.name, simulated, paper.run.steps());
+    println!(
+        "in-process run of `{}` ({} s simulated, {} steps), best of runs:",
+        paper.name,
+        simulated,
+        paper.run.steps()
+    );
     println!("{:>10} {:>12} {:>16} {:>18}", "followers", "wall (s)", "× 4-follower", "× real time");
     let mut base = None;
     for (n, repeats) in [(4, 7), (16, 3), (64, 2)] {

@@ -7,7 +7,9 @@ use std::process::Command;
 #[test]
 fn figures_and_report_from_a_short_run() {
     let dir = temp_dir("figures");
-    let text = paper_text().replace("duration = 1000.0", "duration = 60.0").replace("switching_ends = 800.0", "switching_ends = 40.0");
+    let text = paper_text()
+        .replace("duration = 1000.0", "duration = 60.0")
+        .replace("switching_ends = 800.0", "switching_ends = 40.0");
     load_text(&dir, &text).unwrap();
     let run = dir.join("run");
     let sim = Command::new(env!("CARGO_BIN_EXE_formation-sim"))
@@ -29,7 +31,10 @@ fn figures_and_report_from_a_short_run() {
         let svg = std::fs::read_to_string(out.join(format!("{name}.svg"))).unwrap();
         assert!(svg.starts_with("<svg") && svg.contains("<polyline"), "{name}.svg has no lines");
     }
-    assert!(report.contains("| pd | 1 |") && report.contains("| baseline | 1 |"), "report carries both controllers' metrics");
+    assert!(
+        report.contains("| pd | 1 |") && report.contains("| baseline | 1 |"),
+        "report carries both controllers' metrics"
+    );
 }
 
 #[test]

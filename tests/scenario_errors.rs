@@ -105,7 +105,11 @@ fn shipped_vehicle_file_is_the_paper_hull() {
     let s = paper();
     assert_eq!(s.hull, formation::scenario::paper_hull());
     let file = std::fs::read_to_string(repo().join("scenarios/vehicles/paper-auv.toml")).unwrap();
-    assert_eq!(file, formation::scenario::vehicle_file_text(&s.hull), "regenerate with `formation-sim vehicle --write`");
+    assert_eq!(
+        file,
+        formation::scenario::vehicle_file_text(&s.hull),
+        "regenerate with `formation-sim vehicle --write`"
+    );
 }
 
 #[test]
@@ -121,7 +125,41 @@ fn cli_reports_bad_input_in_one_line_with_exit_code_2() {
     let stderr = String::from_utf8(out.stderr).unwrap();
     assert_eq!(stderr.lines().count(), 1, "{stderr}");
     assert!(stderr.contains("`gains.alpha` is -1"), "{stderr}");
-    let missing = std::process::Command::new(env!("CARGO_BIN_EXE_formation-sim")).args(["check", "/nonexistent.toml"]).output().unwrap();
+    let missing = std::process::Command::new(env!("CARGO_BIN_EXE_formation-sim"))
+        .args(["check", "/nonexistent.toml"])
+        .output()
+        .unwrap();
     assert_eq!(missing.status.code(), Some(2));
     assert!(String::from_utf8(missing.stderr).unwrap().contains("cannot read /nonexistent.toml"));
+}
+
+#[test]
+fn diverging_integration_is_reported_not_written() {
+    // A 10 MN thruster makes the 0.025 s RK4 step unstable: the run must stop with a
+    // named error instead of writing NaN.
+    let dir = temp_dir("diverge");
+    load_text(&dir, &paper_text()).unwrap();
+    let vehicle = dir.join("vehicles/paper-auv.toml");
+    let text = std::fs::read_to_string(&vehicle).unwrap().replace("max_thrust = 1000.0", "max_thrust = 10000000.0");
+    std::fs::write(&vehicle, text).unwrap();
+    let regen = std::process::Command::new(env!("CARGO_BIN_EXE_formation-sim"))
+        .args(["vehicle", "--write", vehicle.to_str().unwrap()])
+        .output()
+        .unwrap();
+    assert!(regen.status.success());
+    let out = std::process::Command::new(env!("CARGO_BIN_EXE_formation-sim"))
+        .args([
+            "run",
+            dir.join("scenario.toml").to_str().unwrap(),
+            "--out",
+            dir.join("run").to_str().unwrap(),
+            "--controller",
+            "pd",
+        ])
+        .output()
+        .unwrap();
+    assert_eq!(out.status.code(), Some(2));
+    let stderr = String::from_utf8(out.stderr).unwrap();
+    assert!(stderr.contains("stopped being finite") && stderr.contains("reduce run.integration_step"), "{stderr}");
+    assert!(!dir.join("run/pd/auv1.csv").exists(), "no NaN time series written");
 }

@@ -87,7 +87,11 @@ fn colour(id: usize) -> RGBColor {
 }
 
 fn label(id: usize) -> String {
-    if id == 0 { "leader (AUV 0)".into() } else { format!("follower AUV {id}") }
+    if id == 0 {
+        "leader (AUV 0)".into()
+    } else {
+        format!("follower AUV {id}")
+    }
 }
 
 fn range(values: impl Iterator<Item = f64>) -> (f64, f64) {
@@ -119,7 +123,14 @@ fn panel(column: &'static str, axis: &'static str) -> Panel {
 }
 
 /// Stacked time-series panels, one line per vehicle.
-fn draw_panels<DB: DrawingBackend>(root: &DrawingArea<DB, Shift>, title: &str, run: &Run, vehicles: &[usize], panels: &[Panel], t_max: Option<f64>) -> Result<()> {
+fn draw_panels<DB: DrawingBackend>(
+    root: &DrawingArea<DB, Shift>,
+    title: &str,
+    run: &Run,
+    vehicles: &[usize],
+    panels: &[Panel],
+    t_max: Option<f64>,
+) -> Result<()> {
     root.fill(&WHITE).map_err(err)?;
     let (top, body) = root.split_vertically(40);
     top.titled(title, ("sans-serif", 24)).map_err(err)?;
@@ -164,7 +175,9 @@ fn draw_panels<DB: DrawingBackend>(root: &DrawingArea<DB, Shift>, title: &str, r
                 .draw_series(LineSeries::new(pts, ShapeStyle::from(&c).stroke_width(1)))
                 .map_err(err)?
                 .label(label(id))
-                .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 18, y)], ShapeStyle::from(&c).stroke_width(2)));
+                .legend(move |(x, y)| {
+                    PathElement::new(vec![(x, y), (x + 18, y)], ShapeStyle::from(&c).stroke_width(2))
+                });
         }
         if k == 0 {
             chart
@@ -250,7 +263,13 @@ fn draw_tracks_3d<DB: DrawingBackend>(root: &DrawingArea<DB, Shift>, run: &Run) 
             .label(label(id))
             .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 18, y)], ShapeStyle::from(&c).stroke_width(2)));
     }
-    chart.configure_series_labels().background_style(WHITE.mix(0.85)).border_style(BLACK).label_font(("sans-serif", 13)).draw().map_err(err)?;
+    chart
+        .configure_series_labels()
+        .background_style(WHITE.mix(0.85))
+        .border_style(BLACK)
+        .label_font(("sans-serif", 13))
+        .draw()
+        .map_err(err)?;
     root.present().map_err(err)?;
     Ok(())
 }
@@ -271,7 +290,13 @@ fn draw_top_view<DB: DrawingBackend>(root: &DrawingArea<DB, Shift>, run: &Run) -
         .y_label_area_size(60)
         .build_cartesian_2d(cy - half..cy + half, cx - half..cx + half)
         .map_err(err)?;
-    chart.configure_mesh().x_desc("east y (m)").y_desc("north x (m)").label_style(("sans-serif", 14)).draw().map_err(err)?;
+    chart
+        .configure_mesh()
+        .x_desc("east y (m)")
+        .y_desc("north x (m)")
+        .label_style(("sans-serif", 14))
+        .draw()
+        .map_err(err)?;
     for (id, (x, y)) in cols.iter().enumerate() {
         let c = colour(id);
         let pts: Vec<(f64, f64)> = y.iter().copied().zip(x.iter().copied()).collect();
@@ -283,7 +308,13 @@ fn draw_top_view<DB: DrawingBackend>(root: &DrawingArea<DB, Shift>, run: &Run) -
             .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 18, y)], ShapeStyle::from(&c).stroke_width(2)));
         chart.draw_series(std::iter::once(Circle::new(start, 4, c.filled()))).map_err(err)?;
     }
-    chart.configure_series_labels().background_style(WHITE.mix(0.85)).border_style(BLACK).label_font(("sans-serif", 13)).draw().map_err(err)?;
+    chart
+        .configure_series_labels()
+        .background_style(WHITE.mix(0.85))
+        .border_style(BLACK)
+        .label_font(("sans-serif", 13))
+        .draw()
+        .map_err(err)?;
     root.present().map_err(err)?;
     Ok(())
 }
@@ -300,7 +331,9 @@ fn draw_errors<DB: DrawingBackend>(root: &DrawingArea<DB, Shift>, runs: &[(&str,
     }
     let (t0, t1) = range(series.iter().flat_map(|s| s.2.iter().map(|p| p.0)));
     let (e0, e1) = range(series.iter().flat_map(|s| s.2.iter().map(|p| p.1)));
-    let e0 = (series.iter().flat_map(|s| s.2.iter().map(|p| p.1)).fold(f64::INFINITY, f64::min) * 0.8).max(1e-3).min(e0.max(1e-3));
+    let e0 = (series.iter().flat_map(|s| s.2.iter().map(|p| p.1)).fold(f64::INFINITY, f64::min) * 0.8)
+        .max(1e-3)
+        .min(e0.max(1e-3));
     let mut chart = ChartBuilder::on(root)
         .caption("Formation error ‖p_i − p_0 − d_i‖ (solid: PD law, dashed: baseline)", ("sans-serif", 22))
         .margin(12)
@@ -308,7 +341,13 @@ fn draw_errors<DB: DrawingBackend>(root: &DrawingArea<DB, Shift>, runs: &[(&str,
         .y_label_area_size(70)
         .build_cartesian_2d(t0.max(0.0)..t1, (e0..e1).log_scale())
         .map_err(err)?;
-    chart.configure_mesh().x_desc("time t (s)").y_desc("formation error (m)").label_style(("sans-serif", 14)).draw().map_err(err)?;
+    chart
+        .configure_mesh()
+        .x_desc("time t (s)")
+        .y_desc("formation error (m)")
+        .label_style(("sans-serif", 14))
+        .draw()
+        .map_err(err)?;
     for (name, id, pts) in series {
         let c = colour(id);
         let style = ShapeStyle::from(&c).stroke_width(1);
@@ -320,10 +359,20 @@ fn draw_errors<DB: DrawingBackend>(root: &DrawingArea<DB, Shift>, runs: &[(&str,
                 .label(legend)
                 .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 18, y)], style));
         } else {
-            chart.draw_series(LineSeries::new(pts, style)).map_err(err)?.label(legend).legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 18, y)], style));
+            chart
+                .draw_series(LineSeries::new(pts, style))
+                .map_err(err)?
+                .label(legend)
+                .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 18, y)], style));
         }
     }
-    chart.configure_series_labels().background_style(WHITE.mix(0.85)).border_style(BLACK).label_font(("sans-serif", 12)).draw().map_err(err)?;
+    chart
+        .configure_series_labels()
+        .background_style(WHITE.mix(0.85))
+        .border_style(BLACK)
+        .label_font(("sans-serif", 12))
+        .draw()
+        .map_err(err)?;
     root.present().map_err(err)?;
     Ok(())
 }
@@ -342,7 +391,13 @@ fn draw_region<DB: DrawingBackend>(root: &DrawingArea<DB, Shift>, table: &Table)
         .y_label_area_size(70)
         .build_cartesian_2d(ar.0..ar.1, br.0..br.1)
         .map_err(err)?;
-    chart.configure_mesh().x_desc("position gain α").y_desc("velocity gain β").label_style(("sans-serif", 14)).draw().map_err(err)?;
+    chart
+        .configure_mesh()
+        .x_desc("position gain α")
+        .y_desc("velocity gain β")
+        .label_style(("sans-serif", 14))
+        .draw()
+        .map_err(err)?;
     let (yes, no): (Vec<usize>, Vec<usize>) = (0..a.len()).partition(|&k| c[k] > 0.5);
     chart
         .draw_series(yes.iter().map(|&k| Circle::new((a[k], b[k]), 3, COLOURS[3].filled())))
@@ -377,7 +432,8 @@ macro_rules! both {
 }
 
 fn load_font() -> Result<()> {
-    let path = std::env::var("FORMATION_FONT").unwrap_or_else(|_| "/usr/share/fonts/truetype/dejavu/DejaVuSans.ttf".into());
+    let path =
+        std::env::var("FORMATION_FONT").unwrap_or_else(|_| "/usr/share/fonts/truetype/dejavu/DejaVuSans.ttf".into());
     let bytes = std::fs::read(&path).map_err(|e| {
         anyhow!("cannot read the figure font {path}: {e}; install fonts-dejavu-core (scripts/setup.sh does) or set FORMATION_FONT to a .ttf file")
     })?;
@@ -401,7 +457,11 @@ fn run(cli: Cli) -> Result<()> {
     let pd = Run::read(&cli.run.join("pd"))?;
     let baseline = Run::read(&cli.run.join("baseline"))?;
     let Some(main) = pd.as_ref().or(baseline.as_ref()) else {
-        bail!("{} holds no pd/auv0.csv or baseline/auv0.csv; run `formation-sim run --out {}` first", cli.run.display(), cli.run.display());
+        bail!(
+            "{} holds no pd/auv0.csv or baseline/auv0.csv; run `formation-sim run --out {}` first",
+            cli.run.display(),
+            cli.run.display()
+        );
     };
     let main_name = if pd.is_some() { "PD law (eq. 27)" } else { "baseline (ref. [13])" };
     let out = cli.out.clone().unwrap_or_else(|| cli.run.join("figures"));
@@ -420,26 +480,110 @@ fn run(cli: Cli) -> Result<()> {
         let mut v = Vec::new();
         let n = |k: u32| format!("fig{:02}", first + k);
         let t1 = format!("Fig. {} — positions, {name}", first);
-        v.push(both!(out, format!("{}_positions", n(0)), wide, |root| draw_panels(&root, &t1, run, &all, &[panel("x", "north x (m)"), panel("y", "east y (m)"), panel("z", "depth z (m)")], None)));
+        v.push(both!(out, format!("{}_positions", n(0)), wide, |root| draw_panels(
+            &root,
+            &t1,
+            run,
+            &all,
+            &[panel("x", "north x (m)"), panel("y", "east y (m)"), panel("z", "depth z (m)")],
+            None
+        )));
         let t2 = format!("Fig. {} — attitudes, {name}", first + 1);
-        v.push(both!(out, format!("{}_attitudes", n(1)), wide, |root| draw_panels(&root, &t2, run, &all, &[panel("theta", "pitch θ (rad)"), panel("psi", "heading ψ (rad)")], None)));
+        v.push(both!(out, format!("{}_attitudes", n(1)), wide, |root| draw_panels(
+            &root,
+            &t2,
+            run,
+            &all,
+            &[panel("theta", "pitch θ (rad)"), panel("psi", "heading ψ (rad)")],
+            None
+        )));
         let t3 = format!("Fig. {} — linear velocities (body), {name}", first + 2);
-        v.push(both!(out, format!("{}_linear_velocities", n(2)), wide, |root| draw_panels(&root, &t3, run, &all, &[panel("u", "surge u (m/s)"), panel("v", "sway v (m/s)"), panel("w", "heave w (m/s)")], None)));
+        v.push(both!(out, format!("{}_linear_velocities", n(2)), wide, |root| draw_panels(
+            &root,
+            &t3,
+            run,
+            &all,
+            &[panel("u", "surge u (m/s)"), panel("v", "sway v (m/s)"), panel("w", "heave w (m/s)")],
+            None
+        )));
         let t4 = format!("Fig. {} — angular velocities (body), {name}", first + 3);
-        v.push(both!(out, format!("{}_angular_velocities", n(3)), wide, |root| draw_panels(&root, &t4, run, &all, &[panel("q", "pitch rate q (rad/s)"), panel("r", "yaw rate r (rad/s)")], None)));
+        v.push(both!(out, format!("{}_angular_velocities", n(3)), wide, |root| draw_panels(
+            &root,
+            &t4,
+            run,
+            &all,
+            &[panel("q", "pitch rate q (rad/s)"), panel("r", "yaw rate r (rad/s)")],
+            None
+        )));
         Ok(v)
     };
     made.extend(states(main, main_name, 6)?);
-    made.push(both!(out, "fig10_linear_accelerations", wide, |root| draw_panels(&root, &format!("Fig. 10 — linear accelerations η̈ of the followers (world frame), {main_name}"), main, &followers, &[panel("x_ddot", "ẍ (m/s²)"), panel("y_ddot", "ÿ (m/s²)"), panel("z_ddot", "z̈ (m/s²)")], None)));
-    made.push(both!(out, "fig11_angular_accelerations", wide, |root| draw_panels(&root, &format!("Fig. 11 — angular accelerations of the followers, {main_name}"), main, &followers, &[panel("theta_ddot", "θ̈ (rad/s²)"), panel("psi_ddot", "ψ̈ (rad/s²)")], None)));
-    made.push(both!(out, "fig12_control_linear", wide, |root| draw_panels(&root, &format!("Fig. 12 — linear control inputs U of the double integrator, {main_name}"), main, &followers, &[panel("U_x", "U_x (m/s²)"), panel("U_y", "U_y (m/s²)"), panel("U_z", "U_z (m/s²)")], None)));
-    made.push(both!(out, "fig13_control_angular", wide, |root| draw_panels(&root, &format!("Fig. 13 — angular control inputs U, {main_name}"), main, &followers, &[panel("U_theta", "U_θ (rad/s²)"), panel("U_psi", "U_ψ (rad/s²)")], None)));
+    made.push(both!(out, "fig10_linear_accelerations", wide, |root| draw_panels(
+        &root,
+        &format!("Fig. 10 — linear accelerations η̈ of the followers (world frame), {main_name}"),
+        main,
+        &followers,
+        &[panel("x_ddot", "ẍ (m/s²)"), panel("y_ddot", "ÿ (m/s²)"), panel("z_ddot", "z̈ (m/s²)")],
+        None
+    )));
+    made.push(both!(out, "fig11_angular_accelerations", wide, |root| draw_panels(
+        &root,
+        &format!("Fig. 11 — angular accelerations of the followers, {main_name}"),
+        main,
+        &followers,
+        &[panel("theta_ddot", "θ̈ (rad/s²)"), panel("psi_ddot", "ψ̈ (rad/s²)")],
+        None
+    )));
+    made.push(both!(out, "fig12_control_linear", wide, |root| draw_panels(
+        &root,
+        &format!("Fig. 12 — linear control inputs U of the double integrator, {main_name}"),
+        main,
+        &followers,
+        &[panel("U_x", "U_x (m/s²)"), panel("U_y", "U_y (m/s²)"), panel("U_z", "U_z (m/s²)")],
+        None
+    )));
+    made.push(both!(out, "fig13_control_angular", wide, |root| draw_panels(
+        &root,
+        &format!("Fig. 13 — angular control inputs U, {main_name}"),
+        main,
+        &followers,
+        &[panel("U_theta", "U_θ (rad/s²)"), panel("U_psi", "U_ψ (rad/s²)")],
+        None
+    )));
     let thrust = |c, a| Panel { column: c, axis: a, limits: Some(1000.0) };
     let rudder = |c, a| Panel { column: c, axis: a, limits: Some(35.0) };
-    made.push(both!(out, "fig14_thrust_surge", (1400, 500), |root| draw_panels(&root, &format!("Fig. 14 — surge thrust T_u of the followers, {main_name}"), main, &followers, &[thrust("T_u", "T_u (N)")], None)));
-    made.push(both!(out, "fig15_thrust_sway_heave", wide, |root| draw_panels(&root, &format!("Fig. 15 — sway and heave thrusts, {main_name}"), main, &followers, &[thrust("T_v", "T_v (N)"), thrust("T_w", "T_w (N)")], None)));
-    made.push(both!(out, "fig16_rudders", wide, |root| draw_panels(&root, &format!("Fig. 16 — rudder angles, {main_name}"), main, &followers, &[rudder("delta_s_deg", "stern planes δ_s (°)"), rudder("delta_r_deg", "vertical rudder δ_r (°)")], None)));
-    made.push(both!(out, "fig16b_rudders_first_400s", wide, |root| draw_panels(&root, &format!("Fig. 16 (detail) — rudder angles, first 400 s, {main_name}"), main, &followers, &[rudder("delta_s_deg", "stern planes δ_s (°)"), rudder("delta_r_deg", "vertical rudder δ_r (°)")], Some(400.0))));
+    made.push(both!(out, "fig14_thrust_surge", (1400, 500), |root| draw_panels(
+        &root,
+        &format!("Fig. 14 — surge thrust T_u of the followers, {main_name}"),
+        main,
+        &followers,
+        &[thrust("T_u", "T_u (N)")],
+        None
+    )));
+    made.push(both!(out, "fig15_thrust_sway_heave", wide, |root| draw_panels(
+        &root,
+        &format!("Fig. 15 — sway and heave thrusts, {main_name}"),
+        main,
+        &followers,
+        &[thrust("T_v", "T_v (N)"), thrust("T_w", "T_w (N)")],
+        None
+    )));
+    made.push(both!(out, "fig16_rudders", wide, |root| draw_panels(
+        &root,
+        &format!("Fig. 16 — rudder angles, {main_name}"),
+        main,
+        &followers,
+        &[rudder("delta_s_deg", "stern planes δ_s (°)"), rudder("delta_r_deg", "vertical rudder δ_r (°)")],
+        None
+    )));
+    made.push(both!(out, "fig16b_rudders_first_400s", wide, |root| draw_panels(
+        &root,
+        &format!("Fig. 16 (detail) — rudder angles, first 400 s, {main_name}"),
+        main,
+        &followers,
+        &[rudder("delta_s_deg", "stern planes δ_s (°)"), rudder("delta_r_deg", "vertical rudder δ_r (°)")],
+        Some(400.0)
+    )));
     if let (Some(_), Some(base)) = (&pd, &baseline) {
         made.extend(states(base, "baseline controller of ref. [13]", 17)?);
     }

@@ -75,6 +75,13 @@ fn run_cli(cli: Cli) -> Result<ExitCode> {
                 let started = std::time::Instant::now();
                 let output = run(&s, kind, progress_printer(kind));
                 let wall = started.elapsed().as_secs_f64();
+                if let Some((id, t)) = output.diverged {
+                    anyhow::bail!(
+                        "{}: vehicle {id}'s state stopped being finite at t = {t} s under the {} law: the integration diverged; reduce run.integration_step or check the vehicle file",
+                        scenario.display(),
+                        kind.name()
+                    );
+                }
                 write_run(&out, &s, &output)?;
                 outputs.push((output, wall));
             }
@@ -106,7 +113,8 @@ fn run_cli(cli: Cli) -> Result<ExitCode> {
         Command::Vehicle { file, write } => {
             let hull = if file.exists() {
                 let text = std::fs::read_to_string(&file)?;
-                let table: toml_hull::HullOnly = toml_hull::parse(&text).with_context(|| format!("{}: [hull]", file.display()))?;
+                let table: toml_hull::HullOnly =
+                    toml_hull::parse(&text).with_context(|| format!("{}: [hull]", file.display()))?;
                 table.hull
             } else if write {
                 formation::scenario::paper_hull()

@@ -231,7 +231,13 @@ mod tests {
 
     #[test]
     fn history_refuses_gaps_and_evicts_oldest() {
-        let p = |step| Packet { sender: 0, step, eta: Vector5::zeros(), eta_dot: Vector5::zeros(), eta_ddot: Vector5::zeros() };
+        let p = |step| Packet {
+            sender: 0,
+            step,
+            eta: Vector5::zeros(),
+            eta_dot: Vector5::zeros(),
+            eta_ddot: Vector5::zeros(),
+        };
         let mut h = PacketHistory::new(3);
         assert!(h.push(p(0)) && h.push(p(1)) && h.push(p(2)) && h.push(p(3)));
         assert!(!h.push(p(5)));

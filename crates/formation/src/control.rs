@@ -106,7 +106,8 @@ mod tests {
     #[test]
     fn eq27_by_hand() {
         let gains = Gains { alpha: 0.5, beta: 0.25, gamma: 0.1 };
-        let offsets = vec![Vector5::zeros(), Vector5::new(-10.0, 0.0, 0.0, 0.0, 0.0), Vector5::new(10.0, 0.0, 0.0, 0.0, 0.0)];
+        let offsets =
+            vec![Vector5::zeros(), Vector5::new(-10.0, 0.0, 0.0, 0.0, 0.0), Vector5::new(10.0, 0.0, 0.0, 0.0, 0.0)];
         let own = packet(2, [12.0, 1.0, 0.0, 0.0, 3.0], [1.0, 0.0, 0.0, 0.0, 0.0], [0.2, 0.0, 0.0, 0.0, 0.0]);
         let leader = packet(0, [1.0, 0.0, 0.0, 0.0, -3.0], [0.5, 0.0, 0.0, 0.0, 0.0], [9.0, 0.0, 0.0, 0.0, 0.0]);
         let nb = packet(1, [-9.0, 0.0, 0.0, 0.0, 3.0], [0.0, 0.0, 0.0, 0.0, 0.0], [0.1, 0.0, 0.0, 0.0, 0.0]);
@@ -129,8 +130,15 @@ mod tests {
         let gains = Gains { alpha: 0.03, beta: 0.8, gamma: 0.08 };
         let offsets = vec![Vector5::zeros(), Vector5::new(-10.0, 0.0, 0.0, 0.0, 0.0)];
         let leader = packet(0, [5.0, 6.0, 7.0, 0.1, 1.0], [0.3, 0.1, 0.03, 0.0, 0.01], [0.0; 5]);
-        let own = packet(1, [-5.0, 6.0, 7.0, 0.1, 1.0 + 2.0 * std::f64::consts::PI], [0.3, 0.1, 0.03, 0.0, 0.01], [0.0; 5]);
-        let u = consensus_command(ControllerKind::Pd, &gains, &own, &[Delivery { receiver: 1, weight: 1.0, packet: leader }], &offsets);
+        let own =
+            packet(1, [-5.0, 6.0, 7.0, 0.1, 1.0 + 2.0 * std::f64::consts::PI], [0.3, 0.1, 0.03, 0.0, 0.01], [0.0; 5]);
+        let u = consensus_command(
+            ControllerKind::Pd,
+            &gains,
+            &own,
+            &[Delivery { receiver: 1, weight: 1.0, packet: leader }],
+            &offsets,
+        );
         assert!(u.norm() < 1e-12);
     }
 }

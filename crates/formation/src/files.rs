@@ -5,7 +5,8 @@ use crate::scenario::{parse_scenario, parse_vehicle, Scenario, ScenarioError};
 use std::path::Path;
 
 fn read(path: &Path) -> Result<String, ScenarioError> {
-    std::fs::read_to_string(path).map_err(|e| ScenarioError::Io { path: path.display().to_string(), reason: e.to_string() })
+    std::fs::read_to_string(path)
+        .map_err(|e| ScenarioError::Io { path: path.display().to_string(), reason: e.to_string() })
 }
 
 /// Loads and validates a scenario file and the vehicle file it names.

@@ -11,10 +11,12 @@
 //! where J is (θ = ±90°). The documented choice, below `min_fin_speed`:
 //! - the rudder angles are computed as if the surge speed were `min_fin_speed` (then
 //!   saturate), so they stay finite;
-//! - the surge channel stops following U and regains steerage way instead
-//!   (u̇ = (u_min − u)/T_steer): without it, a vehicle whose position loop wants it to
-//!   slide broadside holds u ≈ 0 with its surge thruster and can never turn (the
-//!   rudders have no flow), which is a stable, wrong equilibrium of the exact law.
+//! - the surge channel crosses the dead zone instead of dwelling in it: it keeps the
+//!   direction of the exact law's surge acceleration but at least u_min/T_steer in size.
+//!   Without it, a vehicle whose position loop wants it to slide broadside holds u ≈ 0
+//!   with its surge thruster and can never turn (the rudders have no flow): a stable,
+//!   wrong equilibrium of the exact law. (Forcing u back up to +u_min instead fails the
+//!   other way: a vehicle that must back up is pinned at u = u_min.)
 //! And |cos θ| is floored at cos 80°. Each makes the linearization inexact, never NaN,
 //! and is reported in [`Inversion::authority`] so a run shows where it happened.
 
@@ -82,7 +84,17 @@ pub fn invert(vehicle: &Vehicle, state: &State, u_cmd: &Vector5) -> Inversion {
     let mut speed_sq = nu[0] * nu[0];
     if nu[0].abs() < p.min_fin_speed {
         speed_sq = p.min_fin_speed * p.min_fin_speed;
-        nu_dot[0] = (p.min_fin_speed - nu[0]) / STEERAGE_TIME_CONSTANT;
+        // Cross the dead zone in the direction U asks for, at least at u_min/T_steer,
+        // so no state inside it is an equilibrium.
+        let wanted = nu_dot[0];
+        let direction = if wanted != 0.0 {
+            wanted.signum()
+        } else if nu[0] != 0.0 {
+            nu[0].signum()
+        } else {
+            1.0
+        };
+        nu_dot[0] = direction * wanted.abs().max(p.min_fin_speed / STEERAGE_TIME_CONSTANT);
         flags |= authority::LOW_FIN_SPEED;
     }
     let force = nu_dot.component_mul(&vehicle.mass_diagonal()) + vehicle.drift_force(state);
@@ -121,10 +133,7 @@ mod tests {
         params.max_thrust = f64::INFINITY;
         params.max_fin_angle = f64::INFINITY;
         let veh = Vehicle::new(params);
-        let s = State {
-            eta: Vector5::new(10.0, -5.0, 3.0, 0.2, 2.5),
-            nu: Vector5::new(1.4, -0.2, 0.15, 0.03, -0.06),
-        };
+        let s = State { eta: Vector5::new(10.0, -5.0, 3.0, 0.2, 2.5), nu: Vector5::new(1.4, -0.2, 0.15, 0.03, -0.06) };
         (veh, s)
     }
 
@@ -184,11 +193,23 @@ mod tests {
         // At u = 0 the rudders produce no moment at all: η̈ in pitch is then only drift.
         let achieved = output_acceleration(&veh, &s, &inv.applied);
         assert!((achieved[3] - drift_acceleration(&veh, &s)[3]).abs() < 1e-12);
-        // And the surge channel regains steerage way, whatever U asked for.
-        let backwards = invert(&veh, &s, &Vector5::new(-1.0, 0.0, 0.0, 0.0, 0.0));
-        let nu_dot = veh.acceleration(&s, &backwards.applied);
-        let expected = veh.params.min_fin_speed / STEERAGE_TIME_CONSTANT;
-        assert!((nu_dot[0] - expected).abs() < 1e-12, "{}", nu_dot[0]);
+        // And the surge channel crosses the dead zone instead of dwelling in it: in the
+        // direction the exact law asks for, at least at u_min / T_steer. The exact law's
+        // surge acceleration comes from the same state with the floor switched off.
+        let floor = veh.params.min_fin_speed / STEERAGE_TIME_CONSTANT;
+        for u_cmd in [Vector5::new(-1.0, 0.0, 0.0, 0.0, 0.0), Vector5::new(0.3, 0.2, 0.0, 0.0, 0.0), Vector5::zeros()] {
+            let mut exact_params = veh.params.clone();
+            exact_params.min_fin_speed = 0.0;
+            let exact = Vehicle::new(exact_params);
+            let s_moving = State { nu: Vector5::new(1e-9, s.nu[1], s.nu[2], s.nu[3], s.nu[4]), ..s };
+            let wanted = exact.acceleration(&s_moving, &invert(&exact, &s_moving, &u_cmd).applied)[0];
+            let got = veh.acceleration(&s, &invert(&veh, &s, &u_cmd).applied)[0];
+            let expected = wanted.signum() * wanted.abs().max(floor);
+            assert!(
+                (got - expected).abs() < 1e-6 * expected.abs().max(1e-3),
+                "U {u_cmd}: got {got}, expected {expected}"
+            );
+        }
     }
 
     #[test]
@@ -204,7 +225,7 @@ mod tests {
     fn saturated_rudder_lift_is_compensated_by_thrusters() {
         let veh = Vehicle::new(paper_hull().derive());
         let s = State { eta: Vector5::zeros(), nu: Vector5::new(2.0, 0.0, 0.0, 0.0, 0.0) };
-        let inv = invert(&veh, &s, &Vector5::new(0.0, 0.0, 0.0, 0.0, 0.5));
+        let inv = invert(&veh, &s, &Vector5::new(0.0, 0.0, 0.0, 0.0, 2.0));
         assert_ne!(inv.saturated & 0b10000, 0);
         let force = veh.actuator_force(&s.nu, &inv.applied);
         // Sway force: only what the thruster needs to cancel the rudder lift (≈ zero net).

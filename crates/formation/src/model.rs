@@ -104,8 +104,7 @@ pub fn lamb_k_factors(a: f64, b: f64) -> (f64, f64, f64) {
     let beta0 = 1.0 / (e * e) - (1.0 - e * e) / (2.0 * e.powi(3)) * log_term;
     let k1 = alpha0 / (2.0 - alpha0);
     let k2 = beta0 / (2.0 - beta0);
-    let k_rot = e.powi(4) * (beta0 - alpha0)
-        / ((2.0 - e * e) * (2.0 * e * e - (2.0 - e * e) * (beta0 - alpha0)));
+    let k_rot = e.powi(4) * (beta0 - alpha0) / ((2.0 - e * e) * (2.0 * e * e - (2.0 - e * e) * (beta0 - alpha0)));
     (k1, k2, k_rot)
 }
 
@@ -361,16 +360,8 @@ pub fn kinematics_rate_times_nu(eta: &Vector5, nu: &Vector5) -> Vector5 {
     let theta_dot = q;
     let psi_dot = r / ct;
     // ∂R/∂θ and ∂R/∂ψ applied to ν₁.
-    let d_theta = nalgebra::Vector3::new(
-        -cp * st * u + cp * ct * w,
-        -sp * st * u + sp * ct * w,
-        -ct * u - st * w,
-    );
-    let d_psi = nalgebra::Vector3::new(
-        -sp * ct * u - cp * v - sp * st * w,
-        cp * ct * u - sp * v + cp * st * w,
-        0.0,
-    );
+    let d_theta = nalgebra::Vector3::new(-cp * st * u + cp * ct * w, -sp * st * u + sp * ct * w, -ct * u - st * w);
+    let d_psi = nalgebra::Vector3::new(-sp * ct * u - cp * v - sp * st * w, cp * ct * u - sp * v + cp * st * w, 0.0);
     let lin = d_theta * theta_dot + d_psi * psi_dot;
     // d/dt (r / cos θ) = ṙ/cos θ + r q sin θ / cos² θ: the second term is J̇ν.
     Vector5::new(lin[0], lin[1], lin[2], 0.0, r * q * st / (ct * ct))
@@ -418,11 +409,12 @@ mod tests {
 
     #[test]
     fn kinetic_energy_is_conserved_without_forces() {
-        // With no damping, restoring force or thrust, only C(ν) acts; ½νᵀMν is constant.
+        // With no damping, fin lift, restoring force or thrust, only C(ν) acts; ½νᵀMν is constant.
         let mut params = paper_hull().derive();
         params.linear_damping = [0.0; 5];
         params.quadratic_damping = [0.0; 5];
         params.metacentric_height = 0.0;
+        params.fin_lift = 0.0;
         let veh = Vehicle::new(params);
         let m = veh.mass_matrix();
         let mut s = State { eta: Vector5::zeros(), nu: Vector5::new(1.0, 0.3, -0.2, 0.02, 0.04) };
@@ -462,7 +454,11 @@ mod tests {
     #[test]
     fn damping_dissipates() {
         let veh = vehicle();
-        for nu in [Vector5::new(1.3, -0.4, 0.2, 0.05, -0.08), Vector5::new(-0.5, 0.3, -0.2, -0.1, 0.2), Vector5::new(0.0, 0.4, 0.0, 0.0, 0.1)] {
+        for nu in [
+            Vector5::new(1.3, -0.4, 0.2, 0.05, -0.08),
+            Vector5::new(-0.5, 0.3, -0.2, -0.1, 0.2),
+            Vector5::new(0.0, 0.4, 0.0, 0.0, 0.1),
+        ] {
             assert!(nu.dot(&veh.damping(&nu)) > 0.0, "D(ν)ν must oppose ν: {nu}");
         }
     }

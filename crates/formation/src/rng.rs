@@ -43,9 +43,24 @@ mod tests {
 
     #[test]
     fn streams_are_reproducible_and_distinct() {
-        let a: Vec<f64> = (0..4).map({ let mut r = Rng::new(7, Stream::Switching); move |_| r.uniform() }).collect();
-        let b: Vec<f64> = (0..4).map({ let mut r = Rng::new(7, Stream::Switching); move |_| r.uniform() }).collect();
-        let c: Vec<f64> = (0..4).map({ let mut r = Rng::new(7, Stream::InitialStates); move |_| r.uniform() }).collect();
+        let a: Vec<f64> = (0..4)
+            .map({
+                let mut r = Rng::new(7, Stream::Switching);
+                move |_| r.uniform()
+            })
+            .collect();
+        let b: Vec<f64> = (0..4)
+            .map({
+                let mut r = Rng::new(7, Stream::Switching);
+                move |_| r.uniform()
+            })
+            .collect();
+        let c: Vec<f64> = (0..4)
+            .map({
+                let mut r = Rng::new(7, Stream::InitialStates);
+                move |_| r.uniform()
+            })
+            .collect();
         assert_eq!(a, b);
         assert_ne!(a, c);
     }

@@ -202,14 +202,22 @@ pub fn parse_vehicle(file: &str, text: &str) -> Result<VehicleFile, ScenarioErro
     ];
     for (key, value, ok) in checks {
         if !value.is_finite() || !ok {
-            return Err(invalid(file, key, format!("is {value}; it must be a finite, physically meaningful value (see docs/vehicle.md)")));
+            return Err(invalid(
+                file,
+                key,
+                format!("is {value}; it must be a finite, physically meaningful value (see docs/vehicle.md)"),
+            ));
         }
     }
     if !(h.min_fin_speed.is_finite() && h.min_fin_speed > 0.0) {
         return Err(invalid(file, "hull.min_fin_speed", format!("is {}; it must be > 0 (m/s)", h.min_fin_speed)));
     }
     if 4.0 / 3.0 * std::f64::consts::PI * (h.length / 2.0).powi(3) * h.water_density <= h.mass * h.buoyancy_ratio {
-        return Err(invalid(file, "hull.length", "is too short for the mass: the equivalent spheroid would be wider than long".into()));
+        return Err(invalid(
+            file,
+            "hull.length",
+            "is too short for the mass: the equivalent spheroid would be wider than long".into(),
+        ));
     }
     compare_derived(file, &vf.derived, &h.derive())?;
     Ok(vf)
@@ -278,11 +286,20 @@ pub fn parse_scenario(file: &str, text: &str, vehicle: VehicleFile) -> Result<Sc
     positive("run.integration_step", r.integration_step)?;
     let ratio = r.control_period / r.integration_step;
     if (ratio - ratio.round()).abs() > 1e-9 * ratio || ratio.round() < 1.0 {
-        return Err(bad("run.integration_step", format!("is {}; it must divide run.control_period ({}) a whole number of times", r.integration_step, r.control_period)));
+        return Err(bad(
+            "run.integration_step",
+            format!(
+                "is {}; it must divide run.control_period ({}) a whole number of times",
+                r.integration_step, r.control_period
+            ),
+        ));
     }
     let steps = r.duration / r.control_period;
     if (steps - steps.round()).abs() > 1e-6 {
-        return Err(bad("run.duration", format!("is {}; it must be a whole number of control periods ({} s)", r.duration, r.control_period)));
+        return Err(bad(
+            "run.duration",
+            format!("is {}; it must be a whole number of control periods ({} s)", r.duration, r.control_period),
+        ));
     }
     if r.controllers.is_empty() {
         return Err(bad("run.controllers", "is empty; list \"pd\", \"baseline\" or both".into()));
@@ -312,7 +329,10 @@ pub fn parse_scenario(file: &str, text: &str, vehicle: VehicleFile) -> Result<Sc
     offsets[0] = Some(Vector5::zeros());
     for f in &raw.followers {
         if f.id == 0 || f.id > n {
-            return Err(bad("followers.id", format!("{} is not a follower id: with {n} followers the ids are 1..={n} (0 is the leader)", f.id)));
+            return Err(bad(
+                "followers.id",
+                format!("{} is not a follower id: with {n} followers the ids are 1..={n} (0 is the leader)", f.id),
+            ));
         }
         if offsets[f.id].is_some() {
             return Err(bad("followers.id", format!("{} appears twice; give each follower one entry", f.id)));
@@ -348,7 +368,12 @@ pub fn parse_scenario(file: &str, text: &str, vehicle: VehicleFile) -> Result<Sc
                     let weight = link.get(2).copied().unwrap_or(1.0);
                     links.push(Link { from: *from as usize, to: *to as usize, weight });
                 }
-                _ => return Err(bad(&key, format!("has link {link:?}; write [from, to] or [from, to, weight] with vehicle ids"))),
+                _ => {
+                    return Err(bad(
+                        &key,
+                        format!("has link {link:?}; write [from, to] or [from, to, weight] with vehicle ids"),
+                    ))
+                }
             }
         }
         modes.push(Topology { followers: n, links });
@@ -365,12 +390,18 @@ pub fn parse_scenario(file: &str, text: &str, vehicle: VehicleFile) -> Result<Sc
             for i in 0..m {
                 for j in 0..m {
                     if !lam[(i, j)].is_finite() || (i != j && lam[(i, j)] < 0.0) {
-                        return Err(bad("topology.rates", format!("[{i}][{j}] is {}; off-diagonal rates must be finite and ≥ 0", lam[(i, j)])));
+                        return Err(bad(
+                            "topology.rates",
+                            format!("[{i}][{j}] is {}; off-diagonal rates must be finite and ≥ 0", lam[(i, j)]),
+                        ));
                     }
                 }
                 let sum: f64 = lam.row(i).sum();
                 if sum.abs() > 1e-9 * lam.row(i).abs().sum().max(1.0) {
-                    return Err(bad("topology.rates", format!("row {i} sums to {sum}; each row of Λ must sum to 0 (diagonal = −sum of the others)")));
+                    return Err(bad(
+                        "topology.rates",
+                        format!("row {i} sums to {sum}; each row of Λ must sum to 0 (diagonal = −sum of the others)"),
+                    ));
                 }
             }
             lam
@@ -380,7 +411,13 @@ pub fn parse_scenario(file: &str, text: &str, vehicle: VehicleFile) -> Result<Sc
     non_negative("topology.switching_ends", t.switching_ends)?;
 
     let i = &raw.initial;
-    for (key, [lo, hi]) in [("initial.north", i.north), ("initial.east", i.east), ("initial.depth", i.depth), ("initial.surge", i.surge), ("initial.heading_deg", i.heading_deg)] {
+    for (key, [lo, hi]) in [
+        ("initial.north", i.north),
+        ("initial.east", i.east),
+        ("initial.depth", i.depth),
+        ("initial.surge", i.surge),
+        ("initial.heading_deg", i.heading_deg),
+    ] {
         if !(lo.is_finite() && hi.is_finite() && lo <= hi) {
             return Err(bad(key, format!("is [{lo}, {hi}]; give finite [low, high] with low ≤ high")));
         }
@@ -401,7 +438,10 @@ pub fn parse_scenario(file: &str, text: &str, vehicle: VehicleFile) -> Result<Sc
             record_every: r.record_every,
         },
         gains: raw.gains,
-        leader: LeaderSettings { tracker: TrackerGains { kp: raw.leader.kp, kd: raw.leader.kd }, path: raw.leader.path },
+        leader: LeaderSettings {
+            tracker: TrackerGains { kp: raw.leader.kp, kd: raw.leader.kd },
+            path: raw.leader.path,
+        },
         offsets,
         channel: ChannelTiming { period: r.control_period, delay: raw.channel.delay },
         topology,

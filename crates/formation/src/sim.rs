@@ -76,7 +76,10 @@ pub fn initial_states(s: &Scenario) -> Vec<State> {
         let depth = rng.range(i.depth[0], i.depth[1]);
         let surge = rng.range(i.surge[0], i.surge[1]);
         let heading = rng.range(i.heading_deg[0], i.heading_deg[1]).to_radians();
-        out.push(State { eta: Vector5::new(north, east, depth, 0.0, heading), nu: Vector5::new(surge, 0.0, 0.0, 0.0, 0.0) });
+        out.push(State {
+            eta: Vector5::new(north, east, depth, 0.0, heading),
+            nu: Vector5::new(surge, 0.0, 0.0, 0.0, 0.0),
+        });
     }
     out
 }
@@ -87,12 +90,21 @@ impl Agent {
             return Err(AgentError::UnknownVehicle { id, max: scenario.followers() });
         }
         let state = initial_states(&scenario)[id];
-        let role = if id == 0 { Role::Leader } else { Role::Follower { own: PacketHistory::new(scenario.channel.history_len()) } };
+        let role = if id == 0 {
+            Role::Leader
+        } else {
+            Role::Follower { own: PacketHistory::new(scenario.channel.history_len()) }
+        };
         Ok(Self { id, role, vehicle: Vehicle::new(scenario.vehicle.clone()), state, kind, scenario })
     }
 
     pub fn state(&self) -> &State {
         &self.state
+    }
+
+    /// False once the integration has blown up (a NaN or infinite state).
+    pub fn is_finite(&self) -> bool {
+        self.state.eta.iter().chain(self.state.nu.iter()).all(|x| x.is_finite())
     }
 
     pub fn vehicle(&self) -> &Vehicle {
@@ -164,6 +176,8 @@ pub struct RunOutput {
     pub channel: Vec<crate::record::ChannelState>,
     pub switches: Vec<(f64, usize)>,
     pub metrics: Metrics,
+    /// Set if a vehicle's state stopped being finite: (vehicle, time). The run stops there.
+    pub diverged: Option<(usize, f64)>,
     /// Formation error of each follower at the recorded steps: errors[follower-1][k].
     pub errors: Vec<Vec<f64>>,
 }
@@ -173,7 +187,8 @@ pub fn run(scenario: &Scenario, kind: ControllerKind, mut progress: impl FnMut(u
     let shared = std::sync::Arc::new(scenario.clone());
     let mut agents: Vec<Agent> =
         (0..scenario.vehicles()).map(|id| Agent::new(shared.clone(), id, kind).expect("ids in range")).collect();
-    let schedule = crate::topology::SwitchingSchedule::sample(&scenario.rates, scenario.switching_ends, scenario.run.seed);
+    let schedule =
+        crate::topology::SwitchingSchedule::sample(&scenario.rates, scenario.switching_ends, scenario.run.seed);
     let mut channel = AcousticChannel::new(scenario.channel, scenario.vehicles());
     let steps = scenario.run.steps();
     let every = scenario.run.record_every;
@@ -183,6 +198,7 @@ pub fn run(scenario: &Scenario, kind: ControllerKind, mut progress: impl FnMut(u
         channel: Vec::new(),
         switches: schedule.switches.clone(),
         metrics: Metrics::default(),
+        diverged: None,
         errors: vec![Vec::new(); scenario.followers()],
     };
     let mut acc = MetricsAccumulator::new(scenario);
@@ -214,6 +230,10 @@ pub fn run(scenario: &Scenario, kind: ControllerKind, mut progress: impl FnMut(u
         }
         if n % 1000 == 0 {
             progress(n, steps);
+        }
+        if let Some(agent) = agents.iter().find(|a| !a.is_finite()) {
+            out.diverged = Some((agent.id, t + scenario.run.control_period));
+            break;
         }
     }
     progress(steps, steps);
