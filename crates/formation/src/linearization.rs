@@ -224,9 +224,10 @@ mod tests {
     #[test]
     fn saturated_rudder_lift_is_compensated_by_thrusters() {
         let veh = Vehicle::new(paper_hull().derive());
-        let s = State { eta: Vector5::zeros(), nu: Vector5::new(2.0, 0.0, 0.0, 0.0, 0.0) };
+        // At 0.8 m/s the clamped rudder's side force (734 N) is within the sway thruster's reach.
+        let s = State { eta: Vector5::zeros(), nu: Vector5::new(0.8, 0.0, 0.0, 0.0, 0.0) };
         let inv = invert(&veh, &s, &Vector5::new(0.0, 0.0, 0.0, 0.0, 2.0));
-        assert_ne!(inv.saturated & 0b10000, 0);
+        assert_eq!(inv.saturated, 0b10000, "only the rudder clamps");
         let force = veh.actuator_force(&s.nu, &inv.applied);
         // Sway force: only what the thruster needs to cancel the rudder lift (≈ zero net).
         let wanted = veh.drift_force(&s)[1];
