@@ -204,28 +204,32 @@ fn fmt_time(t: Option<f64>) -> String {
 
 fn summary_table(s: &Scenario, outputs: &[(RunOutput, f64)]) -> String {
     let mut out = format!(
-        "# {} — {} s, {} followers, α = {}, β = {}, γ = {}\n\nConverged: formation error below {} m to the end of the run. \
-         Steady state: RMS error over the last {} s.\n\n",
+        "# {} — {} s, {} followers, α = {}, β = {}, γ = {}\n\nGathered / converged after: the first time after which the formation \
+         error stays below the band to the end of the run. Steady state: RMS error over the last {} s.\n\n",
         s.name,
         s.run.duration,
         s.followers(),
         s.gains.alpha,
         s.gains.beta,
         s.gains.gamma,
-        s.metrics.convergence_threshold,
         s.metrics.steady_state_window
     );
-    out += "| controller | follower | converged after | steady-state error (m) | max error (m) | peak T_u, T_v, T_w (N) | peak δ_s, δ_r (°) | time saturated | last saturated |\n";
-    out += "|---|---|---|---|---|---|---|---|---|\n";
+    out += "| controller | follower | gathered (< {g} m) after | converged (< {c} m) after | steady-state error (m) | max error (m) | final heading error (°) | peak T_u, T_v, T_w (N) | peak δ_s, δ_r (°) | time saturated | last saturated |\n"
+        .replace("{g}", &s.metrics.gathering_threshold.to_string())
+        .replace("{c}", &s.metrics.convergence_threshold.to_string())
+        .as_str();
+    out += "|---|---|---|---|---|---|---|---|---|---|---|\n";
     for (o, _) in outputs {
         for f in &o.metrics.followers {
             out += &format!(
-                "| {} | {} | {} | {:.4} | {:.2} | {:.0}, {:.0}, {:.0} | {:.1}, {:.1} | {:.1} % | {} |\n",
+                "| {} | {} | {} | {} | {:.4} | {:.2} | {:.3} | {:.0}, {:.0}, {:.0} | {:.1}, {:.1} | {:.1} % | {} |\n",
                 o.kind.name(),
                 f.id,
+                fmt_time(f.gathering_time),
                 fmt_time(f.convergence_time),
                 f.steady_state_error,
                 f.max_error,
+                f.final_heading_error_deg,
                 f.peak_thrust[0],
                 f.peak_thrust[1],
                 f.peak_thrust[2],

@@ -1,8 +1,9 @@
 //! Run metrics. The formation error of follower i at t is ‖p_i(t) − p_0(t) − d_i‖, the
 //! distance (m) between its position and its slot next to the leader, from the true,
 //! undelayed states. Convergence time: the first time after which the error stays
-//! below the threshold to the end of the run (none if it ends above). Steady-state
-//! error: RMS of the error over the final window.
+//! below the threshold to the end of the run (none if it ends above); the gathering
+//! time is the same for the coarser gathering threshold. Steady-state error: RMS of the
+//! error over the final window. Heading error: ψ_i − ψ_0 wrapped, at the end.
 
 use crate::scenario::Scenario;
 use crate::sim::StepRecord;
@@ -13,6 +14,10 @@ pub struct FollowerMetrics {
     pub id: usize,
     /// s; None if the run ends above the threshold.
     pub convergence_time: Option<f64>,
+    /// Same for the gathering threshold (s).
+    pub gathering_time: Option<f64>,
+    /// ψ_i − ψ_0 at the end of the run (deg).
+    pub final_heading_error_deg: f64,
     /// RMS formation error over the final window (m).
     pub steady_state_error: f64,
     pub final_error: f64,
@@ -39,11 +44,13 @@ pub struct Metrics {
 pub struct MetricsAccumulator {
     offsets: Vec<crate::Vector5>,
     threshold: f64,
+    gathering: f64,
     window_start: f64,
     period: f64,
     leader_path: crate::path::Helix,
     per: Vec<FollowerMetrics>,
     last_violation: Vec<Option<f64>>,
+    last_scattered: Vec<Option<f64>>,
     sq_sum: Vec<f64>,
     window_count: u64,
     saturated_steps: Vec<u64>,
@@ -57,11 +64,13 @@ impl MetricsAccumulator {
         Self {
             offsets: s.offsets.clone(),
             threshold: s.metrics.convergence_threshold,
+            gathering: s.metrics.gathering_threshold,
             window_start: s.run.duration - s.metrics.steady_state_window,
             period: s.run.control_period,
             leader_path: s.leader.path,
             per: (1..=n).map(|id| FollowerMetrics { id, ..Default::default() }).collect(),
             last_violation: vec![None; n],
+            last_scattered: vec![None; n],
             sq_sum: vec![0.0; n],
             window_count: 0,
             saturated_steps: vec![0; n],
@@ -92,6 +101,10 @@ impl MetricsAccumulator {
             if e >= self.threshold {
                 self.last_violation[k] = Some(t);
             }
+            if e >= self.gathering {
+                self.last_scattered[k] = Some(t);
+            }
+            m.final_heading_error_deg = crate::wrap_angle(r.eta[4] - leader.eta[4]).to_degrees();
             if in_window {
                 self.sq_sum[k] += e * e;
             }
@@ -112,11 +125,13 @@ impl MetricsAccumulator {
     pub fn finish(mut self) -> Metrics {
         let end = self.steps as f64 * self.period;
         for (k, m) in self.per.iter_mut().enumerate() {
-            m.convergence_time = match self.last_violation[k] {
+            let settled = |last: Option<f64>| match last {
                 None => Some(0.0),
                 Some(t) if t + self.period < end - 1e-9 => Some(t + self.period),
                 Some(_) => None,
             };
+            m.convergence_time = settled(self.last_violation[k]);
+            m.gathering_time = settled(self.last_scattered[k]);
             m.steady_state_error = (self.sq_sum[k] / self.window_count.max(1) as f64).sqrt();
             m.saturated_share = self.saturated_steps[k] as f64 / self.steps.max(1) as f64;
         }

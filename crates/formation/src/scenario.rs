@@ -113,6 +113,9 @@ pub struct InitialRanges {
 pub struct MetricSettings {
     /// Formation error below which a follower counts as converged (m).
     pub convergence_threshold: f64,
+    /// Coarser band for the "gathered" time (m): when the formation has formed, as the
+    /// paper's "converges in about 200 s" reads.
+    pub gathering_threshold: f64,
     /// Length of the window at the end of the run for the steady-state error (s).
     pub steady_state_window: f64,
 }
@@ -424,6 +427,7 @@ pub fn parse_scenario(file: &str, text: &str, vehicle: VehicleFile) -> Result<Sc
     }
     positive("metrics.convergence_threshold", raw.metrics.convergence_threshold)?;
     positive("metrics.steady_state_window", raw.metrics.steady_state_window)?;
+    positive("metrics.gathering_threshold", raw.metrics.gathering_threshold)?;
 
     Ok(Scenario {
         name: raw.name,
