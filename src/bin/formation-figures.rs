@@ -122,6 +122,109 @@ fn panel(column: &'static str, axis: &'static str) -> Panel {
     Panel { column, axis, limits: None }
 }
 
+/// A figure of stacked time-series panels.
+struct Figure {
+    name: String,
+    title: String,
+    panels: Vec<Panel>,
+    followers_only: bool,
+    /// Drawn from the baseline run (Figs. 17–20) instead of the main one.
+    baseline: bool,
+    t_max: Option<f64>,
+}
+
+/// Figs. 6–20 of the paper (and a rudder detail), in order.
+fn time_series_figures() -> Vec<Figure> {
+    let fig = |name: &str, title: &str, panels, followers_only| Figure {
+        name: name.into(),
+        title: title.into(),
+        panels,
+        followers_only,
+        baseline: false,
+        t_max: None,
+    };
+    let thrust = |column, axis| Panel { column, axis, limits: Some(1000.0) };
+    let rudder = |column, axis| Panel { column, axis, limits: Some(35.0) };
+    let states = |first: u32, baseline: bool| -> Vec<Figure> {
+        let figures = [
+            (
+                "positions",
+                "positions",
+                vec![panel("x", "north x (m)"), panel("y", "east y (m)"), panel("z", "depth z (m)")],
+            ),
+            ("attitudes", "attitudes", vec![panel("theta", "pitch θ (rad)"), panel("psi", "heading ψ (rad)")]),
+            (
+                "linear_velocities",
+                "linear velocities (body)",
+                vec![panel("u", "surge u (m/s)"), panel("v", "sway v (m/s)"), panel("w", "heave w (m/s)")],
+            ),
+            (
+                "angular_velocities",
+                "angular velocities (body)",
+                vec![panel("q", "pitch rate q (rad/s)"), panel("r", "yaw rate r (rad/s)")],
+            ),
+        ];
+        (first..)
+            .zip(figures)
+            .map(|(number, (suffix, what, panels))| Figure {
+                baseline,
+                ..fig(&format!("fig{number:02}_{suffix}"), &format!("Fig. {number} — {what}"), panels, false)
+            })
+            .collect()
+    };
+    let mut figures = states(6, false);
+    figures.extend([
+        fig(
+            "fig10_linear_accelerations",
+            "Fig. 10 — linear accelerations η̈ of the followers (world frame)",
+            vec![panel("x_ddot", "ẍ (m/s²)"), panel("y_ddot", "ÿ (m/s²)"), panel("z_ddot", "z̈ (m/s²)")],
+            true,
+        ),
+        fig(
+            "fig11_angular_accelerations",
+            "Fig. 11 — angular accelerations of the followers",
+            vec![panel("theta_ddot", "θ̈ (rad/s²)"), panel("psi_ddot", "ψ̈ (rad/s²)")],
+            true,
+        ),
+        fig(
+            "fig12_control_linear",
+            "Fig. 12 — linear control inputs U of the double integrator",
+            vec![panel("U_x", "U_x (m/s²)"), panel("U_y", "U_y (m/s²)"), panel("U_z", "U_z (m/s²)")],
+            true,
+        ),
+        fig(
+            "fig13_control_angular",
+            "Fig. 13 — angular control inputs U",
+            vec![panel("U_theta", "U_θ (rad/s²)"), panel("U_psi", "U_ψ (rad/s²)")],
+            true,
+        ),
+        fig("fig14_thrust_surge", "Fig. 14 — surge thrust T_u of the followers", vec![thrust("T_u", "T_u (N)")], true),
+        fig(
+            "fig15_thrust_sway_heave",
+            "Fig. 15 — sway and heave thrusts",
+            vec![thrust("T_v", "T_v (N)"), thrust("T_w", "T_w (N)")],
+            true,
+        ),
+        fig(
+            "fig16_rudders",
+            "Fig. 16 — rudder angles",
+            vec![rudder("delta_s_deg", "stern planes δ_s (°)"), rudder("delta_r_deg", "vertical rudder δ_r (°)")],
+            true,
+        ),
+        Figure {
+            t_max: Some(400.0),
+            ..fig(
+                "fig16b_rudders_first_400s",
+                "Fig. 16 (detail) — rudder angles, first 400 s",
+                vec![rudder("delta_s_deg", "stern planes δ_s (°)"), rudder("delta_r_deg", "vertical rudder δ_r (°)")],
+                true,
+            )
+        },
+    ]);
+    figures.extend(states(17, true));
+    figures
+}
+
 /// Stacked time-series panels, one line per vehicle.
 fn draw_panels<DB: DrawingBackend>(
     root: &DrawingArea<DB, Shift>,
@@ -476,116 +579,26 @@ fn run(cli: Cli) -> Result<()> {
     made.push(both!(out, "fig03_topology", (1400, 500), |root| draw_topology(&root, &switches, end)));
     made.push(both!(out, "fig04_tracks_3d", (1200, 1000), |root| draw_tracks_3d(&root, main)));
     made.push(both!(out, "fig05_tracks_top", (1000, 1000), |root| draw_top_view(&root, main)));
-    let states = |run: &Run, name: &str, first: u32| -> Result<Vec<String>> {
-        let mut v = Vec::new();
-        let n = |k: u32| format!("fig{:02}", first + k);
-        let t1 = format!("Fig. {} — positions, {name}", first);
-        v.push(both!(out, format!("{}_positions", n(0)), wide, |root| draw_panels(
+    for spec in time_series_figures() {
+        if spec.baseline && !(pd.is_some() && baseline.is_some()) {
+            continue;
+        }
+        let (run, name) = if spec.baseline {
+            (baseline.as_ref().expect("checked"), "baseline controller of ref. [13]")
+        } else {
+            (main, main_name)
+        };
+        let vehicles = if spec.followers_only { &followers } else { &all };
+        let title = format!("{}, {name}", spec.title);
+        let size = if spec.panels.len() == 1 { (1400, 500) } else { wide };
+        made.push(both!(out, &spec.name, size, |root| draw_panels(
             &root,
-            &t1,
+            &title,
             run,
-            &all,
-            &[panel("x", "north x (m)"), panel("y", "east y (m)"), panel("z", "depth z (m)")],
-            None
+            vehicles,
+            &spec.panels,
+            spec.t_max
         )));
-        let t2 = format!("Fig. {} — attitudes, {name}", first + 1);
-        v.push(both!(out, format!("{}_attitudes", n(1)), wide, |root| draw_panels(
-            &root,
-            &t2,
-            run,
-            &all,
-            &[panel("theta", "pitch θ (rad)"), panel("psi", "heading ψ (rad)")],
-            None
-        )));
-        let t3 = format!("Fig. {} — linear velocities (body), {name}", first + 2);
-        v.push(both!(out, format!("{}_linear_velocities", n(2)), wide, |root| draw_panels(
-            &root,
-            &t3,
-            run,
-            &all,
-            &[panel("u", "surge u (m/s)"), panel("v", "sway v (m/s)"), panel("w", "heave w (m/s)")],
-            None
-        )));
-        let t4 = format!("Fig. {} — angular velocities (body), {name}", first + 3);
-        v.push(both!(out, format!("{}_angular_velocities", n(3)), wide, |root| draw_panels(
-            &root,
-            &t4,
-            run,
-            &all,
-            &[panel("q", "pitch rate q (rad/s)"), panel("r", "yaw rate r (rad/s)")],
-            None
-        )));
-        Ok(v)
-    };
-    made.extend(states(main, main_name, 6)?);
-    made.push(both!(out, "fig10_linear_accelerations", wide, |root| draw_panels(
-        &root,
-        &format!("Fig. 10 — linear accelerations η̈ of the followers (world frame), {main_name}"),
-        main,
-        &followers,
-        &[panel("x_ddot", "ẍ (m/s²)"), panel("y_ddot", "ÿ (m/s²)"), panel("z_ddot", "z̈ (m/s²)")],
-        None
-    )));
-    made.push(both!(out, "fig11_angular_accelerations", wide, |root| draw_panels(
-        &root,
-        &format!("Fig. 11 — angular accelerations of the followers, {main_name}"),
-        main,
-        &followers,
-        &[panel("theta_ddot", "θ̈ (rad/s²)"), panel("psi_ddot", "ψ̈ (rad/s²)")],
-        None
-    )));
-    made.push(both!(out, "fig12_control_linear", wide, |root| draw_panels(
-        &root,
-        &format!("Fig. 12 — linear control inputs U of the double integrator, {main_name}"),
-        main,
-        &followers,
-        &[panel("U_x", "U_x (m/s²)"), panel("U_y", "U_y (m/s²)"), panel("U_z", "U_z (m/s²)")],
-        None
-    )));
-    made.push(both!(out, "fig13_control_angular", wide, |root| draw_panels(
-        &root,
-        &format!("Fig. 13 — angular control inputs U, {main_name}"),
-        main,
-        &followers,
-        &[panel("U_theta", "U_θ (rad/s²)"), panel("U_psi", "U_ψ (rad/s²)")],
-        None
-    )));
-    let thrust = |c, a| Panel { column: c, axis: a, limits: Some(1000.0) };
-    let rudder = |c, a| Panel { column: c, axis: a, limits: Some(35.0) };
-    made.push(both!(out, "fig14_thrust_surge", (1400, 500), |root| draw_panels(
-        &root,
-        &format!("Fig. 14 — surge thrust T_u of the followers, {main_name}"),
-        main,
-        &followers,
-        &[thrust("T_u", "T_u (N)")],
-        None
-    )));
-    made.push(both!(out, "fig15_thrust_sway_heave", wide, |root| draw_panels(
-        &root,
-        &format!("Fig. 15 — sway and heave thrusts, {main_name}"),
-        main,
-        &followers,
-        &[thrust("T_v", "T_v (N)"), thrust("T_w", "T_w (N)")],
-        None
-    )));
-    made.push(both!(out, "fig16_rudders", wide, |root| draw_panels(
-        &root,
-        &format!("Fig. 16 — rudder angles, {main_name}"),
-        main,
-        &followers,
-        &[rudder("delta_s_deg", "stern planes δ_s (°)"), rudder("delta_r_deg", "vertical rudder δ_r (°)")],
-        None
-    )));
-    made.push(both!(out, "fig16b_rudders_first_400s", wide, |root| draw_panels(
-        &root,
-        &format!("Fig. 16 (detail) — rudder angles, first 400 s, {main_name}"),
-        main,
-        &followers,
-        &[rudder("delta_s_deg", "stern planes δ_s (°)"), rudder("delta_r_deg", "vertical rudder δ_r (°)")],
-        Some(400.0)
-    )));
-    if let (Some(_), Some(base)) = (&pd, &baseline) {
-        made.extend(states(base, "baseline controller of ref. [13]", 17)?);
     }
     let mut both_runs = Vec::new();
     if let Some(p) = &pd {
