@@ -1,0 +1,197 @@
+//! LMI certificate for leader-follower AUV formations under time-varying delay
+//! and Markov-switching topology (project issue 3; docs/certification.md).
+//!
+//! Invariants: this crate knows nothing of ROS, of `crates/formation`, of the
+//! clock or of files; it takes plain matrices ([`CertifyProblem`]) and returns a
+//! [`Certificate`]. "Certified" is only ever reported when Clarabel returned
+//! `Solved`, the margin is positive **and** the independent eigenvalue check of
+//! [`check`] passed.
+//!
+//! Map (follows the maths):
+//! - [`problem`]: inputs and validation; [`system`]: eq. (28);
+//! - [`paper`]: eq. (29) as printed and why it cannot hold;
+//! - [`functional`]: the corrected Lyapunov–Krasovskii functional and LMIs;
+//! - [`packing`], [`sdp`]: Clarabel's PSD-triangle packing, assembly, solve;
+//! - [`check`]: independent eigenvalue re-check;
+//! - [`margin`]: exact constant-delay margin (frequency sweep), the soundness reference;
+//! - [`sweep`]: max-delay bisection, gain ranges, (α, β) region map.
+#![allow(confusable_idents, mixed_script_confusables)]
+
+pub mod check;
+pub mod functional;
+pub mod margin;
+pub mod packing;
+pub mod paper;
+pub mod problem;
+pub mod sdp;
+pub mod sweep;
+pub mod system;
+
+use std::time::Instant;
+
+use serde::{Deserialize, Serialize};
+
+pub use check::CheckReport;
+pub use problem::{CertifyProblem, DelayRate, Gains, Options, TopologyMode, Variant};
+pub use sdp::SolverStatus;
+
+use functional::{Decision, Setup};
+use system::ErrorSystem;
+
+/// Invalid input or solver set-up failure. Each message names the fix.
+#[derive(Debug, thiserror::Error, Clone, PartialEq)]
+pub enum CertifyError {
+    #[error("no topology modes given: pass at least one mode (l1, l2)")]
+    NoModes,
+    #[error("{what} has size {got}, expected {expected}: make every matrix match the number of followers / modes")]
+    Dimension { what: String, expected: usize, got: usize },
+    #[error("{0} contains NaN or infinity: pass finite numbers")]
+    NotFinite(String),
+    #[error("mode {mode} l1 row {row}: {why}; l1 must be the follower Laplacian (l1[i][i] = Σ_j a_ij, l1[i][j] = −a_ij ≤ 0)")]
+    NotLaplacian { mode: usize, row: usize, why: &'static str },
+    #[error("mode {mode} l2 is not diagonal: l2 must be diag(c_i0), the leader pinning gains")]
+    PinningNotDiagonal { mode: usize },
+    #[error("mode {mode} l2[{follower}][{follower}] < 0: leader pinning weights c_i0 must be ≥ 0")]
+    NegativePinning { mode: usize, follower: usize },
+    #[error("rates Λ[{from}][{to}] = {value} < 0: off-diagonal transition rates must be ≥ 0")]
+    NegativeRate { from: usize, to: usize, value: f64 },
+    #[error("rates Λ row {row} sums to {sum}, not 0: set the diagonal to minus the sum of the row's off-diagonal rates")]
+    RatesRowSum { row: usize, sum: f64 },
+    #[error("gain {name} = {value} is NaN, infinite or negative: gains must be finite and ≥ 0 (α, β > 0 for stability)")]
+    BadGain { name: &'static str, value: f64 },
+    #[error("delay bound h_d = {0} must be finite and > 0")]
+    BadDelayBound(f64),
+    #[error("delay-rate bound r = {0} must satisfy 0 ≤ r < 1; for a sawtooth/sampled delay use the unbounded rate variant")]
+    BadDelayRate(f64),
+    #[error("the union of all modes has no spanning tree rooted at the leader: some follower never receives (directly or indirectly) from the leader; add an edge")]
+    NoSpanningTree,
+    #[error("fixed mode {0} does not exist: pick an index in 0..number of modes")]
+    NoSuchMode(usize),
+    #[error("options.channels must be ≥ 1")]
+    BadChannels,
+    #[error("solver set-up failed: {0}; check the problem data for NaN or extreme magnitudes")]
+    Solver(String),
+}
+
+/// Outcome of one certification.
+#[derive(Clone, Debug, Serialize, Deserialize, PartialEq)]
+#[serde(rename_all = "snake_case", tag = "verdict", content = "reason")]
+pub enum Verdict {
+    /// Solver `Solved`, margin > 0 and independent check passed.
+    Certified,
+    /// Anything else; the reason says which.
+    NotCertified(String),
+}
+
+/// The certificate (or its refusal) with the evidence.
+#[derive(Clone, Debug, Serialize, Deserialize, PartialEq)]
+pub struct Certificate {
+    pub verdict: Verdict,
+    pub variant: Variant,
+    pub h_d: f64,
+    pub r: DelayRate,
+    pub gains: Gains,
+    /// Optimal `t` of the margin SDP (normalised by `Σ tr = 1`); `> 0` needed.
+    pub margin: f64,
+    pub status: SolverStatus,
+    pub iterations: u32,
+    /// Clarabel's solve time, s.
+    pub solve_time: f64,
+    /// Whole call (assembly, solve, check), s.
+    pub wall_time: f64,
+    /// `None` when the solver was not run.
+    pub check: Option<CheckReport>,
+    /// Spectral radius `max_k ρ(C_k) = γ max_k ρ(L1k)` (neutral term, must be < 1).
+    pub neutral_radius: f64,
+    /// Sizes: (number of scalar unknowns, LMI dimension).
+    pub size: (usize, usize),
+}
+
+impl Certificate {
+    pub fn is_certified(&self) -> bool {
+        self.verdict == Verdict::Certified
+    }
+}
+
+/// The error system and its mode list for a variant.
+pub fn variant_system(p: &CertifyProblem, o: &Options) -> Result<ErrorSystem, CertifyError> {
+    if o.channels == 0 {
+        return Err(CertifyError::BadChannels);
+    }
+    let modes = match o.variant {
+        Variant::Markov | Variant::Common => p.modes.clone(),
+        Variant::FixedUnion => vec![problem::union_mode(&p.modes)],
+        Variant::FixedMode(k) => vec![p.modes.get(k).cloned().ok_or(CertifyError::NoSuchMode(k))?],
+    };
+    Ok(ErrorSystem::new(&modes, p.gains, o.channels))
+}
+
+fn spectral_radius(m: &nalgebra::DMatrix<f64>) -> f64 {
+    m.complex_eigenvalues().iter().map(|z| z.norm()).fold(0.0, f64::max)
+}
+
+/// Certifies `problem` (docs §4): validate → build LMIs → Clarabel → check.
+pub fn certify(problem: &CertifyProblem, opts: &Options) -> Result<Certificate, CertifyError> {
+    let t0 = Instant::now();
+    problem.validate()?;
+    let sys = variant_system(problem, opts)?;
+    let neutral_radius = sys.modes.iter().map(|(_, c)| spectral_radius(c)).fold(0.0, f64::max);
+    let setup = Setup { sys: &sys, rates: &problem.rates, h: problem.h_d, rate: problem.r, variant: opts.variant };
+    let layout = setup.layout();
+    let size = (layout.n_scalars(), layout.lmis[0].dim);
+    let refuse = |why: String| Certificate {
+        verdict: Verdict::NotCertified(why),
+        variant: opts.variant,
+        h_d: problem.h_d,
+        r: problem.r,
+        gains: problem.gains,
+        margin: f64::NAN,
+        status: SolverStatus::NotRun,
+        iterations: 0,
+        solve_time: 0.0,
+        wall_time: t0.elapsed().as_secs_f64(),
+        check: None,
+        neutral_radius,
+        size,
+    };
+    if neutral_radius >= 1.0 {
+        return Ok(refuse(format!(
+            "neutral difference operator unstable: ρ(C_k) = γ·ρ(L1k) = {neutral_radius:.3} ≥ 1 (no delay-independent-of-γ stability; reduce γ)"
+        )));
+    }
+    if sys.is_neutral() && problem.r == DelayRate::Unbounded {
+        return Ok(refuse(
+            "neutral term γ·L1·Ė(t−τ) with unbounded delay rate: no delay-derivative-independent functional can bound Ė(t−τ) \
+             (the LMI block of Ė(t−τ) is ⪰ 0, docs §5); use γ = 0 or a rate bound r < 1"
+                .into(),
+        ));
+    }
+    let data = sdp::assemble(&layout);
+    let res = sdp::solve(&data, opts.max_iter)?;
+    let dec = Decision::from_x(&layout, &res.x);
+    let report = check::check(&setup, &layout, &dec, opts.lmi_tol, opts.pos_tol);
+    let verdict = if res.status != SolverStatus::Solved {
+        Verdict::NotCertified(format!("solver status {}", res.status))
+    } else if !(dec.t > 0.0) {
+        Verdict::NotCertified(format!("LMIs infeasible: best margin t* = {:.3e} ≤ 0", dec.t))
+    } else if !report.passed {
+        Verdict::NotCertified(format!("independent check failed: {}", report.failure.clone().unwrap_or_default()))
+    } else {
+        Verdict::Certified
+    };
+    Ok(Certificate {
+        verdict,
+        variant: opts.variant,
+        h_d: problem.h_d,
+        r: problem.r,
+        gains: problem.gains,
+        margin: dec.t,
+        status: res.status,
+        iterations: res.iterations,
+        solve_time: res.solve_time,
+        wall_time: t0.elapsed().as_secs_f64(),
+        check: Some(report),
+        neutral_radius,
+        size,
+    })
+}

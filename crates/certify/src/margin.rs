@@ -1,0 +1,145 @@
+//! Exact delay margin of eq. (28) for a fixed topology and a *constant* delay
+//! (docs §8): the soundness reference for the LMI.
+//!
+//! Characteristic equation `det(sI − A − (B + sC) e^{−sτ}) = 0`. On `s = jω`,
+//! with `A = [0 I; 0 0]`, `B = [0 0; −αH −βH]`, `C = [0 0; 0 −γL1]`,
+//! `H = L1 + L2`, the Schur complement of the upper-left block gives
+//! ```text
+//! det(jωI − A − (B + jωC)z) = (jω)^{2N} det(I − z M(ω)),
+//! M(ω) = (αH + jωβH − ω²γL1) / ω²,   z = e^{−jωτ}.
+//! ```
+//! So `jω` is a root for delay `τ` iff `M(ω)` has an eigenvalue `μ = e^{jωτ}`:
+//! `|μ| = 1` and `τ = arg(μ)/ω (mod 2π/ω)`. The margin is the smallest such `τ`
+//! over all crossing frequencies, provided the system is stable at `τ = 0`
+//! and the difference operator is stable (`ρ(γL1) < 1`). `s = 0` is never a
+//! root when `H` is nonsingular (spanning tree).  This needs no commutation
+//! of `L1` and `L2`: `M(ω)` is the full matrix.
+
+use nalgebra::{Complex, DMatrix};
+use serde::{Deserialize, Serialize};
+
+use crate::problem::{Gains, TopologyMode};
+use crate::system::{a_matrix, bc_matrices};
+
+/// Result of the frequency sweep.
+#[derive(Clone, Debug, Serialize, Deserialize, PartialEq)]
+pub struct DelayMargin {
+    /// Smallest destabilising constant delay, s (`0` if unstable at `τ = 0`,
+    /// `∞` if no crossing exists).
+    pub tau: f64,
+    /// Crossing frequency, rad/s (`NaN` when none).
+    pub omega: f64,
+    pub stable_at_zero: bool,
+}
+
+fn eigs_complex(m: DMatrix<Complex<f64>>) -> Vec<Complex<f64>> {
+    // Complex Schur form: T upper triangular, eigenvalues on its diagonal.
+    let (_, t) = m.schur().unpack();
+    t.diagonal().iter().copied().collect()
+}
+
+/// `M(ω)` of the module doc.
+pub fn m_omega(mode: &TopologyMode, g: Gains, w: f64) -> DMatrix<Complex<f64>> {
+    let h = &mode.l1 + &mode.l2;
+    let n = h.nrows();
+    DMatrix::from_fn(n, n, |i, j| {
+        Complex::new((g.alpha * h[(i, j)] - w * w * g.gamma * mode.l1[(i, j)]) / (w * w), g.beta * h[(i, j)] / w)
+    })
+}
+
+fn n_outside(mode: &TopologyMode, g: Gains, w: f64) -> usize {
+    eigs_complex(m_omega(mode, g, w)).iter().filter(|z| z.norm() > 1.0).count()
+}
+
+/// `τ = 0`: `(I − C)Ė = (A + B)E` must be Hurwitz.
+pub fn stable_at_zero(mode: &TopologyMode, g: Gains) -> bool {
+    let n = mode.l1.nrows();
+    let a = a_matrix(n, 1);
+    let (b, c) = bc_matrices(mode, g, 1);
+    let i = DMatrix::<f64>::identity(2 * n, 2 * n);
+    match (i - c).try_inverse() {
+        Some(inv) => (inv * (a + b)).complex_eigenvalues().iter().all(|z| z.re < 0.0),
+        None => false,
+    }
+}
+
+/// Exact constant-delay margin by a log-spaced frequency sweep with `grid`
+/// points and bisection of every change in the number of eigenvalues of `M(ω)`
+/// outside the unit circle. Two crossings inside one grid cell that cancel in
+/// the count would be missed; `grid = 4000` over 10 decades resolves the
+/// default topologies (docs §8).
+pub fn delay_margin(mode: &TopologyMode, g: Gains, grid: usize) -> DelayMargin {
+    let l1_rad = eigs_complex(mode.l1.map(|v| Complex::new(g.gamma * v, 0.0))).iter().map(|z| z.norm()).fold(0.0, f64::max);
+    if !stable_at_zero(mode, g) || l1_rad >= 1.0 {
+        return DelayMargin { tau: 0.0, omega: f64::NAN, stable_at_zero: false };
+    }
+    let h = &mode.l1 + &mode.l2;
+    let hn = h.norm().max(1e-12);
+    let ln = (g.gamma * mode.l1.norm()).min(0.999);
+    // Above w_hi, ‖M(ω)‖_F < 1 (no eigenvalue on the circle), below w_lo all are outside.
+    let slack = (1.0 - ln) / 2.0;
+    let w_hi = (2.0 * g.beta * hn / slack).max((2.0 * g.alpha * hn / slack).sqrt()).max(1.0) * 2.0;
+    let w_lo = 1e-6 * w_hi;
+    let lw: Vec<f64> = (0..grid).map(|i| w_lo.ln() + (w_hi / w_lo).ln() * i as f64 / (grid - 1) as f64).collect();
+    let counts: Vec<usize> = lw.iter().map(|&l| n_outside(mode, g, l.exp())).collect();
+    let mut best = DelayMargin { tau: f64::INFINITY, omega: f64::NAN, stable_at_zero: true };
+    for k in 1..grid {
+        if counts[k] == counts[k - 1] {
+            continue;
+        }
+        let (mut a, mut b) = (lw[k - 1], lw[k]);
+        let ca = counts[k - 1];
+        for _ in 0..60 {
+            let mid = 0.5 * (a + b);
+            if n_outside(mode, g, mid.exp()) == ca {
+                a = mid;
+            } else {
+                b = mid;
+            }
+        }
+        let w = (0.5 * (a + b)).exp();
+        let ev = eigs_complex(m_omega(mode, g, w));
+        let mu = ev.iter().min_by(|x, y| (x.norm() - 1.0).abs().total_cmp(&(y.norm() - 1.0).abs())).copied().unwrap();
+        let mut phase = mu.arg();
+        if phase < 0.0 {
+            phase += 2.0 * std::f64::consts::PI;
+        }
+        let tau = phase / w;
+        if tau < best.tau {
+            best = DelayMargin { tau, omega: w, stable_at_zero: true };
+        }
+    }
+    best
+}
+
+/// Closed form for one follower pinned with weight `c` (no neutral term):
+/// `ω⁴ = c²(α² + β²ω²)`, `τ* = atan2(βω, α)/ω`.
+pub fn scalar_margin(c: f64, g: Gains) -> f64 {
+    let b2 = c * c * g.beta * g.beta;
+    let w2 = 0.5 * (b2 + (b2 * b2 + 4.0 * c * c * g.alpha * g.alpha).sqrt());
+    let w = w2.sqrt();
+    (g.beta * w).atan2(g.alpha) / w
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::problem::mode_from_edges;
+
+    #[test]
+    fn scalar_case_matches_closed_form() {
+        let md = mode_from_edges(1, &[(0, 1)]);
+        for g in [Gains::PAPER, Gains { alpha: 1.0, beta: 1.0, gamma: 0.0 }, Gains { alpha: 0.2, beta: 2.0, gamma: 0.0 }] {
+            let m = delay_margin(&md, g, 2000);
+            let want = scalar_margin(1.0, g);
+            assert!((m.tau - want).abs() < 1e-6 * want.max(1.0), "{g:?}: {} vs {want}", m.tau);
+        }
+    }
+
+    #[test]
+    fn unstable_without_leader_path() {
+        // α = 0: s = 0 is a root; the τ = 0 system is not Hurwitz.
+        let md = mode_from_edges(1, &[(0, 1)]);
+        assert!(!stable_at_zero(&md, Gains { alpha: 0.0, beta: 1.0, gamma: 0.0 }));
+    }
+}

@@ -1,0 +1,309 @@
+//! Plain inputs of the certificate and their validation (docs/certification.md §2).
+//!
+//! Nothing here knows the formation library: a problem is a list of topology
+//! modes (follower Laplacian `L1k`, leader pinning `L2k`), the Markov generator
+//! `Λ`, the PD+acceleration gains of eq. (27) and the delay bounds.
+
+use nalgebra::DMatrix;
+use serde::{Deserialize, Serialize};
+
+use crate::CertifyError;
+
+/// Matrices in JSON as a list of rows (`[[1, 0], [0, 1]]`).
+pub mod rows {
+    use nalgebra::DMatrix;
+    use serde::{de::Error, Deserialize, Deserializer, Serialize, Serializer};
+
+    pub fn serialize<S: Serializer>(m: &DMatrix<f64>, s: S) -> Result<S::Ok, S::Error> {
+        let v: Vec<Vec<f64>> = m.row_iter().map(|r| r.iter().copied().collect()).collect();
+        v.serialize(s)
+    }
+
+    pub fn deserialize<'de, D: Deserializer<'de>>(d: D) -> Result<DMatrix<f64>, D::Error> {
+        let v: Vec<Vec<f64>> = Vec::deserialize(d)?;
+        let nr = v.len();
+        let nc = v.first().map_or(0, |r| r.len());
+        if v.iter().any(|r| r.len() != nc) {
+            return Err(D::Error::custom("matrix rows have different lengths"));
+        }
+        Ok(DMatrix::from_fn(nr, nc, |i, j| v[i][j]))
+    }
+}
+
+/// One communication topology `G_k` of the switching set.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct TopologyMode {
+    /// Follower Laplacian `L1k` (N×N): `l1[i][i] = Σ_j a_ij`, `l1[i][j] = −a_ij`,
+    /// where `a_ij > 0` means follower `i` receives from follower `j`.
+    #[serde(with = "rows")]
+    pub l1: DMatrix<f64>,
+    /// Leader pinning `L2k = diag(c_i0)` (N×N): `c_i0 > 0` means follower `i`
+    /// receives from the leader.
+    #[serde(with = "rows")]
+    pub l2: DMatrix<f64>,
+}
+
+/// Gains of the control law eq. (27): position `α`, velocity `β`, acceleration `γ`.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Gains {
+    pub alpha: f64,
+    pub beta: f64,
+    pub gamma: f64,
+}
+
+impl Gains {
+    /// The gains of the paper's simulation (§4).
+    pub const PAPER: Gains = Gains { alpha: 0.0273, beta: 0.8375, gamma: 0.0848 };
+}
+
+/// What is known about the delay derivative `τ̇(t)`.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum DelayRate {
+    /// `τ̇(t) ≤ r` with `0 ≤ r < 1` (the paper's assumption).
+    Bounded(f64),
+    /// No bound on `τ̇` (e.g. a sampled channel: sawtooth delay of slope 1).
+    /// Uses a derivative-independent functional; see docs §5 for why the
+    /// neutral term `γ L1 Ė(t−τ)` can then not be certified.
+    Unbounded,
+}
+
+/// The certification problem (eq. (28) with the Markov chain of Lemma 1).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct CertifyProblem {
+    pub modes: Vec<TopologyMode>,
+    /// Markov generator `Λ` (n×n, off-diagonal `λ_kj ≥ 0`, rows sum to 0), in 1/s.
+    #[serde(with = "rows")]
+    pub rates: DMatrix<f64>,
+    pub gains: Gains,
+    /// Delay upper bound `h_d` in s: `0 ≤ τ(t) ≤ h_d`.
+    pub h_d: f64,
+    pub r: DelayRate,
+}
+
+/// Which Lyapunov–Krasovskii condition to test (docs §4).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize, Default)]
+#[serde(rename_all = "snake_case")]
+pub enum Variant {
+    /// Mode-dependent `P_k` with the generator term `Σ_j λ_kj P_j` (Markov jump).
+    #[default]
+    Markov,
+    /// One common `P` for all modes: stability under arbitrary switching.
+    Common,
+    /// Fixed topology: the union graph of all modes, held forever.
+    FixedUnion,
+    /// Fixed topology: mode `k` (0-based) held forever.
+    FixedMode(usize),
+}
+
+/// Tolerances of the solve and of the independent check.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Options {
+    pub variant: Variant,
+    /// Number of decoupled output channels the error system is lifted to
+    /// (`⊗ I_channels`); 1 is exact (docs §3), larger values only for tests.
+    pub channels: usize,
+    /// The check requires `λ_max(Φ_k) ≤ −lmi_tol · scale`.
+    pub lmi_tol: f64,
+    /// The check requires `λ_min(P_k) ≥ pos_tol · scale` and the other
+    /// positive-semidefinite blocks `≥ pos_tol · scale`.
+    pub pos_tol: f64,
+    /// Clarabel iteration limit.
+    pub max_iter: u32,
+}
+
+impl Default for Options {
+    fn default() -> Self {
+        Options { variant: Variant::Markov, channels: 1, lmi_tol: 1e-7, pos_tol: 1e-9, max_iter: 200 }
+    }
+}
+
+/// Graph union: entrywise maximum of adjacency weights of all modes.
+pub fn union_mode(modes: &[TopologyMode]) -> TopologyMode {
+    let n = modes[0].l1.nrows();
+    let mut adj = DMatrix::<f64>::zeros(n, n);
+    let mut pin = DMatrix::<f64>::zeros(n, n);
+    for m in modes {
+        for i in 0..n {
+            pin[(i, i)] = pin[(i, i)].max(m.l2[(i, i)]);
+            for j in 0..n {
+                if i != j {
+                    adj[(i, j)] = adj[(i, j)].max(-m.l1[(i, j)]);
+                }
+            }
+        }
+    }
+    laplacian_from_adjacency(&adj, &pin)
+}
+
+/// `L1 = D − A` and `L2 = diag(c)` from a follower adjacency (`adj[(i,j)] = a_ij`,
+/// receiver `i`, sender `j`) and a diagonal pinning matrix.
+pub fn laplacian_from_adjacency(adj: &DMatrix<f64>, pin: &DMatrix<f64>) -> TopologyMode {
+    let n = adj.nrows();
+    let mut l1 = -adj.clone();
+    for i in 0..n {
+        l1[(i, i)] = 0.0;
+        let deg: f64 = (0..n).filter(|&j| j != i).map(|j| adj[(i, j)]).sum();
+        l1[(i, i)] = deg;
+    }
+    let l2 = DMatrix::from_diagonal(&pin.diagonal());
+    TopologyMode { l1, l2 }
+}
+
+/// Mode from an edge list `(sender, receiver)` over nodes `0..=n_followers`,
+/// node 0 the leader, weight 1 (the convention of the issue).
+pub fn mode_from_edges(n_followers: usize, edges: &[(usize, usize)]) -> TopologyMode {
+    let mut adj = DMatrix::<f64>::zeros(n_followers, n_followers);
+    let mut pin = DMatrix::<f64>::zeros(n_followers, n_followers);
+    for &(s, r) in edges {
+        assert!(r >= 1 && r <= n_followers && s <= n_followers && s != r, "bad edge {s}->{r}");
+        if s == 0 {
+            pin[(r - 1, r - 1)] = 1.0;
+        } else {
+            adj[(r - 1, s - 1)] = 1.0;
+        }
+    }
+    laplacian_from_adjacency(&adj, &pin)
+}
+
+/// Uniform generator: rate `q` between any two of `n` modes (diagonal `−(n−1)q`).
+pub fn uniform_rates(n: usize, q: f64) -> DMatrix<f64> {
+    DMatrix::from_fn(n, n, |i, j| if i == j { -(n as f64 - 1.0) * q } else { q })
+}
+
+/// The issue's default sets (leader 0, followers 1..4).
+pub mod sets {
+    use super::*;
+    /// Set A ("TDMA"): G1={0→1}, G2={1→2}, G3={0→4}, G4={4→3}. No single mode
+    /// has a spanning tree; the union {0→1,1→2,0→4,4→3} does.
+    pub fn tdma() -> Vec<TopologyMode> {
+        [&[(0, 1)][..], &[(1, 2)], &[(0, 4)], &[(4, 3)]].iter().map(|e| mode_from_edges(4, e)).collect()
+    }
+    /// Set B: G1={0→1,1→2}, G2={2→3,3→4}, G3={0→4,4→3}, G4={3→2,2→1}.
+    pub fn pairs() -> Vec<TopologyMode> {
+        [&[(0, 1), (1, 2)][..], &[(2, 3), (3, 4)], &[(0, 4), (4, 3)], &[(3, 2), (2, 1)]]
+            .iter()
+            .map(|e| mode_from_edges(4, e))
+            .collect()
+    }
+    /// The paper's setting on a given set: Λ with 0.5 /s between modes,
+    /// paper gains, `h_d = 0.8`, `τ̇ ≤ 0.8`.
+    pub fn paper_problem(modes: Vec<TopologyMode>) -> CertifyProblem {
+        let n = modes.len();
+        CertifyProblem { modes, rates: uniform_rates(n, 0.5), gains: Gains::PAPER, h_d: 0.8, r: DelayRate::Bounded(0.8) }
+    }
+}
+
+fn finite_matrix(m: &DMatrix<f64>) -> bool {
+    m.iter().all(|v| v.is_finite())
+}
+
+/// `true` iff every follower is reachable from the leader in the given mode
+/// (the directed graph has a spanning tree rooted at the leader).
+pub fn has_spanning_tree(mode: &TopologyMode) -> bool {
+    let n = mode.l1.nrows();
+    let mut reached: Vec<bool> = (0..n).map(|i| mode.l2[(i, i)] > 0.0).collect();
+    loop {
+        let mut grew = false;
+        for i in 0..n {
+            if !reached[i] && (0..n).any(|j| j != i && reached[j] && mode.l1[(i, j)] < 0.0) {
+                reached[i] = true;
+                grew = true;
+            }
+        }
+        if !grew {
+            break;
+        }
+    }
+    reached.iter().all(|&r| r)
+}
+
+impl CertifyProblem {
+    /// Number of followers `N`.
+    pub fn followers(&self) -> usize {
+        self.modes.first().map_or(0, |m| m.l1.nrows())
+    }
+
+    /// Checks every input once; each failure is one line naming the fix.
+    pub fn validate(&self) -> Result<(), CertifyError> {
+        if self.modes.is_empty() {
+            return Err(CertifyError::NoModes);
+        }
+        let n = self.followers();
+        if n == 0 {
+            return Err(CertifyError::Dimension { what: "mode 0 l1".into(), expected: 1, got: 0 });
+        }
+        for (k, m) in self.modes.iter().enumerate() {
+            for (name, mat) in [("l1", &m.l1), ("l2", &m.l2)] {
+                if mat.nrows() != n || mat.ncols() != n {
+                    return Err(CertifyError::Dimension {
+                        what: format!("mode {k} {name}"),
+                        expected: n,
+                        got: if mat.nrows() != n { mat.nrows() } else { mat.ncols() },
+                    });
+                }
+                if !finite_matrix(mat) {
+                    return Err(CertifyError::NotFinite(format!("mode {k} {name}")));
+                }
+            }
+            let scale = m.l1.amax().max(1.0);
+            for i in 0..n {
+                for j in 0..n {
+                    if i != j && m.l1[(i, j)] > 0.0 {
+                        return Err(CertifyError::NotLaplacian { mode: k, row: i, why: "positive off-diagonal" });
+                    }
+                    if i != j && m.l2[(i, j)] != 0.0 {
+                        return Err(CertifyError::PinningNotDiagonal { mode: k });
+                    }
+                }
+                if m.l1.row(i).sum().abs() > 1e-9 * scale {
+                    return Err(CertifyError::NotLaplacian { mode: k, row: i, why: "row does not sum to 0" });
+                }
+                if m.l2[(i, i)] < 0.0 {
+                    return Err(CertifyError::NegativePinning { mode: k, follower: i });
+                }
+            }
+        }
+        let nm = self.modes.len();
+        if self.rates.nrows() != nm || self.rates.ncols() != nm {
+            return Err(CertifyError::Dimension {
+                what: "rates Λ".into(),
+                expected: nm,
+                got: if self.rates.nrows() != nm { self.rates.nrows() } else { self.rates.ncols() },
+            });
+        }
+        if !finite_matrix(&self.rates) {
+            return Err(CertifyError::NotFinite("rates Λ".into()));
+        }
+        let scale = self.rates.amax().max(1.0);
+        for k in 0..nm {
+            for j in 0..nm {
+                if k != j && self.rates[(k, j)] < 0.0 {
+                    return Err(CertifyError::NegativeRate { from: k, to: j, value: self.rates[(k, j)] });
+                }
+            }
+            let s = self.rates.row(k).sum();
+            if s.abs() > 1e-9 * scale {
+                return Err(CertifyError::RatesRowSum { row: k, sum: s });
+            }
+        }
+        let g = self.gains;
+        for (name, v) in [("alpha", g.alpha), ("beta", g.beta), ("gamma", g.gamma)] {
+            if !v.is_finite() || v < 0.0 {
+                return Err(CertifyError::BadGain { name, value: v });
+            }
+        }
+        if !(self.h_d.is_finite() && self.h_d > 0.0) {
+            return Err(CertifyError::BadDelayBound(self.h_d));
+        }
+        if let DelayRate::Bounded(r) = self.r {
+            if !(r.is_finite() && (0.0..1.0).contains(&r)) {
+                return Err(CertifyError::BadDelayRate(r));
+            }
+        }
+        if !has_spanning_tree(&union_mode(&self.modes)) {
+            return Err(CertifyError::NoSpanningTree);
+        }
+        Ok(())
+    }
+}

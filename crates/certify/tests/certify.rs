@@ -1,0 +1,197 @@
+//! Integration tests of the certificate (index):
+//! - closed form: one pinned follower, LMI delay bound vs exact margin;
+//! - soundness: certified h_d of fixed topologies never exceeds the exact margin;
+//! - ⊗ I_2 lifting gives the same verdict (and margin / 2);
+//! - the independent check rejects perturbed solutions; unfinished solves are
+//!   never certified;
+//! - the unbounded-rate neutral case is refused with a reason;
+//! - bad inputs give one-line errors;
+//! - the CLI exit codes (0 certified, 1 not, 2 bad input).
+#![allow(confusable_idents, mixed_script_confusables)]
+
+use certify::functional::{Decision, Setup};
+use certify::margin::{delay_margin, scalar_margin};
+use certify::problem::{mode_from_edges, sets, union_mode, uniform_rates};
+use certify::sweep::max_delay;
+use certify::*;
+use nalgebra::DMatrix;
+
+fn fixed(mode: TopologyMode, g: Gains, h: f64, r: DelayRate) -> CertifyProblem {
+    CertifyProblem { modes: vec![mode], rates: DMatrix::zeros(1, 1), gains: g, h_d: h, r }
+}
+
+fn opts(v: Variant) -> Options {
+    Options { variant: v, ..Options::default() }
+}
+
+#[test]
+fn single_pinned_follower_below_exact_margin() {
+    let md = mode_from_edges(1, &[(0, 1)]);
+    let g = Gains { alpha: 0.5, beta: 1.0, gamma: 0.0 };
+    let exact = scalar_margin(1.0, g);
+    assert!((delay_margin(&md, g, 2000).tau - exact).abs() < 1e-6);
+    let p = fixed(md, g, 0.1, DelayRate::Bounded(0.0));
+    let m = max_delay(&p, &opts(Variant::FixedMode(0)), 0.02, 10.0, 2).unwrap();
+    let h = m.h_d.expect("small delays are certified");
+    assert!(h < exact, "certified {h} ≥ exact {exact}");
+    assert!(h > 0.5 * exact, "certified {h} far below exact {exact}: conservatism regression");
+}
+
+#[test]
+fn certified_delay_never_exceeds_exact_margin() {
+    let cases = vec![
+        (union_mode(&sets::tdma()), Gains::PAPER),
+        (union_mode(&sets::pairs()), Gains::PAPER),
+        // L1 and L2 do not commute here (1→2, 2→1 loop and a pinned node).
+        (mode_from_edges(2, &[(0, 1), (1, 2), (2, 1)]), Gains { alpha: 0.3, beta: 0.9, gamma: 0.2 }),
+    ];
+    for (md, g) in cases {
+        let exact = delay_margin(&md, g, 4000).tau;
+        for r in [DelayRate::Bounded(0.0), DelayRate::Bounded(0.8)] {
+            let p = fixed(md.clone(), g, 0.1, r);
+            let m = max_delay(&p, &opts(Variant::FixedMode(0)), 0.05, 20.0, 2).unwrap();
+            if let Some(h) = m.h_d {
+                assert!(h <= exact, "{r:?}: certified {h} > exact margin {exact}");
+            }
+        }
+    }
+}
+
+#[test]
+fn kron_lifting_keeps_the_verdict() {
+    let md = mode_from_edges(2, &[(0, 1), (1, 2)]);
+    let g = Gains { alpha: 0.2, beta: 0.8, gamma: 0.1 };
+    for h in [0.5, 6.0] {
+        let p = fixed(md.clone(), g, h, DelayRate::Bounded(0.5));
+        let c1 = certify(&p, &Options { channels: 1, ..opts(Variant::FixedMode(0)) }).unwrap();
+        let c2 = certify(&p, &Options { channels: 2, ..opts(Variant::FixedMode(0)) }).unwrap();
+        assert_eq!(c1.is_certified(), c2.is_certified(), "h = {h}");
+        // Trace normalisation: the lifted optimum is the 1-channel one divided by 2.
+        assert!((c1.margin - 2.0 * c2.margin).abs() <= 1e-5 * c1.margin.abs().max(1e-6), "{} vs {}", c1.margin, c2.margin);
+    }
+}
+
+#[test]
+fn check_rejects_perturbed_solution() {
+    let p = fixed(mode_from_edges(2, &[(0, 1), (1, 2)]), Gains { alpha: 0.2, beta: 0.8, gamma: 0.1 }, 0.5, DelayRate::Bounded(0.5));
+    let o = opts(Variant::FixedMode(0));
+    let sys = variant_system(&p, &o).unwrap();
+    let setup = Setup { sys: &sys, rates: &p.rates, h: p.h_d, rate: p.r, variant: o.variant };
+    let layout = setup.layout();
+    let res = sdp::solve(&sdp::assemble(&layout), 200).unwrap();
+    let good = Decision::from_x(&layout, &res.x);
+    assert!(check::check(&setup, &layout, &good, 1e-7, 1e-9).passed);
+    // 1. P → −P: λ_min(P) < 0.
+    let mut bad = good.clone();
+    bad.mats[layout.p[0]] *= -1.0;
+    let rep = check::check(&setup, &layout, &bad, 1e-7, 1e-9);
+    assert!(!rep.passed && rep.failure.unwrap().contains('P'));
+    // 2. Q2 → Q2 + μI with μ ≫ ‖Φ‖: Φ's (1,1) block becomes indefinite.
+    let mut bad = good.clone();
+    let n = sys.dim();
+    bad.mats[layout.q2] += DMatrix::<f64>::identity(n, n) * 10.0;
+    let rep = check::check(&setup, &layout, &bad, 1e-7, 1e-9);
+    assert!(!rep.passed && rep.max_eig_phi > 0.0);
+}
+
+#[test]
+fn unfinished_solve_is_never_certified() {
+    let p = fixed(mode_from_edges(1, &[(0, 1)]), Gains { alpha: 0.5, beta: 1.0, gamma: 0.0 }, 0.5, DelayRate::Bounded(0.0));
+    let c = certify(&p, &Options { max_iter: 2, ..opts(Variant::FixedMode(0)) }).unwrap();
+    assert_eq!(c.status, SolverStatus::MaxIterations);
+    assert!(!c.is_certified());
+    let c = certify(&p, &opts(Variant::FixedMode(0))).unwrap();
+    assert!(c.is_certified(), "{:?}", c.verdict);
+}
+
+#[test]
+fn unbounded_rate_refuses_neutral_term_but_certifies_pd_part() {
+    let md = mode_from_edges(2, &[(0, 1), (1, 2)]);
+    let mut p = fixed(md, Gains { alpha: 0.2, beta: 0.8, gamma: 0.1 }, 0.5, DelayRate::Unbounded);
+    let c = certify(&p, &opts(Variant::FixedMode(0))).unwrap();
+    assert_eq!(c.status, SolverStatus::NotRun);
+    assert!(matches!(&c.verdict, Verdict::NotCertified(why) if why.contains("unbounded")));
+    p.gains.gamma = 0.0;
+    let c = certify(&p, &opts(Variant::FixedMode(0))).unwrap();
+    assert!(c.is_certified(), "{:?}", c.verdict);
+}
+
+#[test]
+fn common_p_is_infeasible_when_a_mode_has_no_spanning_tree() {
+    // Each TDMA mode leaves followers uncontrolled: no common functional exists (docs §4.5).
+    let c = certify(&sets::paper_problem(sets::tdma()), &opts(Variant::Common)).unwrap();
+    assert!(!c.is_certified());
+    assert!(c.margin <= 0.0);
+}
+
+#[test]
+fn bad_inputs_are_one_line_errors() {
+    let good = sets::paper_problem(sets::tdma());
+    assert!(good.validate().is_ok());
+    let err = |f: &dyn Fn(&mut CertifyProblem)| {
+        let mut p = good.clone();
+        f(&mut p);
+        let e = certify(&p, &Options::default()).unwrap_err();
+        let msg = e.to_string();
+        assert!(!msg.contains('\n'), "multi-line: {msg}");
+        e
+    };
+    assert_eq!(err(&|p| p.modes = vec![mode_from_edges(4, &[(0, 1), (1, 2)]); 4]), CertifyError::NoSpanningTree);
+    assert_eq!(err(&|p| p.r = DelayRate::Bounded(1.0)), CertifyError::BadDelayRate(1.0));
+    assert!(matches!(err(&|p| p.r = DelayRate::Bounded(f64::NAN)), CertifyError::BadDelayRate(_)));
+    assert_eq!(err(&|p| p.h_d = 0.0), CertifyError::BadDelayBound(0.0));
+    assert_eq!(err(&|p| p.h_d = -1.0), CertifyError::BadDelayBound(-1.0));
+    assert!(matches!(err(&|p| p.gains.alpha = f64::NAN), CertifyError::BadGain { name: "alpha", .. }));
+    assert!(matches!(err(&|p| p.gains.gamma = -0.1), CertifyError::BadGain { name: "gamma", .. }));
+    assert!(matches!(err(&|p| p.rates[(0, 0)] = -1.0), CertifyError::RatesRowSum { row: 0, .. }));
+    assert!(matches!(
+        err(&|p| {
+            p.rates[(0, 1)] = -0.5;
+            p.rates[(0, 0)] = -0.5;
+        }),
+        CertifyError::NegativeRate { from: 0, to: 1, .. }
+    ));
+    assert!(matches!(err(&|p| p.rates = uniform_rates(3, 0.5)), CertifyError::Dimension { .. }));
+    assert!(matches!(err(&|p| p.modes[1].l1[(0, 1)] = 1.0), CertifyError::NotLaplacian { mode: 1, .. }));
+    assert!(matches!(err(&|p| p.modes[0].l2[(0, 0)] = -1.0), CertifyError::NegativePinning { .. }));
+    assert_eq!(err(&|p| p.modes.clear()), CertifyError::NoModes);
+    let e = certify(&good, &opts(Variant::FixedMode(7))).unwrap_err();
+    assert_eq!(e, CertifyError::NoSuchMode(7));
+}
+
+#[test]
+fn problem_json_round_trip() {
+    let p = sets::paper_problem(sets::pairs());
+    let s = serde_json::to_string(&p).unwrap();
+    assert!(s.contains("\"l1\":[[1.0,0.0,0.0,0.0]"), "{s}");
+    let q: CertifyProblem = serde_json::from_str(&s).unwrap();
+    assert_eq!(p, q);
+}
+
+mod cli {
+    use std::process::Command;
+
+    fn tool(args: &[&str]) -> (i32, String) {
+        let out = Command::new(env!("CARGO_BIN_EXE_lmi-tool")).args(args).output().unwrap();
+        (out.status.code().unwrap_or(-1), String::from_utf8_lossy(&out.stdout).to_string() + &String::from_utf8_lossy(&out.stderr))
+    }
+
+    #[test]
+    fn exit_codes() {
+        let (c, out) = tool(&["certify", "--set", "pairs", "--variant", "fixed-union", "--json"]);
+        assert_eq!(c, 0, "{out}");
+        assert!(out.contains("\"verdict\": \"certified\""), "{out}");
+        let (c, out) = tool(&["certify", "--set", "tdma", "--variant", "common"]);
+        assert_eq!(c, 1, "{out}");
+        assert!(out.contains("NOT CERTIFIED"));
+        let (c, out) = tool(&["certify", "--r", "1.2"]);
+        assert_eq!(c, 2, "{out}");
+        assert_eq!(out.trim().lines().count(), 1, "{out}");
+        let (c, _) = tool(&["certify", "--alpha", "nan"]);
+        assert_eq!(c, 2);
+        let (c, _) = tool(&["certify", "--variant", "sideways"]);
+        assert_eq!(c, 2);
+        let (c, _) = tool(&["frobnicate"]);
+        assert_eq!(c, 2);
+    }
+}

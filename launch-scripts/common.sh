@@ -1,0 +1,21 @@
+# Shared settings of the launch scripts (sourced, not run).
+# BIN_DIR: folder of the built nodes (default target/release of the repository); the
+# scripts never build anything themselves.
+HERE=$(cd "$(dirname "${BASH_SOURCE[0]}")" && pwd)
+ROOT=$(cd "$HERE/.." && pwd)
+BIN_DIR=${BIN_DIR:-$ROOT/target/release}
+SCENARIO=${SCENARIO:-$ROOT/scenarios/paper.toml}
+export ROS_DISTRO=kilted
+export ROS_DOMAIN_ID=${ROS_DOMAIN_ID:-0}
+
+need_bin() {
+    if [[ ! -x "$BIN_DIR/$1" ]]; then
+        echo "error: $BIN_DIR/$1 not found; build it with 'cargo build --release -p formation-nodes' or point BIN_DIR at the binaries" >&2
+        exit 2
+    fi
+}
+
+# Number of followers N in a scenario file (vehicles are 0..=N).
+followers_of() {
+    grep -c '^\[\[followers\]\]' "$1"
+}

@@ -1,0 +1,363 @@
+//! `auv-node`: one vehicle of the formation, in its own process and namespace /auvN.
+//! It integrates its own vehicle with `formation::sim::Agent` and hears the others only
+//! through the acoustic channel: it takes step n when the channel's delivery list for n
+//! (its "go") arrives, and answers with its packet n. Followers first wait for certified
+//! gains from the lmi-tool node (docs/distributed.md).
+
+use anyhow::{Context as _, Result};
+use clap::{Parser, ValueEnum};
+use formation::control::{ControllerKind, Gains};
+use formation::record::ChannelState;
+use formation::sim::{Agent, StepRecord};
+use formation::topology::ActiveTopology;
+use formation_nodes::lockstep::{decide, Go};
+use formation_nodes::msg::{self, DeliveryList};
+use formation_nodes::ros::{self, log, RosNode, Waiter};
+use formation_nodes::{convert, exit, names, percentile};
+use ros2_client::ParameterValue;
+use std::path::PathBuf;
+use std::process::ExitCode;
+use std::sync::Arc;
+use std::time::{Duration, Instant};
+
+#[derive(Clone, Copy, Debug, PartialEq, Eq, ValueEnum)]
+enum Role {
+    Leader,
+    Follower,
+}
+
+#[derive(Clone, Copy, Debug, PartialEq, Eq, ValueEnum)]
+enum Controller {
+    Pd,
+    Baseline,
+}
+
+/// One AUV of a distributed formation run.
+#[derive(Parser, Debug)]
+#[command(name = "auv-node", version)]
+struct Args {
+    /// leader (id 0) or follower (id 1..N).
+    #[arg(long, value_enum)]
+    role: Role,
+    /// Vehicle id.
+    #[arg(long)]
+    id: usize,
+    /// Scenario file (TOML), the same every node of the formation reads.
+    #[arg(long)]
+    scenario: PathBuf,
+    /// Follower law (default: the first of the scenario's run.controllers).
+    #[arg(long, value_enum)]
+    controller: Option<Controller>,
+    /// DDS domain (default: ROS_DOMAIN_ID, else 0).
+    #[arg(long)]
+    domain: Option<u16>,
+    /// Folder for auvN.csv (created if missing).
+    #[arg(long)]
+    run_dir: Option<PathBuf>,
+    /// Move without certified gains (uses the scenario's gains; logged loudly).
+    #[arg(long)]
+    allow_uncertified: bool,
+    /// Seconds to wait for the channel (and for the gains) before giving up. Waits for
+    /// the channel's next "go" last 1.5 × this + 1 s, so that when another vehicle is
+    /// missing the channel, which names it, reports first.
+    #[arg(long, default_value_t = 30.0)]
+    timeout: f64,
+    /// Publish odometry, wrench and actuator state every this many steps (1 = every step).
+    #[arg(long, default_value_t = 1)]
+    telemetry_every: u64,
+}
+
+fn main() -> ExitCode {
+    let args = Args::parse();
+    let me = names::vehicle_node(args.id);
+    match run(args) {
+        Ok(code) => ExitCode::from(code),
+        Err(e) => {
+            log(&me, &format!("error: {e:#}"));
+            ExitCode::from(exit::FAILURE)
+        }
+    }
+}
+
+/// Where the time of a step goes (µs per step).
+#[derive(Default)]
+struct Timing {
+    step: Vec<u32>,
+    tx: Vec<u32>,
+    telemetry: Vec<u32>,
+    cycle: Vec<u32>,
+}
+
+fn run(args: Args) -> Result<u8> {
+    let me = names::vehicle_node(args.id);
+    let mut scenario = match formation_nodes::load_scenario(&args.scenario) {
+        Ok(s) => s,
+        Err(e) => {
+            log(&me, &format!("{e}"));
+            return Ok(exit::BAD_INPUT);
+        }
+    };
+    let id = args.id;
+    if id >= scenario.vehicles() {
+        log(&me, &format!("--id {id} is not in the scenario: it has vehicles 0 (leader) to {}", scenario.followers()));
+        return Ok(exit::BAD_INPUT);
+    }
+    if (args.role == Role::Leader) != (id == 0) {
+        log(&me, "the leader is vehicle 0 and every other id a follower: use --role leader --id 0 or --role follower --id 1..N");
+        return Ok(exit::BAD_INPUT);
+    }
+    if !(args.timeout > 0.0) || args.telemetry_every == 0 {
+        log(&me, "--timeout must be > 0 and --telemetry-every ≥ 1");
+        return Ok(exit::BAD_INPUT);
+    }
+    let kind = match args.controller {
+        Some(Controller::Pd) => ControllerKind::Pd,
+        Some(Controller::Baseline) => ControllerKind::Baseline,
+        None => scenario.run.controllers[0],
+    };
+    let domain = ros::domain_id(args.domain)?;
+    let period = scenario.run.control_period;
+    let steps = scenario.run.steps();
+    let role = if id == 0 { "leader" } else { "follower" };
+
+    let mut node = RosNode::new(
+        domain,
+        &names::vehicle_namespace(id),
+        names::VEHICLE_NODE,
+        &[
+            ("id", ParameterValue::Integer(id as i64)),
+            ("role", ParameterValue::String(role.into())),
+            ("controller", ParameterValue::String(kind.name().into())),
+            ("scenario", ParameterValue::String(args.scenario.display().to_string())),
+            // α, β, γ in use; empty until a follower holds its gains (the leader uses none).
+            ("gains", ParameterValue::DoubleArray(Vec::new())),
+            ("gains_certified", ParameterValue::Boolean(false)),
+        ],
+    )?;
+    let mut waiter = Waiter::new()?;
+    let mut rx = node.subscription::<DeliveryList>(&names::rx(id), ros::lockstep_qos())?;
+    waiter.register(&mut rx, 0)?;
+    let tx = node.publisher::<msg::AcousticPacket>(&names::tx(id), ros::lockstep_qos())?;
+    let odometry = node.publisher::<msg::Odometry>(&names::odometry(id), ros::telemetry_qos())?;
+    let wrench = node.publisher::<msg::WrenchStamped>(&names::wrench(id), ros::telemetry_qos())?;
+    let actuators = node.publisher::<msg::ActuatorState>(&names::actuators(id), ros::telemetry_qos())?;
+    log(&me, &format!("domain {domain}, {role}, controller {}, scenario {:?} ({steps} steps)", kind.name(), scenario.name));
+
+    // Followers move only with certified gains.
+    if id != 0 {
+        match obtain_gains(&mut node, &scenario, &args, &me)? {
+            Ok(g) => {
+                if g != scenario.gains {
+                    log(&me, &format!("using the certified gains {g:?}, not the scenario's {:?}", scenario.gains));
+                }
+                scenario.gains = g;
+            }
+            Err(code) => return Ok(code),
+        }
+    }
+    let scenario = Arc::new(scenario);
+    let mut agent = Agent::new(scenario.clone(), id, kind).context("vehicle id checked above")?;
+    let actuator_model = agent.vehicle().clone();
+
+    let record_every = scenario.run.record_every;
+    let mut records: Vec<StepRecord> = Vec::new();
+    let mut channel_states: Vec<ChannelState> = Vec::new();
+    let mut timing = Timing::default();
+    let mut next = 0u64;
+    let mut last_packet: Option<msg::AcousticPacket> = None;
+    let mut resent_at: Option<Instant> = None;
+    let silence = Duration::from_secs_f64(args.timeout * 1.5 + 1.0);
+    let mut heard_at = Instant::now();
+    let mut cycle_start = Instant::now();
+    let mut run_start = Instant::now();
+    log(&me, "waiting for the channel's go for step 0");
+
+    loop {
+        let mut took = false;
+        loop {
+            let m = match rx.take() {
+                Ok(Some((m, _))) => m,
+                Ok(None) => break,
+                Err(e) => {
+                    log(&me, &format!("read error on {}: {e:?}", names::rx(id)));
+                    break;
+                }
+            };
+            took = true;
+            match decide(id, next, steps, &m) {
+                Go::Step(n) => {
+                    heard_at = Instant::now();
+                    if n == 0 {
+                        run_start = heard_at;
+                    }
+                    let deliveries: Vec<_> = m.deliveries.iter().map(|d| convert::delivery_from_msg(id, d)).collect();
+                    let t0 = Instant::now();
+                    let (packet, record) = agent.step(n, &deliveries);
+                    let t1 = Instant::now();
+                    let pm = convert::packet_to_msg(&packet, period);
+                    ros::publish(&tx, pm.clone());
+                    let t2 = Instant::now();
+                    last_packet = Some(pm);
+                    resent_at = Some(t2);
+                    if n % args.telemetry_every == 0 {
+                        ros::publish(&odometry, convert::odometry(id, &record));
+                        let tau = actuator_model.actuator_force(&record.nu, &record.actuators);
+                        ros::publish(&wrench, convert::wrench(id, &record, &tau));
+                        ros::publish(&actuators, convert::actuator_state(id, &record));
+                    }
+                    let t3 = Instant::now();
+                    if args.run_dir.is_some() && n % record_every == 0 {
+                        records.push(record);
+                        channel_states.push(ChannelState { active: active_from_number(m.topology), delay: m.delay });
+                    }
+                    timing.step.push(t1.duration_since(t0).as_micros() as u32);
+                    timing.tx.push(t2.duration_since(t1).as_micros() as u32);
+                    timing.telemetry.push(t3.duration_since(t2).as_micros() as u32);
+                    if n > 0 {
+                        timing.cycle.push(t0.duration_since(cycle_start).as_micros() as u32);
+                    }
+                    cycle_start = t0;
+                    next = n + 1;
+                }
+                Go::Resend(_) => {
+                    heard_at = Instant::now();
+                    // Repeats queued while this vehicle was busy (e.g. waiting for its
+                    // gains) are answered once, not once each.
+                    if let Some(p) = &last_packet {
+                        if resent_at.map_or(true, |t: Instant| t.elapsed() >= Duration::from_millis(20)) {
+                            ros::publish(&tx, p.clone());
+                            resent_at = Some(Instant::now());
+                        }
+                    }
+                }
+                Go::End => {
+                    let wall = run_start.elapsed().as_secs_f64();
+                    if let Some(dir) = &args.run_dir {
+                        write_csv(dir, id, &records, &channel_states)?;
+                    }
+                    report(&me, steps, wall, &mut timing);
+                    return Ok(0);
+                }
+                Go::Abort(reason) => {
+                    log(&me, &format!("the channel aborted the run at step {next}: {reason}"));
+                    return Ok(exit::ABORTED);
+                }
+                Go::Ignore => {}
+            }
+        }
+        if took {
+            waiter.progress();
+        }
+        if heard_at.elapsed() >= silence {
+            log(
+                &me,
+                &format!(
+                    "no go for step {next} on {} from /{} within {:.1} s: is the acoustic-channel node running on domain {domain}?",
+                    names::rx(id),
+                    names::CHANNEL_NODE,
+                    silence.as_secs_f64()
+                ),
+            );
+            return Ok(exit::TIMEOUT);
+        }
+        waiter.idle(heard_at + silence);
+    }
+}
+
+/// A follower's gains: certified ones from the lmi-tool topic, or (with
+/// `--allow-uncertified`) the scenario's. Err(exit code) when it must not move.
+fn obtain_gains(
+    node: &mut RosNode,
+    scenario: &formation::scenario::Scenario,
+    args: &Args,
+    me: &str,
+) -> Result<std::result::Result<Gains, u8>> {
+    if args.allow_uncertified {
+        log(
+            me,
+            &format!(
+                "!!! --allow-uncertified: moving with the scenario's gains {:?} WITHOUT waiting for an LMI certificate !!!",
+                scenario.gains
+            ),
+        );
+        node.set_parameter("gains", ParameterValue::DoubleArray(vec![scenario.gains.alpha, scenario.gains.beta, scenario.gains.gamma]));
+        return Ok(Ok(scenario.gains));
+    }
+    let mut sub = node.subscription::<msg::CertifiedGains>(names::CERTIFIED_GAINS, ros::latched_qos())?;
+    let mut waiter = Waiter::new()?;
+    waiter.register(&mut sub, 0)?;
+    log(me, &format!("waiting for certified gains on {} (latched)", names::CERTIFIED_GAINS));
+    let deadline = Instant::now() + Duration::from_secs_f64(args.timeout);
+    loop {
+        while let Ok(Some((m, _))) = sub.take() {
+            if !m.certified {
+                log(
+                    me,
+                    &format!(
+                        "the gains α={} β={} γ={} are NOT certified ({}); not moving. Pass --allow-uncertified to run anyway",
+                        m.alpha, m.beta, m.gamma, m.reason
+                    ),
+                );
+                return Ok(Err(exit::NOT_CERTIFIED));
+            }
+            let g = Gains { alpha: m.alpha, beta: m.beta, gamma: m.gamma };
+            log(
+                me,
+                &format!(
+                    "certified gains α={} β={} γ={} (h_d = {} s, margin {:.3e}, topology set {:?})",
+                    g.alpha, g.beta, g.gamma, m.h_d, m.margin, m.topology_set
+                ),
+            );
+            node.set_parameter("gains", ParameterValue::DoubleArray(vec![g.alpha, g.beta, g.gamma]));
+            node.set_parameter("gains_certified", ParameterValue::Boolean(true));
+            return Ok(Ok(g));
+        }
+        if Instant::now() >= deadline {
+            log(
+                me,
+                &format!(
+                    "no certified gains on {} from /{} within {:.1} s: is lmi-tool-node running on the same domain?",
+                    names::CERTIFIED_GAINS,
+                    names::LMI_NODE,
+                    args.timeout
+                ),
+            );
+            return Ok(Err(exit::TIMEOUT));
+        }
+        waiter.idle(deadline);
+    }
+}
+
+fn active_from_number(n: u32) -> ActiveTopology {
+    if n == 0 {
+        ActiveTopology::Union
+    } else {
+        ActiveTopology::Mode(n as usize - 1)
+    }
+}
+
+fn write_csv(dir: &std::path::Path, id: usize, records: &[StepRecord], channel: &[ChannelState]) -> Result<()> {
+    std::fs::create_dir_all(dir).with_context(|| format!("cannot create {}", dir.display()))?;
+    let path = dir.join(format!("auv{id}.csv"));
+    let mut w = std::io::BufWriter::new(std::fs::File::create(&path).with_context(|| format!("cannot write {}", path.display()))?);
+    // A vehicle does not know the others' true states: the formation error column is
+    // left 0 here; the channel writes formation_errors.csv.
+    formation::record::write_vehicle_csv(&mut w, records, channel, None).with_context(|| format!("cannot write {}", path.display()))?;
+    Ok(())
+}
+
+fn report(me: &str, steps: u64, wall: f64, t: &mut Timing) {
+    for v in [&mut t.step, &mut t.tx, &mut t.telemetry, &mut t.cycle] {
+        v.sort_unstable();
+    }
+    let med = |v: &Vec<u32>| percentile(v, 50.0);
+    let cycle = med(&t.cycle);
+    let busy = med(&t.step) + med(&t.tx) + med(&t.telemetry);
+    println!(
+        "{me}: done: {steps} steps in {wall:.2} s wall; per step (median) cycle {cycle} µs = agent.step {} µs + publish packet {} µs + telemetry {} µs + waiting for the channel {} µs",
+        med(&t.step),
+        med(&t.tx),
+        med(&t.telemetry),
+        cycle.saturating_sub(busy)
+    );
+}

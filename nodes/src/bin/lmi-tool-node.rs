@@ -1,0 +1,145 @@
+//! `lmi-tool-node`: certifies the scenario's gains once at start-up (crates/certify) and
+//! publishes gains and certificate on /formation/certified_gains, latched (reliable,
+//! transient-local, depth 1), so vehicles that start later still get them. It then
+//! keeps serving until stopped (or for `--exit-after` seconds).
+
+use anyhow::Result;
+use certify::{DelayRate, Options, Variant};
+use clap::{Parser, ValueEnum};
+use formation_nodes::msg::{self, CertifiedGains};
+use formation_nodes::ros::{self, log, RosNode};
+use formation_nodes::{certification, exit, names};
+use ros2_client::ParameterValue;
+use std::path::PathBuf;
+use std::process::ExitCode;
+use std::time::{Duration, Instant};
+
+#[derive(Clone, Copy, Debug, PartialEq, Eq, ValueEnum)]
+enum VariantArg {
+    /// Mode-dependent Lyapunov matrices with the Markov generator (the paper's setting).
+    Markov,
+    /// One common Lyapunov matrix: any switching.
+    Common,
+    /// The union graph held fixed.
+    FixedUnion,
+}
+
+/// Certifies a scenario's gains and publishes them for the formation.
+#[derive(Parser, Debug)]
+#[command(name = "lmi-tool-node", version)]
+struct Args {
+    /// Scenario file (TOML), the same every node of the formation reads.
+    #[arg(long)]
+    scenario: PathBuf,
+    /// DDS domain (default: ROS_DOMAIN_ID, else 0).
+    #[arg(long)]
+    domain: Option<u16>,
+    /// Lyapunov–Krasovskii condition to test.
+    #[arg(long, value_enum, default_value = "markov")]
+    variant: VariantArg,
+    /// Exit after this many seconds (default: serve until stopped).
+    #[arg(long)]
+    exit_after: Option<f64>,
+}
+
+fn main() -> ExitCode {
+    let args = Args::parse();
+    match run(args) {
+        Ok(code) => ExitCode::from(code),
+        Err(e) => {
+            log(&format!("/{}", names::LMI_NODE), &format!("error: {e:#}"));
+            ExitCode::from(exit::FAILURE)
+        }
+    }
+}
+
+fn run(args: Args) -> Result<u8> {
+    let me = format!("/{}", names::LMI_NODE);
+    let scenario = match formation_nodes::load_scenario(&args.scenario) {
+        Ok(s) => s,
+        Err(e) => {
+            log(&me, &format!("{e}"));
+            return Ok(exit::BAD_INPUT);
+        }
+    };
+    let domain = ros::domain_id(args.domain)?;
+    let variant = match args.variant {
+        VariantArg::Markov => Variant::Markov,
+        VariantArg::Common => Variant::Common,
+        VariantArg::FixedUnion => Variant::FixedUnion,
+    };
+    // Start the node first: discovery runs while the solver works.
+    let mut node = RosNode::new(
+        domain,
+        "/",
+        names::LMI_NODE,
+        &[
+            ("scenario", ParameterValue::String(args.scenario.display().to_string())),
+            ("variant", ParameterValue::String(format!("{variant:?}"))),
+            ("gains", ParameterValue::DoubleArray(vec![scenario.gains.alpha, scenario.gains.beta, scenario.gains.gamma])),
+            ("certified", ParameterValue::Boolean(false)),
+            ("margin", ParameterValue::Double(f64::NAN)),
+        ],
+    )?;
+    let publisher = node.publisher::<CertifiedGains>(names::CERTIFIED_GAINS, ros::latched_qos())?;
+
+    let problem = certification::problem(&scenario);
+    let opts = Options { variant, ..Options::default() };
+    log(
+        &me,
+        &format!(
+            "domain {domain}: certifying α={} β={} γ={} over {} modes of {:?}, h_d = {} s, r = {:?}",
+            problem.gains.alpha,
+            problem.gains.beta,
+            problem.gains.gamma,
+            problem.modes.len(),
+            scenario.name,
+            problem.h_d,
+            problem.r
+        ),
+    );
+    let t0 = Instant::now();
+    let (certified, margin, reason, variant_name) = match certify::certify(&problem, &opts) {
+        Ok(c) => {
+            let reason = match &c.verdict {
+                certify::Verdict::Certified => String::new(),
+                certify::Verdict::NotCertified(why) => why.clone(),
+            };
+            (c.is_certified(), c.margin, reason, format!("{:?}", c.variant))
+        }
+        Err(e) => (false, f64::NAN, format!("certification failed: {e}"), format!("{variant:?}")),
+    };
+    let (r, rate_bounded) = match problem.r {
+        DelayRate::Bounded(r) => (r, true),
+        DelayRate::Unbounded => (f64::NAN, false),
+    };
+    let m = CertifiedGains {
+        header: msg::Header { stamp: msg::Time::now(), frame_id: String::new() },
+        alpha: problem.gains.alpha,
+        beta: problem.gains.beta,
+        gamma: problem.gains.gamma,
+        h_d: problem.h_d,
+        r,
+        rate_bounded,
+        margin,
+        topology_set: scenario.name.clone(),
+        modes: problem.modes.len() as u32,
+        variant: variant_name.to_lowercase(),
+        certified,
+        reason: reason.clone(),
+    };
+    node.set_parameter("certified", ParameterValue::Boolean(certified));
+    node.set_parameter("margin", ParameterValue::Double(margin));
+    let verdict = if certified { "CERTIFIED".to_string() } else { format!("NOT certified: {reason}") };
+    log(&me, &format!("{verdict} (margin {margin:.3e}, {:.2} s); publishing on {} (latched)", t0.elapsed().as_secs_f64(), names::CERTIFIED_GAINS));
+    println!("lmi-tool-node: {verdict}; margin {margin:.3e}; α={} β={} γ={}", m.alpha, m.beta, m.gamma);
+    ros::publish(&publisher, m);
+
+    let until = args.exit_after.map(|s| Instant::now() + Duration::from_secs_f64(s));
+    loop {
+        std::thread::sleep(Duration::from_millis(200));
+        if until.is_some_and(|u| Instant::now() >= u) {
+            return Ok(0);
+        }
+    }
+}

@@ -1,0 +1,52 @@
+//! ROS 2 nodes of the AUV formation (project issue 4; docs/distributed.md).
+//!
+//! Every vehicle runs as its own node and process (`auv-node`), the
+//! `acoustic-channel` node sits between them and decides who hears whom when, and
+//! `lmi-tool-node` publishes the certified gains. The nodes are thin: all maths is in
+//! `formation` (and `certify`), called in the same order as the in-process
+//! `formation::sim::run`, so a distributed run gives the same numbers bit for bit.
+//!
+//! Code map: [`msg`] (Rust mirrors of the messages) → [`convert`] (maths types ↔
+//! messages, the only place they meet) → [`lockstep`] (the step protocol as plain state
+//! machines) → [`ros`] (context, QoS, topics, waiting); `src/bin/*` wire these together.
+//!
+//! Invariants: this crate holds no maths; time in messages is simulation time t_n =
+//! n T; nothing depends on scheduling (see [`lockstep`]); a missing peer ends every
+//! node with a named diagnostic and a non-zero exit code, never a silent hang.
+#![allow(confusable_idents, mixed_script_confusables)]
+
+#[cfg(feature = "lmi")]
+pub mod certification;
+pub mod convert;
+pub mod lockstep;
+pub mod msg;
+pub mod names;
+pub mod ros;
+
+/// Exit codes shared by the nodes (documented in docs/distributed.md).
+pub mod exit {
+    /// Bad arguments or scenario.
+    pub const BAD_INPUT: u8 = 2;
+    /// The channel aborted the run (another node went missing).
+    pub const ABORTED: u8 = 3;
+    /// A peer this node waits for did not answer within the timeout.
+    pub const TIMEOUT: u8 = 4;
+    /// Gains not certified (and `--allow-uncertified` not given).
+    pub const NOT_CERTIFIED: u8 = 5;
+    /// Middleware failure (participant, topic or file could not be created).
+    pub const FAILURE: u8 = 1;
+}
+
+/// Loads the scenario or says which file and key is wrong.
+pub fn load_scenario(path: &std::path::Path) -> anyhow::Result<formation::scenario::Scenario> {
+    formation::files::load_scenario(path).map_err(|e| anyhow::anyhow!("{e}"))
+}
+
+/// Percentile (0..=100) of a sample, nearest rank; 0 for an empty one.
+pub fn percentile(sorted: &[u32], p: f64) -> u32 {
+    if sorted.is_empty() {
+        return 0;
+    }
+    let rank = ((p / 100.0) * (sorted.len() - 1) as f64).round() as usize;
+    sorted[rank.min(sorted.len() - 1)]
+}

@@ -1,0 +1,228 @@
+//! ROS 2 plumbing shared by the nodes: context on an explicit domain, QoS profiles,
+//! typed topics, the spinner thread (parameter services, discovery), read-only
+//! parameters and the yield-then-block waiter. Nothing here knows the formation.
+
+use crate::msg::RosMessage;
+use anyhow::{bail, Context as _, Result};
+use ros2_client::{
+    qos::{Durability, History, WhenFull},
+    Context, ContextOptions, Name, Node, NodeName, NodeOptions, ParameterValue, Publisher, QosProfile, Subscription,
+};
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::Arc;
+use std::time::{Duration, Instant};
+
+/// The DDS domain: `--domain` if given, else `ROS_DOMAIN_ID`, else 0. (ros2-client does
+/// not read the environment itself.)
+pub fn domain_id(arg: Option<u16>) -> Result<u16> {
+    let d = match arg {
+        Some(d) => d,
+        None => match std::env::var("ROS_DOMAIN_ID") {
+            Ok(s) if !s.trim().is_empty() => {
+                s.trim().parse().with_context(|| format!("ROS_DOMAIN_ID={s:?} is not a domain id (0..=232)"))?
+            }
+            _ => 0,
+        },
+    };
+    if d > 232 {
+        bail!("domain id {d} is out of range: DDS maps domains 0..=232 to UDP ports");
+    }
+    Ok(d)
+}
+
+/// QoS of the lockstep topics (/auvN/acoustic/tx, /auvN/acoustic/rx).
+///
+/// Reliable by default; `AUV_LOCKSTEP_QOS=best-effort` switches to BestEffort for
+/// experiments (the protocol resends on timeout, so either completes). The depth covers
+/// a few resends in flight; the protocol never has more than two steps outstanding.
+pub fn lockstep_qos() -> QosProfile {
+    let base = QosProfile::subscription_default().durability(Durability::Volatile).history(History::KeepLast { depth: 32 });
+    match std::env::var("AUV_LOCKSTEP_QOS").as_deref() {
+        Ok("best-effort") => base.reliability_best_effort(),
+        _ => base.reliability_reliable(WhenFull::DEFAULT),
+    }
+}
+
+/// "Latched": reliable, transient-local, depth 1 — late joiners get the last sample.
+pub fn latched_qos() -> QosProfile {
+    QosProfile::subscription_default()
+        .reliability_reliable(WhenFull::DEFAULT)
+        .durability(Durability::TransientLocal)
+        .history(History::KeepLast { depth: 1 })
+}
+
+/// Telemetry (odometry, wrench, actuators, link statistics): reliable so default rclpy
+/// subscribers match, keep-last 10, and a full send window drops instead of blocking
+/// the lockstep.
+pub fn telemetry_qos() -> QosProfile {
+    QosProfile::subscription_default()
+        .reliability_reliable(WhenFull::Fail)
+        .durability(Durability::Volatile)
+        .history(History::KeepLast { depth: 10 })
+}
+
+/// /clock: best-effort, keep-last 1, like rclpy's own time source subscription.
+pub fn clock_qos() -> QosProfile {
+    QosProfile::subscription_default().reliability_best_effort().history(History::KeepLast { depth: 1 })
+}
+
+/// A node on its own context, with read-only parameters served over the standard
+/// `rcl_interfaces` services, and its spinner on a thread of its own.
+pub struct RosNode {
+    pub node: Node,
+    pub name: String,
+    internal_write: Arc<AtomicBool>,
+}
+
+impl RosNode {
+    /// `namespace` like "/auv3" or "/", `name` like "auv_node".
+    pub fn new(domain: u16, namespace: &str, name: &str, parameters: &[(&str, ParameterValue)]) -> Result<Self> {
+        if std::env::var_os("ROS_DISTRO").is_none() {
+            // ros2-client compares it with its compiled distribution and logs otherwise.
+            std::env::set_var("ROS_DISTRO", "kilted");
+        }
+        let context = Context::with_options(ContextOptions::new().domain_id(domain))
+            .with_context(|| format!("cannot create the DDS participant on domain {domain}"))?;
+        // Writable while the declared values are checked at creation, read-only after.
+        let internal_write = Arc::new(AtomicBool::new(true));
+        let flag = internal_write.clone();
+        let mut options = NodeOptions::new().enable_rosout(true).start_parameter_services(true);
+        for (k, v) in parameters {
+            options = options.declare_parameter(k, v.clone());
+        }
+        // Parameters describe the node (id, role, gains in use); they are set by the
+        // node itself, never from outside.
+        options = options.parameter_validator(Box::new(move |name, _| {
+            if flag.load(Ordering::SeqCst) {
+                Ok(())
+            } else {
+                Err(format!("parameter {name} is read-only: it reports what this node uses"))
+            }
+        }));
+        let mut node = context
+            .new_node(NodeName::new(namespace, name).with_context(|| format!("bad node name {namespace}/{name}"))?, options)
+            .with_context(|| format!("cannot create node {namespace}/{name}"))?;
+        internal_write.store(false, Ordering::SeqCst);
+        let spinner = node.spinner().context("cannot create the node's spinner")?;
+        std::thread::Builder::new()
+            .name("ros-spinner".into())
+            .spawn(move || {
+                let _ = futures::executor::block_on(spinner.spin());
+            })
+            .context("cannot start the spinner thread")?;
+        let full = if namespace == "/" { format!("/{name}") } else { format!("{namespace}/{name}") };
+        Ok(Self { node, name: full, internal_write })
+    }
+
+    /// Sets one of the node's own (read-only) parameters.
+    pub fn set_parameter(&self, name: &str, value: ParameterValue) {
+        self.internal_write.store(true, Ordering::SeqCst);
+        if let Err(e) = self.node.set_parameter(name, value) {
+            log(&self.name, &format!("cannot set parameter {name}: {e}"));
+        }
+        self.internal_write.store(false, Ordering::SeqCst);
+    }
+
+    fn topic<M: RosMessage>(&mut self, topic: &str, qos: &QosProfile) -> Result<ros2_client::dds::rustdds::Topic> {
+        let (ns, base) = split_topic(topic);
+        let name = Name::new(ns, base).with_context(|| format!("bad topic name {topic}"))?;
+        self.node.create_topic(&name, M::type_name(), qos).with_context(|| format!("cannot create topic {topic}"))
+    }
+
+    pub fn publisher<M: RosMessage>(&mut self, topic: &str, qos: QosProfile) -> Result<Publisher<M>> {
+        let t = self.topic::<M>(topic, &qos)?;
+        self.node.create_publisher(&t, Some(qos)).with_context(|| format!("cannot publish on {topic}"))
+    }
+
+    pub fn subscription<M: RosMessage + 'static>(&mut self, topic: &str, qos: QosProfile) -> Result<Subscription<M>> {
+        let t = self.topic::<M>(topic, &qos)?;
+        self.node.create_subscription(&t, Some(qos)).with_context(|| format!("cannot subscribe to {topic}"))
+    }
+}
+
+/// "/auv3/acoustic/tx" → ("/auv3/acoustic", "tx").
+fn split_topic(topic: &str) -> (&str, &str) {
+    match topic.rfind('/') {
+        Some(0) => ("/", &topic[1..]),
+        Some(i) => (&topic[..i], &topic[i + 1..]),
+        None => ("/", topic),
+    }
+}
+
+/// Publishes, logging (not failing) when the middleware refuses: telemetry must never
+/// stop the run. Returns whether it went out.
+pub fn publish<M: RosMessage>(p: &Publisher<M>, m: M) -> bool {
+    p.publish(m).is_ok()
+}
+
+/// One log line on stderr: "[  12.345] /auv3/auv_node: message" (seconds since start).
+pub fn log(node: &str, message: &str) {
+    let t = START.get_or_init(Instant::now).elapsed().as_secs_f64();
+    eprintln!("[{t:9.3}] {node}: {message}");
+}
+
+static START: std::sync::OnceLock<Instant> = std::sync::OnceLock::new();
+
+/// Waiting without burning the cores: after the last progress, yield the thread for up
+/// to `spin` (a message that comes soon is taken with no wake-up latency), then block
+/// on the subscriptions' mio readiness with a timeout. A busy loop without yielding
+/// starves RustDDS's own threads when six processes share two cores.
+pub struct Waiter {
+    poll: rustdds_mio::Poll,
+    events: rustdds_mio::Events,
+    idle_since: Instant,
+    spin: Duration,
+}
+
+use ros2_client::dds::rustdds::mio1 as rustdds_mio;
+
+impl Waiter {
+    pub fn new() -> Result<Self> {
+        Ok(Self {
+            poll: rustdds_mio::Poll::new().context("cannot create a mio poll")?,
+            events: rustdds_mio::Events::with_capacity(16),
+            idle_since: Instant::now(),
+            spin: Duration::from_micros(200),
+        })
+    }
+
+    pub fn register<M: serde::de::DeserializeOwned + 'static>(&mut self, s: &mut Subscription<M>, token: usize) -> Result<()> {
+        self.poll
+            .registry()
+            .register(s, rustdds_mio::Token(token), rustdds_mio::Interest::READABLE)
+            .context("cannot register a subscription for polling")
+    }
+
+    /// Call when something was taken: the next wait starts yielding again.
+    pub fn progress(&mut self) {
+        self.idle_since = Instant::now();
+    }
+
+    /// Waits a little, at most until `deadline`; the caller then takes what arrived.
+    pub fn idle(&mut self, deadline: Instant) {
+        let now = Instant::now();
+        if now.duration_since(self.idle_since) < self.spin {
+            std::thread::yield_now();
+            return;
+        }
+        let timeout = deadline.saturating_duration_since(now).min(Duration::from_millis(20));
+        let _ = self.poll.poll(&mut self.events, Some(timeout));
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn topics_split_into_namespace_and_base() {
+        assert_eq!(split_topic("/auv3/acoustic/tx"), ("/auv3/acoustic", "tx"));
+        assert_eq!(split_topic("/clock"), ("/", "clock"));
+    }
+
+    #[test]
+    fn domain_argument_wins_and_is_checked() {
+        assert_eq!(domain_id(Some(7)).unwrap(), 7);
+        assert!(domain_id(Some(300)).is_err());
+    }
+}

@@ -1,0 +1,98 @@
+//! The distributed formation against the in-process reference, each test on its own
+//! private ROS_DOMAIN_ID, every process killed when a test ends, every wait bounded:
+//!
+//! - a distributed paper run (60 s) gives the in-process trajectories to 1e-9 (in fact
+//!   bit for bit);
+//! - the start order of the nodes does not matter;
+//! - a follower killed mid-run is named by the channel and every node exits non-zero;
+//! - two formations on two domains do not interfere;
+//! - bad packets injected on a vehicle's tx topic are rejected and counted, and change
+//!   nothing.
+//!
+//! Tests run one at a time (each starts seven processes on a 2-core machine).
+
+mod support;
+
+use support::*;
+
+#[test]
+fn distributed_paper_run_equals_in_process_run() {
+    let _one = serial();
+    let dir = TempDir::new("equal");
+    let scenario = short_paper(&dir.path, "s.toml", 60.0, 2022);
+    let f = Formation::start(&dir.path, &scenario, domain(0), &Order::Normal, &[]);
+    f.expect_success(120.0);
+    assert_equal_to_in_process(&scenario, &dir.path.join("run"));
+}
+
+#[test]
+fn start_order_does_not_matter() {
+    let _one = serial();
+    let dir = TempDir::new("order");
+    let scenario = short_paper(&dir.path, "s.toml", 30.0, 2022);
+    // Followers first, the leader, the lmi-tool, and the channel last; with pauses longer
+    // than discovery so that early messages really are sent before anyone listens.
+    let f = Formation::start(&dir.path, &scenario, domain(1), &Order::Reversed { pause_ms: 400 }, &[]);
+    f.expect_success(120.0);
+    assert_equal_to_in_process(&scenario, &dir.path.join("run"));
+}
+
+#[test]
+fn killed_follower_is_named_and_every_node_exits_non_zero() {
+    let _one = serial();
+    let dir = TempDir::new("kill");
+    let scenario = short_paper(&dir.path, "s.toml", 600.0, 2022);
+    // Paced at 20× real time, so the run is surely in progress when the follower dies.
+    let mut f = Formation::start(&dir.path, &scenario, domain(2), &Order::Normal, &["--rate", "20"]);
+    f.wait_for_log("acoustic-channel", "lockstep started", 60.0);
+    std::thread::sleep(std::time::Duration::from_millis(800));
+    f.kill("auv3");
+    let codes = f.wait_all(40.0);
+    let channel_log = f.log("acoustic-channel");
+    assert_eq!(codes["acoustic-channel"], Some(4), "channel exits with TIMEOUT:\n{channel_log}");
+    assert!(
+        channel_log.contains("vehicle 3 (/auv3/auv_node) sent no packet for step"),
+        "the channel names the missing node:\n{channel_log}"
+    );
+    for v in ["auv0", "auv1", "auv2", "auv4"] {
+        let log = f.log(v);
+        assert_eq!(codes[v], Some(3), "{v} exits with ABORTED:\n{log}");
+        assert!(log.contains("aborted the run") && log.contains("/auv3/auv_node"), "{v} says who is missing:\n{log}");
+    }
+}
+
+#[test]
+fn two_formations_on_two_domains_do_not_interfere() {
+    let _one = serial();
+    let dir_a = TempDir::new("domain-a");
+    let dir_b = TempDir::new("domain-b");
+    // Different seeds: different initial states and switching, so crosstalk would show.
+    let a = short_paper(&dir_a.path, "a.toml", 30.0, 2022);
+    let b = short_paper(&dir_b.path, "b.toml", 30.0, 7);
+    let fa = Formation::start(&dir_a.path, &a, domain(3), &Order::Normal, &[]);
+    let fb = Formation::start(&dir_b.path, &b, domain(4), &Order::Normal, &[]);
+    fa.expect_success(180.0);
+    fb.expect_success(180.0);
+    assert_equal_to_in_process(&a, &dir_a.path.join("run"));
+    assert_equal_to_in_process(&b, &dir_b.path.join("run"));
+}
+
+#[test]
+fn bad_packets_are_rejected_counted_and_change_nothing() {
+    let _one = serial();
+    let dir = TempDir::new("bad");
+    let scenario = short_paper(&dir.path, "s.toml", 60.0, 2022);
+    let d = domain(5);
+    let f = Formation::start(&dir.path, &scenario, d, &Order::Normal, &["--rate", "20"]);
+    f.wait_for_log("acoustic-channel", "lockstep started", 60.0);
+    let sent = inject_bad_packets(d, 1, std::time::Duration::from_millis(1500));
+    assert!(sent > 0);
+    let channel_log = f.expect_success(120.0);
+    for kind in ["not finite", "unknown sender", "backwards"] {
+        let count = rejected_count(&channel_log, kind);
+        assert!(count > 0, "no {kind} packet was counted:\n{channel_log}");
+    }
+    assert!(channel_log.contains("rejected a packet with NaN"), "logged once:\n{channel_log}");
+    assert_eq!(channel_log.matches("rejected a packet with NaN").count(), 1, "logged once per kind");
+    assert_equal_to_in_process(&scenario, &dir.path.join("run"));
+}

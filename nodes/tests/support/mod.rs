@@ -1,0 +1,301 @@
+//! Helpers of the distributed tests: scenario copies, a formation of node processes that
+//! is always killed on drop, bounded waits, and the comparison with the in-process run.
+#![allow(dead_code)]
+
+use formation_nodes::msg;
+use std::collections::HashMap;
+use std::fs::File;
+use std::path::{Path, PathBuf};
+use std::process::{Child, Command, Stdio};
+use std::sync::{Mutex, MutexGuard};
+use std::time::{Duration, Instant};
+
+const AUV: &str = env!("CARGO_BIN_EXE_auv-node");
+const CHANNEL: &str = env!("CARGO_BIN_EXE_acoustic-channel");
+const LMI: Option<&str> = option_env!("CARGO_BIN_EXE_lmi-tool-node");
+
+/// One test at a time: each starts seven processes.
+pub fn serial() -> MutexGuard<'static, ()> {
+    static ONE: Mutex<()> = Mutex::new(());
+    ONE.lock().unwrap_or_else(|e| e.into_inner())
+}
+
+/// A private DDS domain for test `k` (0..8) of this test process.
+pub fn domain(k: u16) -> u16 {
+    100 + (std::process::id() % 16) as u16 * 8 + k
+}
+
+pub struct TempDir {
+    pub path: PathBuf,
+}
+
+impl TempDir {
+    pub fn new(name: &str) -> Self {
+        let nanos = std::time::SystemTime::now().duration_since(std::time::UNIX_EPOCH).unwrap().subsec_nanos();
+        let path = std::env::temp_dir().join(format!("auv-nodes-{name}-{}-{nanos}", std::process::id()));
+        std::fs::create_dir_all(&path).unwrap();
+        Self { path }
+    }
+}
+
+impl Drop for TempDir {
+    fn drop(&mut self) {
+        if std::thread::panicking() {
+            eprintln!("test files kept in {}", self.path.display());
+        } else {
+            let _ = std::fs::remove_dir_all(&self.path);
+        }
+    }
+}
+
+/// scenarios/paper.toml shortened to `duration` s (switching for the first 2/3, the
+/// union after), with `seed`, written to `dir/name` with an absolute vehicle path.
+pub fn short_paper(dir: &Path, name: &str, duration: f64, seed: u64) -> PathBuf {
+    let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("..").canonicalize().unwrap();
+    let text = std::fs::read_to_string(root.join("scenarios/paper.toml")).unwrap();
+    let vehicle = root.join("scenarios/vehicles/paper-auv.toml");
+    let out: Vec<String> = text
+        .lines()
+        .map(|l| {
+            let key = l.split('=').next().unwrap_or("").trim();
+            match key {
+                "vehicle" => format!("vehicle = {:?}", vehicle.display().to_string()),
+                "duration" => format!("duration = {duration:?}"),
+                "seed" => format!("seed = {seed}"),
+                "switching_ends" => format!("switching_ends = {:?}", (duration * 2.0 / 3.0).round()),
+                "steady_state_window" => format!("steady_state_window = {:?}", (duration / 5.0).round()),
+                _ => l.to_string(),
+            }
+        })
+        .collect();
+    let path = dir.join(name);
+    std::fs::write(&path, out.join("\n")).unwrap();
+    path
+}
+
+pub enum Order {
+    /// lmi-tool, channel, leader, followers, without pauses.
+    Normal,
+    /// Followers 4..1, leader, lmi-tool, channel, with pauses between.
+    Reversed { pause_ms: u64 },
+}
+
+pub struct Formation {
+    dir: PathBuf,
+    children: Vec<(String, Child)>,
+    codes: HashMap<String, Option<i32>>,
+}
+
+impl Formation {
+    /// Starts every node of `scenario` on `domain`, logs in `dir/<node>.log`, outputs in
+    /// `dir/run`. Without the lmi-tool node built, followers run uncertified.
+    pub fn start(dir: &Path, scenario: &Path, domain: u16, order: &Order, channel_extra: &[&str]) -> Self {
+        let s = formation::files::load_scenario(scenario).unwrap();
+        let run = dir.join("run");
+        let sc = scenario.display().to_string();
+        let rd = run.display().to_string();
+        let mut specs: Vec<(String, String, Vec<String>)> = Vec::new();
+        if let Some(lmi) = LMI {
+            specs.push(("lmi-tool".into(), lmi.into(), vec!["--scenario".into(), sc.clone()]));
+        }
+        let mut ch = vec!["--scenario".into(), sc.clone(), "--run-dir".into(), rd.clone(), "--timeout".into(), "3".into()];
+        ch.extend(channel_extra.iter().map(|s| s.to_string()));
+        specs.push(("acoustic-channel".into(), CHANNEL.into(), ch));
+        for id in 0..s.vehicles() {
+            let role = if id == 0 { "leader" } else { "follower" };
+            let mut a: Vec<String> =
+                ["--role", role, "--id", &id.to_string(), "--scenario", &sc, "--run-dir", &rd, "--timeout", "10"].iter().map(|s| s.to_string()).collect();
+            if LMI.is_none() && id > 0 {
+                a.push("--allow-uncertified".into());
+            }
+            specs.push((format!("auv{id}"), AUV.into(), a));
+        }
+        let pause = match order {
+            Order::Normal => 0,
+            Order::Reversed { pause_ms } => {
+                specs.reverse();
+                *pause_ms
+            }
+        };
+        let mut f = Formation { dir: dir.to_path_buf(), children: Vec::new(), codes: HashMap::new() };
+        for (name, bin, args) in specs {
+            let log = File::create(dir.join(format!("{name}.log"))).unwrap();
+            let child = Command::new(bin)
+                .args(&args)
+                .env("ROS_DOMAIN_ID", domain.to_string())
+                .env("ROS_DISTRO", "kilted")
+                .stdin(Stdio::null())
+                .stdout(log.try_clone().unwrap())
+                .stderr(log)
+                .spawn()
+                .unwrap();
+            f.children.push((name, child));
+            if pause > 0 {
+                std::thread::sleep(Duration::from_millis(pause));
+            }
+        }
+        f
+    }
+
+    pub fn log(&self, name: &str) -> String {
+        std::fs::read_to_string(self.dir.join(format!("{name}.log"))).unwrap_or_default()
+    }
+
+    fn all_logs(&self) -> String {
+        self.children.iter().map(|(n, _)| format!("----- {n} -----\n{}", self.log(n))).collect::<Vec<_>>().join("\n")
+    }
+
+    pub fn kill(&mut self, name: &str) {
+        let (_, child) = self.children.iter_mut().find(|(n, _)| n == name).expect("node started");
+        child.kill().unwrap();
+    }
+
+    pub fn wait_for_log(&self, name: &str, needle: &str, secs: f64) {
+        let deadline = Instant::now() + Duration::from_secs_f64(secs);
+        while !self.log(name).contains(needle) {
+            if Instant::now() > deadline {
+                panic!("{name} did not log {needle:?} within {secs} s\n{}", self.all_logs());
+            }
+            std::thread::sleep(Duration::from_millis(20));
+        }
+    }
+
+    /// Waits for every node but the lmi-tool (which serves until stopped) to exit;
+    /// returns their exit codes (None: killed by a signal). Panics on the deadline.
+    pub fn wait_all(&mut self, secs: f64) -> HashMap<String, Option<i32>> {
+        let deadline = Instant::now() + Duration::from_secs_f64(secs);
+        loop {
+            for (name, child) in self.children.iter_mut() {
+                if name != "lmi-tool" && !self.codes.contains_key(name) {
+                    if let Some(status) = child.try_wait().unwrap() {
+                        self.codes.insert(name.clone(), status.code());
+                    }
+                }
+            }
+            let waited = self.children.iter().filter(|(n, _)| n != "lmi-tool").count();
+            if self.codes.len() == waited {
+                return self.codes.clone();
+            }
+            if Instant::now() > deadline {
+                let running: Vec<&String> =
+                    self.children.iter().map(|(n, _)| n).filter(|n| *n != "lmi-tool" && !self.codes.contains_key(*n)).collect();
+                panic!("nodes {running:?} still running after {secs} s (hang?)\n{}", self.all_logs());
+            }
+            std::thread::sleep(Duration::from_millis(20));
+        }
+    }
+
+    /// Waits for the run; every node must exit 0. Returns the channel's log.
+    pub fn expect_success(mut self, secs: f64) -> String {
+        let codes = self.wait_all(secs);
+        if codes.values().any(|c| *c != Some(0)) {
+            panic!("a node failed: {codes:?}\n{}", self.all_logs());
+        }
+        self.log("acoustic-channel")
+    }
+}
+
+impl Drop for Formation {
+    fn drop(&mut self) {
+        for (_, child) in self.children.iter_mut() {
+            let _ = child.kill();
+            let _ = child.wait();
+        }
+    }
+}
+
+fn parse_csv(text: &str) -> (String, Vec<Vec<f64>>) {
+    let mut lines = text.lines();
+    let header = lines.next().unwrap_or("").to_string();
+    let rows = lines.map(|l| l.split(',').map(|x| x.parse::<f64>().unwrap()).collect()).collect();
+    (header, rows)
+}
+
+/// Largest |a − b| over all cells; panics on a shape mismatch. Also counts cells that
+/// differ at all.
+fn compare(what: &str, a: &[Vec<f64>], b: &[Vec<f64>], skip_last: bool) -> (f64, usize) {
+    assert_eq!(a.len(), b.len(), "{what}: row count");
+    let mut worst = 0.0f64;
+    let mut differ = 0;
+    for (k, (ra, rb)) in a.iter().zip(b).enumerate() {
+        assert_eq!(ra.len(), rb.len(), "{what}: row {k} width");
+        let n = if skip_last { ra.len() - 1 } else { ra.len() };
+        for c in 0..n {
+            let d = (ra[c] - rb[c]).abs();
+            if ra[c].to_bits() != rb[c].to_bits() {
+                differ += 1;
+            }
+            worst = worst.max(if d.is_nan() { f64::INFINITY } else { d });
+        }
+    }
+    (worst, differ)
+}
+
+/// The distributed outputs in `run_dir` equal `formation::sim::run` of the scenario:
+/// every vehicle's time series (all columns but the formation error, which a vehicle
+/// cannot know) and the channel's formation errors, to 1e-9.
+pub fn assert_equal_to_in_process(scenario: &Path, run_dir: &Path) {
+    let s = formation::files::load_scenario(scenario).unwrap();
+    let kind = s.run.controllers[0];
+    let out = formation::sim::run(&s, kind, |_, _| {});
+    let mut exact = true;
+    for v in 0..s.vehicles() {
+        let mut reference = Vec::new();
+        formation::record::write_vehicle_csv(&mut reference, &out.records[v], &out.channel, None).unwrap();
+        let (h_ref, r_ref) = parse_csv(std::str::from_utf8(&reference).unwrap());
+        let got = std::fs::read_to_string(run_dir.join(format!("auv{v}.csv"))).unwrap();
+        let (h_got, r_got) = parse_csv(&got);
+        assert_eq!(h_got, h_ref);
+        let (worst, differ) = compare(&format!("auv{v}"), &r_got, &r_ref, true);
+        assert!(worst <= 1e-9, "auv{v}: distributed differs from in-process by {worst:e} ({differ} cells)");
+        exact &= differ == 0;
+    }
+    let errors = std::fs::read_to_string(run_dir.join("formation_errors.csv")).unwrap();
+    let (_, rows) = parse_csv(&errors);
+    let reference: Vec<Vec<f64>> = (0..out.channel.len())
+        .map(|k| {
+            let mut row = vec![out.records[0][k].time];
+            row.extend(out.errors.iter().map(|e| e[k]));
+            row
+        })
+        .collect();
+    let (worst, differ) = compare("formation errors", &rows, &reference, false);
+    assert!(worst <= 1e-9, "formation errors differ by {worst:e}");
+    exact &= differ == 0;
+    eprintln!("distributed run of {} equals the in-process run {}", scenario.display(), if exact { "bit for bit" } else { "to 1e-9" });
+}
+
+/// Publishes bad packets on vehicle `v`'s tx topic for `how_long`: NaN state, an unknown
+/// sender id, and a step from the past. Returns how many were sent.
+pub fn inject_bad_packets(domain: u16, v: usize, how_long: Duration) -> usize {
+    use formation_nodes::{names, ros};
+    let mut node = ros::RosNode::new(domain, "/test", "injector", &[]).unwrap();
+    let p = node.publisher::<msg::AcousticPacket>(&names::tx(v), ros::lockstep_qos()).unwrap();
+    std::thread::sleep(Duration::from_millis(500)); // matching
+    let packet = |sender: u32, step: u64, x: f64| msg::AcousticPacket {
+        header: msg::Header { stamp: msg::Time::default(), frame_id: "world_ned".into() },
+        sender,
+        step,
+        eta: [x, 0.0, 0.0, 0.0, 0.0],
+        eta_dot: [0.0; 5],
+        eta_ddot: [0.0; 5],
+    };
+    let end = Instant::now() + how_long;
+    let mut sent = 0;
+    while Instant::now() < end {
+        for m in [packet(v as u32, 5, f64::NAN), packet(42, 5, 1.0), packet(v as u32, 0, 1.0), packet(v as u32, 3, f64::INFINITY)] {
+            if p.publish(m).is_ok() {
+                sent += 1;
+            }
+        }
+        std::thread::sleep(Duration::from_millis(5));
+    }
+    sent
+}
+
+/// The count after `kind` in the channel's "rejected N (not finite a, …)" summary.
+pub fn rejected_count(log: &str, kind: &str) -> u64 {
+    let line = log.lines().find(|l| l.starts_with("acoustic-channel: run complete")).expect("summary line");
+    let at = line.find(&format!("{kind} ")).unwrap_or_else(|| panic!("{kind} in {line}"));
+    line[at + kind.len() + 1..].chars().take_while(|c| c.is_ascii_digit()).collect::<String>().parse().unwrap()
+}
