@@ -39,3 +39,4 @@ mod tests {
         assert!(p.validate().is_ok());
     }
 }
+

@@ -1,1 +1,68 @@
-fn main(){}
+//! `cargo bench -p formation-certify` (harness = false): wall-clock timing of
+//! one certify call, max-delay and ranges on the TDMA Markov set (paper gains,
+//! h_d = 0.8, r = 0.8), release build. With `BENCH_EXPORT=file.json` it also
+//! writes the system matrices for the CVXPY comparison
+//! (`scripts/bench_lmi_cvxpy.py`, run by `scripts/bench-lmi.sh`).
+#![allow(confusable_idents, mixed_script_confusables)]
+
+use std::time::Instant;
+
+use certify::problem::sets;
+use certify::sweep::{default_threads, max_delay, ranges};
+use certify::{certify, variant_system, DelayRate, Options, Variant};
+
+fn median(mut v: Vec<f64>) -> f64 {
+    v.sort_by(f64::total_cmp);
+    v[v.len() / 2]
+}
+
+fn main() {
+    let quick = std::env::var("BENCH_QUICK").is_ok();
+    let p = sets::paper_problem(sets::tdma());
+    let o = Options { variant: Variant::Markov, ..Options::default() };
+    if let Ok(path) = std::env::var("BENCH_EXPORT") {
+        let sys = variant_system(&p, &o).expect("valid problem");
+        let rows = |m: &nalgebra::DMatrix<f64>| -> Vec<Vec<f64>> { m.row_iter().map(|r| r.iter().copied().collect()).collect() };
+        let r = match p.r {
+            DelayRate::Bounded(r) => r,
+            DelayRate::Unbounded => 1.0,
+        };
+        let j = serde_json::json!({
+            "a": rows(&sys.a),
+            "modes": sys.modes.iter().map(|(b, c)| serde_json::json!({"b": rows(b), "c": rows(c)})).collect::<Vec<_>>(),
+            "rates": rows(&p.rates),
+            "h": p.h_d,
+            "r": r,
+        });
+        std::fs::write(&path, j.to_string()).expect("write export");
+    }
+    let reps = if quick { 1 } else { 3 };
+    let mut times = Vec::new();
+    let mut margin = 0.0;
+    let mut solve = Vec::new();
+    for _ in 0..reps {
+        let t0 = Instant::now();
+        let c = certify(&p, &o).expect("valid problem");
+        times.push(t0.elapsed().as_secs_f64());
+        solve.push(c.solve_time);
+        margin = c.margin;
+        assert!(c.is_certified(), "{:?}", c.verdict);
+    }
+    println!("bench certify_markov_tdma_s {:.4} (clarabel solve {:.4}) margin {:.6e}", median(times), median(solve), margin);
+    let threads = default_threads();
+    let t0 = Instant::now();
+    let m = max_delay(&p, &o, 0.01, 20.0, threads).expect("valid problem");
+    let t_md = t0.elapsed().as_secs_f64();
+    println!("bench max_delay_markov_tdma_s {:.3} h_d {:?} solves {}", t_md, m.h_d, m.solves);
+    if quick {
+        return;
+    }
+    let t0 = Instant::now();
+    let rs = ranges(&p, &o, 0.01, 64.0, threads).expect("valid problem");
+    let t_r = t0.elapsed().as_secs_f64();
+    for r in &rs {
+        println!("range {} nominal {} lower {:?} upper {:?} capped {}", r.gain.symbol(), r.nominal, r.lower, r.upper, r.upper_capped);
+    }
+    println!("bench ranges_markov_tdma_s {:.3}", t_r);
+    println!("bench max_delay_plus_ranges_s {:.3}", t_md + t_r);
+}

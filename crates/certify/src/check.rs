@@ -35,9 +35,16 @@ fn sym(m: &DMatrix<f64>) -> DMatrix<f64> {
     (m + m.transpose()) * 0.5
 }
 
+/// `(λ_min, λ_max)`; `(NaN, NaN)` if the matrix is not finite or the
+/// iteration does not converge (then every comparison fails: not certified).
 fn eig_range(m: &DMatrix<f64>) -> (f64, f64) {
-    let e = SymmetricEigen::new(sym(m)).eigenvalues;
-    (e.min(), e.max())
+    if !m.iter().all(|v| v.is_finite()) {
+        return (f64::NAN, f64::NAN);
+    }
+    match SymmetricEigen::try_new(sym(m), f64::EPSILON, 100_000) {
+        Some(e) => (e.eigenvalues.min(), e.eigenvalues.max()),
+        None => (f64::NAN, f64::NAN),
+    }
 }
 
 fn spectral_norm_sym(m: &DMatrix<f64>) -> f64 {

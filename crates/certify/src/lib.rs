@@ -32,7 +32,7 @@ use std::time::Instant;
 use serde::{Deserialize, Serialize};
 
 pub use check::CheckReport;
-pub use problem::{CertifyProblem, DelayRate, Gains, Options, TopologyMode, Variant};
+pub use problem::{CertifyProblem, DelayRate, Gains, KktSolver, Options, TopologyMode, Variant};
 pub use sdp::SolverStatus;
 
 use functional::{Decision, Setup};
@@ -126,8 +126,30 @@ pub fn variant_system(p: &CertifyProblem, o: &Options) -> Result<ErrorSystem, Ce
     Ok(ErrorSystem::new(&modes, p.gains, o.channels))
 }
 
-fn spectral_radius(m: &nalgebra::DMatrix<f64>) -> f64 {
-    m.complex_eigenvalues().iter().map(|z| z.norm()).fold(0.0, f64::max)
+/// Spectral radius by Gelfand's formula `ρ = lim ‖M^(2^k)‖^(1/2^k)` with
+/// renormalised repeated squaring (robust for the nilpotent / defective `C_k`
+/// on which nalgebra's Schur iteration may not converge). An upper bound
+/// converging to `ρ`; exact `0` for nilpotent matrices.
+pub fn spectral_radius(m: &nalgebra::DMatrix<f64>) -> f64 {
+    let mut p = m.clone();
+    let mut log_scale = 0.0; // p = M^(2^k) / exp(log_scale)
+    let mut k = 0;
+    while k < 40 {
+        let nrm = p.norm();
+        if nrm == 0.0 || !nrm.is_finite() {
+            return if nrm == 0.0 { 0.0 } else { f64::INFINITY };
+        }
+        p /= nrm;
+        log_scale += nrm.ln();
+        p = &p * &p;
+        log_scale *= 2.0;
+        k += 1;
+    }
+    let nrm = p.norm();
+    if nrm == 0.0 {
+        return 0.0;
+    }
+    ((log_scale + nrm.ln()) / 2f64.powi(k)).exp()
 }
 
 /// Certifies `problem` (docs §4): validate → build LMIs → Clarabel → check.
@@ -156,7 +178,7 @@ pub fn certify(problem: &CertifyProblem, opts: &Options) -> Result<Certificate, 
     };
     if neutral_radius >= 1.0 {
         return Ok(refuse(format!(
-            "neutral difference operator unstable: ρ(C_k) = γ·ρ(L1k) = {neutral_radius:.3} ≥ 1 (no delay-independent-of-γ stability; reduce γ)"
+            "neutral difference operator unstable: ρ(C_k) = γ·ρ(L1k) = {neutral_radius:.3} ≥ 1 (unstable for arbitrarily small delays; reduce γ)"
         )));
     }
     if sys.is_neutral() && problem.r == DelayRate::Unbounded {
@@ -167,7 +189,7 @@ pub fn certify(problem: &CertifyProblem, opts: &Options) -> Result<Certificate, 
         ));
     }
     let data = sdp::assemble(&layout);
-    let res = sdp::solve(&data, opts.max_iter)?;
+    let res = sdp::solve(&data, opts)?;
     let dec = Decision::from_x(&layout, &res.x);
     let report = check::check(&setup, &layout, &dec, opts.lmi_tol, opts.pos_tol);
     let verdict = if res.status != SolverStatus::Solved {

@@ -32,10 +32,25 @@ pub struct DelayMargin {
     pub stable_at_zero: bool,
 }
 
-fn eigs_complex(m: DMatrix<Complex<f64>>) -> Vec<Complex<f64>> {
-    // Complex Schur form: T upper triangular, eigenvalues on its diagonal.
-    let (_, t) = m.schur().unpack();
-    t.diagonal().iter().copied().collect()
+/// Eigenvalues via the complex Schur form (T upper triangular); `None` if the
+/// QR iteration does not converge.
+fn eigs_complex(m: DMatrix<Complex<f64>>) -> Option<Vec<Complex<f64>>> {
+    let (_, t) = nalgebra::Schur::try_new(m, f64::EPSILON, 100_000)?.unpack();
+    Some(t.diagonal().iter().copied().collect())
+}
+
+/// Eigenvalues of `M(ω)`, nudging `ω` by a relative 1e-12 if the iteration stalls.
+fn eigs_m(mode: &TopologyMode, g: Gains, w: f64) -> Vec<Complex<f64>> {
+    let mut w = w;
+    for _ in 0..8 {
+        if let Some(e) = eigs_complex(m_omega(mode, g, w)) {
+            return e;
+        }
+        w *= 1.0 + 1e-12;
+    }
+    // Give up on this frequency: report every eigenvalue outside the circle is
+    // wrong, so report NaN moduli (counted as inside).
+    vec![Complex::new(f64::NAN, f64::NAN); mode.l1.nrows()]
 }
 
 /// `M(ω)` of the module doc.
@@ -48,7 +63,7 @@ pub fn m_omega(mode: &TopologyMode, g: Gains, w: f64) -> DMatrix<Complex<f64>> {
 }
 
 fn n_outside(mode: &TopologyMode, g: Gains, w: f64) -> usize {
-    eigs_complex(m_omega(mode, g, w)).iter().filter(|z| z.norm() > 1.0).count()
+    eigs_m(mode, g, w).iter().filter(|z| z.norm() > 1.0).count()
 }
 
 /// `τ = 0`: `(I − C)Ė = (A + B)E` must be Hurwitz.
@@ -58,7 +73,10 @@ pub fn stable_at_zero(mode: &TopologyMode, g: Gains) -> bool {
     let (b, c) = bc_matrices(mode, g, 1);
     let i = DMatrix::<f64>::identity(2 * n, 2 * n);
     match (i - c).try_inverse() {
-        Some(inv) => (inv * (a + b)).complex_eigenvalues().iter().all(|z| z.re < 0.0),
+        Some(inv) => {
+            let m = (inv * (a + b)).map(|v| Complex::new(v, 0.0));
+            eigs_complex(m).is_some_and(|e| e.iter().all(|z| z.re < 0.0))
+        }
         None => false,
     }
 }
@@ -69,7 +87,7 @@ pub fn stable_at_zero(mode: &TopologyMode, g: Gains) -> bool {
 /// the count would be missed; `grid = 4000` over 10 decades resolves the
 /// default topologies (docs §8).
 pub fn delay_margin(mode: &TopologyMode, g: Gains, grid: usize) -> DelayMargin {
-    let l1_rad = eigs_complex(mode.l1.map(|v| Complex::new(g.gamma * v, 0.0))).iter().map(|z| z.norm()).fold(0.0, f64::max);
+    let l1_rad = crate::spectral_radius(&(&mode.l1 * g.gamma));
     if !stable_at_zero(mode, g) || l1_rad >= 1.0 {
         return DelayMargin { tau: 0.0, omega: f64::NAN, stable_at_zero: false };
     }
@@ -79,7 +97,14 @@ pub fn delay_margin(mode: &TopologyMode, g: Gains, grid: usize) -> DelayMargin {
     // Above w_hi, ‖M(ω)‖_F < 1 (no eigenvalue on the circle), below w_lo all are outside.
     let slack = (1.0 - ln) / 2.0;
     let w_hi = (2.0 * g.beta * hn / slack).max((2.0 * g.alpha * hn / slack).sqrt()).max(1.0) * 2.0;
-    let w_lo = 1e-6 * w_hi;
+    let mut w_lo = 1e-6 * w_hi;
+    // Start where every eigenvalue of M(ω) is outside the unit circle (|M| ~ αH/ω²).
+    for _ in 0..10 {
+        if n_outside(mode, g, w_lo) == mode.l1.nrows() {
+            break;
+        }
+        w_lo *= 1e-3;
+    }
     let lw: Vec<f64> = (0..grid).map(|i| w_lo.ln() + (w_hi / w_lo).ln() * i as f64 / (grid - 1) as f64).collect();
     let counts: Vec<usize> = lw.iter().map(|&l| n_outside(mode, g, l.exp())).collect();
     let mut best = DelayMargin { tau: f64::INFINITY, omega: f64::NAN, stable_at_zero: true };
@@ -98,7 +123,7 @@ pub fn delay_margin(mode: &TopologyMode, g: Gains, grid: usize) -> DelayMargin {
             }
         }
         let w = (0.5 * (a + b)).exp();
-        let ev = eigs_complex(m_omega(mode, g, w));
+        let ev = eigs_m(mode, g, w);
         let mu = ev.iter().min_by(|x, y| (x.norm() - 1.0).abs().total_cmp(&(y.norm() - 1.0).abs())).copied().unwrap();
         let mut phase = mu.arg();
         if phase < 0.0 {

@@ -154,7 +154,7 @@ mod tests {
         let (b, c) = bc_matrices(&md, Gains::PAPER, 1);
         let (blocks, lmis, t) = paper_margin_sdp(&a, &b, &c, 0.8, 0.8);
         let data = crate::sdp::assemble_parts(&blocks, &lmis, t);
-        let res = crate::sdp::solve(&data, 200).unwrap();
+        let res = crate::sdp::solve(&data, &crate::Options::default()).unwrap();
         let tstar = res.x[t];
         assert!(tstar <= 1e-7, "t* = {tstar}, status {:?}", res.status);
     }

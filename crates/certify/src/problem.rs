@@ -110,11 +110,38 @@ pub struct Options {
     pub pos_tol: f64,
     /// Clarabel iteration limit.
     pub max_iter: u32,
+    /// Clarabel's KKT solver.
+    pub kkt: KktSolver,
+    /// Threads for the KKT factorisation (0 = Clarabel's choice). Sweeps that
+    /// run one solve per core set 1.
+    pub solver_threads: u32,
+    /// Print Clarabel's iteration log.
+    pub verbose: bool,
+}
+
+/// Linear solver for Clarabel's KKT systems.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize, Default)]
+#[serde(rename_all = "snake_case")]
+pub enum KktSolver {
+    /// faer's supernodal LDLᵀ (dense kernels; ~4× faster than qdldl here).
+    #[default]
+    Faer,
+    /// Clarabel's default qdldl.
+    Qdldl,
 }
 
 impl Default for Options {
     fn default() -> Self {
-        Options { variant: Variant::Markov, channels: 1, lmi_tol: 1e-7, pos_tol: 1e-9, max_iter: 200 }
+        Options {
+            variant: Variant::Markov,
+            channels: 1,
+            lmi_tol: 1e-7,
+            pos_tol: 1e-9,
+            max_iter: 200,
+            kkt: KktSolver::Faer,
+            solver_threads: 0,
+            verbose: false,
+        }
     }
 }
 
@@ -140,12 +167,8 @@ pub fn union_mode(modes: &[TopologyMode]) -> TopologyMode {
 /// receiver `i`, sender `j`) and a diagonal pinning matrix.
 pub fn laplacian_from_adjacency(adj: &DMatrix<f64>, pin: &DMatrix<f64>) -> TopologyMode {
     let n = adj.nrows();
-    let mut l1 = -adj.clone();
-    for i in 0..n {
-        l1[(i, i)] = 0.0;
-        let deg: f64 = (0..n).filter(|&j| j != i).map(|j| adj[(i, j)]).sum();
-        l1[(i, i)] = deg;
-    }
+    let deg: Vec<f64> = (0..n).map(|i| (0..n).filter(|&j| j != i).map(|j| adj[(i, j)]).sum()).collect();
+    let l1 = DMatrix::from_fn(n, n, |i, j| if i == j { deg[i] } else if adj[(i, j)] != 0.0 { -adj[(i, j)] } else { 0.0 });
     let l2 = DMatrix::from_diagonal(&pin.diagonal());
     TopologyMode { l1, l2 }
 }

@@ -17,7 +17,8 @@ use serde::{Deserialize, Serialize};
 
 use crate::functional::{Block, Layout, Lmi, Shape};
 use crate::packing::{tri_index, tri_len, tri_weight};
-use crate::CertifyError;
+use crate::problem::KktSolver;
+use crate::{CertifyError, Options};
 
 /// Clarabel's outcome, mirrored so callers need not depend on Clarabel.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
@@ -174,14 +175,25 @@ pub fn assemble_parts(blocks: &[Block], lmis: &[Lmi], t_index: usize) -> ConicDa
 }
 
 /// Solves the conic problem with Clarabel.
-pub fn solve(data: &ConicData, max_iter: u32) -> Result<SolveResult, CertifyError> {
+pub fn solve(data: &ConicData, cfg: &Options) -> Result<SolveResult, CertifyError> {
     let t0 = Instant::now();
     let m = data.b.len();
     let a = CscMatrix::new_from_triplets(m, data.n, data.a_rows.clone(), data.a_cols.clone(), data.a_vals.clone());
     let p = CscMatrix::zeros((data.n, data.n));
     let mut cones = vec![SupportedConeT::ZeroConeT(data.zero_rows)];
     cones.extend(data.psd_dims.iter().map(|&d| SupportedConeT::PSDTriangleConeT(d)));
-    let settings = DefaultSettings { verbose: std::env::var("CERTIFY_VERBOSE").is_ok(), max_iter, chordal_decomposition_enable: std::env::var("CERTIFY_CHORDAL").is_ok(), direct_solve_method: std::env::var("CERTIFY_KKT").unwrap_or_else(|_| "faer".into()), ..DefaultSettings::default() };
+    let settings = DefaultSettings {
+        verbose: cfg.verbose,
+        max_iter: cfg.max_iter,
+        // Φ_k is dense after fill-in by P_k, R, X: chordal decomposition only adds overhead.
+        chordal_decomposition_enable: false,
+        direct_solve_method: match cfg.kkt {
+            KktSolver::Faer => "faer".into(),
+            KktSolver::Qdldl => "qdldl".into(),
+        },
+        max_threads: cfg.solver_threads,
+        ..DefaultSettings::default()
+    };
     let mut solver = DefaultSolver::new(&p, &data.c, &a, &data.b, &cones, settings)
         .map_err(|e| CertifyError::Solver(format!("{e:?}")))?;
     solver.solve();

@@ -10,9 +10,18 @@ use serde::{Deserialize, Serialize};
 
 use crate::{certify, CertifyError, CertifyProblem, Gains, Options};
 
-/// Certified or not at one point (errors count as not certified).
+/// Certified or not at one point.
 fn ok(p: &CertifyProblem, o: &Options) -> Result<bool, CertifyError> {
     Ok(certify(p, o)?.is_certified())
+}
+
+/// One KKT thread per solve when solves run in parallel.
+fn per_solve(o: &Options, threads: usize) -> Options {
+    if threads > 1 {
+        Options { solver_threads: 1, ..*o }
+    } else {
+        *o
+    }
 }
 
 /// Evaluates `f` at every point on up to `threads` threads, order kept.
@@ -85,6 +94,7 @@ pub struct MaxDelay {
 
 /// Largest certified `h_d` to `resolution` s (bisection; docs §9).
 pub fn max_delay(p: &CertifyProblem, o: &Options, resolution: f64, h_max: f64, threads: usize) -> Result<MaxDelay, CertifyError> {
+    let o = &per_solve(o, threads);
     let mut q = p.clone();
     q.h_d = resolution;
     q.validate()?;
@@ -165,6 +175,7 @@ pub struct GainRange {
 /// Certified intervals of α, β, γ around the nominal gains (relative
 /// resolution `rel_tol`; upper search capped at `cap × nominal`).
 pub fn ranges(p: &CertifyProblem, o: &Options, rel_tol: f64, cap: f64, threads: usize) -> Result<Vec<GainRange>, CertifyError> {
+    let o = &per_solve(o, threads);
     p.validate()?;
     let nominal_ok = ok(p, o)?;
     // Six independent searches (3 gains × lower/upper) shared over the threads.
@@ -250,6 +261,7 @@ pub fn region(
     beta: (f64, f64, usize),
     threads: usize,
 ) -> Result<Vec<RegionPoint>, CertifyError> {
+    let o = &per_solve(o, threads);
     p.validate()?;
     let lin = |(a, b, n): (f64, f64, usize), i: usize| if n <= 1 { a } else { a + (b - a) * i as f64 / (n - 1) as f64 };
     let pts: Vec<(f64, f64)> =

@@ -39,21 +39,27 @@ fn single_pinned_follower_below_exact_margin() {
 
 #[test]
 fn certified_delay_never_exceeds_exact_margin() {
-    let cases = vec![
-        (union_mode(&sets::tdma()), Gains::PAPER),
-        (union_mode(&sets::pairs()), Gains::PAPER),
-        // L1 and L2 do not commute here (1→2, 2→1 loop and a pinned node).
-        (mode_from_edges(2, &[(0, 1), (1, 2), (2, 1)]), Gains { alpha: 0.3, beta: 0.9, gamma: 0.2 }),
-    ];
-    for (md, g) in cases {
+    // Union graphs of both default sets (N = 4): no h ≥ τ* may be certified.
+    for (md, g) in [(union_mode(&sets::tdma()), Gains::PAPER), (union_mode(&sets::pairs()), Gains::PAPER)] {
         let exact = delay_margin(&md, g, 4000).tau;
-        for r in [DelayRate::Bounded(0.0), DelayRate::Bounded(0.8)] {
-            let p = fixed(md.clone(), g, 0.1, r);
-            let m = max_delay(&p, &opts(Variant::FixedMode(0)), 0.05, 20.0, 2).unwrap();
-            if let Some(h) = m.h_d {
-                assert!(h <= exact, "{r:?}: certified {h} > exact margin {exact}");
-            }
+        assert!(exact.is_finite() && exact > 0.1, "{exact}");
+        for f in [1.0, 1.1, 2.0] {
+            let p = fixed(md.clone(), g, f * exact, DelayRate::Bounded(0.0));
+            let c = certify(&p, &opts(Variant::FixedMode(0))).unwrap();
+            assert!(!c.is_certified(), "h = {} ≥ τ* = {exact} certified", f * exact);
         }
+    }
+    // A non-commuting 2-follower graph (1→2, 2→1 loop, node 1 pinned): full bisection.
+    let md = mode_from_edges(2, &[(0, 1), (1, 2), (2, 1)]);
+    let g = Gains { alpha: 0.3, beta: 0.9, gamma: 0.2 };
+    let l = &md.l1 * &md.l2 - &md.l2 * &md.l1;
+    assert!(l.amax() > 0.0, "L1 and L2 must not commute for this case");
+    let exact = delay_margin(&md, g, 4000).tau;
+    for r in [DelayRate::Bounded(0.0), DelayRate::Bounded(0.8)] {
+        let p = fixed(md.clone(), g, 0.1, r);
+        let m = max_delay(&p, &opts(Variant::FixedMode(0)), 0.05, 20.0, 2).unwrap();
+        let h = m.h_d.expect("small delays are certified");
+        assert!(h <= exact, "{r:?}: certified {h} > exact margin {exact}");
     }
 }
 
@@ -78,7 +84,7 @@ fn check_rejects_perturbed_solution() {
     let sys = variant_system(&p, &o).unwrap();
     let setup = Setup { sys: &sys, rates: &p.rates, h: p.h_d, rate: p.r, variant: o.variant };
     let layout = setup.layout();
-    let res = sdp::solve(&sdp::assemble(&layout), 200).unwrap();
+    let res = sdp::solve(&sdp::assemble(&layout), &o).unwrap();
     let good = Decision::from_x(&layout, &res.x);
     assert!(check::check(&setup, &layout, &good, 1e-7, 1e-9).passed);
     // 1. P → −P: λ_min(P) < 0.
@@ -163,7 +169,7 @@ fn bad_inputs_are_one_line_errors() {
 fn problem_json_round_trip() {
     let p = sets::paper_problem(sets::pairs());
     let s = serde_json::to_string(&p).unwrap();
-    assert!(s.contains("\"l1\":[[1.0,0.0,0.0,0.0]"), "{s}");
+    assert!(s.contains("\"l1\":[[0.0,0.0,0.0,0.0],[-1.0,1.0,0.0,0.0]"), "{s}");
     let q: CertifyProblem = serde_json::from_str(&s).unwrap();
     assert_eq!(p, q);
 }
@@ -178,7 +184,7 @@ mod cli {
 
     #[test]
     fn exit_codes() {
-        let (c, out) = tool(&["certify", "--set", "pairs", "--variant", "fixed-union", "--json"]);
+        let (c, out) = tool(&["certify", "--set", "tdma", "--variant", "fixed-union", "--json"]);
         assert_eq!(c, 0, "{out}");
         assert!(out.contains("\"verdict\": \"certified\""), "{out}");
         let (c, out) = tool(&["certify", "--set", "tdma", "--variant", "common"]);
@@ -193,5 +199,40 @@ mod cli {
         assert_eq!(c, 2);
         let (c, _) = tool(&["frobnicate"]);
         assert_eq!(c, 2);
+    }
+}
+
+/// The assembled SDP rows (`b − A x`, unpacked with `smat`) equal `−Φ_k − tI`
+/// computed by the direct formula, for an arbitrary decision vector.
+#[test]
+fn assembly_matches_direct_formula() {
+    for (variant, r) in [(Variant::Markov, DelayRate::Bounded(0.6)), (Variant::Common, DelayRate::Unbounded), (Variant::FixedUnion, DelayRate::Bounded(0.3))] {
+        let mut p = sets::paper_problem(sets::pairs());
+        p.r = r;
+        if r == DelayRate::Unbounded {
+            p.gains.gamma = 0.0;
+        }
+        let o = opts(variant);
+        let sys = variant_system(&p, &o).unwrap();
+        let setup = Setup { sys: &sys, rates: &p.rates, h: 0.7, rate: p.r, variant };
+        let layout = setup.layout();
+        let data = sdp::assemble(&layout);
+        let x: Vec<f64> = (0..data.n).map(|i| ((i * 7919 % 101) as f64 / 50.0) - 1.0).collect();
+        let mut s = data.b.clone();
+        for ((&i, &j), &v) in data.a_rows.iter().zip(&data.a_cols).zip(&data.a_vals) {
+            s[i] -= v * x[j];
+        }
+        let dec = Decision::from_x(&layout, &x);
+        let mut row = data.zero_rows;
+        for (k, &dim) in data.psd_dims.iter().enumerate() {
+            let len = dim * (dim + 1) / 2;
+            let f = certify::packing::smat(&s[row..row + len]).unwrap();
+            row += len;
+            if k < layout.modes.len() {
+                let want = -dec.phi(&setup, &layout, k) - DMatrix::<f64>::identity(dim, dim) * dec.t;
+                assert!((&f - &want).amax() < 1e-9 * want.amax().max(1.0), "{variant:?} LMI {k}: {}", (&f - &want).amax());
+            }
+        }
+        assert_eq!(row, s.len());
     }
 }

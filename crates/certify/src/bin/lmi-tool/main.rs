@@ -11,7 +11,7 @@ use anyhow::{Context, Result};
 use certify::margin::delay_margin;
 use certify::problem::{sets, union_mode, uniform_rates};
 use certify::sweep::{self, GainRange};
-use certify::{certify, Certificate, CertifyError, CertifyProblem, DelayRate, Options, Variant};
+use certify::{certify, Certificate, CertifyError, CertifyProblem, DelayRate, KktSolver, Options, Variant};
 use clap::{Args, Parser, Subcommand, ValueEnum};
 
 #[derive(Parser)]
@@ -98,6 +98,18 @@ struct Common {
     /// Print JSON instead of a table.
     #[arg(long)]
     json: bool,
+    /// KKT solver of Clarabel.
+    #[arg(long, value_enum, default_value_t = Kkt::Faer)]
+    kkt: Kkt,
+    /// Print Clarabel's iteration log (to stdout).
+    #[arg(long)]
+    verbose: bool,
+}
+
+#[derive(Clone, Copy, ValueEnum)]
+enum Kkt {
+    Faer,
+    Qdldl,
 }
 
 /// Input errors map to exit code 2.
@@ -153,7 +165,11 @@ impl Common {
             }
             p.rates = uniform_rates(p.modes.len(), q);
         }
-        let o = Options { variant: parse_variant(&self.variant)?, ..Options::default() };
+        let kkt = match self.kkt {
+            Kkt::Faer => KktSolver::Faer,
+            Kkt::Qdldl => KktSolver::Qdldl,
+        };
+        let o = Options { variant: parse_variant(&self.variant)?, kkt, verbose: self.verbose, ..Options::default() };
         p.validate().map_err(|e| BadInput(e.to_string()))?;
         Ok((p, o))
     }

@@ -1,0 +1,82 @@
+"""Same margin SDP as crates/certify (docs/certification.md §4, §6), modelled in CVXPY
+and solved by its Clarabel backend. Reads the system exported by the Rust bench
+(BENCH_EXPORT). Prints one line per configuration: total time (model build +
+canonicalisation + solve), Clarabel's own solve time, and t*.
+
+Usage: python bench_lmi_cvxpy.py system.json [reps]
+"""
+import json
+import sys
+import time
+
+import cvxpy as cp
+import numpy as np
+
+
+def build(sysd):
+    a = np.array(sysd["a"])
+    modes = [(np.array(m["b"]), np.array(m["c"])) for m in sysd["modes"]]
+    lam = np.array(sysd["rates"])
+    h, r = sysd["h"], sysd["r"]
+    n = a.shape[0]
+    nw = n // 2
+    J = np.hstack([np.zeros((nw, n)), np.eye(nw)])
+    P = [cp.Variable((n, n), symmetric=True) for _ in modes]
+    Q1 = cp.Variable((n, n), symmetric=True)
+    Q2 = cp.Variable((n, n), symmetric=True)
+    S = cp.Variable((nw, nw), symmetric=True)
+    R = cp.Variable((n, n), symmetric=True)
+    X = cp.Variable((n, n))
+    t = cp.Variable()
+    dim = 3 * n + nw
+    sizes = [n, n, n, nw]
+    offs = np.cumsum([0] + sizes[:-1])
+
+    def sel(i):
+        e = np.zeros((sizes[i], dim))
+        e[:, offs[i]:offs[i] + sizes[i]] = np.eye(sizes[i])
+        return e
+
+    e1, e2, e3, e4 = (sel(i) for i in range(4))
+    cons = []
+    for k, (b, c) in enumerate(modes):
+        G = np.hstack([a, b, np.zeros((n, n)), c @ J.T])
+        lamP = sum(lam[k, j] * P[j] for j in range(len(modes)) if lam[k, j] != 0.0)
+        d1, d2 = e1 - e2, e2 - e3
+        He = e1.T @ P[k] @ G
+        phi = (He + He.T + e1.T @ (lamP + Q1 + Q2) @ e1 - (1 - r) * e2.T @ Q1 @ e2 - e3.T @ Q2 @ e3
+               + G.T @ (J.T @ S @ J + h * h * R) @ G - (1 - r) * e4.T @ S @ e4
+               - (d1.T @ R @ d1 + d2.T @ R @ d2 + d1.T @ X @ d2 + d2.T @ X.T @ d1))
+        phi = (phi + phi.T) / 2
+        cons.append(-phi - t * np.eye(dim) >> 0)
+    for M, m in [(p, n) for p in P] + [(Q1, n), (Q2, n), (S, nw)]:
+        cons.append(M - t * np.eye(m) >> 0)
+    RX = cp.bmat([[R, X], [X.T, R]])
+    cons.append((RX + RX.T) / 2 - t * np.eye(2 * n) >> 0)
+    cons.append(sum(cp.trace(p) for p in P) + cp.trace(Q1) + cp.trace(Q2) + cp.trace(S) + cp.trace(R) == 1)
+    return cp.Problem(cp.Maximize(t), cons), t
+
+
+def main():
+    sysd = json.load(open(sys.argv[1]))
+    reps = int(sys.argv[2]) if len(sys.argv) > 2 else 3
+    for label, opts in [("default", {}), ("faer", {"direct_solve_method": "faer"})]:
+        tot, sol, tval = [], [], None
+        for _ in range(reps):
+            t0 = time.perf_counter()
+            prob, t = build(sysd)
+            try:
+                prob.solve(solver=cp.CLARABEL, **opts)
+            except Exception as e:  # e.g. a wheel without faer
+                print(f"cvxpy {label} failed: {e}")
+                break
+            tot.append(time.perf_counter() - t0)
+            sol.append(prob.solver_stats.solve_time or float("nan"))
+            tval = t.value
+        if tot:
+            print(f"cvxpy {label} total_s {np.median(tot):.4f} clarabel_solve_s {np.median(sol):.4f} "
+                  f"t* {tval:.6e} status {prob.status}")
+
+
+if __name__ == "__main__":
+    main()
