@@ -20,7 +20,7 @@ def build(sysd):
     h, r = sysd["h"], sysd["r"]
     n = a.shape[0]
     nw = n // 2
-    J = np.hstack([np.zeros((nw, n)), np.eye(nw)])
+    J = np.hstack([np.zeros((nw, nw)), np.eye(nw)])
     P = [cp.Variable((n, n), symmetric=True) for _ in modes]
     Q1 = cp.Variable((n, n), symmetric=True)
     Q2 = cp.Variable((n, n), symmetric=True)

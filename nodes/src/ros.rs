@@ -182,7 +182,8 @@ impl Waiter {
             poll: rustdds_mio::Poll::new().context("cannot create a mio poll")?,
             events: rustdds_mio::Events::with_capacity(16),
             idle_since: Instant::now(),
-            spin: Duration::from_micros(200),
+            // AUV_SPIN_US overrides the yield phase (µs) for experiments.
+            spin: Duration::from_micros(std::env::var("AUV_SPIN_US").ok().and_then(|s| s.parse().ok()).unwrap_or(200)),
         })
     }
 

@@ -22,7 +22,9 @@ fn main() {
     let o = Options { variant: Variant::Markov, ..Options::default() };
     if let Ok(path) = std::env::var("BENCH_EXPORT") {
         let sys = variant_system(&p, &o).expect("valid problem");
-        let rows = |m: &nalgebra::DMatrix<f64>| -> Vec<Vec<f64>> { m.row_iter().map(|r| r.iter().copied().collect()).collect() };
+        let rows = |m: &nalgebra::DMatrix<f64>| -> Vec<Vec<f64>> {
+            m.row_iter().map(|r| r.iter().copied().collect()).collect()
+        };
         let r = match p.r {
             DelayRate::Bounded(r) => r,
             DelayRate::Unbounded => 1.0,
@@ -48,7 +50,12 @@ fn main() {
         margin = c.margin;
         assert!(c.is_certified(), "{:?}", c.verdict);
     }
-    println!("bench certify_markov_tdma_s {:.4} (clarabel solve {:.4}) margin {:.6e}", median(times), median(solve), margin);
+    println!(
+        "bench certify_markov_tdma_s {:.4} (clarabel solve {:.4}) margin {:.6e}",
+        median(times),
+        median(solve),
+        margin
+    );
     let threads = default_threads();
     let t0 = Instant::now();
     let m = max_delay(&p, &o, 0.01, 20.0, threads).expect("valid problem");
@@ -61,7 +68,14 @@ fn main() {
     let rs = ranges(&p, &o, 0.01, 64.0, threads).expect("valid problem");
     let t_r = t0.elapsed().as_secs_f64();
     for r in &rs {
-        println!("range {} nominal {} lower {:?} upper {:?} capped {}", r.gain.symbol(), r.nominal, r.lower, r.upper, r.upper_capped);
+        println!(
+            "range {} nominal {} lower {:?} upper {:?} capped {}",
+            r.gain.symbol(),
+            r.nominal,
+            r.lower,
+            r.upper,
+            r.upper_capped
+        );
     }
     println!("bench ranges_markov_tdma_s {:.3}", t_r);
     println!("bench max_delay_plus_ranges_s {:.3}", t_md + t_r);

@@ -176,7 +176,9 @@ impl<'a> Setup<'a> {
         };
         let lmi_modes = self.lmi_modes();
         let p: Vec<VarId> = match self.variant {
-            Variant::Markov => (0..lmi_modes.len()).map(|k| add(format!("P{}", k + 1), Shape::Sym(n), true, &mut blocks)).collect(),
+            Variant::Markov => {
+                (0..lmi_modes.len()).map(|k| add(format!("P{}", k + 1), Shape::Sym(n), true, &mut blocks)).collect()
+            }
             _ => vec![add("P".into(), Shape::Sym(n), true, &mut blocks)],
         };
         let q1 = bounded.then(|| add("Q1".into(), Shape::Sym(n), true, &mut blocks));
@@ -197,7 +199,10 @@ impl<'a> Setup<'a> {
             let pk = if self.variant == Variant::Markov { p[idx] } else { p[0] };
             // Markov weights Σ_j λ_kj P_j (only mode-dependent P; else Σ_j λ_kj = 0).
             let markov: Vec<(VarId, f64)> = if self.variant == Variant::Markov {
-                (0..lmi_modes.len()).filter(|&j| self.rates[(k, j)] != 0.0).map(|j| (p[j], self.rates[(k, j)])).collect()
+                (0..lmi_modes.len())
+                    .filter(|&j| self.rates[(k, j)] != 0.0)
+                    .map(|j| (p[j], self.rates[(k, j)]))
+                    .collect()
             } else {
                 vec![]
             };
@@ -227,12 +232,20 @@ impl<'a> Setup<'a> {
             modes.push((k, pk, markov));
         }
         for &pk in &p {
-            lmis.push(Lmi { name: blocks[pk].name.clone(), dim: n, terms: vec![Term { var: pk, l: eye.clone(), m: eye.clone(), c: 0.5 }] });
+            lmis.push(Lmi {
+                name: blocks[pk].name.clone(),
+                dim: n,
+                terms: vec![Term { var: pk, l: eye.clone(), m: eye.clone(), c: 0.5 }],
+            });
         }
         for v in [q1, Some(q2), s].into_iter().flatten() {
             let nv = blocks[v].shape.n();
             let ev = DMatrix::<f64>::identity(nv, nv);
-            lmis.push(Lmi { name: blocks[v].name.clone(), dim: nv, terms: vec![Term { var: v, l: ev.clone(), m: ev, c: 0.5 }] });
+            lmis.push(Lmi {
+                name: blocks[v].name.clone(),
+                dim: nv,
+                terms: vec![Term { var: v, l: ev.clone(), m: ev, c: 0.5 }],
+            });
         }
         // [R X; Xᵀ R] ⪰ t I  (reciprocally convex condition).
         let top = DMatrix::from_fn(n, 2 * n, |a, b| if b == a { 1.0 } else { 0.0 });
@@ -312,7 +325,7 @@ impl Decision {
         let lam_p = markov.iter().fold(z.clone(), |acc, &(pj, l)| acc + &self.mats[pj] * l);
         let h2 = setup.h * setup.h;
         let w = jv.transpose() * &s * &jv + rr * h2; // weight of ẋ(t): JᵀSJ + h²R
-        // He(e1ᵀPΓ): row-block 1 gets PΓ, column-block 1 gets (PΓ)ᵀ.
+                                                     // He(e1ᵀPΓ): row-block 1 gets PΓ, column-block 1 gets (PΓ)ᵀ.
         let pa = p * a;
         let pb = p * b;
         put(0, 0, &(&pa + pa.transpose() + &lam_p + &q1 + q2 - rr));

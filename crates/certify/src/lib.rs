@@ -55,13 +55,19 @@ pub enum CertifyError {
     NegativePinning { mode: usize, follower: usize },
     #[error("rates Λ[{from}][{to}] = {value} < 0: off-diagonal transition rates must be ≥ 0")]
     NegativeRate { from: usize, to: usize, value: f64 },
-    #[error("rates Λ row {row} sums to {sum}, not 0: set the diagonal to minus the sum of the row's off-diagonal rates")]
+    #[error(
+        "rates Λ row {row} sums to {sum}, not 0: set the diagonal to minus the sum of the row's off-diagonal rates"
+    )]
     RatesRowSum { row: usize, sum: f64 },
-    #[error("gain {name} = {value} is NaN, infinite or negative: gains must be finite and ≥ 0 (α, β > 0 for stability)")]
+    #[error(
+        "gain {name} = {value} is NaN, infinite or negative: gains must be finite and ≥ 0 (α, β > 0 for stability)"
+    )]
     BadGain { name: &'static str, value: f64 },
     #[error("delay bound h_d = {0} must be finite and > 0")]
     BadDelayBound(f64),
-    #[error("delay-rate bound r = {0} must satisfy 0 ≤ r < 1; for a sawtooth/sampled delay use the unbounded rate variant")]
+    #[error(
+        "delay-rate bound r = {0} must satisfy 0 ≤ r < 1; for a sawtooth/sampled delay use the unbounded rate variant"
+    )]
     BadDelayRate(f64),
     #[error("the union of all modes has no spanning tree rooted at the leader: some follower never receives (directly or indirectly) from the leader; add an edge")]
     NoSpanningTree,
@@ -69,6 +75,8 @@ pub enum CertifyError {
     NoSuchMode(usize),
     #[error("options.channels must be ≥ 1")]
     BadChannels,
+    #[error("bad search parameters: {0}")]
+    BadSearch(String),
     #[error("solver set-up failed: {0}; check the problem data for NaN or extreme magnitudes")]
     Solver(String),
 }

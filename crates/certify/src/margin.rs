@@ -154,7 +154,9 @@ mod tests {
     #[test]
     fn scalar_case_matches_closed_form() {
         let md = mode_from_edges(1, &[(0, 1)]);
-        for g in [Gains::PAPER, Gains { alpha: 1.0, beta: 1.0, gamma: 0.0 }, Gains { alpha: 0.2, beta: 2.0, gamma: 0.0 }] {
+        for g in
+            [Gains::PAPER, Gains { alpha: 1.0, beta: 1.0, gamma: 0.0 }, Gains { alpha: 0.2, beta: 2.0, gamma: 0.0 }]
+        {
             let m = delay_margin(&md, g, 2000);
             let want = scalar_margin(1.0, g);
             assert!((m.tau - want).abs() < 1e-6 * want.max(1.0), "{g:?}: {} vs {want}", m.tau);

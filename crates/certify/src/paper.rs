@@ -70,7 +70,13 @@ pub fn null_witness(c: &DMatrix<f64>) -> DVector<f64> {
 /// Margin SDP for eq. (29) itself: `max t` s.t. `−M(P,Q,R) ⪰ tI`, `P, Q, R ⪰ tI`,
 /// `tr P + tr Q + tr R = 1`. The optimum is `t* ≤ 0` (docs §2); returned for the
 /// demonstration in tests and the `lmi-tool paper` command.
-pub fn paper_margin_sdp(a: &DMatrix<f64>, b: &DMatrix<f64>, c: &DMatrix<f64>, h: f64, r: f64) -> (Vec<Block>, Vec<Lmi>, usize) {
+pub fn paper_margin_sdp(
+    a: &DMatrix<f64>,
+    b: &DMatrix<f64>,
+    c: &DMatrix<f64>,
+    h: f64,
+    r: f64,
+) -> (Vec<Block>, Vec<Lmi>, usize) {
     let n = a.nrows();
     let sq = Shape::Sym(n);
     let blocks = vec![
@@ -101,7 +107,11 @@ pub fn paper_margin_sdp(a: &DMatrix<f64>, b: &DMatrix<f64>, c: &DMatrix<f64>, h:
     let eye = DMatrix::<f64>::identity(n, n);
     let mut lmis = vec![Lmi { name: "-(29)".into(), dim: 4 * n, terms }];
     for (v, name) in ["P", "Q", "R"].iter().enumerate() {
-        lmis.push(Lmi { name: (*name).into(), dim: n, terms: vec![Term { var: v, l: eye.clone(), m: eye.clone(), c: 0.5 }] });
+        lmis.push(Lmi {
+            name: (*name).into(),
+            dim: n,
+            terms: vec![Term { var: v, l: eye.clone(), m: eye.clone(), c: 0.5 }],
+        });
     }
     (blocks, lmis, t_index)
 }

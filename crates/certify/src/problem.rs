@@ -115,6 +115,9 @@ pub struct Options {
     /// Threads for the KKT factorisation (0 = Clarabel's choice). Sweeps that
     /// run one solve per core set 1.
     pub solver_threads: u32,
+    /// Clarabel's chordal decomposition of the PSD cones (pays off on the
+    /// sparse Markov LMIs, docs §11).
+    pub chordal: bool,
     /// Print Clarabel's iteration log.
     pub verbose: bool,
 }
@@ -140,6 +143,7 @@ impl Default for Options {
             max_iter: 200,
             kkt: KktSolver::Faer,
             solver_threads: 0,
+            chordal: true,
             verbose: false,
         }
     }
@@ -168,7 +172,15 @@ pub fn union_mode(modes: &[TopologyMode]) -> TopologyMode {
 pub fn laplacian_from_adjacency(adj: &DMatrix<f64>, pin: &DMatrix<f64>) -> TopologyMode {
     let n = adj.nrows();
     let deg: Vec<f64> = (0..n).map(|i| (0..n).filter(|&j| j != i).map(|j| adj[(i, j)]).sum()).collect();
-    let l1 = DMatrix::from_fn(n, n, |i, j| if i == j { deg[i] } else if adj[(i, j)] != 0.0 { -adj[(i, j)] } else { 0.0 });
+    let l1 = DMatrix::from_fn(n, n, |i, j| {
+        if i == j {
+            deg[i]
+        } else if adj[(i, j)] != 0.0 {
+            -adj[(i, j)]
+        } else {
+            0.0
+        }
+    });
     let l2 = DMatrix::from_diagonal(&pin.diagonal());
     TopologyMode { l1, l2 }
 }
@@ -213,7 +225,13 @@ pub mod sets {
     /// paper gains, `h_d = 0.8`, `τ̇ ≤ 0.8`.
     pub fn paper_problem(modes: Vec<TopologyMode>) -> CertifyProblem {
         let n = modes.len();
-        CertifyProblem { modes, rates: uniform_rates(n, 0.5), gains: Gains::PAPER, h_d: 0.8, r: DelayRate::Bounded(0.8) }
+        CertifyProblem {
+            modes,
+            rates: uniform_rates(n, 0.5),
+            gains: Gains::PAPER,
+            h_d: 0.8,
+            r: DelayRate::Bounded(0.8),
+        }
     }
 }
 

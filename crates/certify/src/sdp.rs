@@ -185,8 +185,7 @@ pub fn solve(data: &ConicData, cfg: &Options) -> Result<SolveResult, CertifyErro
     let settings = DefaultSettings {
         verbose: cfg.verbose,
         max_iter: cfg.max_iter,
-        // Φ_k is dense after fill-in by P_k, R, X: chordal decomposition only adds overhead.
-        chordal_decomposition_enable: false,
+        chordal_decomposition_enable: cfg.chordal,
         direct_solve_method: match cfg.kkt {
             KktSolver::Faer => "faer".into(),
             KktSolver::Qdldl => "qdldl".into(),

@@ -92,9 +92,19 @@ pub struct MaxDelay {
     pub solves: usize,
 }
 
-/// Largest certified `h_d` to `resolution` s (bisection; docs §9).
-pub fn max_delay(p: &CertifyProblem, o: &Options, resolution: f64, h_max: f64, threads: usize) -> Result<MaxDelay, CertifyError> {
+/// Largest certified `h_d` to `resolution` s: doubling/halving bracket from
+/// the problem's `h_d`, then k-section with one point per thread (docs §9).
+pub fn max_delay(
+    p: &CertifyProblem,
+    o: &Options,
+    resolution: f64,
+    h_max: f64,
+    threads: usize,
+) -> Result<MaxDelay, CertifyError> {
     let o = &per_solve(o, threads);
+    if !(resolution > 0.0 && h_max > resolution) {
+        return Err(CertifyError::BadSearch(format!("need 0 < resolution ({resolution}) < h_max ({h_max})")));
+    }
     let mut q = p.clone();
     q.h_d = resolution;
     q.validate()?;
@@ -105,21 +115,41 @@ pub fn max_delay(p: &CertifyProblem, o: &Options, resolution: f64, h_max: f64, t
         q.h_d = h;
         ok(&q, o)
     };
-    if !at(resolution)? {
-        return Ok(MaxDelay { h_d: None, first_failure: Some(resolution), solves: 1 });
-    }
-    // Exponential bracket: resolution·2^k.
-    let mut lo = resolution;
-    let mut hi = (resolution * 8.0).min(h_max);
-    loop {
-        if !at(hi)? {
-            break;
+    // Bracket around the problem's own h_d (usually close), then k-section.
+    let h0 = p.h_d.clamp(resolution, h_max);
+    let (lo, hi);
+    if at(h0)? {
+        let mut l = h0;
+        let mut h = (h0 * 2.0).min(h_max);
+        while h > l {
+            if !at(h)? {
+                break;
+            }
+            l = h;
+            h = (h * 2.0).min(h_max);
         }
-        lo = hi;
-        if hi >= h_max {
-            return Ok(MaxDelay { h_d: Some(hi), first_failure: None, solves: count.into_inner() });
+        if l >= h_max {
+            return Ok(MaxDelay { h_d: Some(l), first_failure: None, solves: count.into_inner() });
         }
-        hi = (hi * 2.0).min(h_max);
+        (lo, hi) = (l, h);
+    } else {
+        let mut h = h0;
+        let mut l = h0 / 2.0;
+        loop {
+            if l < resolution {
+                if h > resolution && at(resolution)? {
+                    l = resolution;
+                    break;
+                }
+                return Ok(MaxDelay { h_d: None, first_failure: Some(resolution.min(h)), solves: count.into_inner() });
+            }
+            if at(l)? {
+                break;
+            }
+            h = l;
+            l /= 2.0;
+        }
+        (lo, hi) = (l, h);
     }
     let (lo, hi) = ksection(lo, hi, resolution, threads, &at)?;
     Ok(MaxDelay { h_d: Some(lo), first_failure: Some(hi), solves: count.into_inner() })
@@ -174,43 +204,53 @@ pub struct GainRange {
 
 /// Certified intervals of α, β, γ around the nominal gains (relative
 /// resolution `rel_tol`; upper search capped at `cap × nominal`).
-pub fn ranges(p: &CertifyProblem, o: &Options, rel_tol: f64, cap: f64, threads: usize) -> Result<Vec<GainRange>, CertifyError> {
+pub fn ranges(
+    p: &CertifyProblem,
+    o: &Options,
+    rel_tol: f64,
+    cap: f64,
+    threads: usize,
+) -> Result<Vec<GainRange>, CertifyError> {
     let o = &per_solve(o, threads);
     p.validate()?;
+    if !(rel_tol > 0.0 && cap > 1.0) {
+        return Err(CertifyError::BadSearch(format!("need rel_tol ({rel_tol}) > 0 and cap ({cap}) > 1")));
+    }
     let nominal_ok = ok(p, o)?;
     // Six independent searches (3 gains × lower/upper) shared over the threads.
     let jobs: Vec<(GainName, bool)> = GainName::ALL.iter().flat_map(|&g| [(g, false), (g, true)]).collect();
-    let results = par_map(&jobs, if nominal_ok { threads } else { 1 }, |&(gn, upper)| -> Result<(f64, bool), CertifyError> {
-        let nom = gn.get(p.gains);
-        let at = |v: f64| {
-            let mut q = p.clone();
-            q.gains = gn.set(p.gains, v);
-            ok(&q, o)
-        };
-        let tol = (rel_tol * nom).max(1e-6);
-        if !nominal_ok {
-            return Ok((f64::NAN, false));
-        }
-        if upper {
-            let mut lo = nom;
-            let mut hi = nom * 2.0;
-            while at(hi)? {
-                lo = hi;
-                if hi >= cap * nom {
-                    return Ok((hi, true));
+    let results =
+        par_map(&jobs, if nominal_ok { threads } else { 1 }, |&(gn, upper)| -> Result<(f64, bool), CertifyError> {
+            let nom = gn.get(p.gains);
+            let at = |v: f64| {
+                let mut q = p.clone();
+                q.gains = gn.set(p.gains, v);
+                ok(&q, o)
+            };
+            let tol = (rel_tol * nom).max(1e-6);
+            if !nominal_ok {
+                return Ok((f64::NAN, false));
+            }
+            if upper {
+                let mut lo = nom;
+                let mut hi = nom * 2.0;
+                while at(hi)? {
+                    lo = hi;
+                    if hi >= cap * nom {
+                        return Ok((hi, true));
+                    }
+                    hi *= 2.0;
                 }
-                hi *= 2.0;
+                Ok((ksection(lo, hi, tol, 1, &at)?.0, false))
+            } else {
+                if at(0.0)? {
+                    return Ok((0.0, false));
+                }
+                // lower bound: the certified set is [l, …] with l > 0; bisect on (0, nom].
+                let (_, hi) = ksection_down(0.0, nom, tol, &at)?;
+                Ok((hi, false))
             }
-            Ok((ksection(lo, hi, tol, 1, &at)?.0, false))
-        } else {
-            if at(0.0)? {
-                return Ok((0.0, false));
-            }
-            // lower bound: the certified set is [l, …] with l > 0; bisect on (0, nom].
-            let (_, hi) = ksection_down(0.0, nom, tol, &at)?;
-            Ok((hi, false))
-        }
-    });
+        });
     let mut out = Vec::new();
     for (i, gn) in GainName::ALL.iter().enumerate() {
         let (lo, _) = results[2 * i].clone()?;
@@ -264,8 +304,10 @@ pub fn region(
     let o = &per_solve(o, threads);
     p.validate()?;
     let lin = |(a, b, n): (f64, f64, usize), i: usize| if n <= 1 { a } else { a + (b - a) * i as f64 / (n - 1) as f64 };
-    let pts: Vec<(f64, f64)> =
-        (0..alpha.2).flat_map(|i| (0..beta.2).map(move |j| (i, j))).map(|(i, j)| (lin(alpha, i), lin(beta, j))).collect();
+    let pts: Vec<(f64, f64)> = (0..alpha.2)
+        .flat_map(|i| (0..beta.2).map(move |j| (i, j)))
+        .map(|(i, j)| (lin(alpha, i), lin(beta, j)))
+        .collect();
     let res = par_map(&pts, threads, |&(a, b)| {
         let mut q = p.clone();
         q.gains.alpha = a;

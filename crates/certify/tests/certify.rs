@@ -11,7 +11,7 @@
 
 use certify::functional::{Decision, Setup};
 use certify::margin::{delay_margin, scalar_margin};
-use certify::problem::{mode_from_edges, sets, union_mode, uniform_rates};
+use certify::problem::{mode_from_edges, sets, uniform_rates, union_mode};
 use certify::sweep::max_delay;
 use certify::*;
 use nalgebra::DMatrix;
@@ -73,13 +73,23 @@ fn kron_lifting_keeps_the_verdict() {
         let c2 = certify(&p, &Options { channels: 2, ..opts(Variant::FixedMode(0)) }).unwrap();
         assert_eq!(c1.is_certified(), c2.is_certified(), "h = {h}");
         // Trace normalisation: the lifted optimum is the 1-channel one divided by 2.
-        assert!((c1.margin - 2.0 * c2.margin).abs() <= 1e-5 * c1.margin.abs().max(1e-6), "{} vs {}", c1.margin, c2.margin);
+        assert!(
+            (c1.margin - 2.0 * c2.margin).abs() <= 1e-5 * c1.margin.abs().max(1e-6),
+            "{} vs {}",
+            c1.margin,
+            c2.margin
+        );
     }
 }
 
 #[test]
 fn check_rejects_perturbed_solution() {
-    let p = fixed(mode_from_edges(2, &[(0, 1), (1, 2)]), Gains { alpha: 0.2, beta: 0.8, gamma: 0.1 }, 0.5, DelayRate::Bounded(0.5));
+    let p = fixed(
+        mode_from_edges(2, &[(0, 1), (1, 2)]),
+        Gains { alpha: 0.2, beta: 0.8, gamma: 0.1 },
+        0.5,
+        DelayRate::Bounded(0.5),
+    );
     let o = opts(Variant::FixedMode(0));
     let sys = variant_system(&p, &o).unwrap();
     let setup = Setup { sys: &sys, rates: &p.rates, h: p.h_d, rate: p.r, variant: o.variant };
@@ -102,7 +112,8 @@ fn check_rejects_perturbed_solution() {
 
 #[test]
 fn unfinished_solve_is_never_certified() {
-    let p = fixed(mode_from_edges(1, &[(0, 1)]), Gains { alpha: 0.5, beta: 1.0, gamma: 0.0 }, 0.5, DelayRate::Bounded(0.0));
+    let p =
+        fixed(mode_from_edges(1, &[(0, 1)]), Gains { alpha: 0.5, beta: 1.0, gamma: 0.0 }, 0.5, DelayRate::Bounded(0.0));
     let c = certify(&p, &Options { max_iter: 2, ..opts(Variant::FixedMode(0)) }).unwrap();
     assert_eq!(c.status, SolverStatus::MaxIterations);
     assert!(!c.is_certified());
@@ -179,7 +190,10 @@ mod cli {
 
     fn tool(args: &[&str]) -> (i32, String) {
         let out = Command::new(env!("CARGO_BIN_EXE_lmi-tool")).args(args).output().unwrap();
-        (out.status.code().unwrap_or(-1), String::from_utf8_lossy(&out.stdout).to_string() + &String::from_utf8_lossy(&out.stderr))
+        (
+            out.status.code().unwrap_or(-1),
+            String::from_utf8_lossy(&out.stdout).to_string() + &String::from_utf8_lossy(&out.stderr),
+        )
     }
 
     #[test]
@@ -206,7 +220,11 @@ mod cli {
 /// computed by the direct formula, for an arbitrary decision vector.
 #[test]
 fn assembly_matches_direct_formula() {
-    for (variant, r) in [(Variant::Markov, DelayRate::Bounded(0.6)), (Variant::Common, DelayRate::Unbounded), (Variant::FixedUnion, DelayRate::Bounded(0.3))] {
+    for (variant, r) in [
+        (Variant::Markov, DelayRate::Bounded(0.6)),
+        (Variant::Common, DelayRate::Unbounded),
+        (Variant::FixedUnion, DelayRate::Bounded(0.3)),
+    ] {
         let mut p = sets::paper_problem(sets::pairs());
         p.r = r;
         if r == DelayRate::Unbounded {
@@ -230,7 +248,11 @@ fn assembly_matches_direct_formula() {
             row += len;
             if k < layout.modes.len() {
                 let want = -dec.phi(&setup, &layout, k) - DMatrix::<f64>::identity(dim, dim) * dec.t;
-                assert!((&f - &want).amax() < 1e-9 * want.amax().max(1.0), "{variant:?} LMI {k}: {}", (&f - &want).amax());
+                assert!(
+                    (&f - &want).amax() < 1e-9 * want.amax().max(1.0),
+                    "{variant:?} LMI {k}: {}",
+                    (&f - &want).amax()
+                );
             }
         }
         assert_eq!(row, s.len());

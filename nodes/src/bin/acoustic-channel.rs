@@ -38,6 +38,10 @@ struct Args {
     /// missing vehicle named.
     #[arg(long, default_value_t = 30.0)]
     timeout: f64,
+    /// Seconds to wait for every vehicle's first packet (start-up: discovery, followers
+    /// waiting for their certified gains).
+    #[arg(long, default_value_t = 120.0)]
+    startup_timeout: f64,
     /// Pace the run at this multiple of real time (default: as fast as possible).
     #[arg(long)]
     rate: Option<f64>,
@@ -81,8 +85,8 @@ fn run(args: Args) -> Result<u8> {
             return Ok(exit::BAD_INPUT);
         }
     };
-    if !(args.timeout > 0.0) || args.rate.is_some_and(|r| !(r > 0.0)) || !(args.resend_ms > 0.0) {
-        log(&me, "--timeout, --rate and --resend-ms must be > 0");
+    if !(args.timeout > 0.0) || !(args.startup_timeout > 0.0) || args.rate.is_some_and(|r| !(r > 0.0)) || !(args.resend_ms > 0.0) {
+        log(&me, "--timeout, --startup-timeout, --rate and --resend-ms must be > 0");
         return Ok(exit::BAD_INPUT);
     }
     let domain = ros::domain_id(args.domain)?;
@@ -173,6 +177,7 @@ fn run(args: Args) -> Result<u8> {
     };
 
     let timeout = Duration::from_secs_f64(args.timeout);
+    let startup_timeout = Duration::from_secs_f64(args.startup_timeout);
     let resend_after = Duration::from_secs_f64(args.resend_ms / 1000.0);
     let startup_resend = Duration::from_millis(200);
     let mut step_us: Vec<u32> = Vec::with_capacity(steps as usize);
@@ -312,14 +317,15 @@ fn run(args: Args) -> Result<u8> {
             }
             sent_at = now;
         }
-        if now.duration_since(progress_at) >= timeout {
+        let limit = if hub.step() == 0 { startup_timeout } else { timeout };
+        if now.duration_since(progress_at) >= limit {
             let missing = hub.missing();
             let who: Vec<String> = missing.iter().map(|&v| format!("vehicle {v} ({})", names::vehicle_node(v))).collect();
             let reason = format!(
                 "{} sent no packet for step {} within {:.1} s; aborting the run",
                 who.join(", "),
                 hub.step(),
-                args.timeout
+                limit.as_secs_f64()
             );
             log(&me, &reason);
             finish(&rx, vehicles, hub.step(), DeliveryList::STATUS_ABORT, &reason, period);
@@ -328,7 +334,7 @@ fn run(args: Args) -> Result<u8> {
             }
             return Ok(exit::TIMEOUT);
         }
-        let deadline = (sent_at + interval).min(progress_at + timeout);
+        let deadline = (sent_at + interval).min(progress_at + limit);
         waiter.idle(deadline);
     }
 }

@@ -62,6 +62,10 @@ struct Args {
     /// missing the channel, which names it, reports first.
     #[arg(long, default_value_t = 30.0)]
     timeout: f64,
+    /// Seconds to wait for the certified gains and for the channel's first go (start-up:
+    /// discovery, certification). The wait for the first go lasts 1.5 × this + 1 s.
+    #[arg(long, default_value_t = 120.0)]
+    startup_timeout: f64,
     /// Publish odometry, wrench and actuator state every this many steps (1 = every step).
     #[arg(long, default_value_t = 1)]
     telemetry_every: u64,
@@ -106,8 +110,8 @@ fn run(args: Args) -> Result<u8> {
         log(&me, "the leader is vehicle 0 and every other id a follower: use --role leader --id 0 or --role follower --id 1..N");
         return Ok(exit::BAD_INPUT);
     }
-    if !(args.timeout > 0.0) || args.telemetry_every == 0 {
-        log(&me, "--timeout must be > 0 and --telemetry-every ≥ 1");
+    if !(args.timeout > 0.0) || !(args.startup_timeout > 0.0) || args.telemetry_every == 0 {
+        log(&me, "--timeout and --startup-timeout must be > 0 and --telemetry-every ≥ 1");
         return Ok(exit::BAD_INPUT);
     }
     let kind = match args.controller {
@@ -166,7 +170,8 @@ fn run(args: Args) -> Result<u8> {
     let mut next = 0u64;
     let mut last_packet: Option<msg::AcousticPacket> = None;
     let mut resent_at: Option<Instant> = None;
-    let silence = Duration::from_secs_f64(args.timeout * 1.5 + 1.0);
+    let silence_running = Duration::from_secs_f64(args.timeout * 1.5 + 1.0);
+    let silence_startup = Duration::from_secs_f64(args.startup_timeout * 1.5 + 1.0);
     let mut heard_at = Instant::now();
     let mut cycle_start = Instant::now();
     let mut run_start = Instant::now();
@@ -248,6 +253,7 @@ fn run(args: Args) -> Result<u8> {
         if took {
             waiter.progress();
         }
+        let silence = if next == 0 { silence_startup } else { silence_running };
         if heard_at.elapsed() >= silence {
             log(
                 &me,
@@ -287,7 +293,7 @@ fn obtain_gains(
     let mut waiter = Waiter::new()?;
     waiter.register(&mut sub, 0)?;
     log(me, &format!("waiting for certified gains on {} (latched)", names::CERTIFIED_GAINS));
-    let deadline = Instant::now() + Duration::from_secs_f64(args.timeout);
+    let deadline = Instant::now() + Duration::from_secs_f64(args.startup_timeout);
     loop {
         while let Ok(Some((m, _))) = sub.take() {
             if !m.certified {
@@ -319,7 +325,7 @@ fn obtain_gains(
                     "no certified gains on {} from /{} within {:.1} s: is lmi-tool-node running on the same domain?",
                     names::CERTIFIED_GAINS,
                     names::LMI_NODE,
-                    args.timeout
+                    args.startup_timeout
                 ),
             );
             return Ok(Err(exit::TIMEOUT));

@@ -9,13 +9,17 @@ use std::process::ExitCode;
 
 use anyhow::{Context, Result};
 use certify::margin::delay_margin;
-use certify::problem::{sets, union_mode, uniform_rates};
+use certify::problem::{sets, uniform_rates, union_mode};
 use certify::sweep::{self, GainRange};
 use certify::{certify, Certificate, CertifyError, CertifyProblem, DelayRate, KktSolver, Options, Variant};
 use clap::{Args, Parser, Subcommand, ValueEnum};
 
 #[derive(Parser)]
-#[command(name = "lmi-tool", version, about = "LMI delay certificate for leader-follower AUV formations (docs/certification.md)")]
+#[command(
+    name = "lmi-tool",
+    version,
+    about = "LMI delay certificate for leader-follower AUV formations (docs/certification.md)"
+)]
 struct Cli {
     #[command(subcommand)]
     cmd: Cmd,
@@ -104,6 +108,9 @@ struct Common {
     /// Print Clarabel's iteration log (to stdout).
     #[arg(long)]
     verbose: bool,
+    /// Disable Clarabel's chordal decomposition.
+    #[arg(long)]
+    no_chordal: bool,
 }
 
 #[derive(Clone, Copy, ValueEnum)]
@@ -124,7 +131,9 @@ fn parse_variant(s: &str) -> Result<Variant, BadInput> {
         "fixed-union" => Variant::FixedUnion,
         _ => match s.strip_prefix("fixed-mode:").and_then(|k| k.parse().ok()) {
             Some(k) => Variant::FixedMode(k),
-            None => return Err(BadInput(format!("unknown variant {s:?}: use markov, common, fixed-union or fixed-mode:K"))),
+            None => {
+                return Err(BadInput(format!("unknown variant {s:?}: use markov, common, fixed-union or fixed-mode:K")))
+            }
         },
     })
 }
@@ -133,7 +142,9 @@ impl Common {
     fn problem(&self) -> Result<(CertifyProblem, Options)> {
         let mut p = match &self.problem {
             Some(path) => {
-                let text = std::fs::read_to_string(path).with_context(|| format!("reading {}", path.display())).map_err(|e| BadInput(format!("{e:#}")))?;
+                let text = std::fs::read_to_string(path)
+                    .with_context(|| format!("reading {}", path.display()))
+                    .map_err(|e| BadInput(format!("{e:#}")))?;
                 serde_json::from_str(&text).map_err(|e| BadInput(format!("{}: {e}", path.display())))?
             }
             None => sets::paper_problem(match self.set.unwrap_or(SetName::Tdma) {
@@ -169,7 +180,13 @@ impl Common {
             Kkt::Faer => KktSolver::Faer,
             Kkt::Qdldl => KktSolver::Qdldl,
         };
-        let o = Options { variant: parse_variant(&self.variant)?, kkt, verbose: self.verbose, ..Options::default() };
+        let o = Options {
+            variant: parse_variant(&self.variant)?,
+            kkt,
+            verbose: self.verbose,
+            chordal: !self.no_chordal,
+            ..Options::default()
+        };
         p.validate().map_err(|e| BadInput(e.to_string()))?;
         Ok((p, o))
     }
@@ -192,7 +209,13 @@ fn print_certificate(c: &Certificate) {
     println!("delay          0 ≤ τ ≤ {} s, {}", c.h_d, rate_str(c.r));
     println!("verdict        {verdict}");
     println!("margin t*      {:.4e}", c.margin);
-    println!("solver         {} in {} iterations, {:.1} ms (call {:.1} ms)", c.status, c.iterations, c.solve_time * 1e3, c.wall_time * 1e3);
+    println!(
+        "solver         {} in {} iterations, {:.1} ms (call {:.1} ms)",
+        c.status,
+        c.iterations,
+        c.solve_time * 1e3,
+        c.wall_time * 1e3
+    );
     if let Some(k) = &c.check {
         println!(
             "check          max λ(Φ) = {:.3e} (≤ {:.1e}), min λ(P) = {:.3e}, min λ(PSD) = {:.3e}{}",
@@ -238,11 +261,24 @@ fn run() -> Result<ExitCode> {
             let m = sweep::max_delay(&p, &o, resolution, h_max, threads)?;
             let secs = t0.elapsed().as_secs_f64();
             if c.json {
-                println!("{}", serde_json::json!({"max_delay": m, "variant": o.variant, "gains": p.gains, "r": p.r, "seconds": secs}));
+                println!(
+                    "{}",
+                    serde_json::json!({"max_delay": m, "variant": o.variant, "gains": p.gains, "r": p.r, "seconds": secs})
+                );
             } else {
-                println!("variant {:?}, {}, α = {}, β = {}, γ = {}", o.variant, rate_str(p.r), p.gains.alpha, p.gains.beta, p.gains.gamma);
+                println!(
+                    "variant {:?}, {}, α = {}, β = {}, γ = {}",
+                    o.variant,
+                    rate_str(p.r),
+                    p.gains.alpha,
+                    p.gains.beta,
+                    p.gains.gamma
+                );
                 match m.h_d {
-                    Some(h) => println!("max certified h_d = {h:.3} s (first failure {:?}), {} solves, {secs:.2} s", m.first_failure, m.solves),
+                    Some(h) => println!(
+                        "max certified h_d = {h:.3} s (first failure {:?}), {} solves, {secs:.2} s",
+                        m.first_failure, m.solves
+                    ),
                     None => println!("not certified even for h_d = {resolution} s ({secs:.2} s)"),
                 }
             }
@@ -258,7 +294,11 @@ fn run() -> Result<ExitCode> {
                 let axis = |s: &Option<String>, r: &GainRange| -> Result<(f64, f64)> {
                     match s {
                         Some(s) => {
-                            let v: Vec<f64> = s.split(',').map(|x| x.trim().parse::<f64>()).collect::<Result<_, _>>().map_err(|_| BadInput(format!("axis {s:?}: use lo,hi")))?;
+                            let v: Vec<f64> = s
+                                .split(',')
+                                .map(|x| x.trim().parse::<f64>())
+                                .collect::<Result<_, _>>()
+                                .map_err(|_| BadInput(format!("axis {s:?}: use lo,hi")))?;
                             if v.len() != 2 || !(v[0] >= 0.0 && v[1] > v[0]) {
                                 return Err(BadInput(format!("axis {s:?}: need 0 ≤ lo < hi")).into());
                             }
@@ -276,22 +316,35 @@ fn run() -> Result<ExitCode> {
             let secs = t0.elapsed().as_secs_f64();
             let nominal_ok = rs.iter().all(|r| r.lower.is_some());
             if c.json {
-                println!("{}", serde_json::json!({"ranges": rs, "variant": o.variant, "gains": p.gains, "h_d": p.h_d, "r": p.r,
+                println!(
+                    "{}",
+                    serde_json::json!({"ranges": rs, "variant": o.variant, "gains": p.gains, "h_d": p.h_d, "r": p.r,
                     "seconds_ranges": t_ranges, "seconds_total": secs,
-                    "region_csv": region.as_ref().map(|r| r.0.display().to_string())}));
+                    "region_csv": region.as_ref().map(|r| r.0.display().to_string())})
+                );
             } else {
                 println!("variant {:?}, h_d = {} s, {}", o.variant, p.h_d, rate_str(p.r));
                 println!("{:<6} {:>10} {:>12} {:>12}", "gain", "nominal", "lower", "upper");
                 for r in &rs {
                     let f = |v: Option<f64>| v.map_or("-".to_string(), |v| format!("{v:.4}"));
-                    println!("{:<6} {:>10} {:>12} {:>12}{}", r.gain.symbol(), r.nominal, f(r.lower), f(r.upper), if r.upper_capped { " (cap)" } else { "" });
+                    println!(
+                        "{:<6} {:>10} {:>12} {:>12}{}",
+                        r.gain.symbol(),
+                        r.nominal,
+                        f(r.lower),
+                        f(r.upper),
+                        if r.upper_capped { " (cap)" } else { "" }
+                    );
                 }
                 if !nominal_ok {
                     println!("nominal gains not certified: no intervals");
                 }
                 println!("ranges in {t_ranges:.2} s");
                 if let Some((path, n_ok, n)) = &region {
-                    println!("region map: {n_ok}/{n} points certified, written to {} ({secs:.2} s total)", path.display());
+                    println!(
+                        "region map: {n_ok}/{n} points certified, written to {} ({secs:.2} s total)",
+                        path.display()
+                    );
                 }
             }
             Ok(if nominal_ok { ExitCode::SUCCESS } else { ExitCode::from(1) })
@@ -315,7 +368,8 @@ fn main() -> ExitCode {
         Ok(code) => code,
         Err(e) if e.to_string() == "__exit0" => ExitCode::SUCCESS,
         Err(e) => {
-            let bad = e.downcast_ref::<BadInput>().is_some() || e.downcast_ref::<CertifyError>().is_some_and(|c| !matches!(c, CertifyError::Solver(_)));
+            let bad = e.downcast_ref::<BadInput>().is_some()
+                || e.downcast_ref::<CertifyError>().is_some_and(|c| !matches!(c, CertifyError::Solver(_)));
             eprintln!("lmi-tool: {e:#}");
             if bad {
                 ExitCode::from(2)
