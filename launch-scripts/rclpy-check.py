@@ -8,8 +8,9 @@
     python3 launch-scripts/rclpy-check.py [vehicle id, default 1]
 
 Prints the graph (nodes, topics with types), one odometry, wrench and /clock sample,
-and the vehicle node's parameters (list + get over the rcl_interfaces services).
-Exits non-zero if any of these is missing after 15 s.
+and the vehicle node's parameters (list + get over the rcl_interfaces services). If
+the interface package msgs/ is built and sourced (colcon, see docs/distributed.md), it
+also receives one of each project message. Exits non-zero if any is missing after 15 s.
 """
 import sys
 import time
@@ -36,13 +37,28 @@ def main():
     node.create_subscription(WrenchStamped, f"/auv{vid}/wrench", keep("wrench"), 10)
     best_effort = QoSProfile(depth=1, reliability=ReliabilityPolicy.BEST_EFFORT, history=HistoryPolicy.KEEP_LAST)
     node.create_subscription(Clock, "/clock", keep("clock"), best_effort)
+    want = 3
+    try:
+        from auv_formation_msgs.msg import AcousticPacket, DeliveryList, TopologyState, CertifiedGains, ActuatorState, LinkStatistics
+        from rclpy.qos import DurabilityPolicy
+        latched = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.TRANSIENT_LOCAL)
+        lockstep = QoSProfile(depth=10, reliability=ReliabilityPolicy.BEST_EFFORT)
+        node.create_subscription(AcousticPacket, f"/auv{vid}/acoustic/tx", keep("tx"), lockstep)
+        node.create_subscription(DeliveryList, f"/auv{vid}/acoustic/rx", keep("rx"), lockstep)
+        node.create_subscription(ActuatorState, f"/auv{vid}/actuators", keep("actuators"), 10)
+        node.create_subscription(TopologyState, "/formation/topology", keep("topology"), latched)
+        node.create_subscription(CertifiedGains, "/formation/certified_gains", keep("certified_gains"), latched)
+        node.create_subscription(LinkStatistics, "/formation/link_statistics", keep("link_statistics"), 10)
+        want = 9
+    except ImportError:
+        print("auv_formation_msgs not importable: checking the standard messages only")
     end = time.time() + 15
-    while time.time() < end and len(got) < 3:
+    while time.time() < end and len(got) < want:
         rclpy.spin_once(node, timeout_sec=0.1)
     print("nodes:", sorted(f"{ns.rstrip('/')}/{n}" for n, ns in node.get_node_names_and_namespaces()))
     for name, types in sorted(node.get_topic_names_and_types()):
         print(f"topic {name}: {', '.join(types)}")
-    for k in ("odometry", "wrench", "clock"):
+    for k in sorted(set(got) | {"odometry", "wrench", "clock"}):
         print(f"{k}: {got.get(k)}")
 
     target = f"/auv{vid}/auv_node"
@@ -64,7 +80,7 @@ def main():
                     break
         time.sleep(0.5)
     print(f"parameters of {target}: {params}")
-    ok = len(got) == 3 and "id" in params
+    ok = len(got) == want and "id" in params
     node.destroy_node()
     rclpy.shutdown()
     sys.exit(0 if ok else 1)

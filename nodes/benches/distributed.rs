@@ -60,10 +60,22 @@ fn main() {
             .and_then(|r| r.split(' ').next())
             .and_then(|x| x.parse::<f64>().ok())
             .unwrap_or(f64::NAN);
+        let cpu: f64 = channel_log
+            .lines()
+            .chain(vehicle_lines.iter().map(String::as_str))
+            .filter_map(|l| l.split(" s CPU").next().filter(|_| l.contains(" s CPU")))
+            .filter_map(|head| head.rsplit(' ').next().and_then(|x| x.parse::<f64>().ok()))
+            .sum();
         println!(
             "distributed ({qos:>11} lockstep)       {total:8.3} s wall from spawn to exit; lockstep {lockstep:.3} s ({:.0} µs/step) = {:.0}× the in-process run",
             lockstep * 1e6 / steps as f64,
             lockstep / in_process
+        );
+        println!(
+            "    CPU of channel + vehicles {cpu:.2} s = {:.0} µs per step ({:.2} of the 2 cores during the lockstep); {:.0} µs per lockstep message (10 a step)",
+            cpu * 1e6 / steps as f64,
+            cpu / lockstep,
+            cpu * 1e6 / steps as f64 / 10.0
         );
         for l in channel_log.lines().filter(|l| l.starts_with("acoustic-channel:")) {
             println!("    {l}");

@@ -96,3 +96,41 @@ fn bad_packets_are_rejected_counted_and_change_nothing() {
     assert_eq!(channel_log.matches("rejected a packet with NaN").count(), 1, "logged once per kind");
     assert_equal_to_in_process(&scenario, &dir.path.join("run"));
 }
+
+#[test]
+fn a_vehicle_that_never_comes_is_named() {
+    let _one = serial();
+    let dir = TempDir::new("absent");
+    let scenario = short_paper(&dir.path, "s.toml", 30.0, 2022);
+    let mut f = Formation::start_some(&dir.path, &scenario, domain(6), &Order::Normal, &["--startup-timeout", "8"], &["auv3"]);
+    let codes = f.wait_all(60.0);
+    let channel_log = f.log("acoustic-channel");
+    assert_eq!(codes["acoustic-channel"], Some(4), "{channel_log}");
+    assert!(channel_log.contains("vehicle 3 (/auv3/auv_node) sent no packet for step 0 within 8.0 s"), "{channel_log}");
+    for v in ["auv0", "auv1", "auv2", "auv4"] {
+        assert_eq!(codes[v], Some(3), "{v}:\n{}", f.log(v));
+    }
+}
+
+#[test]
+fn followers_do_not_move_with_uncertified_gains() {
+    let _one = serial();
+    let dir = TempDir::new("uncertified");
+    let scenario = short_paper(&dir.path, "s.toml", 30.0, 2022);
+    // γ = 2: the neutral term γ·ρ(L₁) ≥ 1 cannot be certified (refused before solving).
+    let text = std::fs::read_to_string(&scenario).unwrap().replace("gamma = 0.0848", "gamma = 2.0");
+    std::fs::write(&scenario, text).unwrap();
+    let mut f = Formation::start_some(&dir.path, &scenario, domain(7), &Order::Normal, &["--startup-timeout", "8"], &[]);
+    if !has_lmi_tool() {
+        eprintln!("lmi-tool-node not built: skipped");
+        return;
+    }
+    let codes = f.wait_all(60.0);
+    for v in ["auv1", "auv2", "auv3", "auv4"] {
+        let log = f.log(v);
+        assert_eq!(codes[v], Some(5), "{v} exits NOT_CERTIFIED:\n{log}");
+        assert!(log.contains("NOT certified") && log.contains("--allow-uncertified"), "{v}:\n{log}");
+    }
+    assert_eq!(codes["acoustic-channel"], Some(4), "the channel names the followers that never sent packet 0");
+    assert_eq!(codes["auv0"], Some(3), "the leader is told");
+}

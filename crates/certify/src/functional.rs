@@ -49,6 +49,10 @@ impl Shape {
     }
 }
 
+/// One LMI mode: `(index into the system's modes, its P block, Markov weights
+/// `(P_j block, λ_kj)`)`.
+pub type LmiMode = (usize, VarId, Vec<(VarId, f64)>);
+
 /// One matrix decision variable and where its scalars start in `x`.
 #[derive(Clone, Debug)]
 pub struct Block {
@@ -93,7 +97,7 @@ pub struct Layout {
     /// Number of ξ blocks (3 without neutral term, 4 with).
     pub nb: usize,
     /// For each LMI mode: `(index into system modes, P block, Markov weights over P blocks)`.
-    pub modes: Vec<(usize, VarId, Vec<(VarId, f64)>)>,
+    pub modes: Vec<LmiMode>,
 }
 
 impl Layout {

@@ -16,6 +16,8 @@
 //! - [`margin`]: exact constant-delay margin (frequency sweep), the soundness reference;
 //! - [`sweep`]: max-delay bisection, gain ranges, (α, β) region map.
 #![allow(confusable_idents, mixed_script_confusables)]
+// `!(x <= bound)` is deliberate: it is true for NaN, so NaN never certifies.
+#![allow(clippy::neg_cmp_op_on_partial_ord)]
 
 pub mod check;
 pub mod functional;

@@ -96,6 +96,7 @@ pub fn assemble(layout: &Layout) -> ConicData {
     assemble_parts(&layout.blocks, &layout.lmis, layout.t_index)
 }
 
+#[allow(clippy::needless_range_loop)] // (row, column) indices are the maths here
 /// Builds `A, b, c` for `max t` s.t. every `lmi ⪰ t I`, `Σ tr(in_trace blocks) = 1`;
 /// `t` is scalar `t_index` (the last one).
 pub fn assemble_parts(blocks: &[Block], lmis: &[Lmi], t_index: usize) -> ConicData {
@@ -122,7 +123,7 @@ pub fn assemble_parts(blocks: &[Block], lmis: &[Lmi], t_index: usize) -> ConicDa
             let nv = blk.shape.n();
             // Nonzeros of the rows of L and M.
             let nz = |m: &nalgebra::DMatrix<f64>, a: usize| -> Vec<(usize, f64)> {
-                (0..dim).filter_map(|p| (m[(a, p)] != 0.0).then(|| (p, m[(a, p)]))).collect()
+                (0..dim).filter(|&p| m[(a, p)] != 0.0).map(|p| (p, m[(a, p)])).collect()
             };
             let lrows: Vec<_> = (0..nv).map(|a| nz(&term.l, a)).collect();
             let mrows: Vec<_> = (0..nv).map(|a| nz(&term.m, a)).collect();

@@ -46,7 +46,7 @@ struct Args {
     #[arg(long)]
     rate: Option<f64>,
     /// Milliseconds after which a "go" is sent again to a vehicle whose packet is late.
-    #[arg(long, default_value_t = 50.0)]
+    #[arg(long, default_value_t = 20.0)]
     resend_ms: f64,
     /// Publish link statistics every this many steps.
     #[arg(long, default_value_t = 1000)]
@@ -258,7 +258,8 @@ fn run(args: Args) -> Result<u8> {
                 work_us.sort_unstable();
                 let final_errors = formation_errors(&scenario, &current);
                 println!(
-                    "acoustic-channel: run complete: {steps} steps in {wall:.2} s wall ({:.0} µs/step; median {} µs, p99 {} µs, max {} µs; channel work median {} µs); resends {resends}; rejected {} (not finite {}, unknown sender {}, backwards {}, duplicate {}, ahead {})",
+                    "acoustic-channel: run complete: {steps} steps in {wall:.2} s wall, {:.2} s CPU ({:.0} µs/step; median {} µs, p99 {} µs, max {} µs; channel work median {} µs); resends {resends}; rejected {} (not finite {}, unknown sender {}, backwards {}, duplicate {}, ahead {})",
+                    formation_nodes::cpu_seconds(),
                     wall * 1e6 / steps as f64,
                     percentile(&step_us, 50.0),
                     percentile(&step_us, 99.0),

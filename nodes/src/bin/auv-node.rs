@@ -360,7 +360,8 @@ fn report(me: &str, steps: u64, wall: f64, t: &mut Timing) {
     let cycle = med(&t.cycle);
     let busy = med(&t.step) + med(&t.tx) + med(&t.telemetry);
     println!(
-        "{me}: done: {steps} steps in {wall:.2} s wall; per step (median) cycle {cycle} µs = agent.step {} µs + publish packet {} µs + telemetry {} µs + waiting for the channel {} µs",
+        "{me}: done: {steps} steps in {wall:.2} s wall, {:.2} s CPU; per step (median) cycle {cycle} µs = agent.step {} µs + publish packet {} µs + telemetry {} µs + waiting for the channel {} µs",
+        formation_nodes::cpu_seconds(),
         med(&t.step),
         med(&t.tx),
         med(&t.telemetry),

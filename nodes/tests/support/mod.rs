@@ -14,6 +14,10 @@ const AUV: &str = env!("CARGO_BIN_EXE_auv-node");
 const CHANNEL: &str = env!("CARGO_BIN_EXE_acoustic-channel");
 const LMI: Option<&str> = option_env!("CARGO_BIN_EXE_lmi-tool-node");
 
+pub fn has_lmi_tool() -> bool {
+    LMI.is_some()
+}
+
 /// One test at a time: each starts seven processes.
 pub fn serial() -> MutexGuard<'static, ()> {
     static ONE: Mutex<()> = Mutex::new(());
@@ -90,6 +94,11 @@ impl Formation {
     /// Starts every node of `scenario` on `domain`, logs in `dir/<node>.log`, outputs in
     /// `dir/run`. Without the lmi-tool node built, followers run uncertified.
     pub fn start(dir: &Path, scenario: &Path, domain: u16, order: &Order, channel_extra: &[&str]) -> Self {
+        Self::start_some(dir, scenario, domain, order, channel_extra, &[])
+    }
+
+    /// As [`Formation::start`], without the nodes named in `skip` ("auv3", "lmi-tool", …).
+    pub fn start_some(dir: &Path, scenario: &Path, domain: u16, order: &Order, channel_extra: &[&str], skip: &[&str]) -> Self {
         let s = formation::files::load_scenario(scenario).unwrap();
         let run = dir.join("run");
         let sc = scenario.display().to_string();
@@ -110,6 +119,7 @@ impl Formation {
             }
             specs.push((format!("auv{id}"), AUV.into(), a));
         }
+        specs.retain(|(name, _, _)| !skip.contains(&name.as_str()));
         let pause = match order {
             Order::Normal => 0,
             Order::Reversed { pause_ms } => {

@@ -230,16 +230,7 @@ fn print_certificate(c: &Certificate) {
     println!("size           {} unknowns, LMI {}×{}", c.size.0, c.size.1, c.size.1);
 }
 
-fn run() -> Result<ExitCode> {
-    let cli = Cli::try_parse().map_err(|e| {
-        let _ = e.print();
-        // --help / --version are not errors.
-        if e.use_stderr() {
-            BadInput("bad arguments".into()).into()
-        } else {
-            anyhow::anyhow!("__exit0")
-        }
-    })?;
+fn run(cli: Cli) -> Result<ExitCode> {
     let threads = sweep::default_threads();
     match cli.cmd {
         Cmd::Certify(c) => {
@@ -364,9 +355,16 @@ fn run() -> Result<ExitCode> {
 }
 
 fn main() -> ExitCode {
-    match run() {
+    let cli = match Cli::try_parse() {
+        Ok(cli) => cli,
+        Err(e) => {
+            let _ = e.print();
+            // --help / --version print to stdout and are not errors.
+            return if e.use_stderr() { ExitCode::from(2) } else { ExitCode::SUCCESS };
+        }
+    };
+    match run(cli) {
         Ok(code) => code,
-        Err(e) if e.to_string() == "__exit0" => ExitCode::SUCCESS,
         Err(e) => {
             let bad = e.downcast_ref::<BadInput>().is_some()
                 || e.downcast_ref::<CertifyError>().is_some_and(|c| !matches!(c, CertifyError::Solver(_)));
