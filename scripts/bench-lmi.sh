@@ -4,7 +4,7 @@
 #      TDMA Markov set, and export of the system matrices;
 #   2. the same SDP in CVXPY + Clarabel (venv under target/bench-venv);
 #   3. the ratio CVXPY total / Rust certify.
-# Usage: scripts/bench-lmi.sh [--quick]   (--quick: skip ranges, one repetition)
+# Usage: scripts/bench-lmi.sh [--quick]   (--quick: skip ranges, one certify repetition in cargo bench)
 set -euo pipefail
 cd "$(dirname "$0")/.."
 root=$(pwd)
@@ -21,13 +21,24 @@ if [[ ! -x "$venv/bin/python" ]]; then
   python3 -m venv "$venv"
   "$venv/bin/pip" install --quiet cvxpy clarabel numpy
 fi
-echo "== CVXPY + Clarabel"
-"$venv/bin/python" "$root/scripts/bench_lmi_cvxpy.py" "$BENCH_EXPORT" ${BENCH_QUICK:+1} | tee "$out/cvxpy.txt"
+cargo build --release --quiet -p formation-certify --bin lmi-tool
+tool="$(cargo metadata --format-version 1 --no-deps | "$venv/bin/python" -c 'import json,sys; print(json.load(sys.stdin)["target_directory"])')/release/lmi-tool"
 
-rust=$(awk '/^bench certify_markov_tdma_s/ {print $3}' "$out/rust.txt")
-for label in default faer; do
-  py=$(awk -v l="$label" '$1=="cvxpy" && $2==l {print $4}' "$out/cvxpy.txt")
-  if [[ -n "$py" ]]; then
-    awk -v a="$py" -v b="$rust" -v l="$label" 'BEGIN {printf "ratio cvxpy(%s)/rust certify = %.2f (%.3f s / %.3f s)\n", l, a / b, a, b}'
-  fi
-done | tee "$out/ratio.txt"
+# Interleave Rust and CVXPY runs so both see the same machine load.
+echo "== interleaved: lmi-tool certify (Rust) vs CVXPY + Clarabel, 3 rounds"
+: > "$out/cvxpy.txt"; : > "$out/rust_certify.txt"
+for round in 1 2 3; do
+  "$tool" certify --set tdma --json | "$venv/bin/python" -c 'import json,sys; c=json.load(sys.stdin); print(c["wall_time"], c["solve_time"], c["margin"])' >> "$out/rust_certify.txt"
+  "$venv/bin/python" "$root/scripts/bench_lmi_cvxpy.py" "$BENCH_EXPORT" 1 >> "$out/cvxpy.txt"
+done
+cat "$out/cvxpy.txt"
+"$venv/bin/python" - "$out/rust_certify.txt" "$out/cvxpy.txt" <<'PY' | tee "$out/ratio.txt"
+import statistics, sys
+rust = [float(l.split()[0]) for l in open(sys.argv[1]) if l.strip()]
+print(f"rust certify wall_s per round: {' '.join(f'{x:.3f}' for x in rust)} (median {statistics.median(rust):.3f})")
+for label in ("default", "faer"):
+    py = [float(l.split()[3]) for l in open(sys.argv[2]) if l.split()[:2] == ["cvxpy", label]]
+    if py:
+        print(f"cvxpy({label}) total_s per round: {' '.join(f'{x:.3f}' for x in py)}; "
+              f"ratio of medians cvxpy/rust = {statistics.median(py) / statistics.median(rust):.2f}")
+PY

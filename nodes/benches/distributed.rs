@@ -19,14 +19,21 @@ fn main() {
     let scenario = support::short_paper(&dir.path, "paper.toml", 1000.0, 2022);
     // short_paper at 1000 s is the paper scenario itself, with switching to 2/3 of the
     // run: put the paper's own 800 s back.
-    let text = std::fs::read_to_string(&scenario).unwrap().replace("switching_ends = 667.0", "switching_ends = 800.0").replace("steady_state_window = 200.0", "steady_state_window = 100.0");
+    let text = std::fs::read_to_string(&scenario)
+        .unwrap()
+        .replace("switching_ends = 667.0", "switching_ends = 800.0")
+        .replace("steady_state_window = 200.0", "steady_state_window = 100.0");
     std::fs::write(&scenario, text).unwrap();
     let s = formation::files::load_scenario(&scenario).unwrap();
-    assert_eq!(s, {
-        let mut p = formation::files::load_scenario(&root.join("scenarios/paper.toml")).unwrap();
-        p.name = s.name.clone();
-        p
-    }, "bench scenario is the paper's");
+    assert_eq!(
+        s,
+        {
+            let mut p = formation::files::load_scenario(&root.join("scenarios/paper.toml")).unwrap();
+            p.name = s.name.clone();
+            p
+        },
+        "bench scenario is the paper's"
+    );
     let steps = s.run.steps();
     let kind = s.run.controllers[0];
 
@@ -38,14 +45,23 @@ fn main() {
         })
         .fold(f64::INFINITY, f64::min);
     println!("paper scenario: {} s simulated, {steps} control steps, 5 vehicles", s.run.duration);
-    println!("in-process  formation::sim::run            {in_process:8.3} s wall  ({:.1} µs/step)", in_process * 1e6 / steps as f64);
+    println!(
+        "in-process  formation::sim::run            {in_process:8.3} s wall  ({:.1} µs/step)",
+        in_process * 1e6 / steps as f64
+    );
 
     for (k, qos) in ["reliable", "best-effort"].iter().enumerate() {
         std::env::set_var("AUV_LOCKSTEP_QOS", qos);
         let run_dir = dir.path.join(format!("run-{qos}"));
         let _ = std::fs::remove_dir_all(dir.path.join("run"));
         let t = Instant::now();
-        let f = support::Formation::start(&dir.path, &scenario, support::domain(6 + k as u16), &support::Order::Normal, &[]);
+        let f = support::Formation::start(
+            &dir.path,
+            &scenario,
+            support::domain(6 + k as u16),
+            &support::Order::Normal,
+            &[],
+        );
         let channel_log = f.expect_success(600.0);
         let total = t.elapsed().as_secs_f64();
         std::fs::rename(dir.path.join("run"), &run_dir).unwrap();

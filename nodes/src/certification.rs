@@ -7,7 +7,8 @@ use certify::{CertifyProblem, DelayRate, Gains, TopologyMode};
 use formation::scenario::Scenario;
 
 pub fn problem(s: &Scenario) -> CertifyProblem {
-    let modes = s.topology.modes.iter().map(|m| TopologyMode { l1: m.follower_laplacian(), l2: m.leader_pinning() }).collect();
+    let modes =
+        s.topology.modes.iter().map(|m| TopologyMode { l1: m.follower_laplacian(), l2: m.leader_pinning() }).collect();
     let rate = s.channel.delay.max_rate();
     CertifyProblem {
         modes,
@@ -39,4 +40,3 @@ mod tests {
         assert!(p.validate().is_ok());
     }
 }
-

@@ -39,7 +39,13 @@ pub fn packet_to_msg(p: &Packet, period: f64) -> msg::AcousticPacket {
 }
 
 pub fn packet_from_msg(m: &msg::AcousticPacket) -> Packet {
-    Packet { sender: m.sender as usize, step: m.step, eta: vector(&m.eta), eta_dot: vector(&m.eta_dot), eta_ddot: vector(&m.eta_ddot) }
+    Packet {
+        sender: m.sender as usize,
+        step: m.step,
+        eta: vector(&m.eta),
+        eta_dot: vector(&m.eta_dot),
+        eta_ddot: vector(&m.eta_ddot),
+    }
 }
 
 /// True when every number of the packet is finite.

@@ -29,7 +29,8 @@ pub enum Reject {
 }
 
 impl Reject {
-    pub const ALL: [Reject; 5] = [Reject::NotFinite, Reject::UnknownSender, Reject::StepBackwards, Reject::Duplicate, Reject::StepAhead];
+    pub const ALL: [Reject; 5] =
+        [Reject::NotFinite, Reject::UnknownSender, Reject::StepBackwards, Reject::Duplicate, Reject::StepAhead];
 
     pub fn describe(self) -> &'static str {
         match self {

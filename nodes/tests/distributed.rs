@@ -102,7 +102,8 @@ fn a_vehicle_that_never_comes_is_named() {
     let _one = serial();
     let dir = TempDir::new("absent");
     let scenario = short_paper(&dir.path, "s.toml", 30.0, 2022);
-    let mut f = Formation::start_some(&dir.path, &scenario, domain(6), &Order::Normal, &["--startup-timeout", "8"], &["auv3"]);
+    let mut f =
+        Formation::start_some(&dir.path, &scenario, domain(6), &Order::Normal, &["--startup-timeout", "8"], &["auv3"]);
     let codes = f.wait_all(60.0);
     let channel_log = f.log("acoustic-channel");
     assert_eq!(codes["acoustic-channel"], Some(4), "{channel_log}");
@@ -120,7 +121,8 @@ fn followers_do_not_move_with_uncertified_gains() {
     // γ = 2: the neutral term γ·ρ(L₁) ≥ 1 cannot be certified (refused before solving).
     let text = std::fs::read_to_string(&scenario).unwrap().replace("gamma = 0.0848", "gamma = 2.0");
     std::fs::write(&scenario, text).unwrap();
-    let mut f = Formation::start_some(&dir.path, &scenario, domain(7), &Order::Normal, &["--startup-timeout", "8"], &[]);
+    let mut f =
+        Formation::start_some(&dir.path, &scenario, domain(7), &Order::Normal, &["--startup-timeout", "8"], &[]);
     if !has_lmi_tool() {
         eprintln!("lmi-tool-node not built: skipped");
         return;

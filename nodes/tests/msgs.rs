@@ -6,8 +6,8 @@ use formation_nodes::msg::{self, RosMessage};
 use std::path::{Path, PathBuf};
 
 const PRIMITIVES: &[&str] = &[
-    "bool", "byte", "char", "float32", "float64", "int8", "uint8", "int16", "uint16", "int32", "uint32", "int64", "uint64",
-    "string", "wstring",
+    "bool", "byte", "char", "float32", "float64", "int8", "uint8", "int16", "uint16", "int32", "uint32", "int64",
+    "uint64", "string", "wstring",
 ];
 
 type Fields = Vec<(String, String)>;

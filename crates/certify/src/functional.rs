@@ -114,6 +114,20 @@ pub struct Setup<'a> {
     pub h: f64,
     pub rate: DelayRate,
     pub variant: Variant,
+    /// The neutral term is delivered with a *constant* delay (`Ė(t − h_n)`,
+    /// `h_n` any value) instead of `Ė(t − τ(t))` (docs §5.1).
+    pub neutral_constant: bool,
+}
+
+impl Setup<'_> {
+    /// Rate factor `r_n` of the `S` term: `τ̇ ≤ r` for `Ė(t−τ)`, 0 for a constant delay.
+    pub fn neutral_rate(&self) -> f64 {
+        match (self.neutral_constant, self.rate) {
+            (true, _) => 0.0,
+            (false, DelayRate::Bounded(r)) => r,
+            (false, DelayRate::Unbounded) => 1.0,
+        }
+    }
 }
 
 /// Block sizes of `ξ`: `x(t), x(t−τ), x(t−h)` of size `n`, then `v̇(t−τ)` of
@@ -187,7 +201,9 @@ impl<'a> Setup<'a> {
         };
         let q1 = bounded.then(|| add("Q1".into(), Shape::Sym(n), true, &mut blocks));
         let q2 = add("Q2".into(), Shape::Sym(n), true, &mut blocks);
-        let s = (bounded && neutral).then(|| add("S".into(), Shape::Sym(n / 2), true, &mut blocks));
+        let s = (neutral && (bounded || self.neutral_constant))
+            .then(|| add("S".into(), Shape::Sym(n / 2), true, &mut blocks));
+        let rn = self.neutral_rate();
         let rv = add("R".into(), Shape::Sym(n), true, &mut blocks);
         let xv = add("X".into(), Shape::Full(n), false, &mut blocks);
         let t_index = off;
@@ -224,7 +240,7 @@ impl<'a> Setup<'a> {
             if let Some(s) = s {
                 let jg = &jv * &g;
                 t.push(Term { var: s, l: jg.clone(), m: jg, c: -0.5 });
-                t.push(Term { var: s, l: e[3].clone(), m: e[3].clone(), c: 0.5 * (1.0 - r) });
+                t.push(Term { var: s, l: e[3].clone(), m: e[3].clone(), c: 0.5 * (1.0 - rn) });
             }
             t.push(Term { var: rv, l: g.clone(), m: g.clone(), c: -0.5 * h2 });
             let d1 = &e[0] - &e[1];
@@ -345,7 +361,7 @@ impl Decision {
             let pc = p * c * jv.transpose();
             put(0, 3, &pc);
             put(3, 0, &pc.transpose());
-            put(3, 3, &(-&s * (1.0 - r)));
+            put(3, 3, &(-&s * (1.0 - setup.neutral_rate())));
         }
         // Γᵀ W Γ.
         let g = gamma(a, b, c, nb);

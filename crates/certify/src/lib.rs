@@ -168,7 +168,14 @@ pub fn certify(problem: &CertifyProblem, opts: &Options) -> Result<Certificate, 
     problem.validate()?;
     let sys = variant_system(problem, opts)?;
     let neutral_radius = sys.modes.iter().map(|(_, c)| spectral_radius(c)).fold(0.0, f64::max);
-    let setup = Setup { sys: &sys, rates: &problem.rates, h: problem.h_d, rate: problem.r, variant: opts.variant };
+    let setup = Setup {
+        sys: &sys,
+        rates: &problem.rates,
+        h: problem.h_d,
+        rate: problem.r,
+        variant: opts.variant,
+        neutral_constant: opts.neutral_constant_delay,
+    };
     let layout = setup.layout();
     let size = (layout.n_scalars(), layout.lmis[0].dim);
     let refuse = |why: String| Certificate {
@@ -191,10 +198,10 @@ pub fn certify(problem: &CertifyProblem, opts: &Options) -> Result<Certificate, 
             "neutral difference operator unstable: ρ(C_k) = γ·ρ(L1k) = {neutral_radius:.3} ≥ 1 (unstable for arbitrarily small delays; reduce γ)"
         )));
     }
-    if sys.is_neutral() && problem.r == DelayRate::Unbounded {
+    if sys.is_neutral() && problem.r == DelayRate::Unbounded && !opts.neutral_constant_delay {
         return Ok(refuse(
             "neutral term γ·L1·Ė(t−τ) with unbounded delay rate: no delay-derivative-independent functional can bound Ė(t−τ) \
-             (the LMI block of Ė(t−τ) is ⪰ 0, docs §5); use γ = 0 or a rate bound r < 1"
+             (the LMI block of Ė(t−τ) is ⪰ 0, docs §5); use γ = 0, a rate bound r < 1, or a constant-delay acceleration term"
                 .into(),
         ));
     }

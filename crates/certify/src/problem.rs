@@ -108,6 +108,11 @@ pub struct Options {
     /// The check requires `λ_min(P_k) ≥ pos_tol · scale` and the other
     /// positive-semidefinite blocks `≥ pos_tol · scale`.
     pub pos_tol: f64,
+    /// Model variant of the channel: the acceleration term `γ L1 Ė` is played
+    /// out with a constant delay (`Ė(t − h_n)`, e.g. a 0.85 s buffer) while
+    /// positions and velocities keep `τ(t)` (docs §5.1). Default `false`
+    /// (eq. (28) as printed).
+    pub neutral_constant_delay: bool,
     /// Clarabel iteration limit.
     pub max_iter: u32,
     /// Clarabel's KKT solver.
@@ -140,6 +145,7 @@ impl Default for Options {
             channels: 1,
             lmi_tol: 1e-7,
             pos_tol: 1e-9,
+            neutral_constant_delay: false,
             max_iter: 200,
             kkt: KktSolver::Faer,
             solver_threads: 0,

@@ -92,7 +92,7 @@ fn check_rejects_perturbed_solution() {
     );
     let o = opts(Variant::FixedMode(0));
     let sys = variant_system(&p, &o).unwrap();
-    let setup = Setup { sys: &sys, rates: &p.rates, h: p.h_d, rate: p.r, variant: o.variant };
+    let setup = Setup { sys: &sys, rates: &p.rates, h: p.h_d, rate: p.r, variant: o.variant, neutral_constant: false };
     let layout = setup.layout();
     let res = sdp::solve(&sdp::assemble(&layout), &o).unwrap();
     let good = Decision::from_x(&layout, &res.x);
@@ -128,6 +128,11 @@ fn unbounded_rate_refuses_neutral_term_but_certifies_pd_part() {
     let c = certify(&p, &opts(Variant::FixedMode(0))).unwrap();
     assert_eq!(c.status, SolverStatus::NotRun);
     assert!(matches!(&c.verdict, Verdict::NotCertified(why) if why.contains("unbounded")));
+    // A constant-delay acceleration term needs no rate bound (docs §5.1).
+    let o = Options { neutral_constant_delay: true, ..opts(Variant::FixedMode(0)) };
+    let c = certify(&p, &o).unwrap();
+    assert!(c.is_certified(), "{:?}", c.verdict);
+    assert!(c.check.unwrap().c_norm_s.unwrap() < 1.0);
     p.gains.gamma = 0.0;
     let c = certify(&p, &opts(Variant::FixedMode(0))).unwrap();
     assert!(c.is_certified(), "{:?}", c.verdict);
@@ -220,19 +225,20 @@ mod cli {
 /// computed by the direct formula, for an arbitrary decision vector.
 #[test]
 fn assembly_matches_direct_formula() {
-    for (variant, r) in [
-        (Variant::Markov, DelayRate::Bounded(0.6)),
-        (Variant::Common, DelayRate::Unbounded),
-        (Variant::FixedUnion, DelayRate::Bounded(0.3)),
+    for (variant, r, nc) in [
+        (Variant::Markov, DelayRate::Bounded(0.6), false),
+        (Variant::Common, DelayRate::Unbounded, false),
+        (Variant::FixedUnion, DelayRate::Bounded(0.3), false),
+        (Variant::Markov, DelayRate::Unbounded, true),
     ] {
         let mut p = sets::paper_problem(sets::pairs());
         p.r = r;
-        if r == DelayRate::Unbounded {
+        if r == DelayRate::Unbounded && !nc {
             p.gains.gamma = 0.0;
         }
         let o = opts(variant);
         let sys = variant_system(&p, &o).unwrap();
-        let setup = Setup { sys: &sys, rates: &p.rates, h: 0.7, rate: p.r, variant };
+        let setup = Setup { sys: &sys, rates: &p.rates, h: 0.7, rate: p.r, variant, neutral_constant: nc };
         let layout = setup.layout();
         let data = sdp::assemble(&layout);
         let x: Vec<f64> = (0..data.n).map(|i| ((i * 7919 % 101) as f64 / 50.0) - 1.0).collect();

@@ -21,6 +21,19 @@ impl Rng {
 /// stored `x` and `ẋ`; constant initial history `x0`, `ẋ = 0` for `t ≤ 0`.
 /// Returns `|x(T)| / |x0|` per path.
 fn simulate(p: &CertifyProblem, tau: impl Fn(f64) -> f64, t_end: f64, dt: f64, paths: usize, seed: u64) -> Vec<f64> {
+    simulate2(p, &tau, &tau, t_end, dt, paths, seed)
+}
+
+/// As [`simulate`], with a separate delay `tau_n` for the neutral term `C Ė(t − τ_n)`.
+fn simulate2(
+    p: &CertifyProblem,
+    tau: &dyn Fn(f64) -> f64,
+    tau_n: &dyn Fn(f64) -> f64,
+    t_end: f64,
+    dt: f64,
+    paths: usize,
+    seed: u64,
+) -> Vec<f64> {
     let sys = variant_system(p, &Options::default()).unwrap();
     let n = sys.dim();
     let steps = (t_end / dt) as usize;
@@ -63,7 +76,8 @@ fn simulate(p: &CertifyProblem, tau: impl Fn(f64) -> f64, t_end: f64, dt: f64, p
             }
             let s = t - tau(t);
             let xd = at(&xs, s, &x0);
-            let dxd = if s <= 0.0 { zero.clone() } else { at(&dxs, s, &zero) };
+            let sn = t - tau_n(t);
+            let dxd = if sn <= 0.0 { zero.clone() } else { at(&dxs, sn, &zero) };
             let (b, c): &(DMatrix<f64>, DMatrix<f64>) = &sys.modes[mode];
             let dx = &sys.a * &xs[k] + b * xd + c * dxd;
             let next = &xs[k] + &dx * dt;
@@ -101,5 +115,18 @@ fn pairs_markov_paths_decay_although_not_certified() {
     let p = sets::paper_problem(sets::pairs());
     let ratios = simulate(&p, |_| 0.8, 600.0, 0.02, 6, 7);
     println!("pairs |x(T)|/|x0| = {ratios:?}");
+    assert!(ratios.iter().all(|&r| r < 1e-3), "{ratios:?}");
+}
+
+/// The sampled channel (docs §5.1): positions/velocities held on a 0.05 s grid
+/// with 0.8 s transport delay (sawtooth τ ∈ [0.8, 0.85), τ̇ = 1), accelerations
+/// played out with a constant 0.85 s delay. Certified for TDMA (Markov,
+/// `Unbounded` + constant neutral delay); sample paths decay.
+#[test]
+fn sampled_channel_with_constant_acceleration_delay_decays() {
+    let p = sets::paper_problem(sets::tdma());
+    let saw = |t: f64| 0.8 + t.rem_euclid(0.05);
+    let ratios = simulate2(&p, &saw, &|_| 0.85, 600.0, 0.005, 3, 11);
+    println!("tdma sampled |x(T)|/|x0| = {ratios:?}");
     assert!(ratios.iter().all(|&r| r < 1e-3), "{ratios:?}");
 }

@@ -70,7 +70,8 @@ struct LinkCounter {
 
 impl LinkCounter {
     fn count(&mut self, sender: usize, receiver: usize) {
-        if let Some(l) = self.links.iter_mut().find(|l| l.sender as usize == sender && l.receiver as usize == receiver) {
+        if let Some(l) = self.links.iter_mut().find(|l| l.sender as usize == sender && l.receiver as usize == receiver)
+        {
             l.delivered += 1;
         }
     }
@@ -85,7 +86,11 @@ fn run(args: Args) -> Result<u8> {
             return Ok(exit::BAD_INPUT);
         }
     };
-    if !(args.timeout > 0.0) || !(args.startup_timeout > 0.0) || args.rate.is_some_and(|r| !(r > 0.0)) || !(args.resend_ms > 0.0) {
+    if !(args.timeout > 0.0)
+        || !(args.startup_timeout > 0.0)
+        || args.rate.is_some_and(|r| !(r > 0.0))
+        || !(args.resend_ms > 0.0)
+    {
         log(&me, "--timeout, --startup-timeout, --rate and --resend-ms must be > 0");
         return Ok(exit::BAD_INPUT);
     }
@@ -115,12 +120,19 @@ fn run(args: Args) -> Result<u8> {
         waiter.register(&mut s, v)?;
         tx.push(s);
     }
-    let rx: Vec<_> =
-        (0..vehicles).map(|v| node.publisher::<DeliveryList>(&names::rx(v), ros::lockstep_qos())).collect::<Result<_>>()?;
+    let rx: Vec<_> = (0..vehicles)
+        .map(|v| node.publisher::<DeliveryList>(&names::rx(v), ros::lockstep_qos()))
+        .collect::<Result<_>>()?;
     let topology_pub = node.publisher::<msg::TopologyState>(names::TOPOLOGY, ros::latched_qos())?;
     let stats_pub = node.publisher::<msg::LinkStatistics>(names::LINK_STATISTICS, ros::telemetry_qos())?;
     let clock_pub = node.publisher::<msg::Clock>(names::CLOCK, ros::clock_qos())?;
-    log(&me, &format!("domain {domain}, scenario {:?}: {vehicles} vehicles, {steps} steps; waiting for every vehicle's packet 0", scenario.name));
+    log(
+        &me,
+        &format!(
+            "domain {domain}, scenario {:?}: {vehicles} vehicles, {steps} steps; waiting for every vehicle's packet 0",
+            scenario.name
+        ),
+    );
 
     let mut links = LinkCounter {
         links: scenario
@@ -272,9 +284,11 @@ fn run(args: Args) -> Result<u8> {
                     hub.rejected.get(Reject::Duplicate),
                     hub.rejected.get(Reject::StepAhead),
                 );
-                let per_link: Vec<String> = links.links.iter().map(|l| format!("{}→{}: {}", l.sender, l.receiver, l.delivered)).collect();
+                let per_link: Vec<String> =
+                    links.links.iter().map(|l| format!("{}→{}: {}", l.sender, l.receiver, l.delivered)).collect();
                 println!("acoustic-channel: deliveries per link: {}", per_link.join(", "));
-                let fe: Vec<String> = final_errors.iter().enumerate().map(|(i, e)| format!("auv{}: {e:.3} m", i + 1)).collect();
+                let fe: Vec<String> =
+                    final_errors.iter().enumerate().map(|(i, e)| format!("auv{}: {e:.3} m", i + 1)).collect();
                 println!("acoustic-channel: final formation error: {}", fe.join(", "));
                 if let Some(dir) = &args.run_dir {
                     write_errors(dir, &scenario, &errors_csv)?;
@@ -321,7 +335,8 @@ fn run(args: Args) -> Result<u8> {
         let limit = if hub.step() == 0 { startup_timeout } else { timeout };
         if now.duration_since(progress_at) >= limit {
             let missing = hub.missing();
-            let who: Vec<String> = missing.iter().map(|&v| format!("vehicle {v} ({})", names::vehicle_node(v))).collect();
+            let who: Vec<String> =
+                missing.iter().map(|&v| format!("vehicle {v} ({})", names::vehicle_node(v))).collect();
             let reason = format!(
                 "{} sent no packet for step {} within {:.1} s; aborting the run",
                 who.join(", "),
@@ -342,7 +357,14 @@ fn run(args: Args) -> Result<u8> {
 
 /// Sends END or ABORT to every vehicle a few times over 0.2 s, so a vehicle whose
 /// first copy got lost still hears it before the channel leaves.
-fn finish(rx: &[ros2_client::Publisher<DeliveryList>], vehicles: usize, step: u64, status: u8, reason: &str, period: f64) {
+fn finish(
+    rx: &[ros2_client::Publisher<DeliveryList>],
+    vehicles: usize,
+    step: u64,
+    status: u8,
+    reason: &str,
+    period: f64,
+) {
     for round in 0..4 {
         for (v, p) in rx.iter().enumerate().take(vehicles) {
             let m = DeliveryList {
@@ -399,14 +421,21 @@ fn formation_errors(s: &formation::scenario::Scenario, packets: &[Option<Packet>
         .collect()
 }
 
-fn record_errors(out: &mut Vec<(f64, Vec<f64>)>, s: &formation::scenario::Scenario, t: f64, packets: &[Option<Packet>]) {
+fn record_errors(
+    out: &mut Vec<(f64, Vec<f64>)>,
+    s: &formation::scenario::Scenario,
+    t: f64,
+    packets: &[Option<Packet>],
+) {
     out.push((t, formation_errors(s, packets)));
 }
 
 fn write_errors(dir: &std::path::Path, s: &formation::scenario::Scenario, rows: &[(f64, Vec<f64>)]) -> Result<()> {
     std::fs::create_dir_all(dir).with_context(|| format!("cannot create {}", dir.display()))?;
     let path = dir.join("formation_errors.csv");
-    let mut w = std::io::BufWriter::new(std::fs::File::create(&path).with_context(|| format!("cannot write {}", path.display()))?);
+    let mut w = std::io::BufWriter::new(
+        std::fs::File::create(&path).with_context(|| format!("cannot write {}", path.display()))?,
+    );
     let header: Vec<String> = (1..=s.followers()).map(|i| format!("auv{i}")).collect();
     writeln!(w, "t,{}", header.join(","))?;
     for (t, e) in rows {

@@ -145,7 +145,10 @@ fn run(args: Args) -> Result<u8> {
     let odometry = node.publisher::<msg::Odometry>(&names::odometry(id), ros::telemetry_qos())?;
     let wrench = node.publisher::<msg::WrenchStamped>(&names::wrench(id), ros::telemetry_qos())?;
     let actuators = node.publisher::<msg::ActuatorState>(&names::actuators(id), ros::telemetry_qos())?;
-    log(&me, &format!("domain {domain}, {role}, controller {}, scenario {:?} ({steps} steps)", kind.name(), scenario.name));
+    log(
+        &me,
+        &format!("domain {domain}, {role}, controller {}, scenario {:?} ({steps} steps)", kind.name(), scenario.name),
+    );
 
     // Followers move only with certified gains.
     if id != 0 {
@@ -286,7 +289,10 @@ fn obtain_gains(
                 scenario.gains
             ),
         );
-        node.set_parameter("gains", ParameterValue::DoubleArray(vec![scenario.gains.alpha, scenario.gains.beta, scenario.gains.gamma]));
+        node.set_parameter(
+            "gains",
+            ParameterValue::DoubleArray(vec![scenario.gains.alpha, scenario.gains.beta, scenario.gains.gamma]),
+        );
         return Ok(Ok(scenario.gains));
     }
     let mut sub = node.subscription::<msg::CertifiedGains>(names::CERTIFIED_GAINS, ros::latched_qos())?;
@@ -345,10 +351,13 @@ fn active_from_number(n: u32) -> ActiveTopology {
 fn write_csv(dir: &std::path::Path, id: usize, records: &[StepRecord], channel: &[ChannelState]) -> Result<()> {
     std::fs::create_dir_all(dir).with_context(|| format!("cannot create {}", dir.display()))?;
     let path = dir.join(format!("auv{id}.csv"));
-    let mut w = std::io::BufWriter::new(std::fs::File::create(&path).with_context(|| format!("cannot write {}", path.display()))?);
+    let mut w = std::io::BufWriter::new(
+        std::fs::File::create(&path).with_context(|| format!("cannot write {}", path.display()))?,
+    );
     // A vehicle does not know the others' true states: the formation error column is
     // left 0 here; the channel writes formation_errors.csv.
-    formation::record::write_vehicle_csv(&mut w, records, channel, None).with_context(|| format!("cannot write {}", path.display()))?;
+    formation::record::write_vehicle_csv(&mut w, records, channel, None)
+        .with_context(|| format!("cannot write {}", path.display()))?;
     Ok(())
 }
 

@@ -76,7 +76,10 @@ fn run(args: Args) -> Result<u8> {
         &[
             ("scenario", ParameterValue::String(args.scenario.display().to_string())),
             ("variant", ParameterValue::String(format!("{variant:?}"))),
-            ("gains", ParameterValue::DoubleArray(vec![scenario.gains.alpha, scenario.gains.beta, scenario.gains.gamma])),
+            (
+                "gains",
+                ParameterValue::DoubleArray(vec![scenario.gains.alpha, scenario.gains.beta, scenario.gains.gamma]),
+            ),
             ("certified", ParameterValue::Boolean(false)),
             ("margin", ParameterValue::Double(f64::NAN)),
         ],
@@ -131,7 +134,14 @@ fn run(args: Args) -> Result<u8> {
     node.set_parameter("certified", ParameterValue::Boolean(certified));
     node.set_parameter("margin", ParameterValue::Double(margin));
     let verdict = if certified { "CERTIFIED".to_string() } else { format!("NOT certified: {reason}") };
-    log(&me, &format!("{verdict} (margin {margin:.3e}, {:.2} s); publishing on {} (latched)", t0.elapsed().as_secs_f64(), names::CERTIFIED_GAINS));
+    log(
+        &me,
+        &format!(
+            "{verdict} (margin {margin:.3e}, {:.2} s); publishing on {} (latched)",
+            t0.elapsed().as_secs_f64(),
+            names::CERTIFIED_GAINS
+        ),
+    );
     println!("lmi-tool-node: {verdict}; margin {margin:.3e}; α={} β={} γ={}", m.alpha, m.beta, m.gamma);
     ros::publish(&publisher, m);
 

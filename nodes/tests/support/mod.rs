@@ -98,7 +98,14 @@ impl Formation {
     }
 
     /// As [`Formation::start`], without the nodes named in `skip` ("auv3", "lmi-tool", …).
-    pub fn start_some(dir: &Path, scenario: &Path, domain: u16, order: &Order, channel_extra: &[&str], skip: &[&str]) -> Self {
+    pub fn start_some(
+        dir: &Path,
+        scenario: &Path,
+        domain: u16,
+        order: &Order,
+        channel_extra: &[&str],
+        skip: &[&str],
+    ) -> Self {
         let s = formation::files::load_scenario(scenario).unwrap();
         let run = dir.join("run");
         let sc = scenario.display().to_string();
@@ -107,13 +114,17 @@ impl Formation {
         if let Some(lmi) = LMI {
             specs.push(("lmi-tool".into(), lmi.into(), vec!["--scenario".into(), sc.clone()]));
         }
-        let mut ch = vec!["--scenario".into(), sc.clone(), "--run-dir".into(), rd.clone(), "--timeout".into(), "3".into()];
+        let mut ch =
+            vec!["--scenario".into(), sc.clone(), "--run-dir".into(), rd.clone(), "--timeout".into(), "3".into()];
         ch.extend(channel_extra.iter().map(|s| s.to_string()));
         specs.push(("acoustic-channel".into(), CHANNEL.into(), ch));
         for id in 0..s.vehicles() {
             let role = if id == 0 { "leader" } else { "follower" };
             let mut a: Vec<String> =
-                ["--role", role, "--id", &id.to_string(), "--scenario", &sc, "--run-dir", &rd, "--timeout", "10"].iter().map(|s| s.to_string()).collect();
+                ["--role", role, "--id", &id.to_string(), "--scenario", &sc, "--run-dir", &rd, "--timeout", "10"]
+                    .iter()
+                    .map(|s| s.to_string())
+                    .collect();
             if LMI.is_none() && id > 0 {
                 a.push("--allow-uncertified".into());
             }
@@ -187,8 +198,12 @@ impl Formation {
                 return self.codes.clone();
             }
             if Instant::now() > deadline {
-                let running: Vec<&String> =
-                    self.children.iter().map(|(n, _)| n).filter(|n| *n != "lmi-tool" && !self.codes.contains_key(*n)).collect();
+                let running: Vec<&String> = self
+                    .children
+                    .iter()
+                    .map(|(n, _)| n)
+                    .filter(|n| *n != "lmi-tool" && !self.codes.contains_key(*n))
+                    .collect();
                 panic!("nodes {running:?} still running after {secs} s (hang?)\n{}", self.all_logs());
             }
             std::thread::sleep(Duration::from_millis(20));
@@ -272,7 +287,11 @@ pub fn assert_equal_to_in_process(scenario: &Path, run_dir: &Path) {
     let (worst, differ) = compare("formation errors", &rows, &reference, false);
     assert!(worst <= 1e-9, "formation errors differ by {worst:e}");
     exact &= differ == 0;
-    eprintln!("distributed run of {} equals the in-process run {}", scenario.display(), if exact { "bit for bit" } else { "to 1e-9" });
+    eprintln!(
+        "distributed run of {} equals the in-process run {}",
+        scenario.display(),
+        if exact { "bit for bit" } else { "to 1e-9" }
+    );
 }
 
 /// Publishes bad packets on vehicle `v`'s tx topic for `how_long`: NaN state, an unknown
@@ -293,7 +312,12 @@ pub fn inject_bad_packets(domain: u16, v: usize, how_long: Duration) -> usize {
     let end = Instant::now() + how_long;
     let mut sent = 0;
     while Instant::now() < end {
-        for m in [packet(v as u32, 5, f64::NAN), packet(42, 5, 1.0), packet(v as u32, 0, 1.0), packet(v as u32, 3, f64::INFINITY)] {
+        for m in [
+            packet(v as u32, 5, f64::NAN),
+            packet(42, 5, 1.0),
+            packet(v as u32, 0, 1.0),
+            packet(v as u32, 3, f64::INFINITY),
+        ] {
             if p.publish(m).is_ok() {
                 sent += 1;
             }

@@ -108,6 +108,10 @@ struct Common {
     /// Print Clarabel's iteration log (to stdout).
     #[arg(long)]
     verbose: bool,
+    /// The acceleration term is delivered with a constant delay (playout
+    /// buffer) while positions/velocities keep τ(t) (docs §5.1).
+    #[arg(long)]
+    neutral_constant_delay: bool,
     /// Disable Clarabel's chordal decomposition.
     #[arg(long)]
     no_chordal: bool,
@@ -185,6 +189,7 @@ impl Common {
             kkt,
             verbose: self.verbose,
             chordal: !self.no_chordal,
+            neutral_constant_delay: self.neutral_constant_delay,
             ..Options::default()
         };
         p.validate().map_err(|e| BadInput(e.to_string()))?;

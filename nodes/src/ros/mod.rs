@@ -8,8 +8,8 @@ use ros2_client::{
     qos::{Durability, History, WhenFull},
     Context, ContextOptions, Name, Node, NodeName, NodeOptions, ParameterValue, Publisher, QosProfile, Subscription,
 };
-use std::sync::atomic::{AtomicBool, Ordering};
-use std::sync::Arc;
+
+pub mod params;
 use std::time::{Duration, Instant};
 
 /// The DDS domain: `--domain` if given, else `ROS_DOMAIN_ID`, else 0. (ros2-client does
@@ -39,7 +39,8 @@ pub fn domain_id(arg: Option<u16>) -> Result<u16> {
 /// `AUV_LOCKSTEP_QOS=reliable` (every node alike) switches to Reliable. The depth covers
 /// a few resends in flight; the protocol never has more than one step outstanding.
 pub fn lockstep_qos() -> QosProfile {
-    let base = QosProfile::subscription_default().durability(Durability::Volatile).history(History::KeepLast { depth: 32 });
+    let base =
+        QosProfile::subscription_default().durability(Durability::Volatile).history(History::KeepLast { depth: 32 });
     match std::env::var("AUV_LOCKSTEP_QOS").as_deref() {
         Ok("reliable") => base.reliability_reliable(WhenFull::DEFAULT),
         _ => base.reliability_best_effort(),
@@ -70,11 +71,16 @@ pub fn clock_qos() -> QosProfile {
 }
 
 /// A node on its own context, with read-only parameters served over the standard
-/// `rcl_interfaces` services, and its spinner on a thread of its own.
+/// `rcl_interfaces` services by a thread of its own.
+///
+/// The crate's `Spinner` is not used: besides the parameter services it subscribes
+/// `/clock` as `builtin_interfaces/msg/Time` (a known defect), which puts a second type
+/// on `/clock` in the ROS graph. The nodes need none of its other work (sim time,
+/// match bookkeeping), so [`params`] serves the parameters instead.
 pub struct RosNode {
     pub node: Node,
     pub name: String,
-    internal_write: Arc<AtomicBool>,
+    parameters: params::Store,
 }
 
 impl RosNode {
@@ -86,44 +92,21 @@ impl RosNode {
         }
         let context = Context::with_options(ContextOptions::new().domain_id(domain))
             .with_context(|| format!("cannot create the DDS participant on domain {domain}"))?;
-        // Writable while the declared values are checked at creation, read-only after.
-        let internal_write = Arc::new(AtomicBool::new(true));
-        let flag = internal_write.clone();
-        let mut options = NodeOptions::new().enable_rosout(true).start_parameter_services(true);
-        for (k, v) in parameters {
-            options = options.declare_parameter(k, v.clone());
-        }
-        // Parameters describe the node (id, role, gains in use); they are set by the
-        // node itself, never from outside.
-        options = options.parameter_validator(Box::new(move |name, _| {
-            if flag.load(Ordering::SeqCst) {
-                Ok(())
-            } else {
-                Err(format!("parameter {name} is read-only: it reports what this node uses"))
-            }
-        }));
+        let options = NodeOptions::new().enable_rosout(true).start_parameter_services(false);
         let mut node = context
             .new_node(NodeName::new(namespace, name).with_context(|| format!("bad node name {namespace}/{name}"))?, options)
             .with_context(|| format!("cannot create node {namespace}/{name}"))?;
-        internal_write.store(false, Ordering::SeqCst);
-        let spinner = node.spinner().context("cannot create the node's spinner")?;
-        std::thread::Builder::new()
-            .name("ros-spinner".into())
-            .spawn(move || {
-                let _ = futures::executor::block_on(spinner.spin());
-            })
-            .context("cannot start the spinner thread")?;
         let full = if namespace == "/" { format!("/{name}") } else { format!("{namespace}/{name}") };
-        Ok(Self { node, name: full, internal_write })
+        let mut declared: Vec<(String, ParameterValue)> = parameters.iter().map(|(k, v)| (k.to_string(), v.clone())).collect();
+        declared.push(("use_sim_time".into(), ParameterValue::Boolean(false)));
+        let store = params::Store::new(declared);
+        params::serve(&mut node, &full, store.clone())?;
+        Ok(Self { node, name: full, parameters: store })
     }
 
     /// Sets one of the node's own (read-only) parameters.
     pub fn set_parameter(&self, name: &str, value: ParameterValue) {
-        self.internal_write.store(true, Ordering::SeqCst);
-        if let Err(e) = self.node.set_parameter(name, value) {
-            log(&self.name, &format!("cannot set parameter {name}: {e}"));
-        }
-        self.internal_write.store(false, Ordering::SeqCst);
+        self.parameters.set(name, value);
     }
 
     fn topic<M: RosMessage>(&mut self, topic: &str, qos: &QosProfile) -> Result<ros2_client::dds::rustdds::Topic> {
@@ -190,7 +173,11 @@ impl Waiter {
         })
     }
 
-    pub fn register<M: serde::de::DeserializeOwned + 'static>(&mut self, s: &mut Subscription<M>, token: usize) -> Result<()> {
+    pub fn register<M: serde::de::DeserializeOwned + 'static>(
+        &mut self,
+        s: &mut Subscription<M>,
+        token: usize,
+    ) -> Result<()> {
         self.poll
             .registry()
             .register(s, rustdds_mio::Token(token), rustdds_mio::Interest::READABLE)

@@ -1,0 +1,153 @@
+//! The `rcl_interfaces` parameter services of a node (get, get types, set, set
+//! atomically, list, describe), served from a thread of the node's process.
+//!
+//! The parameters report what the node uses (id, role, gains in use): the node sets
+//! them, a remote set request is refused with a reason.
+
+use anyhow::{Context as _, Result};
+use ros2_client::parameters::{raw, ParameterDescriptor};
+use ros2_client::rcl_interfaces::*;
+use ros2_client::{Message, Name, Node, ParameterValue, QosProfile, Server, ServiceMapping, ServiceTypeName};
+use std::sync::{Arc, Mutex};
+use std::time::Duration;
+
+use ros2_client::dds::rustdds::mio1 as mio;
+
+/// The node's parameters in declaration order, shared with the service thread.
+#[derive(Clone)]
+pub struct Store(Arc<Mutex<Vec<(String, ParameterValue)>>>);
+
+impl Store {
+    pub fn new(declared: Vec<(String, ParameterValue)>) -> Self {
+        Self(Arc::new(Mutex::new(declared)))
+    }
+
+    pub fn set(&self, name: &str, value: ParameterValue) {
+        let mut v = self.0.lock().unwrap_or_else(|e| e.into_inner());
+        match v.iter_mut().find(|(n, _)| n == name) {
+            Some(entry) => entry.1 = value,
+            None => v.push((name.to_string(), value)),
+        }
+    }
+
+    pub fn get(&self, name: &str) -> Option<ParameterValue> {
+        self.0.lock().unwrap_or_else(|e| e.into_inner()).iter().find(|(n, _)| n == name).map(|(_, v)| v.clone())
+    }
+
+    fn names(&self) -> Vec<String> {
+        self.0.lock().unwrap_or_else(|e| e.into_inner()).iter().map(|(n, _)| n.clone()).collect()
+    }
+
+    fn refuse(&self, name: &str) -> raw::SetParametersResult {
+        let reason = if self.get(name).is_some() {
+            format!("parameter {name} is read-only: it reports what this node uses")
+        } else {
+            format!("no parameter {name} on this node")
+        };
+        raw::SetParametersResult { successful: false, reason }
+    }
+}
+
+fn server<Req: Message + Clone + 'static, Resp: Message + 'static>(
+    node: &mut Node,
+    full_name: &str,
+    service: &str,
+    type_name: &str,
+) -> Result<Server<Req, Resp>> {
+    // The QoS ros2-client's own parameter services use (matched by rclpy's clients).
+    let qos = QosProfile::publisher_default().history(ros2_client::qos::History::KeepLast { depth: 1 });
+    node.create_server(
+        ServiceMapping::Enhanced,
+        &Name::new(full_name, service).with_context(|| format!("bad service name {full_name}/{service}"))?,
+        &ServiceTypeName::new("rcl_interfaces", type_name),
+        qos.clone(),
+        qos,
+    )
+    .with_context(|| format!("cannot create the service {full_name}/{service}"))
+}
+
+/// Creates the six services and answers them on a thread until the process ends.
+pub fn serve(node: &mut Node, full_name: &str, store: Store) -> Result<()> {
+    let mut get = server::<GetParametersRequest, GetParametersResponse>(node, full_name, "get_parameters", "GetParameters")?;
+    let mut types =
+        server::<GetParameterTypesRequest, GetParameterTypesResponse>(node, full_name, "get_parameter_types", "GetParameterTypes")?;
+    let mut set = server::<SetParametersRequest, SetParametersResponse>(node, full_name, "set_parameters", "SetParameters")?;
+    let mut atomic = server::<SetParametersRequest, SetParametersAtomicallyResponse>(
+        node,
+        full_name,
+        "set_parameters_atomically",
+        "SetParametersAtomically",
+    )?;
+    let mut list = server::<ListParametersRequest, ListParametersResponse>(node, full_name, "list_parameters", "ListParameters")?;
+    let mut describe =
+        server::<DescribeParametersRequest, DescribeParametersResponse>(node, full_name, "describe_parameters", "DescribeParameters")?;
+    let mut poll = mio::Poll::new().context("cannot create a mio poll")?;
+    for (k, s) in [
+        &mut get as &mut dyn mio::event::Source,
+        &mut types,
+        &mut set,
+        &mut atomic,
+        &mut list,
+        &mut describe,
+    ]
+    .into_iter()
+    .enumerate()
+    {
+        poll.registry().register(s, mio::Token(k), mio::Interest::READABLE).context("cannot poll a parameter service")?;
+    }
+    std::thread::Builder::new()
+        .name("parameters".into())
+        .spawn(move || {
+            let mut events = mio::Events::with_capacity(8);
+            loop {
+                while let Ok(Some((id, req))) = get.receive_request() {
+                    let values = req.names.iter().map(|n| raw::ParameterValue::from(store.get(n).unwrap_or(ParameterValue::NotSet))).collect();
+                    let _ = get.send_response(id, GetParametersResponse { values });
+                }
+                while let Ok(Some((id, req))) = types.receive_request() {
+                    let values = req
+                        .names
+                        .iter()
+                        .map(|n| ParameterValue::to_parameter_type_raw(&store.get(n).unwrap_or(ParameterValue::NotSet)))
+                        .collect();
+                    let _ = types.send_response(id, GetParameterTypesResponse { values });
+                }
+                while let Ok(Some((id, req))) = set.receive_request() {
+                    let results = req.parameter.iter().map(|p| store.refuse(&p.name)).collect();
+                    let _ = set.send_response(id, SetParametersResponse { results });
+                }
+                while let Ok(Some((id, req))) = atomic.receive_request() {
+                    let name = req.parameter.first().map(|p| p.name.clone()).unwrap_or_default();
+                    let _ = atomic.send_response(id, SetParametersAtomicallyResponse { result: store.refuse(&name) });
+                }
+                while let Ok(Some((id, req))) = list.receive_request() {
+                    let names = store
+                        .names()
+                        .into_iter()
+                        .filter(|n| {
+                            req.prefixes.is_empty() || req.prefixes.iter().any(|p| n == p || n.starts_with(&format!("{p}.")))
+                        })
+                        .collect();
+                    let _ = list.send_response(id, ListParametersResponse { result: ListParametersResult { names, prefixes: vec![] } });
+                }
+                while let Ok(Some((id, req))) = describe.receive_request() {
+                    let values = req
+                        .names
+                        .iter()
+                        .map(|n| match store.get(n) {
+                            Some(v) => {
+                                let mut d: raw::ParameterDescriptor = ParameterDescriptor::from_value(n, &v).into();
+                                d.read_only = true;
+                                d
+                            }
+                            None => ParameterDescriptor::unknown(n).into(),
+                        })
+                        .collect();
+                    let _ = describe.send_response(id, DescribeParametersResponse { values });
+                }
+                let _ = poll.poll(&mut events, Some(Duration::from_millis(200)));
+            }
+        })
+        .context("cannot start the parameter thread")?;
+    Ok(())
+}
