@@ -94,13 +94,18 @@ impl RosNode {
             .with_context(|| format!("cannot create the DDS participant on domain {domain}"))?;
         let options = NodeOptions::new().enable_rosout(true).start_parameter_services(false);
         let mut node = context
-            .new_node(NodeName::new(namespace, name).with_context(|| format!("bad node name {namespace}/{name}"))?, options)
+            .new_node(
+                NodeName::new(namespace, name).with_context(|| format!("bad node name {namespace}/{name}"))?,
+                options,
+            )
             .with_context(|| format!("cannot create node {namespace}/{name}"))?;
         let full = if namespace == "/" { format!("/{name}") } else { format!("{namespace}/{name}") };
-        let mut declared: Vec<(String, ParameterValue)> = parameters.iter().map(|(k, v)| (k.to_string(), v.clone())).collect();
+        let mut declared: Vec<(String, ParameterValue)> =
+            parameters.iter().map(|(k, v)| (k.to_string(), v.clone())).collect();
         declared.push(("use_sim_time".into(), ParameterValue::Boolean(false)));
         let store = params::Store::new(declared);
-        params::serve(&mut node, &full, store.clone())?;
+        let announcer = params::Announcer::new(&context, &mut node);
+        params::serve(&mut node, &full, store.clone(), announcer)?;
         Ok(Self { node, name: full, parameters: store })
     }
 

@@ -66,34 +66,101 @@ fn server<Req: Message + Clone + 'static, Resp: Message + 'static>(
     .with_context(|| format!("cannot create the service {full_name}/{service}"))
 }
 
+/// Announces this participant's nodes on `ros_discovery_info` again a few times after
+/// start-up (intervals 0.5, 1, 2, 4, 8 s, then every 10 s, each plus a per-process
+/// jitter of up to 0.7 s). ros2-client publishes that sample only when an entity is
+/// created; a ROS participant that was already running when the formation started
+/// (rclpy, Fast DDS) then listed all topics but only some of the nodes (1 to 6 of 7
+/// missing, for good): its graph reader keeps one sample of that keyless topic, so
+/// announcements of processes that start together overwrite each other. Spreading
+/// repeats in time lets each one through.
+pub struct Announcer {
+    context: ros2_client::Context,
+    writer: Option<ros2_client::Publisher<ros2_client::entities_info::ParticipantEntitiesInfo>>,
+    next: std::time::Instant,
+    interval: Duration,
+    ticks: u64,
+}
+
+impl Announcer {
+    pub fn new(context: &ros2_client::Context, node: &mut Node) -> Self {
+        let qos = QosProfile::subscription_default()
+            .reliability_reliable(ros2_client::qos::WhenFull::Fail)
+            .durability(ros2_client::qos::Durability::TransientLocal)
+            .history(ros2_client::qos::History::KeepLast { depth: 1 });
+        let writer = context
+            .create_topic(
+                "ros_discovery_info".into(),
+                ros2_client::MessageTypeName::new("rmw_dds_common", "ParticipantEntitiesInfo"),
+                &qos,
+            )
+            .ok()
+            .and_then(|t| node.create_publisher(&t, Some(qos)).ok());
+        let mut a = Self {
+            context: context.clone(),
+            writer,
+            next: std::time::Instant::now(),
+            interval: Duration::from_millis(500),
+            ticks: 0,
+        };
+        a.next += a.interval + a.jitter();
+        a
+    }
+
+    /// 0–0.7 s, different per process and per repeat.
+    fn jitter(&self) -> Duration {
+        let x = (std::process::id() as u64).wrapping_mul(7919).wrapping_add(self.ticks.wrapping_mul(104_729));
+        Duration::from_millis(x % 700)
+    }
+
+    fn tick(&mut self) {
+        let now = std::time::Instant::now();
+        if now < self.next {
+            return;
+        }
+        if let Some(w) = &self.writer {
+            let _ = w.publish(self.context.participant_entities_info());
+        }
+        self.ticks += 1;
+        self.interval = (self.interval * 2).min(Duration::from_secs(10));
+        self.next = now + self.interval + self.jitter();
+    }
+}
+
 /// Creates the six services and answers them on a thread until the process ends.
-pub fn serve(node: &mut Node, full_name: &str, store: Store) -> Result<()> {
-    let mut get = server::<GetParametersRequest, GetParametersResponse>(node, full_name, "get_parameters", "GetParameters")?;
-    let mut types =
-        server::<GetParameterTypesRequest, GetParameterTypesResponse>(node, full_name, "get_parameter_types", "GetParameterTypes")?;
-    let mut set = server::<SetParametersRequest, SetParametersResponse>(node, full_name, "set_parameters", "SetParameters")?;
+pub fn serve(node: &mut Node, full_name: &str, store: Store, mut announcer: Announcer) -> Result<()> {
+    let mut get =
+        server::<GetParametersRequest, GetParametersResponse>(node, full_name, "get_parameters", "GetParameters")?;
+    let mut types = server::<GetParameterTypesRequest, GetParameterTypesResponse>(
+        node,
+        full_name,
+        "get_parameter_types",
+        "GetParameterTypes",
+    )?;
+    let mut set =
+        server::<SetParametersRequest, SetParametersResponse>(node, full_name, "set_parameters", "SetParameters")?;
     let mut atomic = server::<SetParametersRequest, SetParametersAtomicallyResponse>(
         node,
         full_name,
         "set_parameters_atomically",
         "SetParametersAtomically",
     )?;
-    let mut list = server::<ListParametersRequest, ListParametersResponse>(node, full_name, "list_parameters", "ListParameters")?;
-    let mut describe =
-        server::<DescribeParametersRequest, DescribeParametersResponse>(node, full_name, "describe_parameters", "DescribeParameters")?;
+    let mut list =
+        server::<ListParametersRequest, ListParametersResponse>(node, full_name, "list_parameters", "ListParameters")?;
+    let mut describe = server::<DescribeParametersRequest, DescribeParametersResponse>(
+        node,
+        full_name,
+        "describe_parameters",
+        "DescribeParameters",
+    )?;
     let mut poll = mio::Poll::new().context("cannot create a mio poll")?;
-    for (k, s) in [
-        &mut get as &mut dyn mio::event::Source,
-        &mut types,
-        &mut set,
-        &mut atomic,
-        &mut list,
-        &mut describe,
-    ]
-    .into_iter()
-    .enumerate()
+    for (k, s) in [&mut get as &mut dyn mio::event::Source, &mut types, &mut set, &mut atomic, &mut list, &mut describe]
+        .into_iter()
+        .enumerate()
     {
-        poll.registry().register(s, mio::Token(k), mio::Interest::READABLE).context("cannot poll a parameter service")?;
+        poll.registry()
+            .register(s, mio::Token(k), mio::Interest::READABLE)
+            .context("cannot poll a parameter service")?;
     }
     std::thread::Builder::new()
         .name("parameters".into())
@@ -101,7 +168,11 @@ pub fn serve(node: &mut Node, full_name: &str, store: Store) -> Result<()> {
             let mut events = mio::Events::with_capacity(8);
             loop {
                 while let Ok(Some((id, req))) = get.receive_request() {
-                    let values = req.names.iter().map(|n| raw::ParameterValue::from(store.get(n).unwrap_or(ParameterValue::NotSet))).collect();
+                    let values = req
+                        .names
+                        .iter()
+                        .map(|n| raw::ParameterValue::from(store.get(n).unwrap_or(ParameterValue::NotSet)))
+                        .collect();
                     let _ = get.send_response(id, GetParametersResponse { values });
                 }
                 while let Ok(Some((id, req))) = types.receive_request() {
@@ -125,10 +196,14 @@ pub fn serve(node: &mut Node, full_name: &str, store: Store) -> Result<()> {
                         .names()
                         .into_iter()
                         .filter(|n| {
-                            req.prefixes.is_empty() || req.prefixes.iter().any(|p| n == p || n.starts_with(&format!("{p}.")))
+                            req.prefixes.is_empty()
+                                || req.prefixes.iter().any(|p| n == p || n.starts_with(&format!("{p}.")))
                         })
                         .collect();
-                    let _ = list.send_response(id, ListParametersResponse { result: ListParametersResult { names, prefixes: vec![] } });
+                    let _ = list.send_response(
+                        id,
+                        ListParametersResponse { result: ListParametersResult { names, prefixes: vec![] } },
+                    );
                 }
                 while let Ok(Some((id, req))) = describe.receive_request() {
                     let values = req
@@ -145,6 +220,7 @@ pub fn serve(node: &mut Node, full_name: &str, store: Store) -> Result<()> {
                         .collect();
                     let _ = describe.send_response(id, DescribeParametersResponse { values });
                 }
+                announcer.tick();
                 let _ = poll.poll(&mut events, Some(Duration::from_millis(200)));
             }
         })
