@@ -113,11 +113,22 @@ impl Announcer {
         Duration::from_millis(x % 700)
     }
 
+    /// Discards the participant's DDS status events (matches, losses). ros2-client's
+    /// spinner would consume them; nobody here needs them, and unread they pile up in a
+    /// 2048-deep channel whose every send also signals a waker.
+    fn drain_status(&self) {
+        use ros2_client::dds::rustdds::StatusEvented;
+        let listener = self.context.domain_participant().status_listener();
+        while listener.try_recv_status().is_some() {}
+    }
+
     fn tick(&mut self) {
+        self.drain_status();
         let now = std::time::Instant::now();
         if now < self.next {
             return;
         }
+
         if let Some(w) = &self.writer {
             let _ = w.publish(self.context.participant_entities_info());
         }
