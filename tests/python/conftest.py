@@ -80,7 +80,21 @@ def run_dir(tmp_path_factory):
 
 @pytest.fixture(scope="session")
 def formation(domain, run_dir):
-    """Starts the formation with the project's launch script and watches it."""
+    """Starts the formation with the project's launch script and watches it.
+
+    The launch script goes first and rclpy joins a few seconds later: a Fast DDS
+    participant that is already up when RustDDS participants appear does not always
+    learn every node's name (docs/distributed.md, known limits). The formation waits at
+    step 0 for its certified gains meanwhile, and the latched topics are transient-local,
+    so nothing the tests need is missed.
+    """
+    env = dict(os.environ, ROS_DOMAIN_ID=str(domain), BIN_DIR=os.environ.get("BIN_DIR", str(ROOT / "target" / "debug")))
+    log = open(run_dir / "launch.log", "w")
+    proc = subprocess.Popen(
+        [str(ROOT / "launch-scripts" / "formation.sh"), "--run-dir", str(run_dir), "--rate", str(RATE),
+         "--domain", str(domain), str(SCENARIO)],
+        stdout=log, stderr=subprocess.STDOUT, env=env, start_new_session=True)
+    time.sleep(3.0)
     context = rclpy.Context()
     rclpy.init(context=context, domain_id=domain)
     node = Node("formation_harness", context=context)
@@ -89,12 +103,6 @@ def formation(domain, run_dir):
     executor.add_node(node)
     spinner = threading.Thread(target=executor.spin, daemon=True)
     spinner.start()
-    env = dict(os.environ, ROS_DOMAIN_ID=str(domain), BIN_DIR=os.environ.get("BIN_DIR", str(ROOT / "target" / "debug")))
-    log = open(run_dir / "launch.log", "w")
-    proc = subprocess.Popen(
-        [str(ROOT / "launch-scripts" / "formation.sh"), "--run-dir", str(run_dir), "--rate", str(RATE),
-         "--domain", str(domain), str(SCENARIO)],
-        stdout=log, stderr=subprocess.STDOUT, env=env, start_new_session=True)
     watcher.proc = proc
     watcher.run_dir = run_dir
     watcher.domain = domain
