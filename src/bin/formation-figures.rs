@@ -111,6 +111,20 @@ fn err<E: std::fmt::Display>(e: E) -> anyhow::Error {
     anyhow!("drawing failed: {e}")
 }
 
+/// The legend box every figure uses.
+fn legend<'a, DB: DrawingBackend + 'a, CT: plotters::coord::CoordTranslate>(
+    chart: &mut ChartContext<'a, DB, CT>,
+    font_size: u32,
+) -> Result<()> {
+    chart
+        .configure_series_labels()
+        .background_style(WHITE.mix(0.85))
+        .border_style(BLACK)
+        .label_font(("sans-serif", font_size))
+        .draw()
+        .map_err(err)
+}
+
 /// A panel: a column, its axis label, and limit lines to draw.
 struct Panel {
     column: &'static str,
@@ -366,13 +380,7 @@ fn draw_tracks_3d<DB: DrawingBackend>(root: &DrawingArea<DB, Shift>, run: &Run) 
             .label(label(id))
             .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 18, y)], ShapeStyle::from(&c).stroke_width(2)));
     }
-    chart
-        .configure_series_labels()
-        .background_style(WHITE.mix(0.85))
-        .border_style(BLACK)
-        .label_font(("sans-serif", 13))
-        .draw()
-        .map_err(err)?;
+    legend(&mut chart, 13)?;
     root.present().map_err(err)?;
     Ok(())
 }
@@ -411,13 +419,7 @@ fn draw_top_view<DB: DrawingBackend>(root: &DrawingArea<DB, Shift>, run: &Run) -
             .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 18, y)], ShapeStyle::from(&c).stroke_width(2)));
         chart.draw_series(std::iter::once(Circle::new(start, 4, c.filled()))).map_err(err)?;
     }
-    chart
-        .configure_series_labels()
-        .background_style(WHITE.mix(0.85))
-        .border_style(BLACK)
-        .label_font(("sans-serif", 13))
-        .draw()
-        .map_err(err)?;
+    legend(&mut chart, 13)?;
     root.present().map_err(err)?;
     Ok(())
 }
@@ -469,13 +471,7 @@ fn draw_errors<DB: DrawingBackend>(root: &DrawingArea<DB, Shift>, runs: &[(&str,
                 .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 18, y)], style));
         }
     }
-    chart
-        .configure_series_labels()
-        .background_style(WHITE.mix(0.85))
-        .border_style(BLACK)
-        .label_font(("sans-serif", 12))
-        .draw()
-        .map_err(err)?;
+    legend(&mut chart, 12)?;
     root.present().map_err(err)?;
     Ok(())
 }
