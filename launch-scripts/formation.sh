@@ -10,11 +10,13 @@
 #   --rate X             pace at X× real time (default: as fast as possible)
 #   --timeout S          seconds before a missing node is reported (default 30)
 #   --allow-uncertified  followers move without an LMI certificate (no lmi-tool started)
+#   --no-record          do not record; by default every topic is recorded into the
+#                        rosbag2 bag (MCAP) <run-dir>/bag by formation-recorder
 # Environment: BIN_DIR (default target/release; nothing is built here).
 set -uo pipefail
 source "$(dirname "${BASH_SOURCE[0]}")/common.sh"
 
-run_dir="" controller=() rate=() timeout=(--timeout 30) uncertified=0
+run_dir="" controller=() rate=() timeout=(--timeout 30) uncertified=0 record=1
 while [[ $# -gt 0 ]]; do
     case $1 in
         --run-dir) run_dir=$2; shift 2 ;;
@@ -23,7 +25,8 @@ while [[ $# -gt 0 ]]; do
         --rate) rate=(--rate "$2"); shift 2 ;;
         --timeout) timeout=(--timeout "$2"); shift 2 ;;
         --allow-uncertified) uncertified=1; shift ;;
-        -h|--help) sed -n '2,14p' "$0"; exit 0 ;;
+        --no-record) record=0; shift ;;
+        -h|--help) sed -n '2,16p' "$0"; exit 0 ;;
         -*) echo "unknown option $1 (see --help)" >&2; exit 2 ;;
         *) SCENARIO=$1; shift ;;
     esac
@@ -31,6 +34,7 @@ done
 [[ -f $SCENARIO ]] || { echo "error: scenario $SCENARIO not found" >&2; exit 2; }
 for b in auv-node acoustic-channel; do need_bin "$b"; done
 (( uncertified )) || need_bin lmi-tool-node
+(( ! record )) || need_bin formation-recorder
 run_dir=${run_dir:-$ROOT/runs/distributed-$(date +%Y%m%d-%H%M%S)}
 mkdir -p "$run_dir"
 n=$(followers_of "$SCENARIO")
@@ -65,6 +69,16 @@ start() { # name, command…
 
 echo "formation: scenario $SCENARIO, $n followers, domain $ROS_DOMAIN_ID, logs in $run_dir"
 t0=$(date +%s.%N)
+if (( record )); then
+    # First, so that its subscriptions are matched before the run's step 0.
+    [[ -e $run_dir/bag ]] && { echo "error: $run_dir/bag exists already (use another --run-dir)" >&2; exit 2; }
+    start recorder "$BIN_DIR/formation-recorder" --scenario "$SCENARIO" --out "$run_dir/bag"
+    for _ in $(seq 100); do
+        grep -q 'recording' "$run_dir/recorder.log" 2>/dev/null && break
+        kill -0 "${pid_of[recorder]}" 2>/dev/null || break
+        sleep 0.1
+    done
+fi
 if (( ! uncertified )); then
     start lmi-tool "$BIN_DIR/lmi-tool-node" --scenario "$SCENARIO"
 fi
@@ -83,12 +97,22 @@ for name in acoustic-channel auv0 $(for i in $(seq 1 "$n"); do echo "auv$i"; don
     (( rc_of[$name] != 0 )) && status=1
 done
 t1=$(date +%s.%N)
+if (( record )); then
+    # The recorder stops by itself one second after the channel's END; if the run
+    # failed it may not have seen one: ask it to finish the bag.
+    for _ in $(seq 50); do kill -0 "${pid_of[recorder]}" 2>/dev/null || break; sleep 0.1; done
+    kill -INT "${pid_of[recorder]}" 2>/dev/null
+    wait "${pid_of[recorder]}"; rc_of[recorder]=$?
+    (( rc_of[recorder] != 0 && status == 0 )) && status=1
+fi
 
 echo "formation: finished in $(awk -v a="$t0" -v b="$t1" 'BEGIN { printf "%.2f", b - a }') s wall (including start-up and discovery)"
 for name in acoustic-channel auv0 $(for i in $(seq 1 "$n"); do echo "auv$i"; done); do
     printf '  %-17s exit %s\n' "$name" "${rc_of[$name]}"
 done
+(( record )) && printf '  %-17s exit %s\n' recorder "${rc_of[recorder]}"
 grep -h '^acoustic-channel:' "$run_dir/acoustic-channel.log" | sed 's/^/  /'
+(( record )) && grep -h 'done:' "$run_dir/recorder.log" | sed 's/^/  /'
 grep -h ': done:' "$run_dir"/auv*.log | sed 's/^/  /'
 if (( status != 0 )); then
     echo "formation: FAILED; the nodes said:" >&2

@@ -15,6 +15,7 @@
 //! node with a named diagnostic and a non-zero exit code, never a silent hang.
 #![allow(confusable_idents, mixed_script_confusables)]
 
+pub mod bag;
 #[cfg(feature = "lmi")]
 pub mod certification;
 pub mod convert;

@@ -155,3 +155,39 @@ fn parser_reads_constants_defaults_and_arrays() {
         .collect();
     assert_eq!(f, want);
 }
+
+#[test]
+fn every_nested_type_has_a_definition() {
+    let all = msg::definitions();
+    for d in &all {
+        for t in d.nested() {
+            assert!(all.iter().any(|x| x.type_name == t), "{} nests {t}, which has no definition", d.type_name);
+        }
+    }
+}
+
+#[test]
+fn bag_schema_lists_every_nested_type_once_in_rosbag2_layout() {
+    let text = msg::schema_text::<msg::Odometry>();
+    let sections: Vec<&str> = text.lines().filter_map(|l| l.strip_prefix("MSG: ")).collect();
+    let mut sorted = sections.clone();
+    sorted.sort();
+    let mut want = vec![
+        "builtin_interfaces/Time",
+        "geometry_msgs/Point",
+        "geometry_msgs/Pose",
+        "geometry_msgs/PoseWithCovariance",
+        "geometry_msgs/Quaternion",
+        "geometry_msgs/Twist",
+        "geometry_msgs/TwistWithCovariance",
+        "geometry_msgs/Vector3",
+        "std_msgs/Header",
+    ];
+    want.sort();
+    assert_eq!(sorted, want);
+    // The root definition comes first, each section after a line of 80 '='.
+    assert!(text.starts_with("std_msgs/Header header\nstring child_frame_id\n"));
+    assert_eq!(text.matches(&"=".repeat(80)).count(), want.len());
+    // Constants are written NAME=value, as rosidl parsers read them.
+    assert!(msg::schema_text::<msg::DeliveryList>().starts_with("uint8 STATUS_GO=0\nuint8 STATUS_END=1\n"));
+}

@@ -86,3 +86,82 @@ macro_rules! ros_message {
     };
 }
 pub(crate) use ros_message;
+
+/// One message definition: its type ("pkg/Name"), fields and constants in wire order.
+pub struct Definition {
+    pub type_name: String,
+    pub fields: Vec<(&'static str, String)>,
+    pub constants: Vec<(&'static str, String, String)>,
+}
+
+impl Definition {
+    pub fn of<M: RosMessage>() -> Self {
+        Self { type_name: M::ros_type(), fields: M::fields(), constants: M::constants() }
+    }
+
+    /// The `.msg` text (constants, then fields; comments and defaults left out), e.g.
+    /// "uint8 STATUS_GO=0\nstd_msgs/Header header\n…".
+    pub fn text(&self) -> String {
+        let constants = self.constants.iter().map(|(n, t, v)| format!("{t} {n}={v}\n"));
+        let fields = self.fields.iter().map(|(n, t)| format!("{t} {n}\n"));
+        constants.chain(fields).collect()
+    }
+
+    /// The message types its fields nest ("std_msgs/Header" for "std_msgs/Header[]").
+    pub fn nested(&self) -> impl DoubleEndedIterator<Item = &str> {
+        self.fields.iter().map(|(_, t)| t.split('[').next().unwrap_or(t)).filter(|t| t.contains('/'))
+    }
+}
+
+/// Every message type the nodes know (standard and `auv_formation_msgs`).
+pub fn definitions() -> Vec<Definition> {
+    vec![
+        Definition::of::<Time>(),
+        Definition::of::<Header>(),
+        Definition::of::<Point>(),
+        Definition::of::<Quaternion>(),
+        Definition::of::<Vector3>(),
+        Definition::of::<Pose>(),
+        Definition::of::<PoseWithCovariance>(),
+        Definition::of::<Twist>(),
+        Definition::of::<TwistWithCovariance>(),
+        Definition::of::<Odometry>(),
+        Definition::of::<Wrench>(),
+        Definition::of::<WrenchStamped>(),
+        Definition::of::<Clock>(),
+        Definition::of::<AcousticPacket>(),
+        Definition::of::<Delivery>(),
+        Definition::of::<DeliveryList>(),
+        Definition::of::<Link>(),
+        Definition::of::<TopologyState>(),
+        Definition::of::<LinkCount>(),
+        Definition::of::<LinkStatistics>(),
+        Definition::of::<ActuatorState>(),
+        Definition::of::<CertifiedGains>(),
+    ]
+}
+
+/// The `ros2msg` schema of `M` as rosbag2 stores it in MCAP: M's own definition, then
+/// every type it nests (depth first, each once), each after a line of 80 `=` and
+/// "MSG: pkg/Name". Readers (rosbag2, Foxglove, mcap-ros2-support) decode CDR from it.
+pub fn schema_text<M: RosMessage>() -> String {
+    let all = definitions();
+    let find = |t: &str| all.iter().find(|d| d.type_name == t);
+    let root = Definition::of::<M>();
+    let mut text = root.text();
+    let mut seen: Vec<String> = Vec::new();
+    let mut stack: Vec<String> = root.nested().rev().map(str::to_string).collect();
+    while let Some(t) = stack.pop() {
+        if seen.contains(&t) {
+            continue;
+        }
+        // Every nested type is one of `definitions()` (tests/msgs.rs checks the set).
+        let Some(d) = find(&t) else { continue };
+        text.push_str(&"=".repeat(80));
+        text.push_str(&format!("\nMSG: {t}\n"));
+        text.push_str(&d.text());
+        stack.extend(d.nested().rev().map(str::to_string));
+        seen.push(t);
+    }
+    text
+}

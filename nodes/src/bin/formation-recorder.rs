@@ -1,0 +1,279 @@
+//! formation-recorder: records every topic of a running formation into a rosbag2 bag
+//! (MCAP storage), what `ros2 bag record -s mcap --use-sim-time <topics>` would write.
+//!
+//! It subscribes to the documented interface (docs/distributed.md) for the scenario's
+//! vehicles, with a QoS each publisher matches and deep reader histories, and stops
+//! when the channel announces the end of the run (status END, then a short grace for
+//! the last telemetry), on SIGINT/SIGTERM, or when nothing arrived for `--idle-timeout`
+//! seconds after the run started. Either way the bag is finished (index, summary,
+//! `metadata.yaml`) before it exits.
+
+use anyhow::Result;
+use clap::Parser;
+use formation_nodes::bag::{BagWriter, OfferedQos, TopicId};
+use formation_nodes::msg::{self, RosMessage};
+use formation_nodes::ros::{self, log, RosNode, Waiter};
+use formation_nodes::{exit, names};
+use ros2_client::qos::{Durability, History, WhenFull};
+use ros2_client::{ParameterValue, QosProfile, Subscription};
+use std::path::PathBuf;
+use std::process::ExitCode;
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::time::{Duration, Instant};
+
+const NODE: &str = "formation_recorder";
+
+#[derive(Parser, Debug)]
+#[command(version, about = "Record a running formation into a rosbag2 MCAP bag")]
+struct Args {
+    /// Scenario the formation runs (for the number of vehicles).
+    #[arg(long)]
+    scenario: PathBuf,
+    /// Bag folder to create (holds <name>_0.mcap and metadata.yaml); must not exist.
+    #[arg(long)]
+    out: PathBuf,
+    /// DDS domain (default: ROS_DOMAIN_ID, else 0).
+    #[arg(long)]
+    domain: Option<u16>,
+    /// Stop when nothing arrived for this many seconds after the first message.
+    #[arg(long, default_value_t = 60.0)]
+    idle_timeout: f64,
+    /// Seconds to keep recording after the channel's END (the last telemetry and link
+    /// statistics are still on their way).
+    #[arg(long, default_value_t = 1.0)]
+    end_grace: f64,
+}
+
+static STOP: AtomicBool = AtomicBool::new(false);
+
+extern "C" fn on_signal(_: libc::c_int) {
+    STOP.store(true, Ordering::SeqCst);
+}
+
+/// What the recorder learns about the run from what it records.
+#[derive(Default)]
+struct RunState {
+    /// Latest simulation time seen (ns): the log time of unstamped messages.
+    latest_ns: u64,
+    ended: Option<Instant>,
+    aborted: Option<String>,
+}
+
+/// One recorded topic, type-erased so the loop can drain them all alike.
+trait Drain {
+    /// Takes everything that arrived; returns how many messages it wrote.
+    fn drain(&mut self, bag: &mut BagWriter, run: &mut RunState) -> Result<u64>;
+    fn topic(&self) -> (&str, TopicId, u64);
+}
+
+struct Recorded<M: RosMessage + 'static> {
+    name: String,
+    subscription: Subscription<M>,
+    topic: TopicId,
+    /// Simulation time of the message (ns), if it carries one.
+    stamp: fn(&M) -> Option<u64>,
+    observe: fn(&M, &mut RunState),
+    undecodable: u64,
+}
+
+impl<M: RosMessage + 'static> Drain for Recorded<M> {
+    fn drain(&mut self, bag: &mut BagWriter, run: &mut RunState) -> Result<u64> {
+        let mut n = 0;
+        loop {
+            match self.subscription.take() {
+                Ok(Some((m, _))) => {
+                    let t = (self.stamp)(&m).unwrap_or(run.latest_ns);
+                    run.latest_ns = run.latest_ns.max(t);
+                    (self.observe)(&m, run);
+                    bag.write(self.topic, t, &m)?;
+                    n += 1;
+                }
+                Ok(None) => return Ok(n),
+                // A sample that is not CDR of this type (someone else's garbage): the
+                // middleware drops it; it cannot be stored under this schema.
+                Err(_) => self.undecodable += 1,
+            }
+        }
+    }
+    fn topic(&self) -> (&str, TopicId, u64) {
+        (&self.name, self.topic, self.undecodable)
+    }
+}
+
+fn ignore<M>(_: &M, _: &mut RunState) {}
+
+fn ns(t: &msg::Time) -> Option<u64> {
+    Some(t.sec.max(0) as u64 * 1_000_000_000 + t.nanosec as u64)
+}
+
+fn main() -> ExitCode {
+    let args = Args::parse();
+    let me = format!("/{NODE}");
+    match run(args, &me) {
+        Ok(code) => ExitCode::from(code),
+        Err(e) => {
+            log(&me, &format!("error: {e:#}"));
+            ExitCode::from(exit::FAILURE)
+        }
+    }
+}
+
+/// Reader QoS: compatible with the publisher's offer, history deep enough that a busy
+/// recorder does not overwrite samples before it takes them.
+fn reader_qos(offer: OfferedQos) -> QosProfile {
+    let base = QosProfile::subscription_default().history(History::KeepLast { depth: 4096 });
+    let base =
+        if offer.reliable { base.reliability_reliable(WhenFull::DEFAULT) } else { base.reliability_best_effort() };
+    base.durability(if offer.transient_local { Durability::TransientLocal } else { Durability::Volatile })
+}
+
+struct Recorder {
+    node: RosNode,
+    bag: BagWriter,
+    waiter: Waiter,
+    topics: Vec<Box<dyn Drain>>,
+}
+
+impl Recorder {
+    fn add<M: RosMessage + 'static>(
+        &mut self,
+        name: &str,
+        offer: OfferedQos,
+        stamp: fn(&M) -> Option<u64>,
+        observe: fn(&M, &mut RunState),
+    ) -> Result<()> {
+        let mut subscription = self.node.subscription::<M>(name, reader_qos(offer))?;
+        self.waiter.register(&mut subscription, self.topics.len())?;
+        let topic = self.bag.add_topic::<M>(name, offer)?;
+        self.topics.push(Box::new(Recorded { name: name.into(), subscription, topic, stamp, observe, undecodable: 0 }));
+        Ok(())
+    }
+}
+
+fn run(args: Args, me: &str) -> Result<u8> {
+    let scenario = match formation_nodes::load_scenario(&args.scenario) {
+        Ok(s) => s,
+        Err(e) => {
+            log(me, &format!("{e}"));
+            return Ok(exit::BAD_INPUT);
+        }
+    };
+    if !(args.idle_timeout > 0.0) || !(args.end_grace >= 0.0) {
+        log(me, "--idle-timeout must be > 0 and --end-grace ≥ 0 (seconds)");
+        return Ok(exit::BAD_INPUT);
+    }
+    let domain = ros::domain_id(args.domain)?;
+    let vehicles = scenario.followers() + 1;
+    let bag = match BagWriter::create(&args.out) {
+        Ok(b) => b,
+        Err(e) => {
+            log(me, &format!("{e:#}"));
+            return Ok(exit::BAD_INPUT);
+        }
+    };
+    let node = RosNode::new(
+        domain,
+        "/",
+        NODE,
+        &[
+            ("scenario", ParameterValue::String(args.scenario.display().to_string())),
+            ("out", ParameterValue::String(args.out.display().to_string())),
+        ],
+    )?;
+    let mut r = Recorder { node, bag, waiter: Waiter::new()?, topics: Vec::new() };
+
+    // The offers of docs/distributed.md (topics table).
+    let lockstep = OfferedQos {
+        reliable: std::env::var("AUV_LOCKSTEP_QOS").as_deref() == Ok("reliable"),
+        transient_local: false,
+        depth: 32,
+    };
+    let telemetry = OfferedQos { reliable: true, transient_local: false, depth: 10 };
+    let latched = OfferedQos { reliable: true, transient_local: true, depth: 1 };
+    let clock = OfferedQos { reliable: false, transient_local: false, depth: 1 };
+    for id in 0..vehicles {
+        r.add::<msg::AcousticPacket>(&names::tx(id), lockstep, |m| ns(&m.header.stamp), ignore)?;
+        r.add::<msg::DeliveryList>(
+            &names::rx(id),
+            lockstep,
+            |m| ns(&m.header.stamp),
+            |m, run| {
+                if m.status == msg::DeliveryList::STATUS_END && run.ended.is_none() {
+                    run.ended = Some(Instant::now());
+                }
+                if m.status == msg::DeliveryList::STATUS_ABORT && run.aborted.is_none() {
+                    run.aborted = Some(m.reason.clone());
+                    run.ended = Some(Instant::now());
+                }
+            },
+        )?;
+        r.add::<msg::Odometry>(&names::odometry(id), telemetry, |m| ns(&m.header.stamp), ignore)?;
+        r.add::<msg::WrenchStamped>(&names::wrench(id), telemetry, |m| ns(&m.header.stamp), ignore)?;
+        r.add::<msg::ActuatorState>(&names::actuators(id), telemetry, |m| ns(&m.header.stamp), ignore)?;
+    }
+    // Gains are stamped with wall time (certified before the run): log them at the
+    // simulation time they arrive.
+    r.add::<msg::CertifiedGains>(names::CERTIFIED_GAINS, latched, |_| None, ignore)?;
+    r.add::<msg::TopologyState>(names::TOPOLOGY, latched, |m| ns(&m.header.stamp), ignore)?;
+    r.add::<msg::LinkStatistics>(names::LINK_STATISTICS, telemetry, |m| ns(&m.header.stamp), ignore)?;
+    r.add::<msg::Clock>(names::CLOCK, clock, |m| ns(&m.clock), ignore)?;
+
+    // SAFETY: the handler only stores to an atomic, which is async-signal-safe.
+    unsafe {
+        libc::signal(libc::SIGINT, on_signal as *const () as libc::sighandler_t);
+        libc::signal(libc::SIGTERM, on_signal as *const () as libc::sighandler_t);
+    }
+    log(me, &format!("recording {} topics of {vehicles} vehicles into {}", r.topics.len(), args.out.display()));
+
+    let mut state = RunState::default();
+    let mut last_message: Option<Instant> = None;
+    let idle = Duration::from_secs_f64(args.idle_timeout);
+    let grace = Duration::from_secs_f64(args.end_grace);
+    let why = loop {
+        let mut took = 0;
+        for t in r.topics.iter_mut() {
+            took += t.drain(&mut r.bag, &mut state)?;
+        }
+        let now = Instant::now();
+        if took > 0 {
+            r.waiter.progress();
+            last_message = Some(now);
+        }
+        if STOP.load(Ordering::SeqCst) {
+            break "stopped by a signal".to_string();
+        }
+        if let Some(t) = state.ended {
+            if now.duration_since(t) >= grace {
+                break match &state.aborted {
+                    Some(reason) => format!("the channel aborted the run ({reason})"),
+                    None => "the run ended".to_string(),
+                };
+            }
+        }
+        if last_message.is_some_and(|t| now.duration_since(t) >= idle) {
+            break format!("nothing arrived for {:.0} s", args.idle_timeout);
+        }
+        r.waiter.idle(now + Duration::from_millis(50));
+    };
+    let undecodable: Vec<String> =
+        r.topics.iter().filter(|t| t.topic().2 > 0).map(|t| format!("{} on {}", t.topic().2, t.topic().0)).collect();
+    let summary = r.bag.finish()?;
+    log(
+        me,
+        &format!(
+            "done: {why}; {} messages on {} topics, simulation time {:.3}–{:.3} s, in {}",
+            summary.messages,
+            summary.topics.len(),
+            summary.start_ns as f64 * 1e-9,
+            summary.end_ns as f64 * 1e-9,
+            summary.file.display()
+        ),
+    );
+    if !undecodable.is_empty() {
+        log(me, &format!("samples that did not decode (not recorded): {}", undecodable.join(", ")));
+    }
+    Ok(match (&state.aborted, state.ended) {
+        (Some(_), _) => exit::ABORTED,
+        _ => 0,
+    })
+}
