@@ -68,6 +68,52 @@ pub fn quaternion(theta: f64, psi: f64) -> msg::Quaternion {
     msg::Quaternion { x: -sp * st, y: cp * st, z: ct * sp, w: cp * ct }
 }
 
+/// (θ, ψ) of a roll-free ZYX quaternion: the inverse of [`quaternion`].
+pub fn pitch_yaw(q: &msg::Quaternion) -> (f64, f64) {
+    let theta = (2.0 * (q.w * q.y - q.z * q.x)).clamp(-1.0, 1.0).asin();
+    let psi = (2.0 * (q.w * q.z + q.x * q.y)).atan2(1.0 - 2.0 * (q.y * q.y + q.z * q.z));
+    (theta, psi)
+}
+
+/// The step record a vehicle published as telemetry, rebuilt from its odometry and
+/// actuator state of the same step (what a recording holds). Position, ν, U, the
+/// applied inputs and the flags come back exactly; θ, ψ through the quaternion (to
+/// rounding), and η̇ = J(η)ν, η̈ = J̇ν + Jν̇ are recomputed with the vehicle's model,
+/// as `Agent::step` computes them.
+pub fn record_from_telemetry(
+    vehicle: &formation::model::Vehicle,
+    period: f64,
+    odometry: &msg::Odometry,
+    actuators: &msg::ActuatorState,
+) -> StepRecord {
+    let p = &odometry.pose.pose.position;
+    let (theta, psi) = pitch_yaw(&odometry.pose.pose.orientation);
+    let eta = Vector5::new(p.x, p.y, p.z, theta, psi);
+    let t = &odometry.twist.twist;
+    let nu = Vector5::new(t.linear.x, t.linear.y, t.linear.z, t.angular.y, t.angular.z);
+    let a = Vector5::new(
+        actuators.surge_thrust,
+        actuators.sway_thrust,
+        actuators.heave_thrust,
+        actuators.stern_plane_angle,
+        actuators.rudder_angle,
+    );
+    let state = formation::model::State { eta, nu };
+    StepRecord {
+        step: actuators.step,
+        time: actuators.step as f64 * period,
+        eta,
+        eta_dot: formation::model::kinematics(&eta) * nu,
+        eta_ddot: formation::linearization::output_acceleration(vehicle, &state, &a),
+        nu,
+        u_cmd: vector(&actuators.command),
+        actuators: a,
+        saturated: actuators.saturated,
+        authority: actuators.authority,
+        heard: actuators.heard,
+    }
+}
+
 /// Odometry of a step: pose in NED, twist (body velocities ν) in the FRD body frame.
 /// The simulation is exact, so the covariances are zero.
 pub fn odometry(id: usize, r: &StepRecord) -> msg::Odometry {
@@ -119,6 +165,14 @@ pub fn actuator_state(id: usize, r: &StepRecord) -> msg::ActuatorState {
     }
 }
 
+/// The topology number of the messages (Markov mode 1..M, 0 = the union G).
+pub fn active_from_number(n: u32) -> formation::topology::ActiveTopology {
+    match n {
+        0 => formation::topology::ActiveTopology::Union,
+        k => formation::topology::ActiveTopology::Mode(k as usize - 1),
+    }
+}
+
 pub fn link_to_msg(l: &formation::topology::Link) -> msg::Link {
     msg::Link { sender: l.from as u32, receiver: l.to as u32, weight: l.weight }
 }
@@ -126,6 +180,36 @@ pub fn link_to_msg(l: &formation::topology::Link) -> msg::Link {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn telemetry_gives_back_the_step_record() {
+        // A real step of the paper's scenario: through the messages and back.
+        let root = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../scenarios/paper.toml");
+        let s = std::sync::Arc::new(formation::files::load_scenario(&root).unwrap());
+        let mut agent = formation::sim::Agent::new(s.clone(), 2, formation::control::ControllerKind::Pd).unwrap();
+        let mut record = None;
+        for n in 0..40 {
+            record = Some(agent.step(n, &[]).1);
+        }
+        let r = record.unwrap();
+        let back =
+            record_from_telemetry(agent.vehicle(), s.run.control_period, &odometry(2, &r), &actuator_state(2, &r));
+        assert_eq!((back.step, back.time), (r.step, r.time));
+        assert_eq!(back.eta.fixed_rows::<3>(0), r.eta.fixed_rows::<3>(0));
+        assert_eq!((back.nu, back.u_cmd, back.actuators), (r.nu, r.u_cmd, r.actuators));
+        assert_eq!((back.saturated, back.authority, back.heard), (r.saturated, r.authority, r.heard));
+        assert!((back.eta - r.eta).amax() < 1e-14, "θ, ψ through the quaternion");
+        assert!((back.eta_dot - r.eta_dot).amax() < 1e-12);
+        assert!((back.eta_ddot - r.eta_ddot).amax() < 1e-12);
+    }
+
+    #[test]
+    fn pitch_yaw_inverts_the_quaternion() {
+        for &(theta, psi) in &[(0.0, 0.0), (0.3, -2.9), (-1.2, 3.1), (0.01, 1.0)] {
+            let (t, p) = pitch_yaw(&quaternion(theta, psi));
+            assert!((t - theta).abs() < 1e-14 && (p - psi).abs() < 1e-14, "{theta} {psi} -> {t} {p}");
+        }
+    }
 
     #[test]
     fn quaternion_matches_rotation_matrix() {

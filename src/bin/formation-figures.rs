@@ -16,7 +16,8 @@ use std::path::{Path, PathBuf};
 #[derive(Parser)]
 #[command(name = "formation-figures", version, about = "Draw the paper's figures from a run folder")]
 struct Cli {
-    /// Run folder with pd/ and/or baseline/ sub-folders of auv<id>.csv.
+    /// Run folder: pd/ and/or baseline/ sub-folders of auv<id>.csv (formation-sim run,
+    /// formation-bag export), or auv<id>.csv at the top (a distributed run folder).
     #[arg(default_value = "runs/paper")]
     run: PathBuf,
     /// Output folder (default: <run>/figures).
@@ -45,6 +46,18 @@ impl Table {
             rows.push(row.map_err(|e| anyhow!("{}: line {}: {e}", path.display(), k + 2))?);
         }
         Ok(Table { index, rows })
+    }
+
+    /// Replaces column `name` with `values` (one per row).
+    fn set_col(&mut self, name: &str, values: &[f64]) -> Result<()> {
+        let i = *self.index.get(name).ok_or_else(|| anyhow!("column `{name}` missing"))?;
+        if values.len() != self.rows.len() {
+            bail!("column `{name}`: {} values for {} rows", values.len(), self.rows.len());
+        }
+        for (r, v) in self.rows.iter_mut().zip(values) {
+            r[i] = *v;
+        }
+        Ok(())
     }
 
     fn col(&self, name: &str) -> Result<Vec<f64>> {
@@ -551,13 +564,40 @@ fn main() -> std::process::ExitCode {
     }
 }
 
+/// A distributed run folder (launch-scripts/formation.sh): auv<id>.csv at the top, the
+/// formation errors in formation_errors.csv (the channel computes them; the vehicles
+/// leave their column 0), no switches.csv (the topology column has the switches on the
+/// recorded grid).
+fn read_distributed(dir: &Path) -> Result<Option<(Run, Table)>> {
+    let Some(mut run) = Run::read(dir)? else { return Ok(None) };
+    let errors = Table::read(&dir.join("formation_errors.csv"))?;
+    for (id, table) in run.vehicles.iter_mut().enumerate().skip(1) {
+        table.set_col("formation_error", &errors.col(&format!("auv{id}"))?)?;
+    }
+    let lead = &run.vehicles[0];
+    let (t, mode) = (lead.col("t")?, lead.col("topology")?);
+    let mut rows: Vec<Vec<f64>> = Vec::new();
+    for (k, (t, m)) in t.iter().zip(&mode).enumerate() {
+        if k == 0 || mode[k - 1] != *m {
+            rows.push(vec![*t, *m]);
+        }
+    }
+    let index = HashMap::from([("t".to_string(), 0), ("mode".to_string(), 1)]);
+    Ok(Some((run, Table { index, rows })))
+}
+
 fn run(cli: Cli) -> Result<()> {
     load_font()?;
-    let pd = Run::read(&cli.run.join("pd"))?;
+    let distributed = read_distributed(&cli.run)?;
+    let (pd, distributed_switches) = match distributed {
+        Some((run, switches)) => (Some(run), Some(switches)),
+        None => (Run::read(&cli.run.join("pd"))?, None),
+    };
     let baseline = Run::read(&cli.run.join("baseline"))?;
     let Some(main) = pd.as_ref().or(baseline.as_ref()) else {
         bail!(
-            "{} holds no pd/auv0.csv or baseline/auv0.csv; run `formation-sim run --out {}` first",
+            "{} holds no auv0.csv, pd/auv0.csv or baseline/auv0.csv; run `formation-sim run --out {}` (or the \
+             distributed formation, or `formation-bag export`) first",
             cli.run.display(),
             cli.run.display()
         );
@@ -570,7 +610,10 @@ fn run(cli: Cli) -> Result<()> {
     let wide = (1400, 900);
     let mut made = Vec::new();
     let switches_dir = if pd.is_some() { "pd" } else { "baseline" };
-    let switches = Table::read(&cli.run.join(switches_dir).join("switches.csv"))?;
+    let switches = match distributed_switches {
+        Some(t) => t,
+        None => Table::read(&cli.run.join(switches_dir).join("switches.csv"))?,
+    };
     let end = switches.col("t")?.last().copied().unwrap_or(800.0);
     made.push(both!(out, "fig03_topology", (1400, 500), |root| draw_topology(&root, &switches, end)));
     made.push(both!(out, "fig04_tracks_3d", (1200, 1000), |root| draw_tracks_3d(&root, main)));

@@ -87,7 +87,8 @@ fn run_cli(cli: Cli) -> Result<ExitCode> {
             }
             let summary = summary_json(&s, &outputs);
             std::fs::write(out.join("summary.json"), serde_json::to_string_pretty(&summary)?)?;
-            let table = summary_table(&s, &outputs);
+            let rows: Vec<_> = outputs.iter().map(|(o, wall)| (o.kind.name(), &o.metrics, Some(*wall))).collect();
+            let table = formation::metrics::summary_markdown(&s, &rows);
             std::fs::write(out.join("summary.md"), &table)?;
             if json {
                 println!("{}", serde_json::to_string_pretty(&summary)?);
@@ -196,59 +197,4 @@ fn summary_json(s: &Scenario, outputs: &[(RunOutput, f64)]) -> serde_json::Value
             "metrics": o.metrics,
         })).collect::<Vec<_>>(),
     })
-}
-
-fn fmt_time(t: Option<f64>) -> String {
-    t.map(|t| format!("{t:.1} s")).unwrap_or_else(|| "never".into())
-}
-
-fn summary_table(s: &Scenario, outputs: &[(RunOutput, f64)]) -> String {
-    let mut out = format!(
-        "# {} — {} s, {} followers, α = {}, β = {}, γ = {}\n\nGathered / converged after: the first time after which the formation \
-         error stays below the band to the end of the run. Steady state: RMS error over the last {} s.\n\n",
-        s.name,
-        s.run.duration,
-        s.followers(),
-        s.gains.alpha,
-        s.gains.beta,
-        s.gains.gamma,
-        s.metrics.steady_state_window
-    );
-    out += "| controller | follower | gathered (< {g} m) after | converged (< {c} m) after | steady-state error (m) | max error (m) | final heading error (°) | peak T_u, T_v, T_w (N) | peak δ_s, δ_r (°) | time saturated | last saturated |\n"
-        .replace("{g}", &s.metrics.gathering_threshold.to_string())
-        .replace("{c}", &s.metrics.convergence_threshold.to_string())
-        .as_str();
-    out += "|---|---|---|---|---|---|---|---|---|---|---|\n";
-    for (o, _) in outputs {
-        for f in &o.metrics.followers {
-            out += &format!(
-                "| {} | {} | {} | {} | {:.4} | {:.2} | {:.3} | {:.0}, {:.0}, {:.0} | {:.1}, {:.1} | {:.1} % | {} |\n",
-                o.kind.name(),
-                f.id,
-                fmt_time(f.gathering_time),
-                fmt_time(f.convergence_time),
-                f.steady_state_error,
-                f.max_error,
-                f.final_heading_error_deg,
-                f.peak_thrust[0],
-                f.peak_thrust[1],
-                f.peak_thrust[2],
-                f.peak_fin_angle_deg[0],
-                f.peak_fin_angle_deg[1],
-                100.0 * f.saturated_share,
-                fmt_time(f.last_saturated)
-            );
-        }
-    }
-    out += "\n";
-    for (o, wall) in outputs {
-        out += &format!(
-            "- {}: formation converged after {}; leader's RMS distance to its path {:.3} m; wall time {:.2} s\n",
-            o.kind.name(),
-            fmt_time(o.metrics.formation_convergence_time),
-            o.metrics.leader_tracking_rms,
-            wall
-        );
-    }
-    out
 }

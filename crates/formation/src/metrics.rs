@@ -144,3 +144,60 @@ impl MetricsAccumulator {
         }
     }
 }
+
+fn fmt_time(t: Option<f64>) -> String {
+    t.map(|t| format!("{t:.1} s")).unwrap_or_else(|| "never".into())
+}
+
+/// The run summary as Markdown: one row per controller and follower (times, errors,
+/// peaks, saturation), then the formation's convergence per controller. `runs` holds
+/// (controller name, its metrics, wall time if measured).
+pub fn summary_markdown(s: &Scenario, runs: &[(&str, &Metrics, Option<f64>)]) -> String {
+    let mut out = format!(
+        "# {} — {} s, {} followers, α = {}, β = {}, γ = {}\n\nGathered / converged after: the first time after which the formation \
+         error stays below the band to the end of the run. Steady state: RMS error over the last {} s.\n\n",
+        s.name,
+        s.run.duration,
+        s.followers(),
+        s.gains.alpha,
+        s.gains.beta,
+        s.gains.gamma,
+        s.metrics.steady_state_window
+    );
+    out += "| controller | follower | gathered (< {g} m) after | converged (< {c} m) after | steady-state error (m) | max error (m) | final heading error (°) | peak T_u, T_v, T_w (N) | peak δ_s, δ_r (°) | time saturated | last saturated |\n"
+        .replace("{g}", &s.metrics.gathering_threshold.to_string())
+        .replace("{c}", &s.metrics.convergence_threshold.to_string())
+        .as_str();
+    out += "|---|---|---|---|---|---|---|---|---|---|---|\n";
+    for (name, metrics, _) in runs {
+        for f in &metrics.followers {
+            out += &format!(
+                "| {} | {} | {} | {} | {:.4} | {:.2} | {:.3} | {:.0}, {:.0}, {:.0} | {:.1}, {:.1} | {:.1} % | {} |\n",
+                name,
+                f.id,
+                fmt_time(f.gathering_time),
+                fmt_time(f.convergence_time),
+                f.steady_state_error,
+                f.max_error,
+                f.final_heading_error_deg,
+                f.peak_thrust[0],
+                f.peak_thrust[1],
+                f.peak_thrust[2],
+                f.peak_fin_angle_deg[0],
+                f.peak_fin_angle_deg[1],
+                100.0 * f.saturated_share,
+                fmt_time(f.last_saturated)
+            );
+        }
+    }
+    out += "\n";
+    for (name, metrics, wall) in runs {
+        let wall = wall.map(|w| format!("; wall time {w:.2} s")).unwrap_or_default();
+        out += &format!(
+            "- {name}: formation converged after {}; leader's RMS distance to its path {:.3} m{wall}\n",
+            fmt_time(metrics.formation_convergence_time),
+            metrics.leader_tracking_rms,
+        );
+    }
+    out
+}

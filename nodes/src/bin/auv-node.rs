@@ -9,7 +9,6 @@ use clap::{Parser, ValueEnum};
 use formation::control::{ControllerKind, Gains};
 use formation::record::ChannelState;
 use formation::sim::{Agent, StepRecord};
-use formation::topology::ActiveTopology;
 use formation_nodes::lockstep::{decide, Go};
 use formation_nodes::msg::{self, DeliveryList};
 use formation_nodes::ros::{self, log, RosNode, Waiter};
@@ -216,7 +215,8 @@ fn run(args: Args) -> Result<u8> {
                     let t3 = Instant::now();
                     if args.run_dir.is_some() && n % record_every == 0 {
                         records.push(record);
-                        channel_states.push(ChannelState { active: active_from_number(m.topology), delay: m.delay });
+                        channel_states
+                            .push(ChannelState { active: convert::active_from_number(m.topology), delay: m.delay });
                     }
                     timing.step.push(t1.duration_since(t0).as_micros() as u32);
                     timing.tx.push(t2.duration_since(t1).as_micros() as u32);
@@ -337,14 +337,6 @@ fn obtain_gains(
             return Ok(Err(exit::TIMEOUT));
         }
         waiter.idle(deadline);
-    }
-}
-
-fn active_from_number(n: u32) -> ActiveTopology {
-    if n == 0 {
-        ActiveTopology::Union
-    } else {
-        ActiveTopology::Mode(n as usize - 1)
     }
 }
 

@@ -1,0 +1,271 @@
+//! formation-bag: look into a recorded formation bag (rosbag2 folder, MCAP storage) and
+//! turn it back into the run-folder layout `formation-figures` draws.
+//!
+//! `info BAG` lists topics, types and message counts (what `ros2 bag info` shows);
+//! `export BAG --scenario FILE --out DIR` rebuilds every vehicle's step records from the
+//! reliable telemetry (odometry + actuator state of each step, see
+//! `convert::record_from_telemetry`), the topology in force from `/formation/topology`,
+//! and writes `DIR/<controller>/auvN.csv`, `switches.csv`, `DIR/summary.md` (metrics over
+//! every recorded step) and `DIR/certificate.txt` (from `/formation/certified_gains`).
+
+use anyhow::{anyhow, bail, Context as _, Result};
+use clap::{Parser, Subcommand};
+use formation::metrics::{summary_markdown, MetricsAccumulator};
+use formation::record::{write_vehicle_csv, ChannelState};
+use formation::sim::StepRecord;
+use formation_nodes::{convert, msg, names};
+use std::collections::BTreeMap;
+use std::io::Write as _;
+use std::path::{Path, PathBuf};
+use std::process::ExitCode;
+
+#[derive(Parser)]
+#[command(name = "formation-bag", version, about = "Inspect a formation bag or export it for formation-figures")]
+struct Cli {
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Subcommand)]
+enum Command {
+    /// Topics, types and message counts of a bag.
+    Info { bag: PathBuf },
+    /// Rebuild the run folder (CSV per vehicle, switches, summary, certificate).
+    Export {
+        bag: PathBuf,
+        /// Scenario the recorded run used (vehicle model, offsets, delay, metrics).
+        #[arg(long)]
+        scenario: PathBuf,
+        /// Output run folder (formation-figures reads it).
+        #[arg(long)]
+        out: PathBuf,
+        /// Controller the recorded followers ran (names the sub-folder).
+        #[arg(long, default_value = "pd", value_parser = ["pd", "baseline"])]
+        controller: String,
+    },
+}
+
+fn main() -> ExitCode {
+    match run(Cli::parse()) {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(e) => {
+            eprintln!("error: {e:#}");
+            ExitCode::from(2)
+        }
+    }
+}
+
+/// The bag's MCAP file: the one `*.mcap` in the folder (or the file itself).
+fn mcap_file(bag: &Path) -> Result<PathBuf> {
+    if bag.is_file() {
+        return Ok(bag.to_path_buf());
+    }
+    let mut files: Vec<PathBuf> = std::fs::read_dir(bag)
+        .with_context(|| format!("cannot read the bag folder {}", bag.display()))?
+        .filter_map(|e| e.ok().map(|e| e.path()))
+        .filter(|p| p.extension().is_some_and(|x| x == "mcap"))
+        .collect();
+    match files.len() {
+        1 => Ok(files.remove(0)),
+        0 => bail!("{} holds no .mcap file; pass a bag folder written by formation-recorder", bag.display()),
+        n => bail!("{} holds {n} .mcap files; pass one of them", bag.display()),
+    }
+}
+
+fn decode<M: msg::RosMessage>(topic: &str, schema: &str, data: &[u8]) -> Result<M> {
+    let (pkg, name) = M::TYPE;
+    let want = format!("{pkg}/msg/{name}");
+    if schema != want {
+        bail!("{topic} holds {schema}, expected {want}: not a bag of this formation");
+    }
+    if data.len() < 4 || data[..2] != [0x00, 0x01] {
+        bail!("{topic}: a message is not little-endian CDR (encapsulation header {:02x?})", &data[..data.len().min(4)]);
+    }
+    cdr_encoding::from_bytes::<M, byteorder::LittleEndian>(&data[4..])
+        .map(|(m, _)| m)
+        .map_err(|e| anyhow!("{topic}: a message does not decode as {want}: {e}"))
+}
+
+fn run(cli: Cli) -> Result<()> {
+    match cli.command {
+        Command::Info { bag } => info(&bag),
+        Command::Export { bag, scenario, out, controller } => export(&bag, &scenario, &out, &controller),
+    }
+}
+
+fn info(bag: &Path) -> Result<()> {
+    let file = mcap_file(bag)?;
+    let bytes = std::fs::read(&file).with_context(|| format!("cannot read {}", file.display()))?;
+    let mut topics: BTreeMap<String, (String, u64, u64, u64)> = BTreeMap::new();
+    for m in mcap::MessageStream::new(&bytes).with_context(|| format!("{} is not an MCAP file", file.display()))? {
+        let m = m.with_context(|| format!("{} is damaged", file.display()))?;
+        let ty = m.channel.schema.as_ref().map(|s| s.name.clone()).unwrap_or_default();
+        let e = topics.entry(m.channel.topic.clone()).or_insert((ty, 0, u64::MAX, 0));
+        e.1 += 1;
+        e.2 = e.2.min(m.log_time);
+        e.3 = e.3.max(m.log_time);
+    }
+    println!("{}: {} topics, {} messages", file.display(), topics.len(), topics.values().map(|t| t.1).sum::<u64>());
+    println!("{:<30} {:<42} {:>9}  {:>9} … {:>9}", "topic", "type", "messages", "from (s)", "to (s)");
+    for (topic, (ty, n, a, b)) in &topics {
+        println!("{topic:<30} {ty:<42} {n:>9}  {:>9.3} … {:>9.3}", *a as f64 * 1e-9, *b as f64 * 1e-9);
+    }
+    Ok(())
+}
+
+fn export(bag: &Path, scenario_path: &Path, out: &Path, controller: &str) -> Result<()> {
+    let s = formation_nodes::load_scenario(scenario_path)?;
+    let vehicles = s.followers() + 1;
+    let steps = s.run.steps() as usize;
+    let period = s.run.control_period;
+    let vehicle = formation::model::Vehicle::new(s.vehicle.clone());
+    let file = mcap_file(bag)?;
+    let bytes = std::fs::read(&file).with_context(|| format!("cannot read {}", file.display()))?;
+
+    let mut odometry: Vec<Vec<Option<msg::Odometry>>> = vec![vec![None; steps]; vehicles];
+    let mut actuators: Vec<Vec<Option<msg::ActuatorState>>> = vec![vec![None; steps]; vehicles];
+    let mut topology: Vec<(u64, u32)> = Vec::new();
+    let mut gains: Option<msg::CertifiedGains> = None;
+    let odometry_topics: Vec<String> = (0..vehicles).map(names::odometry).collect();
+    let actuator_topics: Vec<String> = (0..vehicles).map(names::actuators).collect();
+    for m in mcap::MessageStream::new(&bytes).with_context(|| format!("{} is not an MCAP file", file.display()))? {
+        let m = m.with_context(|| format!("{} is damaged", file.display()))?;
+        let topic = m.channel.topic.as_str();
+        let schema = m.channel.schema.as_ref().map(|s| s.name.as_str()).unwrap_or("");
+        if let Some(id) = odometry_topics.iter().position(|t| t == topic) {
+            let o: msg::Odometry = decode(topic, schema, &m.data)?;
+            let n = (o.header.stamp.seconds() / period).round() as usize;
+            if n < steps {
+                odometry[id][n] = Some(o);
+            }
+        } else if let Some(id) = actuator_topics.iter().position(|t| t == topic) {
+            let a: msg::ActuatorState = decode(topic, schema, &m.data)?;
+            let n = a.step as usize;
+            if n < steps {
+                actuators[id][n] = Some(a);
+            }
+        } else if topic == names::TOPOLOGY {
+            let t: msg::TopologyState = decode(topic, schema, &m.data)?;
+            topology.push((t.step, t.mode));
+        } else if topic == names::CERTIFIED_GAINS {
+            gains = Some(decode(topic, schema, &m.data)?);
+        }
+    }
+    topology.sort();
+    topology.dedup();
+    if topology.first().map(|t| t.0) != Some(0) {
+        bail!(
+            "{}: /formation/topology does not start at step 0; was the recorder started before the run?",
+            file.display()
+        );
+    }
+
+    // Every step all vehicles reported in full; metrics over those, CSV rows every
+    // record_every-th one, as the in-process run keeps them.
+    let mut metrics = MetricsAccumulator::new(&s);
+    let mut rows: Vec<Vec<StepRecord>> = vec![Vec::new(); vehicles];
+    let mut errors: Vec<Vec<f64>> = vec![Vec::new(); vehicles - 1];
+    let mut channel: Vec<ChannelState> = Vec::new();
+    let mut missing = 0usize;
+    let mut active = 0usize;
+    // The quaternion gives ψ in (−π, π]; the simulation's ψ is continuous (the helix
+    // turns many times). Unwrap against the previous step (|Δψ| per step ≪ π).
+    let mut last_psi: Vec<Option<f64>> = vec![None; vehicles];
+    for n in 0..steps {
+        let step: Option<Vec<StepRecord>> = (0..vehicles)
+            .map(|id| match (&odometry[id][n], &actuators[id][n]) {
+                (Some(o), Some(a)) => Some(convert::record_from_telemetry(&vehicle, period, o, a)),
+                _ => None,
+            })
+            .collect();
+        let Some(mut records) = step else {
+            missing += 1;
+            continue;
+        };
+        for (r, last) in records.iter_mut().zip(last_psi.iter_mut()) {
+            if let Some(prev) = *last {
+                r.eta[4] = prev + formation::wrap_angle(r.eta[4] - prev);
+            }
+            *last = Some(r.eta[4]);
+        }
+        let e = metrics.add(&records);
+        if n as u64 % s.run.record_every == 0 {
+            while active + 1 < topology.len() && topology[active + 1].0 <= n as u64 {
+                active += 1;
+            }
+            let t = n as f64 * period;
+            channel.push(ChannelState {
+                active: convert::active_from_number(topology[active].1),
+                delay: s.channel.delay.at(t),
+            });
+            for (id, r) in records.into_iter().enumerate() {
+                rows[id].push(r);
+            }
+            for (k, x) in e.into_iter().enumerate() {
+                errors[k].push(x);
+            }
+        }
+    }
+    if missing == steps {
+        bail!(
+            "{}: no step has odometry and actuator state of every vehicle; is it a bag of {}?",
+            file.display(),
+            s.name
+        );
+    }
+
+    let dir = out.join(controller);
+    std::fs::create_dir_all(&dir).with_context(|| format!("cannot create {}", dir.display()))?;
+    for (id, records) in rows.iter().enumerate() {
+        let path = dir.join(format!("auv{id}.csv"));
+        let mut w = std::io::BufWriter::new(
+            std::fs::File::create(&path).with_context(|| format!("cannot write {}", path.display()))?,
+        );
+        let e = if id == 0 { None } else { Some(errors[id - 1].as_slice()) };
+        write_vehicle_csv(&mut w, records, &channel, e)?;
+    }
+    let mut w = std::io::BufWriter::new(std::fs::File::create(dir.join("switches.csv"))?);
+    writeln!(w, "t,mode")?;
+    for (step, mode) in &topology {
+        writeln!(w, "{:.6},{mode}", *step as f64 * period)?;
+    }
+    let m = metrics.finish();
+    let mut summary = summary_markdown(&s, &[(controller, &m, None)]);
+    summary += &format!(
+        "\nFrom the bag {} ({} steps of {steps} with telemetry of every vehicle).\n",
+        file.display(),
+        steps - missing
+    );
+    std::fs::write(out.join("summary.md"), summary)?;
+    if let Some(g) = gains {
+        let text = format!(
+            "{} with α = {}, β = {}, γ = {}: h_d = {} s, r = {}, {} modes of {}, variant {}, margin {:e}{}\n",
+            if g.certified { "certified" } else { "NOT certified" },
+            g.alpha,
+            g.beta,
+            g.gamma,
+            g.h_d,
+            if g.rate_bounded { g.r.to_string() } else { "unbounded".into() },
+            g.modes,
+            g.topology_set,
+            g.variant,
+            g.margin,
+            if g.reason.is_empty() { String::new() } else { format!(" ({})", g.reason) }
+        );
+        std::fs::write(out.join("certificate.txt"), text)?;
+    }
+    if missing > 0 {
+        eprintln!(
+            "formation-bag: warning: {missing} of {steps} steps lack some vehicle's odometry or actuator state; they are left out"
+        );
+    }
+    println!(
+        "formation-bag: {} steps of {vehicles} vehicles from {} → {}/ (CSV every {} steps), summary.md{}",
+        steps - missing,
+        file.display(),
+        dir.display(),
+        s.run.record_every,
+        if out.join("certificate.txt").exists() { ", certificate.txt" } else { "" }
+    );
+    Ok(())
+}
