@@ -658,9 +658,18 @@ fn run(cli: Cli) -> Result<()> {
 
 fn write_report(run: &Path, out: &Path, figures: &[String]) -> Result<()> {
     let mut text = String::from("# Run report\n\n");
-    match std::fs::read_to_string(run.join("summary.md")) {
-        Ok(summary) => text += &summary.replacen("# ", "## Scenario: ", 1),
-        Err(_) => text += "(no summary.md in the run folder)\n",
+    // formation-sim writes one summary.md for both controllers; formation-bag export
+    // one per controller folder.
+    let summaries: Vec<String> = [run.join("summary.md"), run.join("pd/summary.md"), run.join("baseline/summary.md")]
+        .iter()
+        .filter_map(|p| std::fs::read_to_string(p).ok())
+        .collect();
+    if summaries.is_empty() {
+        text += "(no summary.md in the run folder)\n";
+    }
+    for summary in summaries {
+        text += &summary.replacen("# ", "## Scenario: ", 1);
+        text += "\n";
     }
     if let Ok(cert) = std::fs::read_to_string(run.join("certificate.txt")) {
         text += &format!("\n## Certificate\n\n```\n{}\n```\n", cert.trim_end());

@@ -29,6 +29,11 @@ LATCHED = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
                      durability=DurabilityPolicy.TRANSIENT_LOCAL, history=HistoryPolicy.KEEP_LAST)
 RELIABLE = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE, history=HistoryPolicy.KEEP_LAST)
 BEST_EFFORT = QoSProfile(depth=1, reliability=ReliabilityPolicy.BEST_EFFORT, history=HistoryPolicy.KEEP_LAST)
+# Odometry comes at 400 Hz per vehicle during an unpaced stretch: sensor-data QoS
+# (best effort), as ROS users take high-rate state. A reliable rclpy reader here once
+# stopped receiving one vehicle's odometry for the rest of a run on a loaded machine
+# (docs/distributed.md, known limits); best effort only skips samples.
+SENSOR = QoSProfile(depth=10, reliability=ReliabilityPolicy.BEST_EFFORT, history=HistoryPolicy.KEEP_LAST)
 
 
 class Watcher:
@@ -43,7 +48,7 @@ class Watcher:
         self.statistics = []
         self.clock = []
         for i in range(FOLLOWERS + 1):
-            node.create_subscription(Odometry, f"/auv{i}/odometry", self._keep(self.odometry[i]), RELIABLE)
+            node.create_subscription(Odometry, f"/auv{i}/odometry", self._keep(self.odometry[i]), SENSOR)
         node.create_subscription(CertifiedGains, "/formation/certified_gains", self._keep(self.gains), LATCHED)
         node.create_subscription(TopologyState, "/formation/topology", self._keep(self.topology), LATCHED)
         node.create_subscription(LinkStatistics, "/formation/link_statistics", self._keep(self.statistics), RELIABLE)
@@ -119,5 +124,12 @@ def formation(domain, run_dir):
 def finished(formation):
     """Waits for the launch script to end; returns its exit code and output."""
     rc = formation.proc.wait(timeout=600)
-    time.sleep(1.0)  # the last statistics and odometry still in flight
+
+    # The last odometry and statistics may still be in flight (or queued in this
+    # process when the machine is busy): wait until the end of the run has arrived.
+    def end_heard():
+        last = [o[-1].header.stamp.sec for o in formation.odometry.values() if o]
+        return (len(last) == FOLLOWERS + 1 and min(last) >= 999
+                and formation.statistics and formation.statistics[-1].steps == 20000)
+    formation.wait_for(end_heard, timeout=30.0)
     return rc, (formation.run_dir / "launch.log").read_text()

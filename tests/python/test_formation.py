@@ -17,7 +17,7 @@ from conftest import FOLLOWERS, ROOT, SCENARIO
 OFFSETS = {1: (-10.0, 0.0, 0.0), 2: (10.0, 0.0, 0.0), 3: (-20.0, 0.0, 0.0), 4: (20.0, 0.0, 0.0)}
 PAPER_GAINS = (0.0273, 0.8375, 0.0848)
 
-EXPECTED_NODES = {f"/auv{i}/auv_node" for i in range(FOLLOWERS + 1)} | {"/acoustic_channel", "/lmi_tool"}
+EXPECTED_NODES = {f"/auv{i}/auv_node" for i in range(FOLLOWERS + 1)} | {"/acoustic_channel", "/lmi_tool", "/formation_recorder"}
 EXPECTED_TOPICS = {
     "/clock": "rosgraph_msgs/msg/Clock",
     "/formation/certified_gains": "auv_formation_msgs/msg/CertifiedGains",
@@ -152,7 +152,9 @@ def test_formation_converges_in_odometry(formation, finished):
     for i in range(1, FOLLOWERS + 1):
         p = last[i].pose.pose.position
         dx, dy, dz = p.x - lead.x - OFFSETS[i][0], p.y - lead.y - OFFSETS[i][1], p.z - lead.z - OFFSETS[i][2]
-        assert math.sqrt(dx * dx + dy * dy + dz * dz) < 0.5, f"follower {i} is off its slot"
+        heard = formation.odometry[i]
+        assert math.sqrt(dx * dx + dy * dy + dz * dz) < 0.5, \
+            f"follower {i} is off its slot ({len(heard)} odometry messages heard, last at t = {last[i].header.stamp.sec} s)"
     # The leader dives: depth (NED z) grows at 0.03 m/s.
     assert lead.z > 25.0
 

@@ -5,8 +5,9 @@
 //! `export BAG --scenario FILE --out DIR` rebuilds every vehicle's step records from the
 //! reliable telemetry (odometry + actuator state of each step, see
 //! `convert::record_from_telemetry`), the topology in force from `/formation/topology`,
-//! and writes `DIR/<controller>/auvN.csv`, `switches.csv`, `DIR/summary.md` (metrics over
+//! and writes `DIR/<controller>/auvN.csv`, `switches.csv`, `summary.md` (metrics over
 //! every recorded step) and `DIR/certificate.txt` (from `/formation/certified_gains`).
+//! Export a pd and a baseline bag into the same DIR for the full figure set.
 
 use anyhow::{anyhow, bail, Context as _, Result};
 use clap::{Parser, Subcommand};
@@ -236,7 +237,7 @@ fn export(bag: &Path, scenario_path: &Path, out: &Path, controller: &str) -> Res
         file.display(),
         steps - missing
     );
-    std::fs::write(out.join("summary.md"), summary)?;
+    std::fs::write(dir.join("summary.md"), summary)?;
     if let Some(g) = gains {
         let text = format!(
             "{} with α = {}, β = {}, γ = {}: h_d = {} s, r = {}, {} modes of {}, variant {}, margin {:e}{}\n",
@@ -260,7 +261,7 @@ fn export(bag: &Path, scenario_path: &Path, out: &Path, controller: &str) -> Res
         );
     }
     println!(
-        "formation-bag: {} steps of {vehicles} vehicles from {} → {}/ (CSV every {} steps), summary.md{}",
+        "formation-bag: {} steps of {vehicles} vehicles from {} → {}/ (CSV every {} steps, summary.md){}",
         steps - missing,
         file.display(),
         dir.display(),
