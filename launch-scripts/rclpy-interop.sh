@@ -7,7 +7,7 @@
 # target/rclpy-venv), ROS_DOMAIN_ID_INTEROP (default 57).
 set -euo pipefail
 source "$(dirname "${BASH_SOURCE[0]}")/common.sh"
-for b in auv-node acoustic-channel lmi-tool-node; do need_bin "$b"; done
+for b in auv-node acoustic-channel lmi-tool-node formation-recorder; do need_bin "$b"; done
 VENV=${VENV:-$ROOT/target/rclpy-venv}
 export ROS_DOMAIN_ID=${ROS_DOMAIN_ID_INTEROP:-57}
 if [[ ! -x $VENV/bin/colcon ]]; then
