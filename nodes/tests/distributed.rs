@@ -102,12 +102,18 @@ fn a_vehicle_that_never_comes_is_named() {
     let _one = serial();
     let dir = TempDir::new("absent");
     let scenario = short_paper(&dir.path, "s.toml", 30.0, 2022);
+    // The channel's start-up timeout also covers the followers' wait for certification
+    // (up to 12 s seen in a debug build on a loaded machine): long enough that only
+    // auv3 is missing when it expires.
     let mut f =
-        Formation::start_some(&dir.path, &scenario, domain(6), &Order::Normal, &["--startup-timeout", "8"], &["auv3"]);
+        Formation::start_some(&dir.path, &scenario, domain(6), &Order::Normal, &["--startup-timeout", "14"], &["auv3"]);
     let codes = f.wait_all(60.0);
     let channel_log = f.log("acoustic-channel");
     assert_eq!(codes["acoustic-channel"], Some(4), "{channel_log}");
-    assert!(channel_log.contains("vehicle 3 (/auv3/auv_node) sent no packet for step 0 within 8.0 s"), "{channel_log}");
+    assert!(
+        channel_log.contains(": vehicle 3 (/auv3/auv_node) sent no packet for step 0 within 14.0 s"),
+        "{channel_log}"
+    );
     for v in ["auv0", "auv1", "auv2", "auv4"] {
         assert_eq!(codes[v], Some(3), "{v}:\n{}", f.log(v));
     }

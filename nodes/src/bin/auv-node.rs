@@ -61,8 +61,10 @@ struct Args {
     /// missing the channel, which names it, reports first.
     #[arg(long, default_value_t = 30.0)]
     timeout: f64,
-    /// Seconds to wait for the certified gains and for the channel's first go (start-up:
-    /// discovery, certification). The wait for the first go lasts 1.5 × this + 1 s.
+    /// Seconds to wait for the certified gains and for the channel's first two goes
+    /// (start-up: discovery, certification; the go for step 1 needs every vehicle's
+    /// packet 0, which the channel awaits under its own start-up timeout). These waits
+    /// last 1.5 × this + 1 s.
     #[arg(long, default_value_t = 120.0)]
     startup_timeout: f64,
     /// Publish odometry, wrench and actuator state every this many steps (1 = every step).
@@ -256,7 +258,7 @@ fn run(args: Args) -> Result<u8> {
         if took {
             waiter.progress();
         }
-        let silence = if next == 0 { silence_startup } else { silence_running };
+        let silence = if next <= 1 { silence_startup } else { silence_running };
         if heard_at.elapsed() >= silence {
             log(
                 &me,
