@@ -15,8 +15,6 @@
 //! node with a named diagnostic and a non-zero exit code, never a silent hang.
 #![allow(confusable_idents, mixed_script_confusables)]
 
-#[cfg(feature = "lmi")]
-pub mod certification;
 pub mod convert;
 pub mod lockstep;
 pub mod msg;

@@ -16,7 +16,7 @@ pub struct CheckReport {
     pub max_eig_phi: f64,
     /// `min_k λ_min(P_k)`.
     pub min_eig_p: f64,
-    /// `min λ_min` over `Q1, Q2, S, [R X; Xᵀ R]`.
+    /// `min λ_min` over `Q1, Q2, S, [R X; Xᵀ R]` (or `R`), those present.
     pub min_eig_psd: f64,
     /// Largest spectral norm among the decision blocks (the scale).
     pub scale: f64,
@@ -58,7 +58,7 @@ pub fn check(setup: &Setup, layout: &Layout, d: &Decision, lmi_tol: f64, pos_tol
     let mut scale: f64 = 0.0;
     for i in 0..layout.blocks.len() {
         let m = &d.mats[i];
-        let nrm = if i == layout.x { m.norm() } else { spectral_norm_sym(m) };
+        let nrm = if Some(i) == layout.x { m.norm() } else { spectral_norm_sym(m) };
         scale = scale.max(nrm);
     }
     let mut failure = None;
@@ -87,16 +87,7 @@ pub fn check(setup: &Setup, layout: &Layout, d: &Decision, lmi_tol: f64, pos_tol
         }
     }
     let n = setup.sys.dim();
-    let mut psd: Vec<(String, DMatrix<f64>)> = Vec::new();
-    for v in [layout.q1, Some(layout.q2), layout.s].into_iter().flatten() {
-        psd.push((layout.blocks[v].name.clone(), d.mats[v].clone()));
-    }
-    let mut rx = DMatrix::zeros(2 * n, 2 * n);
-    rx.view_mut((0, 0), (n, n)).copy_from(&d.mats[layout.r]);
-    rx.view_mut((n, n), (n, n)).copy_from(&d.mats[layout.r]);
-    rx.view_mut((0, n), (n, n)).copy_from(&d.mats[layout.x]);
-    rx.view_mut((n, 0), (n, n)).copy_from(&d.mats[layout.x].transpose());
-    psd.push(("[R X; X' R]".into(), rx));
+    let psd = d.psd_blocks(layout);
     let mut min_eig_psd = f64::INFINITY;
     for (name, m) in &psd {
         let (lo, _) = eig_range(m);

@@ -1,7 +1,8 @@
 //! The Lyapunov–Krasovskii functional and its LMIs (docs/certification.md §4).
 //!
-//! Augmented vector `ξ = [x(t); x(t−τ); x(t−h); ẋ(t−τ)]` (the last block only
-//! when some `C_k ≠ 0`), `ẋ(t) = Γ_k ξ` with `Γ_k = [A  B_k  0  C_k]`.
+//! Augmented vector `ξ = [x(t); x(t−τ); x(t−h); v̇(t−τ)]` (`x(t−h)` only in the
+//! reciprocally convex form [`LmiForm::ReciprocallyConvex`], `v̇(t−τ)` only when some
+//! `C_k ≠ 0`), `ẋ(t) = Γ_k ξ` with `Γ_k = [A  B_k  (0)  C_k Jᵀ]`.
 //!
 //! Functional in mode `k` (eq. (F) of the docs):
 //! ```text
@@ -13,6 +14,11 @@
 //! ```text
 //! Φ_k = He(e1ᵀ P_k Γ_k) + e1ᵀ(Σ_j λ_kj P_j + Q1 + Q2)e1 − (1−r) e2ᵀQ1e2 − e3ᵀQ2e3
 //!     + Γ_kᵀ(S + h²R)Γ_k − (1−r) e4ᵀ S e4 − Ψᵀ [R X; Xᵀ R] Ψ,   Ψ = [e1−e2; e2−e3].
+//! ```
+//! The Jensen form [`LmiForm::Jensen`] (docs §4.3, eq. (ΦJ)) drops `x(t−h)`, `Q2`, `X`:
+//! ```text
+//! ΦJ_k = He(e1ᵀ P_k Γ_k) + e1ᵀ(Σ_j λ_kj P_j + Q1)e1 − (1−r) e2ᵀQ1e2
+//!      + Γ_kᵀ(S + h²R)Γ_k − (1−r) e4ᵀ S e4 − (e1−e2)ᵀ R (e1−e2).
 //! ```
 //! Two representations are kept on purpose: [`Lmi::terms`] (used to assemble
 //! the SDP) and [`Decision::phi`] (direct matrix formula, used by the
@@ -90,12 +96,12 @@ pub struct Layout {
     /// Block ids.
     pub p: Vec<VarId>,
     pub q1: Option<VarId>,
-    pub q2: VarId,
+    pub q2: Option<VarId>,
     pub s: Option<VarId>,
     pub r: VarId,
-    pub x: VarId,
-    /// Number of ξ blocks (3 without neutral term, 4 with).
-    pub nb: usize,
+    pub x: Option<VarId>,
+    /// The blocks of ξ.
+    pub xi: Xi,
     /// For each LMI mode: `(index into system modes, P block, Markov weights over P blocks)`.
     pub modes: Vec<LmiMode>,
 }
@@ -103,6 +109,79 @@ pub struct Layout {
 impl Layout {
     pub fn n_scalars(&self) -> usize {
         self.t_index + 1
+    }
+    /// The single-variable constraints `Q1, Q2, S ⪰ tI` (those present).
+    pub fn psd_vars(&self) -> Vec<VarId> {
+        [self.q1, self.q2, self.s].into_iter().flatten().collect()
+    }
+}
+
+/// Which bound of the integral term `−h ∫_{t−h}^t ẋᵀRẋ` (docs §4.3).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Default, serde::Serialize, serde::Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum LmiForm {
+    /// Jensen on `[t−τ, t]` only (eq. (ΦJ)): `ξ` without `x(t−h)`, no `Q2`, no `X`.
+    /// LMI dimension `2n + n/2` instead of `3n + n/2`; more conservative.
+    #[default]
+    Jensen,
+    /// Jensen on both sub-intervals + reciprocally convex lemma (eq. (Φ)): `Q2`, `X`,
+    /// `[R X; Xᵀ R] ⪰ 0`.
+    ReciprocallyConvex,
+}
+
+/// Blocks of `ξ`: `x(t), x(t−τ)` (size `n`), `x(t−h)` (size `n`, only with
+/// `with_h`), `v̇(t−τ)` (size `n/2`, only if `neutral`; only the velocity half of
+/// `Ė(t−τ)` enters, `C = [0 0; 0 ∗]`).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct Xi {
+    pub n: usize,
+    pub with_h: bool,
+    pub neutral: bool,
+}
+
+impl Xi {
+    pub fn sizes(&self) -> Vec<usize> {
+        let mut v = vec![self.n, self.n];
+        if self.with_h {
+            v.push(self.n);
+        }
+        if self.neutral {
+            v.push(self.n / 2);
+        }
+        v
+    }
+    pub fn dim(&self) -> usize {
+        self.sizes().iter().sum()
+    }
+    /// Index of the `x(t−h)` block.
+    pub fn h(&self) -> Option<usize> {
+        self.with_h.then_some(2)
+    }
+    /// Index of the `v̇(t−τ)` block.
+    pub fn w(&self) -> Option<usize> {
+        self.neutral.then_some(if self.with_h { 3 } else { 2 })
+    }
+    /// Offset of block `i` in `ξ`.
+    pub fn offset(&self, i: usize) -> usize {
+        self.sizes()[..i].iter().sum()
+    }
+    /// Block selector `e_i` (`size_i × dim`).
+    pub fn sel(&self, i: usize) -> DMatrix<f64> {
+        let sizes = self.sizes();
+        let off = self.offset(i);
+        DMatrix::from_fn(sizes[i], self.dim(), |a, b| if b == off + a { 1.0 } else { 0.0 })
+    }
+    /// `Γ_k = [A  B_k  (0)  (C_k Jᵀ)]`: `ẋ(t) = Γ_k ξ`.
+    pub fn gamma(&self, a: &DMatrix<f64>, b: &DMatrix<f64>, c: &DMatrix<f64>) -> DMatrix<f64> {
+        let n = self.n;
+        let mut g = DMatrix::zeros(n, self.dim());
+        g.view_mut((0, 0), (n, n)).copy_from(a);
+        g.view_mut((0, n), (n, n)).copy_from(b);
+        if let Some(w) = self.w() {
+            debug_assert!(c.columns(0, n / 2).amax() == 0.0, "C acts on velocities only");
+            g.view_mut((0, self.offset(w)), (n, n / 2)).copy_from(&(c * vel_sel(n).transpose()));
+        }
+        g
     }
 }
 
@@ -117,30 +196,8 @@ pub struct Setup<'a> {
     /// The neutral term is delivered with a *constant* delay (`Ė(t − h_n)`,
     /// `h_n` any value) instead of `Ė(t − τ(t))` (docs §5.1).
     pub neutral_constant: bool,
-}
-
-impl Setup<'_> {
-    /// Rate factor `r_n` of the `S` term: `τ̇ ≤ r` for `Ė(t−τ)`, 0 for a constant delay.
-    pub fn neutral_rate(&self) -> f64 {
-        match (self.neutral_constant, self.rate) {
-            (true, _) => 0.0,
-            (false, DelayRate::Bounded(r)) => r,
-            (false, DelayRate::Unbounded) => 1.0,
-        }
-    }
-}
-
-/// Block sizes of `ξ`: `x(t), x(t−τ), x(t−h)` of size `n`, then `v̇(t−τ)` of
-/// size `n/2` (only the velocity half of `Ė(t−τ)` enters, `C = [0 0; 0 ∗]`).
-pub fn xi_sizes(n: usize, nb: usize) -> Vec<usize> {
-    (0..nb).map(|i| if i < 3 { n } else { n / 2 }).collect()
-}
-
-/// Block selector `e_i` (`size_i × Σ sizes`).
-pub fn sel(i: usize, sizes: &[usize]) -> DMatrix<f64> {
-    let off: usize = sizes[..i].iter().sum();
-    let dim: usize = sizes.iter().sum();
-    DMatrix::from_fn(sizes[i], dim, |a, b| if b == off + a { 1.0 } else { 0.0 })
+    /// Bound of the integral term (docs §4.3).
+    pub form: LmiForm,
 }
 
 /// `J = [0 I]`: velocity half of the state (`n/2 × n`). With `⊗ I_m` the
@@ -149,22 +206,43 @@ pub fn vel_sel(n: usize) -> DMatrix<f64> {
     DMatrix::from_fn(n / 2, n, |a, b| if b == n / 2 + a { 1.0 } else { 0.0 })
 }
 
-/// `Γ_k = [A  B_k  0  C_k Jᵀ]` (last block only if `nb = 4`): `ẋ(t) = Γ_k ξ`.
-pub fn gamma(a: &DMatrix<f64>, b: &DMatrix<f64>, c: &DMatrix<f64>, nb: usize) -> DMatrix<f64> {
-    let n = a.nrows();
-    let sizes = xi_sizes(n, nb);
-    let mut g = DMatrix::zeros(n, sizes.iter().sum());
-    g.view_mut((0, 0), (n, n)).copy_from(a);
-    g.view_mut((0, n), (n, n)).copy_from(b);
-    if nb == 4 {
-        debug_assert!(c.columns(0, n / 2).amax() == 0.0, "C acts on velocities only");
-        g.view_mut((0, 3 * n), (n, n / 2)).copy_from(&(c * vel_sel(n).transpose()));
-    }
-    g
-}
-
 impl<'a> Setup<'a> {
-    /// Modes entering LMIs: `(system mode index, uses its own P, Markov row)`.
+    /// The setup of `certify` for a problem, its variant system and options.
+    pub fn new(p: &'a crate::CertifyProblem, sys: &'a ErrorSystem, o: &crate::Options) -> Self {
+        Setup {
+            sys,
+            rates: &p.rates,
+            h: p.h_d,
+            rate: p.r,
+            variant: o.variant,
+            neutral_constant: o.neutral_constant_delay,
+            form: o.form,
+        }
+    }
+
+    /// Rate factor `r_n` of the `S` term: `τ̇ ≤ r` for `Ė(t−τ)`, 0 for a constant delay.
+    pub fn neutral_rate(&self) -> f64 {
+        match (self.neutral_constant, self.rate) {
+            (true, _) => 0.0,
+            (false, DelayRate::Bounded(r)) => r,
+            (false, DelayRate::Unbounded) => 1.0,
+        }
+    }
+
+    /// Rate factor of the `Q1` term (`1` = no negative contribution: `Q1` is dropped).
+    fn q1_rate(&self) -> f64 {
+        match self.rate {
+            DelayRate::Bounded(r) => r,
+            DelayRate::Unbounded => 1.0,
+        }
+    }
+
+    /// The blocks of `ξ` for this setup.
+    pub fn xi(&self) -> Xi {
+        Xi { n: self.sys.dim(), with_h: self.form == LmiForm::ReciprocallyConvex, neutral: self.sys.is_neutral() }
+    }
+
+    /// Modes entering LMIs (indices into the system's modes).
     fn lmi_modes(&self) -> Vec<usize> {
         match self.variant {
             Variant::Markov | Variant::Common => (0..self.sys.modes.len()).collect(),
@@ -172,18 +250,12 @@ impl<'a> Setup<'a> {
         }
     }
 
-    /// Builds variables and constraints (docs §4, eqs. (Φ), (C1)–(C3)).
+    /// Builds variables and constraints (docs §4, eqs. (Φ)/(ΦJ), (C1)–(C3)).
     pub fn layout(&self) -> Layout {
         let n = self.sys.dim();
         let bounded = matches!(self.rate, DelayRate::Bounded(_));
-        let r = match self.rate {
-            DelayRate::Bounded(r) => r,
-            DelayRate::Unbounded => 1.0,
-        };
-        let neutral = self.sys.is_neutral();
-        let nb = if neutral { 4 } else { 3 };
-        let sizes = xi_sizes(n, nb);
-        let dim: usize = sizes.iter().sum();
+        let xi = self.xi();
+        let dim = xi.dim();
         let jv = vel_sel(n);
         let mut blocks: Vec<Block> = Vec::new();
         let mut off = 0;
@@ -200,22 +272,22 @@ impl<'a> Setup<'a> {
             _ => vec![add("P".into(), Shape::Sym(n), true, &mut blocks)],
         };
         let q1 = bounded.then(|| add("Q1".into(), Shape::Sym(n), true, &mut blocks));
-        let q2 = add("Q2".into(), Shape::Sym(n), true, &mut blocks);
-        let s = (neutral && (bounded || self.neutral_constant))
+        let q2 = xi.with_h.then(|| add("Q2".into(), Shape::Sym(n), true, &mut blocks));
+        let s = (xi.neutral && (bounded || self.neutral_constant))
             .then(|| add("S".into(), Shape::Sym(n / 2), true, &mut blocks));
-        let rn = self.neutral_rate();
         let rv = add("R".into(), Shape::Sym(n), true, &mut blocks);
-        let xv = add("X".into(), Shape::Full(n), false, &mut blocks);
+        let xv = xi.with_h.then(|| add("X".into(), Shape::Full(n), false, &mut blocks));
         let t_index = off;
+        let (r, rn) = (self.q1_rate(), self.neutral_rate());
 
-        let e: Vec<DMatrix<f64>> = (0..nb).map(|i| sel(i, &sizes)).collect();
-        let eye = DMatrix::<f64>::identity(n, n);
+        let e: Vec<DMatrix<f64>> = (0..xi.sizes().len()).map(|i| xi.sel(i)).collect();
         let h2 = self.h * self.h;
+        let d1 = &e[0] - &e[1];
         let mut lmis = Vec::new();
         let mut modes = Vec::new();
         for (idx, &k) in lmi_modes.iter().enumerate() {
             let (b, c) = &self.sys.modes[k];
-            let g = gamma(&self.sys.a, b, c, nb);
+            let g = xi.gamma(&self.sys.a, b, c);
             let pk = if self.variant == Variant::Markov { p[idx] } else { p[0] };
             // Markov weights Σ_j λ_kj P_j (only mode-dependent P; else Σ_j λ_kj = 0).
             let markov: Vec<(VarId, f64)> = if self.variant == Variant::Markov {
@@ -226,60 +298,66 @@ impl<'a> Setup<'a> {
             } else {
                 vec![]
             };
-            // F = −Φ_k.
+            // F = −Φ_k (terms c·He(Lᵀ X M); c = −½ for a quadratic form +LᵀXL).
+            let quad =
+                |var: VarId, l: &DMatrix<f64>, coef: f64| Term { var, l: l.clone(), m: l.clone(), c: -0.5 * coef };
             let mut t = vec![Term { var: pk, l: e[0].clone(), m: g.clone(), c: -1.0 }];
             for &(pj, lam) in &markov {
-                t.push(Term { var: pj, l: e[0].clone(), m: e[0].clone(), c: -0.5 * lam });
+                t.push(quad(pj, &e[0], lam));
             }
             if let Some(q1) = q1 {
-                t.push(Term { var: q1, l: e[0].clone(), m: e[0].clone(), c: -0.5 });
-                t.push(Term { var: q1, l: e[1].clone(), m: e[1].clone(), c: 0.5 * (1.0 - r) });
+                t.push(quad(q1, &e[0], 1.0));
+                t.push(quad(q1, &e[1], -(1.0 - r)));
             }
-            t.push(Term { var: q2, l: e[0].clone(), m: e[0].clone(), c: -0.5 });
-            t.push(Term { var: q2, l: e[2].clone(), m: e[2].clone(), c: 0.5 });
-            if let Some(s) = s {
-                let jg = &jv * &g;
-                t.push(Term { var: s, l: jg.clone(), m: jg, c: -0.5 });
-                t.push(Term { var: s, l: e[3].clone(), m: e[3].clone(), c: 0.5 * (1.0 - rn) });
+            if let (Some(q2), Some(ih)) = (q2, xi.h()) {
+                t.push(quad(q2, &e[0], 1.0));
+                t.push(quad(q2, &e[ih], -1.0));
             }
-            t.push(Term { var: rv, l: g.clone(), m: g.clone(), c: -0.5 * h2 });
-            let d1 = &e[0] - &e[1];
-            let d2 = &e[1] - &e[2];
-            t.push(Term { var: rv, l: d1.clone(), m: d1.clone(), c: 0.5 });
-            t.push(Term { var: rv, l: d2.clone(), m: d2.clone(), c: 0.5 });
-            t.push(Term { var: xv, l: d1, m: d2, c: 1.0 });
+            if let (Some(s), Some(iw)) = (s, xi.w()) {
+                t.push(quad(s, &(&jv * &g), 1.0));
+                t.push(quad(s, &e[iw], -(1.0 - rn)));
+            }
+            t.push(quad(rv, &g, h2));
+            t.push(quad(rv, &d1, -1.0));
+            if let (Some(xv), Some(ih)) = (xv, xi.h()) {
+                let d2 = &e[1] - &e[ih];
+                t.push(quad(rv, &d2, -1.0));
+                t.push(Term { var: xv, l: d1.clone(), m: d2, c: 1.0 });
+            }
             lmis.push(Lmi { name: format!("Phi{}", k + 1), dim, terms: t });
             modes.push((k, pk, markov));
         }
-        for &pk in &p {
-            lmis.push(Lmi {
-                name: blocks[pk].name.clone(),
-                dim: n,
-                terms: vec![Term { var: pk, l: eye.clone(), m: eye.clone(), c: 0.5 }],
-            });
-        }
-        for v in [q1, Some(q2), s].into_iter().flatten() {
-            let nv = blocks[v].shape.n();
-            let ev = DMatrix::<f64>::identity(nv, nv);
+        let eye = |m: usize| DMatrix::<f64>::identity(m, m);
+        let layout_psd: Vec<VarId> = p.iter().copied().chain([q1, q2, s].into_iter().flatten()).collect();
+        for v in layout_psd {
+            let ev = eye(blocks[v].shape.n());
             lmis.push(Lmi {
                 name: blocks[v].name.clone(),
-                dim: nv,
+                dim: ev.nrows(),
                 terms: vec![Term { var: v, l: ev.clone(), m: ev, c: 0.5 }],
             });
         }
-        // [R X; Xᵀ R] ⪰ t I  (reciprocally convex condition).
-        let top = DMatrix::from_fn(n, 2 * n, |a, b| if b == a { 1.0 } else { 0.0 });
-        let bot = DMatrix::from_fn(n, 2 * n, |a, b| if b == n + a { 1.0 } else { 0.0 });
-        lmis.push(Lmi {
-            name: "[R X; X' R]".into(),
-            dim: 2 * n,
-            terms: vec![
-                Term { var: rv, l: top.clone(), m: top.clone(), c: 0.5 },
-                Term { var: rv, l: bot.clone(), m: bot.clone(), c: 0.5 },
-                Term { var: xv, l: top, m: bot, c: 1.0 },
-            ],
-        });
-        Layout { blocks, t_index, lmis, p, q1, q2, s, r: rv, x: xv, nb, modes }
+        match xv {
+            // [R X; Xᵀ R] ⪰ t I  (reciprocally convex condition [C3]).
+            Some(xv) => {
+                let top = DMatrix::from_fn(n, 2 * n, |a, b| if b == a { 1.0 } else { 0.0 });
+                let bot = DMatrix::from_fn(n, 2 * n, |a, b| if b == n + a { 1.0 } else { 0.0 });
+                lmis.push(Lmi {
+                    name: "[R X; X' R]".into(),
+                    dim: 2 * n,
+                    terms: vec![
+                        Term { var: rv, l: top.clone(), m: top.clone(), c: 0.5 },
+                        Term { var: rv, l: bot.clone(), m: bot.clone(), c: 0.5 },
+                        Term { var: xv, l: top, m: bot, c: 1.0 },
+                    ],
+                });
+            }
+            // R ⪰ t I.
+            None => {
+                lmis.push(Lmi { name: "R".into(), dim: n, terms: vec![Term { var: rv, l: eye(n), m: eye(n), c: 0.5 }] })
+            }
+        }
+        Layout { blocks, t_index, lmis, p, q1, q2, s, r: rv, x: xv, xi, modes }
     }
 }
 
@@ -315,56 +393,76 @@ impl Decision {
         Decision { mats, t: x[layout.t_index] }
     }
 
-    /// `Φ_k` of eq. (Φ) by direct matrix algebra (independent of [`Lmi::terms`]).
+    /// The matrices that must be positive definite besides the `P_k`, by name:
+    /// `Q1, Q2, S` (those present) and `[R X; Xᵀ R]` (or `R` in the Jensen form).
+    pub fn psd_blocks(&self, layout: &Layout) -> Vec<(String, DMatrix<f64>)> {
+        let mut out: Vec<(String, DMatrix<f64>)> =
+            layout.psd_vars().into_iter().map(|v| (layout.blocks[v].name.clone(), self.mats[v].clone())).collect();
+        let rr = &self.mats[layout.r];
+        match layout.x {
+            Some(x) => {
+                let n = rr.nrows();
+                let mut rx = DMatrix::zeros(2 * n, 2 * n);
+                rx.view_mut((0, 0), (n, n)).copy_from(rr);
+                rx.view_mut((n, n), (n, n)).copy_from(rr);
+                rx.view_mut((0, n), (n, n)).copy_from(&self.mats[x]);
+                rx.view_mut((n, 0), (n, n)).copy_from(&self.mats[x].transpose());
+                out.push(("[R X; X' R]".into(), rx));
+            }
+            None => out.push(("R".into(), rr.clone())),
+        }
+        out
+    }
+
+    /// `Φ_k` of eq. (Φ) / (ΦJ) by direct block algebra (independent of [`Lmi::terms`]).
     pub fn phi(&self, setup: &Setup, layout: &Layout, lmi_mode: usize) -> DMatrix<f64> {
         let n = setup.sys.dim();
-        let nb = layout.nb;
+        let xi = layout.xi;
         let (k, pk, markov) = &layout.modes[lmi_mode];
         let (b, c) = &setup.sys.modes[*k];
         let a = &setup.sys.a;
-        let r = match setup.rate {
-            DelayRate::Bounded(r) => r,
-            DelayRate::Unbounded => 1.0,
-        };
+        let r = setup.q1_rate();
         let z = DMatrix::<f64>::zeros(n, n);
-        let sizes = xi_sizes(n, nb);
-        let offs: Vec<usize> = (0..nb).map(|i| sizes[..i].iter().sum()).collect();
-        let dim: usize = sizes.iter().sum();
+        let sizes = xi.sizes();
         let jv = vel_sel(n);
         let p = &self.mats[*pk];
-        let q2 = &self.mats[layout.q2];
         let rr = &self.mats[layout.r];
-        let xx = &self.mats[layout.x];
         let q1 = layout.q1.map_or(z.clone(), |v| self.mats[v].clone());
         let s = layout.s.map_or(DMatrix::zeros(n / 2, n / 2), |v| self.mats[v].clone());
-        let mut phi = DMatrix::zeros(dim, dim);
+        let mut phi = DMatrix::zeros(xi.dim(), xi.dim());
+        // Adds block (i, j) and, off the diagonal, its transpose at (j, i).
         let mut put = |i: usize, j: usize, m: &DMatrix<f64>| {
-            let mut v = phi.view_mut((offs[i], offs[j]), (sizes[i], sizes[j]));
+            let mut v = phi.view_mut((xi.offset(i), xi.offset(j)), (sizes[i], sizes[j]));
             v += m;
+            if i != j {
+                let mut v = phi.view_mut((xi.offset(j), xi.offset(i)), (sizes[j], sizes[i]));
+                v += m.transpose();
+            }
         };
         let lam_p = markov.iter().fold(z.clone(), |acc, &(pj, l)| acc + &self.mats[pj] * l);
-        let h2 = setup.h * setup.h;
-        let w = jv.transpose() * &s * &jv + rr * h2; // weight of ẋ(t): JᵀSJ + h²R
-                                                     // He(e1ᵀPΓ): row-block 1 gets PΓ, column-block 1 gets (PΓ)ᵀ.
+        // He(e1ᵀPΓ) on blocks (1,1), (1,2), (1,w); −(e1−e2)ᵀR(e1−e2); Q1, ΣλP.
         let pa = p * a;
-        let pb = p * b;
-        put(0, 0, &(&pa + pa.transpose() + &lam_p + &q1 + q2 - rr));
-        put(0, 1, &(&pb + rr - xx));
-        put(1, 0, &(pb.transpose() + rr - xx.transpose()));
-        put(0, 2, xx);
-        put(2, 0, &xx.transpose());
-        put(1, 1, &(-&q1 * (1.0 - r) - rr * 2.0 + xx + xx.transpose()));
-        put(1, 2, &(rr - xx));
-        put(2, 1, &(rr - xx.transpose()));
-        put(2, 2, &(-q2 - rr));
-        if nb == 4 {
-            let pc = p * c * jv.transpose();
-            put(0, 3, &pc);
-            put(3, 0, &pc.transpose());
-            put(3, 3, &(-&s * (1.0 - setup.neutral_rate())));
+        put(0, 0, &(&pa + pa.transpose() + &lam_p + &q1 - rr));
+        put(0, 1, &(p * b + rr));
+        put(1, 1, &(-&q1 * (1.0 - r) - rr));
+        if let Some(ih) = xi.h() {
+            // Reciprocally convex part: −(e2−e3)ᵀR(e2−e3) − He((e1−e2)ᵀX(e2−e3)), Q2.
+            let q2 = &self.mats[layout.q2.expect("Q2 with x(t−h)")];
+            let xx = &self.mats[layout.x.expect("X with x(t−h)")];
+            put(0, 0, q2);
+            put(0, 1, &-xx);
+            put(0, ih, xx);
+            put(1, 1, &(-rr + xx + xx.transpose()));
+            put(1, ih, &(rr - xx));
+            put(ih, ih, &(-q2 - rr));
         }
-        // Γᵀ W Γ.
-        let g = gamma(a, b, c, nb);
+        if let Some(iw) = xi.w() {
+            put(0, iw, &(p * c * jv.transpose()));
+            put(iw, iw, &(-&s * (1.0 - setup.neutral_rate())));
+        }
+        // Γᵀ (JᵀSJ + h²R) Γ: the weight of ẋ(t).
+        let w = jv.transpose() * &s * &jv + rr * (setup.h * setup.h);
+        let g = xi.gamma(a, b, c);
         phi += g.transpose() * w * &g;
         phi
     }

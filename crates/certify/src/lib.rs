@@ -1,9 +1,9 @@
 //! LMI certificate for leader-follower AUV formations under time-varying delay
 //! and Markov-switching topology (project issue 3; docs/certification.md).
 //!
-//! Invariants: this crate knows nothing of ROS, of `crates/formation`, of the
-//! clock or of files; it takes plain matrices ([`CertifyProblem`]) and returns a
-//! [`Certificate`]. "Certified" is only ever reported when Clarabel returned
+//! Invariants: this crate knows nothing of ROS or of the clock; the certificate
+//! itself takes plain matrices ([`CertifyProblem`]) and returns a [`Certificate`].
+//! Only [`scenario`] knows `crates/formation` (scenario file → problem). "Certified" is only ever reported when Clarabel returned
 //! `Solved`, the margin is positive **and** the independent eigenvalue check of
 //! [`check`] passed.
 //!
@@ -14,7 +14,8 @@
 //! - [`packing`], [`sdp`]: Clarabel's PSD-triangle packing, assembly, solve;
 //! - [`check`]: independent eigenvalue re-check;
 //! - [`margin`]: exact constant-delay margin (frequency sweep), the soundness reference;
-//! - [`sweep`]: max-delay bisection, gain ranges, (α, β) region map.
+//! - [`sweep`]: max-delay bisection, gain ranges, (α, β) region map;
+//! - [`scenario`]: a scenario file of `crates/formation` → [`CertifyProblem`].
 #![allow(confusable_idents, mixed_script_confusables)]
 // `!(x <= bound)` is deliberate: it is true for NaN, so NaN never certifies.
 #![allow(clippy::neg_cmp_op_on_partial_ord)]
@@ -25,6 +26,7 @@ pub mod margin;
 pub mod packing;
 pub mod paper;
 pub mod problem;
+pub mod scenario;
 pub mod sdp;
 pub mod sweep;
 pub mod system;
@@ -34,6 +36,7 @@ use std::time::Instant;
 use serde::{Deserialize, Serialize};
 
 pub use check::CheckReport;
+pub use functional::LmiForm;
 pub use problem::{CertifyProblem, DelayRate, Gains, KktSolver, Options, TopologyMode, Variant};
 pub use sdp::SolverStatus;
 
@@ -115,6 +118,8 @@ pub struct Certificate {
     pub neutral_radius: f64,
     /// Sizes: (number of scalar unknowns, LMI dimension).
     pub size: (usize, usize),
+    /// Bound of the integral term used (docs §4.3).
+    pub form: LmiForm,
 }
 
 impl Certificate {
@@ -168,14 +173,7 @@ pub fn certify(problem: &CertifyProblem, opts: &Options) -> Result<Certificate, 
     problem.validate()?;
     let sys = variant_system(problem, opts)?;
     let neutral_radius = sys.modes.iter().map(|(_, c)| spectral_radius(c)).fold(0.0, f64::max);
-    let setup = Setup {
-        sys: &sys,
-        rates: &problem.rates,
-        h: problem.h_d,
-        rate: problem.r,
-        variant: opts.variant,
-        neutral_constant: opts.neutral_constant_delay,
-    };
+    let setup = Setup::new(problem, &sys, opts);
     let layout = setup.layout();
     let size = (layout.n_scalars(), layout.lmis[0].dim);
     let refuse = |why: String| Certificate {
@@ -192,6 +190,7 @@ pub fn certify(problem: &CertifyProblem, opts: &Options) -> Result<Certificate, 
         check: None,
         neutral_radius,
         size,
+        form: opts.form,
     };
     if neutral_radius >= 1.0 {
         return Ok(refuse(format!(
@@ -232,5 +231,6 @@ pub fn certify(problem: &CertifyProblem, opts: &Options) -> Result<Certificate, 
         check: Some(report),
         neutral_radius,
         size,
+        form: opts.form,
     })
 }

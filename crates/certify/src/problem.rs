@@ -7,6 +7,7 @@
 use nalgebra::DMatrix;
 use serde::{Deserialize, Serialize};
 
+use crate::functional::LmiForm;
 use crate::CertifyError;
 
 /// Matrices in JSON as a list of rows (`[[1, 0], [0, 1]]`).
@@ -115,6 +116,8 @@ pub struct Options {
     pub neutral_constant_delay: bool,
     /// Clarabel iteration limit.
     pub max_iter: u32,
+    /// Clarabel's gap and feasibility tolerances (`tol_gap_abs`, `tol_gap_rel`, `tol_feas`).
+    pub tol: f64,
     /// Clarabel's KKT solver.
     pub kkt: KktSolver,
     /// Threads for the KKT factorisation (0 = Clarabel's choice). Sweeps that
@@ -125,6 +128,9 @@ pub struct Options {
     pub chordal: bool,
     /// Print Clarabel's iteration log.
     pub verbose: bool,
+    /// Bound of the integral term: Jensen (smaller LMI, default) or reciprocally
+    /// convex (docs §4.3).
+    pub form: LmiForm,
 }
 
 /// Linear solver for Clarabel's KKT systems.
@@ -147,10 +153,12 @@ impl Default for Options {
             pos_tol: 1e-9,
             neutral_constant_delay: false,
             max_iter: 200,
+            tol: 1e-8,
             kkt: KktSolver::Faer,
             solver_threads: 0,
             chordal: true,
             verbose: false,
+            form: LmiForm::default(),
         }
     }
 }

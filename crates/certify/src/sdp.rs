@@ -175,9 +175,26 @@ pub fn assemble_parts(blocks: &[Block], lmis: &[Lmi], t_index: usize) -> ConicDa
     ConicData { n: nx, a_rows: ri, a_cols: ci, a_vals: vi, b, c, zero_rows: 1, psd_dims }
 }
 
+extern "C" {
+    /// OpenBLAS (linked through `openblas-src`, feature `system`).
+    fn openblas_set_num_threads(n: std::ffi::c_int);
+}
+
+/// OpenBLAS on one thread. Clarabel's BLAS calls are on the PSD cones' small dense
+/// blocks (20×20 or 28×28): OpenBLAS' own threads only add spin-waiting, which on a
+/// loaded 2-core machine made single solves up to 10× slower (docs §11). Parallelism
+/// comes from running several solves at once (`sweep`) and from faer's KKT threads.
+fn single_threaded_blas() {
+    static ONCE: std::sync::Once = std::sync::Once::new();
+    // SAFETY: a plain setter of OpenBLAS' global thread count, called once, before any
+    // BLAS call of this process.
+    ONCE.call_once(|| unsafe { openblas_set_num_threads(1) });
+}
+
 /// Solves the conic problem with Clarabel.
 pub fn solve(data: &ConicData, cfg: &Options) -> Result<SolveResult, CertifyError> {
     let t0 = Instant::now();
+    single_threaded_blas();
     let m = data.b.len();
     let a = CscMatrix::new_from_triplets(m, data.n, data.a_rows.clone(), data.a_cols.clone(), data.a_vals.clone());
     let p = CscMatrix::zeros((data.n, data.n));
@@ -192,6 +209,9 @@ pub fn solve(data: &ConicData, cfg: &Options) -> Result<SolveResult, CertifyErro
             KktSolver::Qdldl => "qdldl".into(),
         },
         max_threads: cfg.solver_threads,
+        tol_gap_abs: cfg.tol,
+        tol_gap_rel: cfg.tol,
+        tol_feas: cfg.tol,
         ..DefaultSettings::default()
     };
     let mut solver = DefaultSolver::new(&p, &data.c, &a, &data.b, &cones, settings)

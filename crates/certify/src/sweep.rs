@@ -4,15 +4,44 @@
 //! Each search assumes the certified set along the searched line is an
 //! interval containing the starting point (it is for the default sets as the
 //! region map shows; it is not a theorem). Every returned bound is itself a
-//! certified point: bisection keeps `lo` certified and `hi` not.
+//! certified point and the returned first failure lies within the resolution of
+//! it: the search keeps a bracket `(a certified, b not certified)` and only
+//! stops when `|b − a| ≤ tol`. Points are placed by regula falsi on the margin
+//! (one helper, [`boundary`], for every search), never trusted: the verdicts decide.
+
+use std::sync::atomic::{AtomicUsize, Ordering};
 
 use serde::{Deserialize, Serialize};
 
-use crate::{certify, CertifyError, CertifyProblem, Gains, Options};
+use crate::{certify, CertifyError, CertifyProblem, Gains, Options, SolverStatus};
 
-/// Certified or not at one point.
-fn ok(p: &CertifyProblem, o: &Options) -> Result<bool, CertifyError> {
-    Ok(certify(p, o)?.is_certified())
+/// One evaluated point of a search: certified or not, and the margin relative to
+/// the check's threshold, `g = t* − |lmi_threshold|` (`g > 0` ≈ certified; NaN when
+/// the solver did not finish, then the search bisects).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Pt {
+    pub x: f64,
+    pub ok: bool,
+    pub g: f64,
+}
+
+/// Certifies `p` and returns the search point for parameter value `x`.
+fn eval(x: f64, p: &CertifyProblem, o: &Options) -> Result<Pt, CertifyError> {
+    let c = certify(p, o)?;
+    let g = match &c.check {
+        Some(k) if c.status == SolverStatus::Solved && c.margin.is_finite() => c.margin + k.lmi_threshold,
+        _ => f64::NAN,
+    };
+    if std::env::var_os("SWEEP_TRACE").is_some() {
+        eprintln!(
+            "TRACE x {x} ok {} g {g:e} t {:e} status {} {:.3}s",
+            c.is_certified(),
+            c.margin,
+            c.status,
+            c.wall_time
+        );
+    }
+    Ok(Pt { x, ok: c.is_certified(), g })
 }
 
 /// One KKT thread per solve when solves run in parallel.
@@ -30,13 +59,13 @@ pub fn par_map<T: Sync, R: Send>(items: &[T], threads: usize, f: impl Fn(&T) -> 
     if threads == 1 {
         return items.iter().map(&f).collect();
     }
-    let next = std::sync::atomic::AtomicUsize::new(0);
+    let next = AtomicUsize::new(0);
     let mut out: Vec<Option<R>> = (0..items.len()).map(|_| None).collect();
     let slots = std::sync::Mutex::new(&mut out);
     std::thread::scope(|s| {
         for _ in 0..threads {
             s.spawn(|| loop {
-                let i = next.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
+                let i = next.fetch_add(1, Ordering::Relaxed);
                 if i >= items.len() {
                     break;
                 }
@@ -53,33 +82,98 @@ pub fn default_threads() -> usize {
     std::thread::available_parallelism().map_or(1, |n| n.get()).min(2)
 }
 
-/// k-section search on `[lo, hi]` with `lo` certified, `hi` not, until
-/// `hi − lo ≤ tol`; `threads` interior points per round.
-fn ksection(
-    mut lo: f64,
-    mut hi: f64,
+/// Evaluates `xs` (up to `threads` at once) and returns them in order.
+fn eval_all(
+    xs: &[f64],
+    threads: usize,
+    at: &(impl Fn(f64) -> Result<Pt, CertifyError> + Sync),
+) -> Result<Vec<Pt>, CertifyError> {
+    par_map(xs, threads, |&x| at(x)).into_iter().collect()
+}
+
+/// Walks from the certified point `a` through `steps` (in order, up to `threads`
+/// per round) until a point is not certified: `Ok(Ok((a, b)))` with `a` the last
+/// certified and `b` the first failing point, or `Ok(Err(a))` if every step was
+/// certified (`a` = the last step).
+pub fn expand(
+    mut a: Pt,
+    steps: &[f64],
+    threads: usize,
+    at: &(impl Fn(f64) -> Result<Pt, CertifyError> + Sync),
+) -> Result<Result<(Pt, Pt), Pt>, CertifyError> {
+    for chunk in steps.chunks(threads.max(1)) {
+        for p in eval_all(chunk, threads, at)? {
+            if !p.ok {
+                return Ok(Ok((a, p)));
+            }
+            a = p;
+        }
+    }
+    Ok(Err(a))
+}
+
+/// Boundary of the certified set between `a` (certified) and `b` (not; `b.x` may
+/// lie on either side of `a.x`): returns `(lo, hi)` = (certified, not certified)
+/// points with `|hi.x − lo.x| ≤ tol`.
+///
+/// The margin is informative only on the certified side: there `t*` falls smoothly
+/// towards 0, beyond the boundary it stays ≈ 0 (≈ −10⁻¹⁰, docs §11). So each round
+/// extrapolates the crossing `g = 0` linearly from the last two certified points
+/// (at least `2·tol` apart) and evaluates a window of width `0.9·tol` around the
+/// estimate — both ends with two threads, the end on the certified side with one
+/// (the other end next round). A correct estimate ends the search in that round.
+/// Without an estimate, or when the previous estimate missed and produced no new
+/// certified point, the round k-sects the bracket instead (one point per thread).
+pub fn boundary(
+    a: Pt,
+    b: Pt,
     tol: f64,
     threads: usize,
-    at: &(impl Fn(f64) -> Result<bool, CertifyError> + Sync),
-) -> Result<(f64, f64), CertifyError> {
+    at: &(impl Fn(f64) -> Result<Pt, CertifyError> + Sync),
+) -> Result<(Pt, Pt), CertifyError> {
+    let (mut a, mut b) = (a, b);
+    let dir = (b.x - a.x).signum();
     let k = threads.max(1);
-    while hi - lo > tol {
-        let pts: Vec<f64> = (1..=k).map(|i| lo + (hi - lo) * i as f64 / (k + 1) as f64).collect();
-        let res = par_map(&pts, k, |&x| at(x));
-        let mut new_lo = lo;
-        let mut new_hi = hi;
-        for (x, r) in pts.iter().zip(res) {
-            if r? {
-                new_lo = *x;
+    let mut prev: Option<Pt> = None; // the certified point before `a`
+    let mut missed = false;
+    while (b.x - a.x).abs() > tol {
+        let len = (b.x - a.x).abs();
+        let w = 0.9 * tol;
+        // Linear extrapolation of g from (prev, a) to 0, as distance from a.
+        let est = prev.filter(|_| !missed).and_then(|p0| {
+            let d = (a.x - p0.x).abs();
+            (d >= 2.0 * tol && p0.g.is_finite() && a.g.is_finite() && p0.g > a.g && a.g > 0.0)
+                .then(|| (d * a.g / (p0.g - a.g)).min(len))
+        });
+        let pts: Vec<f64> = match est {
+            Some(s) => {
+                let lo = (s - 0.5 * w).clamp(0.0, (len - w).max(0.0));
+                let hi = (lo + w).min(len);
+                let mut v: Vec<f64> = [lo, hi].into_iter().filter(|&d| d > 0.05 * tol && d < len).collect();
+                v.truncate(k);
+                if v.is_empty() {
+                    v.push(0.5 * len);
+                }
+                v
+            }
+            None => (1..=k).map(|i| len * i as f64 / (k + 1) as f64).collect(),
+        };
+        let xs: Vec<f64> = pts.iter().map(|d| a.x + dir * d).collect();
+        let old_a = a;
+        for p in eval_all(&xs, threads, at)? {
+            if p.ok {
+                a = p;
             } else {
-                new_hi = *x;
+                b = p;
                 break;
             }
         }
-        lo = new_lo;
-        hi = new_hi;
+        if a != old_a {
+            prev = Some(old_a);
+        }
+        missed = est.is_some() && a == old_a;
     }
-    Ok((lo, hi))
+    Ok((a, b))
 }
 
 /// Result of [`max_delay`].
@@ -92,8 +186,8 @@ pub struct MaxDelay {
     pub solves: usize,
 }
 
-/// Largest certified `h_d` to `resolution` s: doubling/halving bracket from
-/// the problem's `h_d`, then k-section with one point per thread (docs §9).
+/// Largest certified `h_d` to `resolution` s: bracket from the problem's `h_d`
+/// (doubling or halving, two points per round on two threads), then [`boundary`].
 pub fn max_delay(
     p: &CertifyProblem,
     o: &Options,
@@ -108,51 +202,51 @@ pub fn max_delay(
     let mut q = p.clone();
     q.h_d = resolution;
     q.validate()?;
-    let count = std::sync::atomic::AtomicUsize::new(0);
+    let count = AtomicUsize::new(0);
     let at = |h: f64| {
-        count.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
+        count.fetch_add(1, Ordering::Relaxed);
         let mut q = p.clone();
         q.h_d = h;
-        ok(&q, o)
+        eval(h, &q, o)
     };
-    // Bracket around the problem's own h_d (usually close), then k-section.
     let h0 = p.h_d.clamp(resolution, h_max);
-    let (lo, hi);
-    if at(h0)? {
-        let mut l = h0;
-        let mut h = (h0 * 2.0).min(h_max);
-        while h > l {
-            if !at(h)? {
-                break;
-            }
-            l = h;
-            h = (h * 2.0).min(h_max);
-        }
-        if l >= h_max {
-            return Ok(MaxDelay { h_d: Some(l), first_failure: None, solves: count.into_inner() });
-        }
-        (lo, hi) = (l, h);
-    } else {
-        let mut h = h0;
-        let mut l = h0 / 2.0;
-        loop {
-            if l < resolution {
-                if h > resolution && at(resolution)? {
-                    l = resolution;
-                    break;
-                }
-                return Ok(MaxDelay { h_d: None, first_failure: Some(resolution.min(h)), solves: count.into_inner() });
-            }
-            if at(l)? {
-                break;
-            }
-            h = l;
-            l /= 2.0;
-        }
-        (lo, hi) = (l, h);
+    // Round 1: h0 and 2·h0 at once (the second is usually the bracket's other end).
+    let mut ups = vec![h0];
+    while *ups.last().unwrap() < h_max {
+        ups.push((ups.last().unwrap() * 2.0).min(h_max));
     }
-    let (lo, hi) = ksection(lo, hi, resolution, threads, &at)?;
-    Ok(MaxDelay { h_d: Some(lo), first_failure: Some(hi), solves: count.into_inner() })
+    let start = Pt { x: 0.0, ok: true, g: f64::NAN }; // h = 0: nothing evaluated yet
+    let (a, b) = match expand(start, &ups, threads, &at)? {
+        Err(top) => return Ok(MaxDelay { h_d: Some(top.x), first_failure: None, solves: count.into_inner() }),
+        Ok((a, b)) if a.x > 0.0 => (a, b),
+        Ok((_, fail)) => {
+            // h0 fails: halve down to the resolution.
+            let mut downs = Vec::new();
+            let mut h = fail.x / 2.0;
+            while h > resolution {
+                downs.push(h);
+                h /= 2.0;
+            }
+            downs.push(resolution);
+            let mut b = fail;
+            let mut found = None;
+            'outer: for chunk in downs.chunks(threads.max(1)) {
+                for p in eval_all(chunk, threads, &at)? {
+                    if p.ok {
+                        found = Some(p);
+                        break 'outer;
+                    }
+                    b = p;
+                }
+            }
+            match found {
+                Some(a) => (a, b),
+                None => return Ok(MaxDelay { h_d: None, first_failure: Some(b.x), solves: count.into_inner() }),
+            }
+        }
+    };
+    let (lo, hi) = boundary(a, b, resolution, threads, &at)?;
+    Ok(MaxDelay { h_d: Some(lo.x), first_failure: Some(hi.x), solves: count.into_inner() })
 }
 
 /// Which gain a range is for.
@@ -200,10 +294,15 @@ pub struct GainRange {
     pub upper: Option<f64>,
     /// `true` if the upper search hit `cap·nominal` still certified.
     pub upper_capped: bool,
+    /// Solves of the lower and upper searches (the shared nominal solve not counted).
+    pub solves: usize,
 }
 
 /// Certified intervals of α, β, γ around the nominal gains (relative
-/// resolution `rel_tol`; upper search capped at `cap × nominal`).
+/// resolution `rel_tol`; upper search capped at `cap × nominal`). The nominal
+/// point is solved once; then the six one-sided searches (3 gains × lower/upper)
+/// run as independent jobs on `threads` threads, each with [`expand`] and
+/// [`boundary`] on one thread.
 pub fn ranges(
     p: &CertifyProblem,
     o: &Options,
@@ -211,77 +310,69 @@ pub fn ranges(
     cap: f64,
     threads: usize,
 ) -> Result<Vec<GainRange>, CertifyError> {
-    let o = &per_solve(o, threads);
+    let o1 = &per_solve(o, threads);
     p.validate()?;
     if !(rel_tol > 0.0 && cap > 1.0) {
         return Err(CertifyError::BadSearch(format!("need rel_tol ({rel_tol}) > 0 and cap ({cap}) > 1")));
     }
-    let nominal_ok = ok(p, o)?;
-    // Six independent searches (3 gains × lower/upper) shared over the threads.
+    let nominal = eval(0.0, p, o)?;
+    if !nominal.ok {
+        return Ok(GainName::ALL
+            .iter()
+            .map(|&gn| GainRange {
+                gain: gn,
+                nominal: gn.get(p.gains),
+                lower: None,
+                upper: None,
+                upper_capped: false,
+                solves: 0,
+            })
+            .collect());
+    }
     let jobs: Vec<(GainName, bool)> = GainName::ALL.iter().flat_map(|&g| [(g, false), (g, true)]).collect();
-    let results =
-        par_map(&jobs, if nominal_ok { threads } else { 1 }, |&(gn, upper)| -> Result<(f64, bool), CertifyError> {
-            let nom = gn.get(p.gains);
-            let at = |v: f64| {
-                let mut q = p.clone();
-                q.gains = gn.set(p.gains, v);
-                ok(&q, o)
-            };
-            let tol = (rel_tol * nom).max(1e-6);
-            if !nominal_ok {
-                return Ok((f64::NAN, false));
+    let results = par_map(&jobs, threads, |&(gn, upper)| -> Result<(f64, bool, usize), CertifyError> {
+        let nom = gn.get(p.gains);
+        let count = AtomicUsize::new(0);
+        let at = |v: f64| {
+            count.fetch_add(1, Ordering::Relaxed);
+            let mut q = p.clone();
+            q.gains = gn.set(p.gains, v);
+            eval(v, &q, o1)
+        };
+        let tol = (rel_tol * nom).max(1e-6);
+        let a = Pt { x: nom, ..nominal };
+        let bracket = if upper {
+            let mut steps = vec![];
+            let mut v = nom;
+            while v < cap * nom {
+                v = (v * 2.0).min(cap * nom);
+                steps.push(v);
             }
-            if upper {
-                let mut lo = nom;
-                let mut hi = nom * 2.0;
-                while at(hi)? {
-                    lo = hi;
-                    if hi >= cap * nom {
-                        return Ok((hi, true));
-                    }
-                    hi *= 2.0;
-                }
-                Ok((ksection(lo, hi, tol, 1, &at)?.0, false))
-            } else {
-                if at(0.0)? {
-                    return Ok((0.0, false));
-                }
-                // lower bound: the certified set is [l, …] with l > 0; bisect on (0, nom].
-                let (_, hi) = ksection_down(0.0, nom, tol, &at)?;
-                Ok((hi, false))
-            }
-        });
+            expand(a, &steps, 1, &at)?
+        } else {
+            // The certified set is [l, …] with l ≥ 0; 0 first (γ = 0 is usually certified).
+            expand(a, &[0.0], 1, &at)?
+        };
+        let (v, capped) = match bracket {
+            Err(end) => (end.x, upper),
+            Ok((a, b)) => (boundary(a, b, tol, 1, &at)?.0.x, false),
+        };
+        Ok((v, capped, count.into_inner()))
+    });
     let mut out = Vec::new();
     for (i, gn) in GainName::ALL.iter().enumerate() {
-        let (lo, _) = results[2 * i].clone()?;
-        let (up, capped) = results[2 * i + 1].clone()?;
+        let (lo, _, n_lo) = results[2 * i].clone()?;
+        let (up, capped, n_up) = results[2 * i + 1].clone()?;
         out.push(GainRange {
             gain: *gn,
             nominal: gn.get(p.gains),
-            lower: nominal_ok.then_some(lo),
-            upper: nominal_ok.then_some(up),
+            lower: Some(lo),
+            upper: Some(up),
             upper_capped: capped,
+            solves: n_lo + n_up,
         });
     }
     Ok(out)
-}
-
-/// Bisection for a lower bound: `lo` not certified, `hi` certified.
-fn ksection_down(
-    mut lo: f64,
-    mut hi: f64,
-    tol: f64,
-    at: &impl Fn(f64) -> Result<bool, CertifyError>,
-) -> Result<(f64, f64), CertifyError> {
-    while hi - lo > tol {
-        let mid = 0.5 * (lo + hi);
-        if at(mid)? {
-            hi = mid;
-        } else {
-            lo = mid;
-        }
-    }
-    Ok((lo, hi))
 }
 
 /// One point of the (α, β) map.

@@ -55,12 +55,37 @@ fn certified_delay_never_exceeds_exact_margin() {
     let l = &md.l1 * &md.l2 - &md.l2 * &md.l1;
     assert!(l.amax() > 0.0, "L1 and L2 must not commute for this case");
     let exact = delay_margin(&md, g, 4000).tau;
-    for r in [DelayRate::Bounded(0.0), DelayRate::Bounded(0.8)] {
-        let p = fixed(md.clone(), g, 0.1, r);
-        let m = max_delay(&p, &opts(Variant::FixedMode(0)), 0.05, 20.0, 2).unwrap();
-        let h = m.h_d.expect("small delays are certified");
-        assert!(h <= exact, "{r:?}: certified {h} > exact margin {exact}");
+    for form in [LmiForm::Jensen, LmiForm::ReciprocallyConvex] {
+        for r in [DelayRate::Bounded(0.0), DelayRate::Bounded(0.8)] {
+            let p = fixed(md.clone(), g, 0.01, r);
+            let o = Options { form, ..opts(Variant::FixedMode(0)) };
+            let m = max_delay(&p, &o, 0.005, 20.0, 2).unwrap();
+            let h = m.h_d.expect("small delays are certified");
+            assert!(h <= exact, "{form:?} {r:?}: certified {h} > exact margin {exact}");
+            let fail = m.first_failure.unwrap();
+            assert!(fail > h && fail - h <= 0.005 + 1e-12, "{form:?} {r:?}: bracket [{h}, {fail}]");
+        }
     }
+}
+
+/// The Jensen form (ΦJ) is the reciprocally convex form (Φ) restricted to `Q2 → 0`,
+/// `X = 0` (docs §4.3): whatever it certifies, (Φ) certifies too.
+#[test]
+fn jensen_certified_implies_reciprocally_convex_certified() {
+    let md = mode_from_edges(2, &[(0, 1), (1, 2), (2, 1)]);
+    let g = Gains { alpha: 0.3, beta: 0.9, gamma: 0.2 };
+    let mut n_ok = 0;
+    for r in [0.0, 0.8] {
+        for h in [0.01, 0.05, 0.3, 0.6] {
+            let p = fixed(md.clone(), g, h, DelayRate::Bounded(r));
+            let cert = |form| certify(&p, &Options { form, ..opts(Variant::FixedMode(0)) }).unwrap();
+            let (j, rc) = (cert(LmiForm::Jensen), cert(LmiForm::ReciprocallyConvex));
+            assert!(!j.is_certified() || rc.is_certified(), "h = {h}, r = {r}: {:?}", rc.verdict);
+            n_ok += j.is_certified() as usize;
+            assert_eq!((j.size.1, rc.size.1), (2 * 4 + 2, 3 * 4 + 2));
+        }
+    }
+    assert!(n_ok >= 4, "the Jensen form certifies too little: {n_ok} of 8");
 }
 
 #[test]
@@ -92,7 +117,7 @@ fn check_rejects_perturbed_solution() {
     );
     let o = opts(Variant::FixedMode(0));
     let sys = variant_system(&p, &o).unwrap();
-    let setup = Setup { sys: &sys, rates: &p.rates, h: p.h_d, rate: p.r, variant: o.variant, neutral_constant: false };
+    let setup = Setup::new(&p, &sys, &o);
     let layout = setup.layout();
     let res = sdp::solve(&sdp::assemble(&layout), &o).unwrap();
     let good = Decision::from_x(&layout, &res.x);
@@ -102,10 +127,10 @@ fn check_rejects_perturbed_solution() {
     bad.mats[layout.p[0]] *= -1.0;
     let rep = check::check(&setup, &layout, &bad, 1e-7, 1e-9);
     assert!(!rep.passed && rep.failure.unwrap().contains('P'));
-    // 2. Q2 → Q2 + μI with μ ≫ ‖Φ‖: Φ's (1,1) block becomes indefinite.
+    // 2. Q1 → Q1 + μI with μ ≫ ‖Φ‖: Φ's (1,1) block becomes indefinite.
     let mut bad = good.clone();
     let n = sys.dim();
-    bad.mats[layout.q2] += DMatrix::<f64>::identity(n, n) * 10.0;
+    bad.mats[layout.q1.unwrap()] += DMatrix::<f64>::identity(n, n) * 10.0;
     let rep = check::check(&setup, &layout, &bad, 1e-7, 1e-9);
     assert!(!rep.passed && rep.max_eig_phi > 0.0);
 }
@@ -219,17 +244,67 @@ mod cli {
         let (c, _) = tool(&["frobnicate"]);
         assert_eq!(c, 2);
     }
+
+    fn paper_toml() -> std::path::PathBuf {
+        std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../../scenarios/paper.toml")
+    }
+
+    /// `--scenario`: the paper scenario (TDMA Markov set, h_d = 0.8 + 0.05, r = 0.8) is certified.
+    #[test]
+    fn scenario_paper_is_certified() {
+        let path = paper_toml();
+        let (c, out) = tool(&["certify", "--scenario", path.to_str().unwrap(), "--json"]);
+        assert_eq!(c, 0, "{out}");
+        let v: serde_json::Value = serde_json::from_str(&out).unwrap();
+        assert_eq!(v["verdict"]["verdict"], "certified", "{out}");
+        assert!((v["h_d"].as_f64().unwrap() - 0.85).abs() < 1e-12, "{out}");
+        assert_eq!(v["r"]["bounded"].as_f64(), Some(0.8), "{out}");
+        // --scenario and --set are exclusive.
+        let (c, _) = tool(&["certify", "--scenario", path.to_str().unwrap(), "--set", "tdma"]);
+        assert_eq!(c, 2);
+    }
+
+    /// A broken scenario gives the formation crate's one-line error, exit code 2.
+    #[test]
+    fn scenario_broken_is_a_one_line_error() {
+        let dir = std::env::temp_dir().join(format!("lmi-tool-scenario-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let vehicle = paper_toml().parent().unwrap().join("vehicles/paper-auv.toml");
+        let text = std::fs::read_to_string(paper_toml()).unwrap().replace(
+            "vehicle = \"vehicles/paper-auv.toml\"",
+            &format!("vehicle = {:?}", vehicle.canonicalize().unwrap().display().to_string()),
+        );
+        assert!(text.contains("beta = 0.8375"));
+        let broken = dir.join("broken.toml");
+        std::fs::write(&broken, text.replace("beta = 0.8375", "beta = \"fast\"")).unwrap();
+        let missing = dir.join("missing.toml");
+        for (file, what) in
+            [(&broken, "broken.toml: line 18: invalid type: string \"fast\""), (&missing, "cannot read")]
+        {
+            for cmd in ["certify", "max-delay", "ranges"] {
+                let (c, out) = tool(&[cmd, "--scenario", file.to_str().unwrap()]);
+                assert_eq!(c, 2, "{cmd}: {out}");
+                assert_eq!(out.trim().lines().count(), 1, "{cmd}: {out}");
+                assert!(out.starts_with("error: ") && out.contains(what), "{cmd}: {out}");
+            }
+        }
+        std::fs::remove_dir_all(&dir).unwrap();
+    }
 }
 
 /// The assembled SDP rows (`b − A x`, unpacked with `smat`) equal `−Φ_k − tI`
 /// computed by the direct formula, for an arbitrary decision vector.
 #[test]
 fn assembly_matches_direct_formula() {
-    for (variant, r, nc) in [
-        (Variant::Markov, DelayRate::Bounded(0.6), false),
-        (Variant::Common, DelayRate::Unbounded, false),
-        (Variant::FixedUnion, DelayRate::Bounded(0.3), false),
-        (Variant::Markov, DelayRate::Unbounded, true),
+    for (variant, r, nc, form) in [
+        (Variant::Markov, DelayRate::Bounded(0.6), false, LmiForm::ReciprocallyConvex),
+        (Variant::Common, DelayRate::Unbounded, false, LmiForm::ReciprocallyConvex),
+        (Variant::FixedUnion, DelayRate::Bounded(0.3), false, LmiForm::ReciprocallyConvex),
+        (Variant::Markov, DelayRate::Unbounded, true, LmiForm::ReciprocallyConvex),
+        (Variant::Markov, DelayRate::Bounded(0.6), false, LmiForm::Jensen),
+        (Variant::Common, DelayRate::Unbounded, false, LmiForm::Jensen),
+        (Variant::FixedUnion, DelayRate::Bounded(0.3), false, LmiForm::Jensen),
+        (Variant::Markov, DelayRate::Unbounded, true, LmiForm::Jensen),
     ] {
         let mut p = sets::paper_problem(sets::pairs());
         p.r = r;
@@ -238,7 +313,7 @@ fn assembly_matches_direct_formula() {
         }
         let o = opts(variant);
         let sys = variant_system(&p, &o).unwrap();
-        let setup = Setup { sys: &sys, rates: &p.rates, h: 0.7, rate: p.r, variant, neutral_constant: nc };
+        let setup = Setup { sys: &sys, rates: &p.rates, h: 0.7, rate: p.r, variant, neutral_constant: nc, form };
         let layout = setup.layout();
         let data = sdp::assemble(&layout);
         let x: Vec<f64> = (0..data.n).map(|i| ((i * 7919 % 101) as f64 / 50.0) - 1.0).collect();
@@ -256,7 +331,7 @@ fn assembly_matches_direct_formula() {
                 let want = -dec.phi(&setup, &layout, k) - DMatrix::<f64>::identity(dim, dim) * dec.t;
                 assert!(
                     (&f - &want).amax() < 1e-9 * want.amax().max(1.0),
-                    "{variant:?} LMI {k}: {}",
+                    "{variant:?} {form:?} LMI {k}: {}",
                     (&f - &want).amax()
                 );
             }

@@ -8,7 +8,7 @@ use certify::{DelayRate, Options, Variant};
 use clap::{Parser, ValueEnum};
 use formation_nodes::msg::{self, CertifiedGains};
 use formation_nodes::ros::{self, log, RosNode};
-use formation_nodes::{certification, exit, names};
+use formation_nodes::{exit, names};
 use ros2_client::ParameterValue;
 use std::path::PathBuf;
 use std::process::ExitCode;
@@ -86,7 +86,7 @@ fn run(args: Args) -> Result<u8> {
     )?;
     let publisher = node.publisher::<CertifiedGains>(names::CERTIFIED_GAINS, ros::latched_qos())?;
 
-    let problem = certification::problem(&scenario);
+    let problem = certify::scenario::problem(&scenario);
     let opts = Options { variant, ..Options::default() };
     log(
         &me,

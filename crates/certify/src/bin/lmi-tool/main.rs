@@ -1,7 +1,8 @@
 //! `lmi-tool`: certify / max-delay / ranges / exact-margin on the command line.
 //!
 //! Thin: parse → validate → run → map to `ExitCode` (0 certified, 1 not
-//! certified, 2 bad input). `--json` prints one JSON document for scripts.
+//! certified, 2 bad input, printed as one line `error: …` on stderr). The problem comes
+//! from `--scenario FILE.toml` (`certify::scenario`), `--problem FILE.json` or `--set`. `--json` prints one JSON document for scripts.
 #![allow(confusable_idents, mixed_script_confusables)]
 
 use std::path::PathBuf;
@@ -11,7 +12,7 @@ use anyhow::{Context, Result};
 use certify::margin::delay_margin;
 use certify::problem::{sets, uniform_rates, union_mode};
 use certify::sweep::{self, GainRange};
-use certify::{certify, Certificate, CertifyError, CertifyProblem, DelayRate, KktSolver, Options, Variant};
+use certify::{certify, Certificate, CertifyError, CertifyProblem, DelayRate, KktSolver, LmiForm, Options, Variant};
 use clap::{Args, Parser, Subcommand, ValueEnum};
 
 #[derive(Parser)]
@@ -73,8 +74,12 @@ enum SetName {
 #[derive(Args)]
 struct Common {
     /// Problem JSON (modes, rates, gains, h_d, r); flags below override it.
-    #[arg(long, conflicts_with = "set")]
+    #[arg(long, conflicts_with_all = ["set", "scenario"])]
     problem: Option<PathBuf>,
+    /// Scenario file (TOML, as for formation-sim): modes and Λ, gains, h_d = τ_max + T,
+    /// r = max|τ̇| (unbounded if ≥ 1); flags below override it.
+    #[arg(long, conflicts_with = "set")]
+    scenario: Option<PathBuf>,
     /// Built-in topology set (default tdma) with the paper's gains, h_d = 0.8, r = 0.8.
     #[arg(long, value_enum)]
     set: Option<SetName>,
@@ -115,6 +120,22 @@ struct Common {
     /// Disable Clarabel's chordal decomposition.
     #[arg(long)]
     no_chordal: bool,
+    /// Bound of the integral term (docs §4.3): jensen (smaller LMI) or rc
+    /// (reciprocally convex, the larger and less conservative form).
+    #[arg(long, value_enum, default_value_t = Form::Jensen)]
+    form: Form,
+    /// Clarabel's gap / feasibility tolerance.
+    #[arg(long, default_value_t = 1e-8)]
+    tol: f64,
+    /// Threads of the KKT factorisation of one solve (0 = Clarabel's choice).
+    #[arg(long, default_value_t = 0)]
+    kkt_threads: u32,
+}
+
+#[derive(Clone, Copy, ValueEnum)]
+enum Form {
+    Jensen,
+    Rc,
 }
 
 #[derive(Clone, Copy, ValueEnum)]
@@ -144,14 +165,15 @@ fn parse_variant(s: &str) -> Result<Variant, BadInput> {
 
 impl Common {
     fn problem(&self) -> Result<(CertifyProblem, Options)> {
-        let mut p = match &self.problem {
-            Some(path) => {
+        let mut p = match (&self.problem, &self.scenario) {
+            (_, Some(path)) => certify::scenario::load(path).map_err(|e| BadInput(e.to_string()))?.1,
+            (Some(path), None) => {
                 let text = std::fs::read_to_string(path)
                     .with_context(|| format!("reading {}", path.display()))
                     .map_err(|e| BadInput(format!("{e:#}")))?;
                 serde_json::from_str(&text).map_err(|e| BadInput(format!("{}: {e}", path.display())))?
             }
-            None => sets::paper_problem(match self.set.unwrap_or(SetName::Tdma) {
+            (None, None) => sets::paper_problem(match self.set.unwrap_or(SetName::Tdma) {
                 SetName::Tdma => sets::tdma(),
                 SetName::Pairs => sets::pairs(),
             }),
@@ -190,8 +212,17 @@ impl Common {
             verbose: self.verbose,
             chordal: !self.no_chordal,
             neutral_constant_delay: self.neutral_constant_delay,
+            form: match self.form {
+                Form::Jensen => LmiForm::Jensen,
+                Form::Rc => LmiForm::ReciprocallyConvex,
+            },
+            tol: self.tol,
+            solver_threads: self.kkt_threads,
             ..Options::default()
         };
+        if !(self.tol.is_finite() && self.tol > 0.0 && self.tol < 1e-2) {
+            return Err(BadInput(format!("--tol {} must be in (0, 0.01)", self.tol)).into());
+        }
         p.validate().map_err(|e| BadInput(e.to_string()))?;
         Ok((p, o))
     }
@@ -232,7 +263,7 @@ fn print_certificate(c: &Certificate) {
         );
     }
     println!("neutral ρ(C)   {:.4}", c.neutral_radius);
-    println!("size           {} unknowns, LMI {}×{}", c.size.0, c.size.1, c.size.1);
+    println!("size           {} unknowns, LMI {}×{} ({:?} form)", c.size.0, c.size.1, c.size.1, c.form);
 }
 
 fn run(cli: Cli) -> Result<ExitCode> {
@@ -373,7 +404,7 @@ fn main() -> ExitCode {
         Err(e) => {
             let bad = e.downcast_ref::<BadInput>().is_some()
                 || e.downcast_ref::<CertifyError>().is_some_and(|c| !matches!(c, CertifyError::Solver(_)));
-            eprintln!("lmi-tool: {e:#}");
+            eprintln!("error: {e:#}");
             if bad {
                 ExitCode::from(2)
             } else {
