@@ -1,7 +1,8 @@
 """Same margin SDP as crates/certify (docs/certification.md §4, §6), modelled in CVXPY
 and solved by its Clarabel backend. Reads the system exported by the Rust bench
-(BENCH_EXPORT). Prints one line per configuration: total time (model build +
-canonicalisation + solve), Clarabel's own solve time, and t*.
+(BENCH_EXPORT), including the LMI form ("jensen": eq. (ΦJ), the default of lmi-tool;
+"reciprocally_convex": eq. (Φ)). Prints one line per configuration: total time (model
+build + canonicalisation + solve), Clarabel's own solve time, and t*.
 
 Usage: python bench_lmi_cvxpy.py system.json [reps]
 """
@@ -18,18 +19,18 @@ def build(sysd):
     modes = [(np.array(m["b"]), np.array(m["c"])) for m in sysd["modes"]]
     lam = np.array(sysd["rates"])
     h, r = sysd["h"], sysd["r"]
+    rc = sysd.get("form", "jensen") == "reciprocally_convex"
     n = a.shape[0]
     nw = n // 2
     J = np.hstack([np.zeros((nw, nw)), np.eye(nw)])
     P = [cp.Variable((n, n), symmetric=True) for _ in modes]
     Q1 = cp.Variable((n, n), symmetric=True)
-    Q2 = cp.Variable((n, n), symmetric=True)
     S = cp.Variable((nw, nw), symmetric=True)
     R = cp.Variable((n, n), symmetric=True)
-    X = cp.Variable((n, n))
     t = cp.Variable()
-    dim = 3 * n + nw
-    sizes = [n, n, n, nw]
+    # xi = [x(t); x(t - tau); (x(t - h)); vdot(t - tau)]
+    sizes = [n, n, n, nw] if rc else [n, n, nw]
+    dim = sum(sizes)
     offs = np.cumsum([0] + sizes[:-1])
 
     def sel(i):
@@ -37,23 +38,34 @@ def build(sysd):
         e[:, offs[i]:offs[i] + sizes[i]] = np.eye(sizes[i])
         return e
 
-    e1, e2, e3, e4 = (sel(i) for i in range(4))
+    e = [sel(i) for i in range(len(sizes))]
+    e1, e2, ew = e[0], e[1], e[-1]
+    d1 = e1 - e2
+    if rc:
+        Q2 = cp.Variable((n, n), symmetric=True)
+        X = cp.Variable((n, n))
+        e3 = e[2]
+        d2 = e2 - e3
     cons = []
     for k, (b, c) in enumerate(modes):
-        G = np.hstack([a, b, np.zeros((n, n)), c @ J.T])
+        G = np.hstack([a, b] + ([np.zeros((n, n))] if rc else []) + [c @ J.T])
         lamP = sum(lam[k, j] * P[j] for j in range(len(modes)) if lam[k, j] != 0.0)
-        d1, d2 = e1 - e2, e2 - e3
         He = e1.T @ P[k] @ G
-        phi = (He + He.T + e1.T @ (lamP + Q1 + Q2) @ e1 - (1 - r) * e2.T @ Q1 @ e2 - e3.T @ Q2 @ e3
-               + G.T @ (J.T @ S @ J + h * h * R) @ G - (1 - r) * e4.T @ S @ e4
-               - (d1.T @ R @ d1 + d2.T @ R @ d2 + d1.T @ X @ d2 + d2.T @ X.T @ d1))
+        phi = (He + He.T + e1.T @ (lamP + Q1) @ e1 - (1 - r) * e2.T @ Q1 @ e2
+               + G.T @ (J.T @ S @ J + h * h * R) @ G - (1 - r) * ew.T @ S @ ew - d1.T @ R @ d1)
+        if rc:
+            phi = phi + e1.T @ Q2 @ e1 - e3.T @ Q2 @ e3 - (d2.T @ R @ d2 + d1.T @ X @ d2 + d2.T @ X.T @ d1)
         phi = (phi + phi.T) / 2
         cons.append(-phi - t * np.eye(dim) >> 0)
-    for M, m in [(p, n) for p in P] + [(Q1, n), (Q2, n), (S, nw)]:
+    blocks = [(p, n) for p in P] + [(Q1, n)] + ([(Q2, n)] if rc else []) + [(S, nw)]
+    for M, m in blocks:
         cons.append(M - t * np.eye(m) >> 0)
-    RX = cp.bmat([[R, X], [X.T, R]])
-    cons.append((RX + RX.T) / 2 - t * np.eye(2 * n) >> 0)
-    cons.append(sum(cp.trace(p) for p in P) + cp.trace(Q1) + cp.trace(Q2) + cp.trace(S) + cp.trace(R) == 1)
+    if rc:
+        RX = cp.bmat([[R, X], [X.T, R]])
+        cons.append((RX + RX.T) / 2 - t * np.eye(2 * n) >> 0)
+    else:
+        cons.append(R - t * np.eye(n) >> 0)
+    cons.append(sum(cp.trace(M) for M, _ in blocks) + cp.trace(R) == 1)
     return cp.Problem(cp.Maximize(t), cons), t
 
 

@@ -1,6 +1,7 @@
 //! `cargo bench -p formation-certify` (harness = false): wall-clock timing of
 //! one certify call, max-delay and ranges on the TDMA Markov set (paper gains,
-//! h_d = 0.8, r = 0.8), release build. With `BENCH_EXPORT=file.json` it also
+//! h_d = 0.8, r = 0.8), release build, default (Jensen) form; one certify in the
+//! reciprocally convex form for comparison (`BENCH_RC_MAX_DELAY=1`: also its max-delay). With `BENCH_EXPORT=file.json` it also
 //! writes the system matrices for the CVXPY comparison
 //! (`scripts/bench_lmi_cvxpy.py`, run by `scripts/bench-lmi.sh`).
 #![allow(confusable_idents, mixed_script_confusables)]
@@ -9,7 +10,7 @@ use std::time::Instant;
 
 use certify::problem::sets;
 use certify::sweep::{default_threads, max_delay, ranges};
-use certify::{certify, variant_system, DelayRate, Options, Variant};
+use certify::{certify, variant_system, DelayRate, LmiForm, Options, Variant};
 
 fn median(mut v: Vec<f64>) -> f64 {
     v.sort_by(f64::total_cmp);
@@ -35,6 +36,7 @@ fn main() {
             "rates": rows(&p.rates),
             "h": p.h_d,
             "r": r,
+            "form": o.form,
         });
         std::fs::write(&path, j.to_string()).expect("write export");
     }
@@ -56,11 +58,27 @@ fn main() {
         median(solve),
         margin
     );
+    // The reciprocally convex form (eq. (Φ), 28×28) on the same problem, same run.
+    let orc = Options { form: LmiForm::ReciprocallyConvex, ..o };
+    let mut times_rc = Vec::new();
+    for _ in 0..reps {
+        let t0 = Instant::now();
+        let c = certify(&p, &orc).expect("valid problem");
+        times_rc.push(t0.elapsed().as_secs_f64());
+        assert!(c.is_certified(), "{:?}", c.verdict);
+    }
+    println!("bench certify_markov_tdma_rc_s {:.4} (reciprocally convex form)", median(times_rc));
     let threads = default_threads();
     let t0 = Instant::now();
     let m = max_delay(&p, &o, 0.01, 20.0, threads).expect("valid problem");
     let t_md = t0.elapsed().as_secs_f64();
     println!("bench max_delay_markov_tdma_s {:.3} h_d {:?} solves {}", t_md, m.h_d, m.solves);
+    if std::env::var_os("BENCH_RC_MAX_DELAY").is_some() {
+        let t0 = Instant::now();
+        let m = max_delay(&p, &orc, 0.01, 20.0, threads).expect("valid problem");
+        let t = t0.elapsed().as_secs_f64();
+        println!("bench max_delay_markov_tdma_rc_s {:.3} h_d {:?} solves {}", t, m.h_d, m.solves);
+    }
     if quick {
         return;
     }
@@ -69,12 +87,13 @@ fn main() {
     let t_r = t0.elapsed().as_secs_f64();
     for r in &rs {
         println!(
-            "range {} nominal {} lower {:?} upper {:?} capped {}",
+            "range {} nominal {} lower {:?} upper {:?} capped {} solves {}",
             r.gain.symbol(),
             r.nominal,
             r.lower,
             r.upper,
-            r.upper_capped
+            r.upper_capped,
+            r.solves
         );
     }
     println!("bench ranges_markov_tdma_s {:.3}", t_r);

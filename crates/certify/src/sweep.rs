@@ -116,9 +116,10 @@ pub fn expand(
 /// lie on either side of `a.x`): returns `(lo, hi)` = (certified, not certified)
 /// points with `|hi.x − lo.x| ≤ tol`.
 ///
-/// The margin is informative only on the certified side: there `t*` falls smoothly
-/// towards 0, beyond the boundary it stays ≈ 0 (≈ −10⁻¹⁰, docs §11). So each round
-/// extrapolates the crossing `g = 0` linearly from the last two certified points
+/// The margin is informative only on the certified side: there `t*` falls towards 0,
+/// steeply near the boundary (like a square root of the distance to it), beyond the
+/// boundary it stays ≈ 0 (≈ −10⁻¹⁰, docs §9). So each round extrapolates the crossing
+/// `g = 0` by a straight line through `g²` of the last two certified points
 /// (at least `2·tol` apart) and evaluates a window of width `0.9·tol` around the
 /// estimate — both ends with two threads, the end on the certified side with one
 /// (the other end next round). A correct estimate ends the search in that round.
@@ -139,11 +140,12 @@ pub fn boundary(
     while (b.x - a.x).abs() > tol {
         let len = (b.x - a.x).abs();
         let w = 0.9 * tol;
-        // Linear extrapolation of g from (prev, a) to 0, as distance from a.
+        // Linear extrapolation of g² from (prev, a) to 0, as distance from a.
         let est = prev.filter(|_| !missed).and_then(|p0| {
             let d = (a.x - p0.x).abs();
-            (d >= 2.0 * tol && p0.g.is_finite() && a.g.is_finite() && p0.g > a.g && a.g > 0.0)
-                .then(|| (d * a.g / (p0.g - a.g)).min(len))
+            let (g0, g1) = (p0.g * p0.g, a.g * a.g);
+            (d >= 2.0 * tol && g0.is_finite() && g1.is_finite() && p0.g > a.g && a.g > 0.0)
+                .then(|| (d * g1 / (g0 - g1)).min(len))
         });
         let pts: Vec<f64> = match est {
             Some(s) => {
