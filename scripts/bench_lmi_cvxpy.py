@@ -23,11 +23,26 @@ def build(sysd):
     n = a.shape[0]
     nw = n // 2
     J = np.hstack([np.zeros((nw, nw)), np.eye(nw)])
-    P = [cp.Variable((n, n), symmetric=True) for _ in modes]
-    Q1 = cp.Variable((n, n), symmetric=True)
-    S = cp.Variable((nw, nw), symmetric=True)
-    R = cp.Variable((n, n), symmetric=True)
+    # Unknowns as in Rust: one scalar per solver column (entries tied by the symmetry of
+    # the mode set share one, docs §6.1); each block is a fixed linear map of them.
+    z = cp.Variable(sysd["n_cols"])
     t = cp.Variable()
+
+    def block(name):
+        b = next(b for b in sysd["blocks"] if b["name"] == name)
+        m = b["n"]
+        cols = np.array(b["cols"])
+        E = np.zeros((m * m, sysd["n_cols"]))
+        for i in range(m):
+            for j in range(m):
+                E[i + j * m, cols[i, j]] = 1.0
+        return cp.reshape(E @ z, (m, m), order="F")
+
+    P = [block(f"P{k + 1}") for k in range(len(modes))]
+    Q1 = block("Q1")
+    S = block("S")
+    R = block("R")
+    kept = sysd["kept_modes"]
     # xi = [x(t); x(t - tau); (x(t - h)); vdot(t - tau)]
     sizes = [n, n, n, nw] if rc else [n, n, nw]
     dim = sum(sizes)
@@ -42,12 +57,14 @@ def build(sysd):
     e1, e2, ew = e[0], e[1], e[-1]
     d1 = e1 - e2
     if rc:
-        Q2 = cp.Variable((n, n), symmetric=True)
-        X = cp.Variable((n, n))
+        Q2 = block("Q2")
+        X = block("X")
         e3 = e[2]
         d2 = e2 - e3
     cons = []
     for k, (b, c) in enumerate(modes):
+        if k not in kept:
+            continue  # implied by symmetry (docs §6.1)
         G = np.hstack([a, b] + ([np.zeros((n, n))] if rc else []) + [c @ J.T])
         lamP = sum(lam[k, j] * P[j] for j in range(len(modes)) if lam[k, j] != 0.0)
         He = e1.T @ P[k] @ G
@@ -58,13 +75,13 @@ def build(sysd):
         phi = (phi + phi.T) / 2
         cons.append(-phi - t * np.eye(dim) >> 0)
     blocks = [(p, n) for p in P] + [(Q1, n)] + ([(Q2, n)] if rc else []) + [(S, nw)]
-    for M, m in blocks:
-        cons.append(M - t * np.eye(m) >> 0)
+    for M, m in [(P[k], n) for k in kept] + blocks[len(P):]:
+        cons.append((M + M.T) / 2 - t * np.eye(m) >> 0)
     if rc:
         RX = cp.bmat([[R, X], [X.T, R]])
         cons.append((RX + RX.T) / 2 - t * np.eye(2 * n) >> 0)
     else:
-        cons.append(R - t * np.eye(n) >> 0)
+        cons.append((R + R.T) / 2 - t * np.eye(n) >> 0)
     cons.append(sum(cp.trace(M) for M, _ in blocks) + cp.trace(R) == 1)
     return cp.Problem(cp.Maximize(t), cons), t
 

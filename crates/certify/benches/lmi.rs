@@ -8,6 +8,8 @@
 
 use std::time::Instant;
 
+use certify::functional::{Setup, Shape};
+use certify::packing::tri_index;
 use certify::problem::sets;
 use certify::sweep::{default_threads, max_delay, ranges};
 use certify::{certify, variant_system, DelayRate, LmiForm, Options, Variant};
@@ -23,6 +25,7 @@ fn main() {
     let o = Options { variant: Variant::Markov, ..Options::default() };
     if let Ok(path) = std::env::var("BENCH_EXPORT") {
         let sys = variant_system(&p, &o).expect("valid problem");
+        let layout = Setup::new(&p, &sys, &o).layout();
         let rows = |m: &nalgebra::DMatrix<f64>| -> Vec<Vec<f64>> {
             m.row_iter().map(|r| r.iter().copied().collect()).collect()
         };
@@ -37,6 +40,19 @@ fn main() {
             "h": p.h_d,
             "r": r,
             "form": o.form,
+            // The unknowns after symmetry tying (docs §6.1): per block, the solver column of
+            // each entry, and the modes whose Φ_k is kept, so CVXPY models the same SDP.
+            "blocks": layout.blocks.iter().map(|b| {
+                let n = b.shape.n();
+                let col = |i: usize, j: usize| match b.shape {
+                    Shape::Sym(_) => layout.cols[b.offset + tri_index(i.min(j), i.max(j))],
+                    Shape::Full(_) => layout.cols[b.offset + j * n + i],
+                };
+                serde_json::json!({"name": b.name, "n": n,
+                    "cols": (0..n).map(|i| (0..n).map(|j| col(i, j)).collect::<Vec<_>>()).collect::<Vec<_>>()})
+            }).collect::<Vec<_>>(),
+            "n_cols": layout.n_scalars() - 1,
+            "kept_modes": layout.lmis.iter().filter_map(|l| l.mode).collect::<Vec<_>>(),
         });
         std::fs::write(&path, j.to_string()).expect("write export");
     }

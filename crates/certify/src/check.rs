@@ -75,7 +75,7 @@ pub fn check(setup: &Setup, layout: &Layout, d: &Decision, lmi_tol: f64, pos_tol
         let (_, hi) = eig_range(phi);
         max_eig_phi = max_eig_phi.max(hi);
         if !(hi <= lmi_threshold) && failure.is_none() {
-            failure = Some(format!("λ_max({}) = {hi:.3e} > {lmi_threshold:.3e}", layout.lmis[k].name));
+            failure = Some(format!("λ_max(Phi{}) = {hi:.3e} > {lmi_threshold:.3e}", layout.modes[k].0 + 1));
         }
     }
     let mut min_eig_p = f64::INFINITY;

@@ -26,6 +26,7 @@
 
 use nalgebra::DMatrix;
 
+use crate::packing::tri_index;
 use crate::problem::{DelayRate, Variant};
 use crate::system::ErrorSystem;
 
@@ -84,6 +85,8 @@ pub struct Lmi {
     pub name: String,
     pub dim: usize,
     pub terms: Vec<Term>,
+    /// For `Φ_k`: its index in [`Layout::modes`].
+    pub mode: Option<usize>,
 }
 
 /// Which variables exist and the constraint list, for one variant.
@@ -102,13 +105,20 @@ pub struct Layout {
     pub x: Option<VarId>,
     /// The blocks of ξ.
     pub xi: Xi,
-    /// For each LMI mode: `(index into system modes, P block, Markov weights over P blocks)`.
+    /// For each mode of the condition (all of them, also those whose LMI symmetry makes
+    /// redundant): `(index into system modes, P block, Markov weights over P blocks)`.
     pub modes: Vec<LmiMode>,
+    /// Solver column of each scalar (`cols[i]` for scalar `i`, `t` last): scalars tied
+    /// by symmetry share a column (docs §6.1); without symmetry `cols[i] = i`.
+    pub cols: Vec<usize>,
+    /// Order of the symmetry group used (1 = none).
+    pub group_order: usize,
 }
 
 impl Layout {
+    /// Number of solver unknowns (after symmetry tying).
     pub fn n_scalars(&self) -> usize {
-        self.t_index + 1
+        self.cols[self.t_index] + 1
     }
     /// The single-variable constraints `Q1, Q2, S ⪰ tI` (those present).
     pub fn psd_vars(&self) -> Vec<VarId> {
@@ -198,6 +208,8 @@ pub struct Setup<'a> {
     pub neutral_constant: bool,
     /// Bound of the integral term (docs §4.3).
     pub form: LmiForm,
+    /// Use the symmetries of the mode set (docs §6.1; Markov variant only).
+    pub symmetry: bool,
 }
 
 /// `J = [0 I]`: velocity half of the state (`n/2 × n`). With `⊗ I_m` the
@@ -217,6 +229,7 @@ impl<'a> Setup<'a> {
             variant: o.variant,
             neutral_constant: o.neutral_constant_delay,
             form: o.form,
+            symmetry: o.symmetry,
         }
     }
 
@@ -279,6 +292,50 @@ impl<'a> Setup<'a> {
         let xv = xi.with_h.then(|| add("X".into(), Shape::Full(n), false, &mut blocks));
         let t_index = off;
         let (r, rn) = (self.q1_rate(), self.neutral_rate());
+        // Symmetry (docs §6.1): tie scalars, keep one Φ_k (and P_k ⪰ tI) per orbit of modes.
+        let auts =
+            if self.symmetry && self.variant == Variant::Markov { automorphisms(self.sys, self.rates) } else { vec![] };
+        let mut parent: Vec<usize> = (0..=t_index).collect();
+        let mut orbit_rep: Vec<usize> = (0..lmi_modes.len()).collect();
+        for (perm, sigma) in &auts {
+            for (k, r) in orbit_rep.iter_mut().enumerate() {
+                *r = (*r).min(sigma[k]);
+            }
+            let perm_v: Vec<usize> = perm[n / 2..].iter().map(|&i| i - n / 2).collect();
+            for (bi, blk) in blocks.iter().enumerate() {
+                let target = match p.iter().position(|&pk| pk == bi) {
+                    Some(k) => &blocks[p[sigma[k]]],
+                    None => blk,
+                };
+                let pm: &[usize] = if blk.shape.n() == n { perm } else { &perm_v };
+                let m = blk.shape.n();
+                for j in 0..m {
+                    for i in 0..m {
+                        let (src, dst) = match blk.shape {
+                            Shape::Sym(_) if i > j => continue,
+                            Shape::Sym(_) => (
+                                blk.offset + tri_index(i, j),
+                                target.offset + tri_index(pm[i].min(pm[j]), pm[i].max(pm[j])),
+                            ),
+                            Shape::Full(_) => (blk.offset + j * m + i, target.offset + pm[j] * m + pm[i]),
+                        };
+                        let (a, b) = (find(&mut parent, src), find(&mut parent, dst));
+                        parent[a.max(b)] = a.min(b);
+                    }
+                }
+            }
+        }
+        let mut cols = vec![0; t_index + 1];
+        let mut next = 0;
+        for i in 0..=t_index {
+            let root = find(&mut parent, i);
+            cols[i] = if root == i {
+                next += 1;
+                next - 1
+            } else {
+                cols[root]
+            };
+        }
 
         let e: Vec<DMatrix<f64>> = (0..xi.sizes().len()).map(|i| xi.sel(i)).collect();
         let h2 = self.h * self.h;
@@ -324,17 +381,21 @@ impl<'a> Setup<'a> {
                 t.push(quad(rv, &d2, -1.0));
                 t.push(Term { var: xv, l: d1.clone(), m: d2, c: 1.0 });
             }
-            lmis.push(Lmi { name: format!("Phi{}", k + 1), dim, terms: t });
+            if orbit_rep[idx] == idx {
+                lmis.push(Lmi { name: format!("Phi{}", k + 1), dim, terms: t, mode: Some(idx) });
+            }
             modes.push((k, pk, markov));
         }
         let eye = |m: usize| DMatrix::<f64>::identity(m, m);
-        let layout_psd: Vec<VarId> = p.iter().copied().chain([q1, q2, s].into_iter().flatten()).collect();
+        let reps = p.iter().enumerate().filter(|&(k, _)| p.len() == 1 || orbit_rep[k] == k).map(|(_, &v)| v);
+        let layout_psd: Vec<VarId> = reps.chain([q1, q2, s].into_iter().flatten()).collect();
         for v in layout_psd {
             let ev = eye(blocks[v].shape.n());
             lmis.push(Lmi {
                 name: blocks[v].name.clone(),
                 dim: ev.nrows(),
                 terms: vec![Term { var: v, l: ev.clone(), m: ev, c: 0.5 }],
+                mode: None,
             });
         }
         match xv {
@@ -350,14 +411,19 @@ impl<'a> Setup<'a> {
                         Term { var: rv, l: bot.clone(), m: bot.clone(), c: 0.5 },
                         Term { var: xv, l: top, m: bot, c: 1.0 },
                     ],
+                    mode: None,
                 });
             }
             // R ⪰ t I.
-            None => {
-                lmis.push(Lmi { name: "R".into(), dim: n, terms: vec![Term { var: rv, l: eye(n), m: eye(n), c: 0.5 }] })
-            }
+            None => lmis.push(Lmi {
+                name: "R".into(),
+                dim: n,
+                terms: vec![Term { var: rv, l: eye(n), m: eye(n), c: 0.5 }],
+                mode: None,
+            }),
         }
-        Layout { blocks, t_index, lmis, p, q1, q2, s, r: rv, x: xv, xi, modes }
+        let group_order = auts.len().max(1);
+        Layout { blocks, t_index, lmis, p, q1, q2, s, r: rv, x: xv, xi, modes, cols, group_order }
     }
 }
 
@@ -369,8 +435,9 @@ pub struct Decision {
 }
 
 impl Decision {
-    /// Reads the solver vector `x` back into matrices.
+    /// Reads the solver vector `x` (one entry per solver column) back into matrices.
     pub fn from_x(layout: &Layout, x: &[f64]) -> Self {
+        let x: Vec<f64> = layout.cols.iter().map(|&c| x[c]).collect();
         let mats = layout
             .blocks
             .iter()
@@ -466,4 +533,68 @@ impl Decision {
         phi += g.transpose() * w * &g;
         phi
     }
+}
+
+/// Symmetries of the Markov-jump system (docs §6.1): pairs `(π, σ)` of a state
+/// permutation `π` of the form `(π_f on the positions, the same π_f on the
+/// velocities)` and a mode permutation `σ` with `T A Tᵀ = A`, `T B_k Tᵀ = B_σ(k)`,
+/// `T C_k Tᵀ = C_σ(k)` and `λ_σ(k)σ(j) = λ_kj` (`T` the permutation matrix of `π`).
+/// Includes the identity; only searched for up to 8 position coordinates (8! maps).
+pub fn automorphisms(sys: &ErrorSystem, rates: &DMatrix<f64>) -> Vec<(Vec<usize>, Vec<usize>)> {
+    let n = sys.dim();
+    let nf = n / 2;
+    let nm = sys.modes.len();
+    let id = ((0..n).collect(), (0..nm).collect());
+    if nf > 8 || nm < 2 {
+        return vec![id];
+    }
+    // T M Tᵀ at (π a, π b) equals M at (a, b).
+    let conj = |m: &DMatrix<f64>, p: &[usize]| {
+        let mut out = DMatrix::zeros(m.nrows(), m.ncols());
+        for a in 0..m.nrows() {
+            for b in 0..m.ncols() {
+                out[(p[a], p[b])] = m[(a, b)];
+            }
+        }
+        out
+    };
+    let mut out = Vec::new();
+    let mut pf: Vec<usize> = (0..nf).collect();
+    loop {
+        let p: Vec<usize> = (0..n).map(|i| if i < nf { pf[i] } else { nf + pf[i - nf] }).collect();
+        let mut sigma = Vec::with_capacity(nm);
+        let ok_a = conj(&sys.a, &p) == sys.a;
+        for (b, c) in sys.modes.iter().filter(|_| ok_a) {
+            let (tb, tc) = (conj(b, &p), conj(c, &p));
+            match sys.modes.iter().position(|(b2, c2)| *b2 == tb && *c2 == tc) {
+                Some(j) if !sigma.contains(&j) => sigma.push(j),
+                _ => break,
+            }
+        }
+        if sigma.len() == nm && (0..nm).all(|k| (0..nm).all(|j| rates[(sigma[k], sigma[j])] == rates[(k, j)])) {
+            out.push((p, sigma));
+        }
+        if !next_permutation(&mut pf) {
+            break;
+        }
+    }
+    out
+}
+
+/// Lexicographically next permutation; `false` after the last one.
+fn next_permutation(v: &mut [usize]) -> bool {
+    let Some(i) = (1..v.len()).rev().find(|&i| v[i - 1] < v[i]) else { return false };
+    let j = (i..v.len()).rev().find(|&j| v[j] > v[i - 1]).expect("exists since v[i-1] < v[i]");
+    v.swap(i - 1, j);
+    v[i..].reverse();
+    true
+}
+
+/// Union–find over scalar indices.
+fn find(parent: &mut [usize], mut i: usize) -> usize {
+    while parent[i] != i {
+        parent[i] = parent[parent[i]];
+        i = parent[i];
+    }
+    i
 }

@@ -120,6 +120,8 @@ pub struct Certificate {
     pub size: (usize, usize),
     /// Bound of the integral term used (docs §4.3).
     pub form: LmiForm,
+    /// Order of the symmetry group used to reduce the SDP (1 = none; docs §6.1).
+    pub symmetry: usize,
 }
 
 impl Certificate {
@@ -191,6 +193,7 @@ pub fn certify(problem: &CertifyProblem, opts: &Options) -> Result<Certificate, 
         neutral_radius,
         size,
         form: opts.form,
+        symmetry: layout.group_order,
     };
     if neutral_radius >= 1.0 {
         return Ok(refuse(format!(
@@ -232,5 +235,6 @@ pub fn certify(problem: &CertifyProblem, opts: &Options) -> Result<Certificate, 
         neutral_radius,
         size,
         form: opts.form,
+        symmetry: layout.group_order,
     })
 }

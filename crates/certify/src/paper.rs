@@ -105,12 +105,13 @@ pub fn paper_margin_sdp(
         Term { var: 2, l: d2.clone(), m: d2, c: 0.5 * hi },
     ];
     let eye = DMatrix::<f64>::identity(n, n);
-    let mut lmis = vec![Lmi { name: "-(29)".into(), dim: 4 * n, terms }];
+    let mut lmis = vec![Lmi { name: "-(29)".into(), dim: 4 * n, terms, mode: None }];
     for (v, name) in ["P", "Q", "R"].iter().enumerate() {
         lmis.push(Lmi {
             name: (*name).into(),
             dim: n,
             terms: vec![Term { var: v, l: eye.clone(), m: eye.clone(), c: 0.5 }],
+            mode: None,
         });
     }
     (blocks, lmis, t_index)

@@ -131,6 +131,9 @@ pub struct Options {
     /// Bound of the integral term: Jensen (smaller LMI, default) or reciprocally
     /// convex (docs §4.3).
     pub form: LmiForm,
+    /// Use the symmetries of the mode set: tie the unknowns and keep one `Φ_k` per
+    /// orbit of modes (docs §6.1; exact, Markov variant only).
+    pub symmetry: bool,
 }
 
 /// Linear solver for Clarabel's KKT systems.
@@ -159,6 +162,7 @@ impl Default for Options {
             chordal: true,
             verbose: false,
             form: LmiForm::default(),
+            symmetry: true,
         }
     }
 }

@@ -93,7 +93,13 @@ pub struct SolveResult {
 
 /// Builds `A, b, c` and the cone list from the layout.
 pub fn assemble(layout: &Layout) -> ConicData {
-    assemble_parts(&layout.blocks, &layout.lmis, layout.t_index)
+    let mut d = assemble_parts(&layout.blocks, &layout.lmis, layout.t_index);
+    // Scalars tied by symmetry share a column (docs §6.1); duplicates are summed.
+    d.a_cols = d.a_cols.iter().map(|&c| layout.cols[c]).collect();
+    d.n = layout.n_scalars();
+    d.c = vec![0.0; d.n];
+    d.c[d.n - 1] = -1.0;
+    d
 }
 
 #[allow(clippy::needless_range_loop)] // (row, column) indices are the maths here

@@ -313,7 +313,16 @@ fn assembly_matches_direct_formula() {
         }
         let o = opts(variant);
         let sys = variant_system(&p, &o).unwrap();
-        let setup = Setup { sys: &sys, rates: &p.rates, h: 0.7, rate: p.r, variant, neutral_constant: nc, form };
+        let setup = Setup {
+            sys: &sys,
+            rates: &p.rates,
+            h: 0.7,
+            rate: p.r,
+            variant,
+            neutral_constant: nc,
+            form,
+            symmetry: true,
+        };
         let layout = setup.layout();
         let data = sdp::assemble(&layout);
         let x: Vec<f64> = (0..data.n).map(|i| ((i * 7919 % 101) as f64 / 50.0) - 1.0).collect();
@@ -323,11 +332,11 @@ fn assembly_matches_direct_formula() {
         }
         let dec = Decision::from_x(&layout, &x);
         let mut row = data.zero_rows;
-        for (k, &dim) in data.psd_dims.iter().enumerate() {
+        for (lmi, &dim) in layout.lmis.iter().zip(&data.psd_dims) {
             let len = dim * (dim + 1) / 2;
             let f = certify::packing::smat(&s[row..row + len]).unwrap();
             row += len;
-            if k < layout.modes.len() {
+            if let Some(k) = lmi.mode {
                 let want = -dec.phi(&setup, &layout, k) - DMatrix::<f64>::identity(dim, dim) * dec.t;
                 assert!(
                     (&f - &want).amax() < 1e-9 * want.amax().max(1.0),
@@ -338,4 +347,40 @@ fn assembly_matches_direct_formula() {
         }
         assert_eq!(row, s.len());
     }
+}
+
+/// The symmetry reduction (docs §6.1) is exact: same verdict and margin as the full SDP,
+/// and the independent check still rebuilds and tests every mode's Φ_k.
+#[test]
+fn symmetry_reduction_is_exact() {
+    for (modes, h) in [(sets::tdma(), 0.8), (sets::pairs(), 0.3)] {
+        let mut p = sets::paper_problem(modes);
+        p.h_d = h;
+        let o = opts(Variant::Markov);
+        let sys = variant_system(&p, &o).unwrap();
+        let auts = certify::functional::automorphisms(&sys, &p.rates);
+        // Both default sets are symmetric under the reflection 1↔4, 2↔3 (modes 1↔3, 2↔4).
+        assert_eq!(auts.len(), 2);
+        assert!(auts.iter().any(|(_, s)| s == &vec![2, 3, 0, 1]), "{auts:?}");
+        let full = certify(&p, &Options { symmetry: false, ..o }).unwrap();
+        let red = certify(&p, &o).unwrap();
+        assert_eq!((full.symmetry, red.symmetry), (1, 2));
+        assert!(red.size.0 < full.size.0, "{:?} vs {:?}", red.size, full.size);
+        assert_eq!(full.is_certified(), red.is_certified(), "h = {h}");
+        assert!(
+            (full.margin - red.margin).abs() <= 1e-3 * full.margin.abs() + 1e-9,
+            "{} vs {}",
+            full.margin,
+            red.margin
+        );
+        let layout = Setup::new(&p, &sys, &o).layout();
+        assert_eq!(layout.modes.len(), 4, "the check covers every mode");
+        assert_eq!(layout.lmis.iter().filter(|l| l.mode.is_some()).count(), 2);
+    }
+    // A set without symmetry is left alone.
+    let mut p = sets::paper_problem(sets::tdma());
+    p.rates[(0, 1)] = 0.7;
+    p.rates[(0, 0)] = -1.7;
+    let c = certify(&p, &opts(Variant::Markov)).unwrap();
+    assert_eq!(c.symmetry, 1);
 }

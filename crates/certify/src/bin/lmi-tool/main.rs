@@ -124,6 +124,9 @@ struct Common {
     /// (reciprocally convex, the larger and less conservative form).
     #[arg(long, value_enum, default_value_t = Form::Jensen)]
     form: Form,
+    /// Do not reduce the SDP by the symmetries of the mode set (docs §6.1).
+    #[arg(long)]
+    no_symmetry: bool,
     /// Clarabel's gap / feasibility tolerance.
     #[arg(long, default_value_t = 1e-8)]
     tol: f64,
@@ -217,6 +220,7 @@ impl Common {
                 Form::Rc => LmiForm::ReciprocallyConvex,
             },
             tol: self.tol,
+            symmetry: !self.no_symmetry,
             solver_threads: self.kkt_threads,
             ..Options::default()
         };
@@ -263,7 +267,10 @@ fn print_certificate(c: &Certificate) {
         );
     }
     println!("neutral ρ(C)   {:.4}", c.neutral_radius);
-    println!("size           {} unknowns, LMI {}×{} ({:?} form)", c.size.0, c.size.1, c.size.1, c.form);
+    println!(
+        "size           {} unknowns, LMI {}×{} ({:?} form, symmetry group of order {})",
+        c.size.0, c.size.1, c.size.1, c.form, c.symmetry
+    );
 }
 
 fn run(cli: Cli) -> Result<ExitCode> {
