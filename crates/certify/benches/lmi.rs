@@ -74,8 +74,9 @@ fn main() {
         median(solve),
         margin
     );
-    // The reciprocally convex form (eq. (Φ), 28×28) on the same problem, same run.
-    let orc = Options { form: LmiForm::ReciprocallyConvex, ..o };
+    // The previous formulation (reciprocally convex form, eq. (Φ), 28×28, no symmetry
+    // reduction) on the same problem, same run.
+    let orc = Options { form: LmiForm::ReciprocallyConvex, symmetry: false, ..o };
     let mut times_rc = Vec::new();
     for _ in 0..reps {
         let t0 = Instant::now();

@@ -208,7 +208,18 @@ pub fn certify(problem: &CertifyProblem, opts: &Options) -> Result<Certificate, 
         ));
     }
     let data = sdp::assemble(&layout);
-    let res = sdp::solve(&data, opts)?;
+    let mut res = sdp::solve(&data, opts)?;
+    if matches!(
+        res.status,
+        SolverStatus::AlmostSolved | SolverStatus::InsufficientProgress | SolverStatus::NumericalError
+    ) {
+        // One retry with the chordal decomposition toggled: a numerical hiccup of one
+        // decomposition (seen on the TDMA set at α = 0.012) must not end a search early.
+        // The verdict still needs `Solved` and the independent check (docs §7).
+        let first = res.solve_time;
+        res = sdp::solve(&data, &Options { chordal: !opts.chordal, ..*opts })?;
+        res.solve_time += first;
+    }
     let dec = Decision::from_x(&layout, &res.x);
     let report = check::check(&setup, &layout, &dec, opts.lmi_tol, opts.pos_tol);
     let verdict = if res.status != SolverStatus::Solved {
