@@ -209,16 +209,21 @@ pub fn certify(problem: &CertifyProblem, opts: &Options) -> Result<Certificate, 
     }
     let data = sdp::assemble(&layout);
     let mut res = sdp::solve(&data, opts)?;
-    if matches!(
-        res.status,
-        SolverStatus::AlmostSolved | SolverStatus::InsufficientProgress | SolverStatus::NumericalError
-    ) {
-        // One retry with the chordal decomposition toggled: a numerical hiccup of one
-        // decomposition (seen on the TDMA set at α = 0.012) must not end a search early.
-        // The verdict still needs `Solved` and the independent check (docs §7).
-        let first = res.solve_time;
-        res = sdp::solve(&data, &Options { chordal: !opts.chordal, ..*opts })?;
-        res.solve_time += first;
+    // Up to two retries after a numerical hiccup (seen on the TDMA set at small α, where
+    // t* > 0 but Clarabel stops `AlmostSolved`): chordal decomposition toggled, then a
+    // 10× looser tolerance. A hiccup must not end a search early; the verdict still
+    // needs `Solved` and the independent check (docs §7).
+    let retries = [Options { chordal: !opts.chordal, ..*opts }, Options { tol: 10.0 * opts.tol, ..*opts }];
+    for retry in &retries {
+        if !matches!(
+            res.status,
+            SolverStatus::AlmostSolved | SolverStatus::InsufficientProgress | SolverStatus::NumericalError
+        ) {
+            break;
+        }
+        let before = res.solve_time;
+        res = sdp::solve(&data, retry)?;
+        res.solve_time += before;
     }
     let dec = Decision::from_x(&layout, &res.x);
     let report = check::check(&setup, &layout, &dec, opts.lmi_tol, opts.pos_tol);
