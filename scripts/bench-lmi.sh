@@ -1,8 +1,10 @@
 #!/usr/bin/env bash
-# Benchmark of the LMI certificate (docs/certification.md §12):
+# Benchmark of the LMI certificate (docs/certification.md §11):
 #   1. `cargo bench -p formation-certify` (release): certify, max-delay, ranges on the
 #      TDMA Markov set, and export of the system matrices;
-#   2. the same SDP in CVXPY + Clarabel (venv under target/bench-venv);
+#   2. the same SDP in CVXPY + Clarabel (venv under target/bench-venv): the export carries the
+#      LMI form and the symmetry tying of the unknowns, so CVXPY builds the identical SDP;
+#   (BENCH_RC_MAX_DELAY=1: also max-delay with the previous formulation, slow)
 #   3. the ratio CVXPY total / Rust certify.
 # Usage: scripts/bench-lmi.sh [--quick]   (--quick: skip ranges, one certify repetition in cargo bench)
 set -euo pipefail

@@ -14,7 +14,7 @@
 //! - [`packing`], [`sdp`]: Clarabel's PSD-triangle packing, assembly, solve;
 //! - [`check`]: independent eigenvalue re-check;
 //! - [`margin`]: exact constant-delay margin (frequency sweep), the soundness reference;
-//! - [`sweep`]: max-delay bisection, gain ranges, (α, β) region map;
+//! - [`sweep`]: max-delay and gain-range searches, (α, β) region map;
 //! - [`scenario`]: a scenario file of `crates/formation` → [`CertifyProblem`].
 #![allow(confusable_idents, mixed_script_confusables)]
 // `!(x <= bound)` is deliberate: it is true for NaN, so NaN never certifies.
