@@ -117,9 +117,12 @@ pub fn expand(
 /// points with `|hi.x − lo.x| ≤ tol`.
 ///
 /// The margin is informative only on the certified side: there `t*` falls towards 0,
-/// steeply near the boundary (like a square root of the distance to it), beyond the
-/// boundary it stays ≈ 0 (≈ −10⁻¹⁰, docs §9). So each round extrapolates the crossing
-/// `g = 0` by a straight line through `g²` of the last two certified points
+/// beyond the boundary it stays ≈ 0 (≈ −10⁻¹⁰, docs §9). Along a gain it decays
+/// convexly (a straight line through two points undershoots the crossing a little),
+/// along `h` it drops steeply near the boundary, like a square root of the distance (a
+/// straight line overshoots, one through `g²` fits). So each round extrapolates the
+/// crossing `g = 0` by a straight line through `g^(1/p)` of the last two certified points,
+/// `p` adapted from the misses (start `p0`; overshoot: × 0.6; undershoot: × 1.3, ≤ 2),
 /// (at least `2·tol` apart) and evaluates a window of width `0.9·tol` around the
 /// estimate — both ends with two threads, the end on the certified side with one
 /// (the other end next round). A correct estimate ends the search in that round.
@@ -129,6 +132,7 @@ pub fn boundary(
     a: Pt,
     b: Pt,
     tol: f64,
+    p0: f64,
     threads: usize,
     at: &(impl Fn(f64) -> Result<Pt, CertifyError> + Sync),
 ) -> Result<(Pt, Pt), CertifyError> {
@@ -137,13 +141,17 @@ pub fn boundary(
     let k = threads.max(1);
     let mut prev: Option<Pt> = None; // the certified point before `a`
     let mut missed = false;
+    // Model g ∝ (distance to the crossing)^p: extrapolate g^(1/p) linearly. p starts at
+    // p0 and adapts: × 0.6 after an overshoot, × 1.3 (≤ 2) after an undershoot.
+    let mut p_exp: f64 = p0;
+    let mut overshoots = 0;
     while (b.x - a.x).abs() > tol {
         let len = (b.x - a.x).abs();
         let w = 0.9 * tol;
-        // Linear extrapolation of g² from (prev, a) to 0, as distance from a.
+        // Straight-line extrapolation of g (or g²) from (prev, a) to 0, as distance from a.
         let est = prev.filter(|_| !missed).and_then(|p0| {
             let d = (a.x - p0.x).abs();
-            let (g0, g1) = (p0.g * p0.g, a.g * a.g);
+            let (g0, g1) = (p0.g.max(0.0).powf(1.0 / p_exp), a.g.max(0.0).powf(1.0 / p_exp));
             (d >= 2.0 * tol && g0.is_finite() && g1.is_finite() && p0.g > a.g && a.g > 0.0)
                 .then(|| (d * g1 / (g0 - g1)).min(len))
         });
@@ -161,7 +169,7 @@ pub fn boundary(
             None => (1..=k).map(|i| len * i as f64 / (k + 1) as f64).collect(),
         };
         let xs: Vec<f64> = pts.iter().map(|d| a.x + dir * d).collect();
-        let old_a = a;
+        let (old_a, old_b_x) = (a, b.x);
         for p in eval_all(&xs, threads, at)? {
             if p.ok {
                 a = p;
@@ -173,7 +181,23 @@ pub fn boundary(
         if a != old_a {
             prev = Some(old_a);
         }
-        missed = est.is_some() && a == old_a;
+        // An estimate that produced no certified point overshot; one whose points were all
+        // certified undershot. Two overshoots in a row are followed by one k-section round.
+        if est.is_some() {
+            if a == old_a {
+                p_exp *= 0.6;
+                overshoots += 1;
+            } else {
+                if b.x == old_b_x {
+                    p_exp = (p_exp * 1.3).min(2.0);
+                }
+                overshoots = 0;
+            }
+        }
+        missed = overshoots >= 2;
+        if missed {
+            overshoots = 0;
+        }
     }
     Ok((a, b))
 }
@@ -247,7 +271,8 @@ pub fn max_delay(
             }
         }
     };
-    let (lo, hi) = boundary(a, b, resolution, threads, &at)?;
+    // Along h the margin drops like a square root near the boundary (docs §9): p0 = 0.5.
+    let (lo, hi) = boundary(a, b, resolution, 0.5, threads, &at)?;
     Ok(MaxDelay { h_d: Some(lo.x), first_failure: Some(hi.x), solves: count.into_inner() })
 }
 
@@ -357,7 +382,8 @@ pub fn ranges(
         };
         let (v, capped) = match bracket {
             Err(end) => (end.x, upper),
-            Ok((a, b)) => (boundary(a, b, tol, 1, &at)?.0.x, false),
+            // Along a gain the margin decays about linearly (docs §9): p0 = 1.
+            Ok((a, b)) => (boundary(a, b, tol, 1.0, 1, &at)?.0.x, false),
         };
         Ok((v, capped, count.into_inner()))
     });
