@@ -16,8 +16,6 @@
 #![allow(confusable_idents, mixed_script_confusables)]
 
 pub mod bag;
-#[cfg(feature = "lmi")]
-pub mod certification;
 pub mod convert;
 pub mod lockstep;
 pub mod msg;
