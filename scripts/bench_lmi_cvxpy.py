@@ -4,6 +4,13 @@ and solved by its Clarabel backend. Reads the system exported by the Rust bench
 "reciprocally_convex": eq. (Φ)). Prints one line per configuration: total time (model
 build + canonicalisation + solve), Clarabel's own solve time, and t*.
 
+Two models of the same certificate:
+* "default"/"faer": the identical SDP Rust hands to Clarabel (symmetry-reduced: tied
+  unknowns, one Φ_k per orbit of modes) — isolates modelling overhead;
+* "direct": what a CVXPY user writes from the theorem — one symmetric variable per
+  matrix, every mode's Φ_k. Same LMI form, same feasibility question and the same t*
+  (the reduction is exact, docs §6.1); the ratio to Rust is the formulation's gain.
+
 Usage: python bench_lmi_cvxpy.py system.json [reps]
 """
 import json
@@ -14,7 +21,7 @@ import cvxpy as cp
 import numpy as np
 
 
-def build(sysd):
+def build(sysd, direct=False):
     a = np.array(sysd["a"])
     modes = [(np.array(m["b"]), np.array(m["c"])) for m in sysd["modes"]]
     lam = np.array(sysd["rates"])
@@ -31,6 +38,8 @@ def build(sysd):
     def block(name):
         b = next(b for b in sysd["blocks"] if b["name"] == name)
         m = b["n"]
+        if direct:
+            return cp.Variable((m, m), symmetric=True)
         cols = np.array(b["cols"])
         E = np.zeros((m * m, sysd["n_cols"]))
         for i in range(m):
@@ -42,7 +51,7 @@ def build(sysd):
     Q1 = block("Q1")
     S = block("S")
     R = block("R")
-    kept = sysd["kept_modes"]
+    kept = list(range(len(modes))) if direct else sysd["kept_modes"]
     # xi = [x(t); x(t - tau); (x(t - h)); vdot(t - tau)]
     sizes = [n, n, n, nw] if rc else [n, n, nw]
     dim = sum(sizes)
@@ -89,11 +98,13 @@ def build(sysd):
 def main():
     sysd = json.load(open(sys.argv[1]))
     reps = int(sys.argv[2]) if len(sys.argv) > 2 else 3
-    for label, opts in [("default", {}), ("faer", {"direct_solve_method": "faer"})]:
+    configs = [("default", {}, False), ("faer", {"direct_solve_method": "faer"}, False),
+               ("direct", {"direct_solve_method": "faer"}, True)]
+    for label, opts, direct in configs:
         tot, sol, tval = [], [], None
         for _ in range(reps):
             t0 = time.perf_counter()
-            prob, t = build(sysd)
+            prob, t = build(sysd, direct)
             try:
                 prob.solve(solver=cp.CLARABEL, **opts)
             except Exception as e:  # e.g. a wheel without faer
