@@ -98,9 +98,10 @@ for name in acoustic-channel auv0 $(for i in $(seq 1 "$n"); do echo "auv$i"; don
 done
 t1=$(date +%s.%N)
 if (( record )); then
-    # The recorder stops by itself one second after the channel's END; if the run
-    # failed it may not have seen one: ask it to finish the bag.
-    for _ in $(seq 50); do kill -0 "${pid_of[recorder]}" 2>/dev/null || break; sleep 0.1; done
+    # The recorder stops by itself once the last step's telemetry is in after the
+    # channel's END (at most 60 s later); if the run failed it may not have seen an
+    # END: ask it to finish the bag.
+    for _ in $(seq 700); do kill -0 "${pid_of[recorder]}" 2>/dev/null || break; sleep 0.1; done
     kill -INT "${pid_of[recorder]}" 2>/dev/null
     wait "${pid_of[recorder]}"; rc_of[recorder]=$?
     (( rc_of[recorder] != 0 && status == 0 )) && status=1

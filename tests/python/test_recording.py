@@ -22,7 +22,7 @@ from test_formation import EXPECTED_TOPICS
 STEPS = 20000
 PERIOD_NS = 50_000_000
 GRID = [n * PERIOD_NS for n in range(STEPS)]
-# Reliable topics the vehicles publish every step: the bag must hold each step once.
+# Telemetry the vehicles publish every step (offered reliable, recorded best effort).
 EVERY_STEP = [f"/auv{i}/{t}" for i in range(FOLLOWERS + 1) for t in ("odometry", "wrench", "actuators")]
 # Best-effort topics (lockstep traffic, /clock): what the recorder received.
 BEST_EFFORT = [f"/auv{i}/acoustic/{t}" for i in range(FOLLOWERS + 1) for t in ("tx", "rx")] + ["/clock"]
@@ -74,9 +74,22 @@ def test_bag_holds_every_topic_with_its_ros_type(bag):
         assert "offered_qos_profiles" in bag.channels[topic].metadata
 
 
-def test_reliable_topics_hold_every_step_once(bag):
+def coverage(bag, topic):
+    """Share of the run's steps the bag holds on a per-step topic (each step at most once)."""
+    stamps = bag.times[topic]
+    assert len(stamps) == len(set(stamps)), f"{topic}: a step recorded twice"
+    assert set(stamps) <= set(GRID), f"{topic}: stamps off the step grid"
+    return len(stamps) / STEPS
+
+
+def test_telemetry_covers_the_run(bag):
+    # The recorder reads the 400 Hz telemetry best effort (docs/distributed.md,
+    # Recording): the run's first and last second must be there, and nearly all steps.
     for topic in EVERY_STEP:
-        assert sorted(bag.times[topic]) == GRID, f"{topic}: {len(bag.times[topic])} messages"
+        share = coverage(bag, topic)
+        print(f"{topic}: {100 * share:.1f} % of the steps")
+        assert min(bag.times[topic]) <= 10**9 and max(bag.times[topic]) >= GRID[-1] - 10**9, topic
+        assert share > 0.9, f"{topic}: only {100 * share:.1f} % of the steps recorded"
     # Odometry decodes from the stored schema and carries the step's stamp.
     odometry = bag.decoded["/auv3/odometry"]
     assert [o.header.stamp.sec * 10**9 + o.header.stamp.nanosec for o in odometry] == bag.times["/auv3/odometry"]
@@ -109,10 +122,15 @@ def test_bag_equals_the_run_folder(formation, bag):
     for i in range(FOLLOWERS + 1):
         rows = (formation.run_dir / f"auv{i}.csv").read_text().splitlines()[1:]
         odometry = {o.header.stamp.sec * 10**9 + o.header.stamp.nanosec: o for o in bag.decoded[f"/auv{i}/odometry"]}
+        compared = 0
         for row in rows:
             t, x, y, z = (float(v) for v in row.split(",")[:4])
-            p = odometry[round(t * 1e9)].pose.pose.position
-            assert (p.x, p.y, p.z) == (x, y, z), f"auv{i} at t = {t}"
+            o = odometry.get(round(t * 1e9))
+            if o is not None:
+                p = o.pose.pose.position
+                assert (p.x, p.y, p.z) == (x, y, z), f"auv{i} at t = {t}"
+                compared += 1
+        assert compared > 0.9 * len(rows), f"auv{i}: only {compared} of {len(rows)} rows in the bag"
 
 
 def test_rosbag2_reader_opens_the_bag_folder(bag):
@@ -138,9 +156,11 @@ def test_figures_from_the_bag(formation, bag, tmp_path):
     # The rebuilt records equal the run's own CSV (positions exactly; θ, ψ, η̇, η̈ to rounding).
     ours = (tmp_path / "pd" / "auv2.csv").read_text().splitlines()
     theirs = (formation.run_dir / "auv2.csv").read_text().splitlines()
-    assert ours[0] == theirs[0] and len(ours) == len(theirs)
-    for a, b in zip(ours[1:], theirs[1:]):
-        a, b = [float(v) for v in a.split(",")], [float(v) for v in b.split(",")]
+    assert ours[0] == theirs[0] and len(ours) > 0.9 * len(theirs)
+    by_time = {float(r.split(",")[0]): [float(v) for v in r.split(",")] for r in theirs[1:]}
+    for row in ours[1:]:
+        a = [float(v) for v in row.split(",")]
+        b = by_time[a[0]]
         assert a[:4] == b[:4]
         assert max(abs(u - v) for u, v in zip(a[4:-1], b[4:-1])) < 1e-9
     out = subprocess.run([f"{bins}/formation-figures", str(tmp_path)], check=True, capture_output=True, text=True)

@@ -293,6 +293,9 @@ fn run(args: Args) -> Result<u8> {
                 if let Some(dir) = &args.run_dir {
                     write_errors(dir, &scenario, &errors_csv)?;
                 }
+                // Linger: a reliable reader that is behind (the recorder under load) still
+                // needs the last statistics repaired from this participant.
+                std::thread::sleep(Duration::from_millis(1500));
                 return Ok(0);
             }
             if let Some(rate) = args.rate {

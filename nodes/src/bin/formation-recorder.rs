@@ -3,10 +3,12 @@
 //!
 //! It subscribes to the documented interface (docs/distributed.md) for the scenario's
 //! vehicles, with a QoS each publisher matches and deep reader histories, and stops
-//! when the channel announces the end of the run (status END, then a short grace for
-//! the last telemetry), on SIGINT/SIGTERM, or when nothing arrived for `--idle-timeout`
-//! seconds after the run started. Either way the bag is finished (index, summary,
-//! `metadata.yaml`) before it exits.
+//! once the channel has announced the end of the run (status END) and every reliable
+//! per-step topic (telemetry, link statistics) has delivered the last step — reliable samples can trail the END by
+//! seconds while lost ones are repaired — or nothing more arrived for `--end-grace`
+//! seconds after the END, or `--end-timeout` seconds after it at most; also on
+//! SIGINT/SIGTERM, or when nothing arrived for `--idle-timeout` seconds after the run
+//! started. Either way the bag is finished (index, summary, `metadata.yaml`).
 
 use anyhow::Result;
 use clap::Parser;
@@ -38,10 +40,13 @@ struct Args {
     /// Stop when nothing arrived for this many seconds after the first message.
     #[arg(long, default_value_t = 60.0)]
     idle_timeout: f64,
-    /// Seconds to keep recording after the channel's END (the last telemetry and link
-    /// statistics are still on their way).
-    #[arg(long, default_value_t = 1.0)]
+    /// After the channel's END: stop when nothing arrived for this many seconds (the
+    /// last telemetry and link statistics may still be on their way).
+    #[arg(long, default_value_t = 2.0)]
     end_grace: f64,
+    /// After the channel's END: stop after this many seconds at most.
+    #[arg(long, default_value_t = 60.0)]
+    end_timeout: f64,
 }
 
 static STOP: AtomicBool = AtomicBool::new(false);
@@ -64,6 +69,8 @@ trait Drain {
     /// Takes everything that arrived; returns how many messages it wrote.
     fn drain(&mut self, bag: &mut BagWriter, run: &mut RunState) -> Result<u64>;
     fn topic(&self) -> (&str, TopicId, u64);
+    /// Whether this topic is published every step and has delivered the last one.
+    fn behind(&self) -> bool;
 }
 
 struct Recorded<M: RosMessage + 'static> {
@@ -74,6 +81,11 @@ struct Recorded<M: RosMessage + 'static> {
     stamp: fn(&M) -> Option<u64>,
     observe: fn(&M, &mut RunState),
     undecodable: u64,
+    /// Reliable and published up to the last step (telemetry, link statistics): the
+    /// recording waits until it has one stamped `last_step_ns` or later.
+    per_step: bool,
+    latest_ns: u64,
+    last_step_ns: u64,
 }
 
 impl<M: RosMessage + 'static> Drain for Recorded<M> {
@@ -85,6 +97,7 @@ impl<M: RosMessage + 'static> Drain for Recorded<M> {
                     let t = (self.stamp)(&m).unwrap_or(run.latest_ns);
                     run.latest_ns = run.latest_ns.max(t);
                     (self.observe)(&m, run);
+                    self.latest_ns = self.latest_ns.max(t);
                     bag.write(self.topic, t, &m)?;
                     n += 1;
                 }
@@ -97,6 +110,9 @@ impl<M: RosMessage + 'static> Drain for Recorded<M> {
     }
     fn topic(&self) -> (&str, TopicId, u64) {
         (&self.name, self.topic, self.undecodable)
+    }
+    fn behind(&self) -> bool {
+        self.per_step && self.latest_ns < self.last_step_ns
     }
 }
 
@@ -119,11 +135,17 @@ fn main() -> ExitCode {
 }
 
 /// Reader QoS: compatible with the publisher's offer, history deep enough that a busy
-/// recorder does not overwrite samples before it takes them.
-fn reader_qos(offer: OfferedQos) -> QosProfile {
+/// recorder does not overwrite samples before it takes them. High-rate topics are read
+/// best effort even when offered reliable: reliable readers of the 400 Hz telemetry
+/// stopped receiving for the rest of a loaded run (all five odometry streams at once,
+/// at 598 s and at 832 s of 1000 in two runs; RustDDS), best effort only skips samples.
+fn reader_qos(offer: OfferedQos, high_rate: bool) -> QosProfile {
     let base = QosProfile::subscription_default().history(History::KeepLast { depth: 4096 });
-    let base =
-        if offer.reliable { base.reliability_reliable(WhenFull::DEFAULT) } else { base.reliability_best_effort() };
+    let base = if offer.reliable && !high_rate {
+        base.reliability_reliable(WhenFull::DEFAULT)
+    } else {
+        base.reliability_best_effort()
+    };
     base.durability(if offer.transient_local { Durability::TransientLocal } else { Durability::Volatile })
 }
 
@@ -132,6 +154,7 @@ struct Recorder {
     bag: BagWriter,
     waiter: Waiter,
     topics: Vec<Box<dyn Drain>>,
+    last_step_ns: u64,
 }
 
 impl Recorder {
@@ -142,10 +165,33 @@ impl Recorder {
         stamp: fn(&M) -> Option<u64>,
         observe: fn(&M, &mut RunState),
     ) -> Result<()> {
-        let mut subscription = self.node.subscription::<M>(name, reader_qos(offer))?;
+        self.add_with(name, offer, stamp, observe, false)
+    }
+
+    fn add_with<M: RosMessage + 'static>(
+        &mut self,
+        name: &str,
+        offer: OfferedQos,
+        stamp: fn(&M) -> Option<u64>,
+        observe: fn(&M, &mut RunState),
+        per_step: bool,
+    ) -> Result<()> {
+        // The per-vehicle telemetry (deep history offered) is the high-rate traffic.
+        let high_rate = per_step && offer.depth > 100;
+        let mut subscription = self.node.subscription::<M>(name, reader_qos(offer, high_rate))?;
         self.waiter.register(&mut subscription, self.topics.len())?;
         let topic = self.bag.add_topic::<M>(name, offer)?;
-        self.topics.push(Box::new(Recorded { name: name.into(), subscription, topic, stamp, observe, undecodable: 0 }));
+        self.topics.push(Box::new(Recorded {
+            name: name.into(),
+            subscription,
+            topic,
+            stamp,
+            observe,
+            undecodable: 0,
+            per_step,
+            latest_ns: 0,
+            last_step_ns: self.last_step_ns,
+        }));
         Ok(())
     }
 }
@@ -158,8 +204,8 @@ fn run(args: Args, me: &str) -> Result<u8> {
             return Ok(exit::BAD_INPUT);
         }
     };
-    if !(args.idle_timeout > 0.0) || !(args.end_grace >= 0.0) {
-        log(me, "--idle-timeout must be > 0 and --end-grace ≥ 0 (seconds)");
+    if !(args.idle_timeout > 0.0) || !(args.end_grace >= 0.0) || !(args.end_timeout >= 0.0) {
+        log(me, "--idle-timeout must be > 0, --end-grace and --end-timeout ≥ 0 (seconds)");
         return Ok(exit::BAD_INPUT);
     }
     let domain = ros::domain_id(args.domain)?;
@@ -180,7 +226,9 @@ fn run(args: Args, me: &str) -> Result<u8> {
             ("out", ParameterValue::String(args.out.display().to_string())),
         ],
     )?;
-    let mut r = Recorder { node, bag, waiter: Waiter::new()?, topics: Vec::new() };
+    let last_step_ns =
+        (scenario.run.steps().saturating_sub(1) as f64 * scenario.run.control_period * 1e9).round() as u64;
+    let mut r = Recorder { node, bag, waiter: Waiter::new()?, topics: Vec::new(), last_step_ns };
 
     // The offers of docs/distributed.md (topics table).
     let lockstep = OfferedQos {
@@ -188,7 +236,7 @@ fn run(args: Args, me: &str) -> Result<u8> {
         transient_local: false,
         depth: 32,
     };
-    let telemetry = OfferedQos { reliable: true, transient_local: false, depth: 10 };
+    let telemetry = OfferedQos { reliable: true, transient_local: false, depth: ros::TELEMETRY_DEPTH as u32 };
     let latched = OfferedQos { reliable: true, transient_local: true, depth: 1 };
     let clock = OfferedQos { reliable: false, transient_local: false, depth: 1 };
     for id in 0..vehicles {
@@ -207,15 +255,16 @@ fn run(args: Args, me: &str) -> Result<u8> {
                 }
             },
         )?;
-        r.add::<msg::Odometry>(&names::odometry(id), telemetry, |m| ns(&m.header.stamp), ignore)?;
-        r.add::<msg::WrenchStamped>(&names::wrench(id), telemetry, |m| ns(&m.header.stamp), ignore)?;
-        r.add::<msg::ActuatorState>(&names::actuators(id), telemetry, |m| ns(&m.header.stamp), ignore)?;
+        r.add_with::<msg::Odometry>(&names::odometry(id), telemetry, |m| ns(&m.header.stamp), ignore, true)?;
+        r.add_with::<msg::WrenchStamped>(&names::wrench(id), telemetry, |m| ns(&m.header.stamp), ignore, true)?;
+        r.add_with::<msg::ActuatorState>(&names::actuators(id), telemetry, |m| ns(&m.header.stamp), ignore, true)?;
     }
     // Gains are stamped with wall time (certified before the run): log them at the
     // simulation time they arrive.
     r.add::<msg::CertifiedGains>(names::CERTIFIED_GAINS, latched, |_| None, ignore)?;
     r.add::<msg::TopologyState>(names::TOPOLOGY, latched, |m| ns(&m.header.stamp), ignore)?;
-    r.add::<msg::LinkStatistics>(names::LINK_STATISTICS, telemetry, |m| ns(&m.header.stamp), ignore)?;
+    // The channel's last statistics come after the last step: awaited like the telemetry.
+    r.add_with::<msg::LinkStatistics>(names::LINK_STATISTICS, telemetry, |m| ns(&m.header.stamp), ignore, true)?;
     r.add::<msg::Clock>(names::CLOCK, clock, |m| ns(&m.clock), ignore)?;
 
     // SAFETY: the handler only stores to an atomic, which is async-signal-safe.
@@ -229,6 +278,7 @@ fn run(args: Args, me: &str) -> Result<u8> {
     let mut last_message: Option<Instant> = None;
     let idle = Duration::from_secs_f64(args.idle_timeout);
     let grace = Duration::from_secs_f64(args.end_grace);
+    let end_timeout = Duration::from_secs_f64(args.end_timeout);
     let why = loop {
         let mut took = 0;
         for t in r.topics.iter_mut() {
@@ -243,11 +293,23 @@ fn run(args: Args, me: &str) -> Result<u8> {
             break "stopped by a signal".to_string();
         }
         if let Some(t) = state.ended {
-            if now.duration_since(t) >= grace {
-                break match &state.aborted {
-                    Some(reason) => format!("the channel aborted the run ({reason})"),
-                    None => "the run ended".to_string(),
-                };
+            if let Some(reason) = &state.aborted {
+                if now.duration_since(t) >= grace {
+                    break format!("the channel aborted the run ({reason})");
+                }
+            } else {
+                let behind: Vec<&str> = r.topics.iter().filter(|t| t.behind()).map(|t| t.topic().0).collect();
+                let quiet = last_message.is_some_and(|m| now.duration_since(m) >= grace);
+                if behind.is_empty() {
+                    break "the run ended and every reliable per-step topic holds the last step".to_string();
+                }
+                if quiet || now.duration_since(t) >= end_timeout {
+                    break format!(
+                        "the run ended; still without the last step after {:.1} s: {}",
+                        now.duration_since(t).as_secs_f64(),
+                        behind.join(", ")
+                    );
+                }
             }
         }
         if last_message.is_some_and(|t| now.duration_since(t) >= idle) {

@@ -56,14 +56,21 @@ pub fn latched_qos() -> QosProfile {
 }
 
 /// Telemetry (odometry, wrench, actuators, link statistics): reliable so default rclpy
-/// subscribers match, keep-last 10, and a full send window drops instead of blocking
-/// the lockstep.
+/// subscribers match, and a full send window drops instead of blocking the lockstep.
+/// Keep-last [`TELEMETRY_DEPTH`]: a reliable reader that lags by more than the writer's
+/// history needs samples the writer no longer has, and with depth 10 such readers (the
+/// recorder, an rclpy harness) were seen to stop receiving for the rest of the run
+/// (RustDDS's handling of unavailable samples; docs/distributed.md, known limits). 2000
+/// samples are 5 s of lag at the unpaced 400 steps/s, a few MB per process.
 pub fn telemetry_qos() -> QosProfile {
     QosProfile::subscription_default()
         .reliability_reliable(WhenFull::Fail)
         .durability(Durability::Volatile)
-        .history(History::KeepLast { depth: 10 })
+        .history(History::KeepLast { depth: TELEMETRY_DEPTH })
 }
+
+/// History depth of the telemetry writers (see [`telemetry_qos`]).
+pub const TELEMETRY_DEPTH: usize = 2000;
 
 /// /clock: best-effort, keep-last 1, like rclpy's own time source subscription.
 pub fn clock_qos() -> QosProfile {
