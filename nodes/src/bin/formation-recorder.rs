@@ -3,8 +3,8 @@
 //!
 //! It subscribes to the documented interface (docs/distributed.md) for the scenario's
 //! vehicles, with a QoS each publisher matches and deep reader histories, and stops
-//! once the channel has announced the end of the run (status END) and every reliable
-//! per-step topic (telemetry, link statistics) has delivered the last step — reliable samples can trail the END by
+//! once the channel has announced the end of the run (status END) and every per-step
+//! topic (telemetry, link statistics) has delivered the last step — reliable samples can trail the END by
 //! seconds while lost ones are repaired — or nothing more arrived for `--end-grace`
 //! seconds after the END, or `--end-timeout` seconds after it at most; also on
 //! SIGINT/SIGTERM, or when nothing arrived for `--idle-timeout` seconds after the run
@@ -81,8 +81,8 @@ struct Recorded<M: RosMessage + 'static> {
     stamp: fn(&M) -> Option<u64>,
     observe: fn(&M, &mut RunState),
     undecodable: u64,
-    /// Reliable and published up to the last step (telemetry, link statistics): the
-    /// recording waits until it has one stamped `last_step_ns` or later.
+    /// Published up to the last step (telemetry, link statistics): the recording waits
+    /// until it has one stamped `last_step_ns` or later.
     per_step: bool,
     latest_ns: u64,
     last_step_ns: u64,
@@ -165,7 +165,7 @@ impl Recorder {
         stamp: fn(&M) -> Option<u64>,
         observe: fn(&M, &mut RunState),
     ) -> Result<()> {
-        self.add_with(name, offer, stamp, observe, false)
+        self.add_with(name, offer, stamp, observe, false, false)
     }
 
     fn add_with<M: RosMessage + 'static>(
@@ -175,9 +175,8 @@ impl Recorder {
         stamp: fn(&M) -> Option<u64>,
         observe: fn(&M, &mut RunState),
         per_step: bool,
+        high_rate: bool,
     ) -> Result<()> {
-        // The per-vehicle telemetry (deep history offered) is the high-rate traffic.
-        let high_rate = per_step && offer.depth > 100;
         let mut subscription = self.node.subscription::<M>(name, reader_qos(offer, high_rate))?;
         self.waiter.register(&mut subscription, self.topics.len())?;
         let topic = self.bag.add_topic::<M>(name, offer)?;
@@ -255,16 +254,21 @@ fn run(args: Args, me: &str) -> Result<u8> {
                 }
             },
         )?;
-        r.add_with::<msg::Odometry>(&names::odometry(id), telemetry, |m| ns(&m.header.stamp), ignore, true)?;
-        r.add_with::<msg::WrenchStamped>(&names::wrench(id), telemetry, |m| ns(&m.header.stamp), ignore, true)?;
-        r.add_with::<msg::ActuatorState>(&names::actuators(id), telemetry, |m| ns(&m.header.stamp), ignore, true)?;
+        // Every step, 400 Hz unpaced: read best effort (see `reader_qos`).
+        let stamp = |m: &msg::Odometry| ns(&m.header.stamp);
+        r.add_with::<msg::Odometry>(&names::odometry(id), telemetry, stamp, ignore, true, true)?;
+        let stamp = |m: &msg::WrenchStamped| ns(&m.header.stamp);
+        r.add_with::<msg::WrenchStamped>(&names::wrench(id), telemetry, stamp, ignore, true, true)?;
+        let stamp = |m: &msg::ActuatorState| ns(&m.header.stamp);
+        r.add_with::<msg::ActuatorState>(&names::actuators(id), telemetry, stamp, ignore, true, true)?;
     }
     // Gains are stamped with wall time (certified before the run): log them at the
     // simulation time they arrive.
     r.add::<msg::CertifiedGains>(names::CERTIFIED_GAINS, latched, |_| None, ignore)?;
     r.add::<msg::TopologyState>(names::TOPOLOGY, latched, |m| ns(&m.header.stamp), ignore)?;
-    // The channel's last statistics come after the last step: awaited like the telemetry.
-    r.add_with::<msg::LinkStatistics>(names::LINK_STATISTICS, telemetry, |m| ns(&m.header.stamp), ignore, true)?;
+    // The channel's last statistics come after the last step: awaited like the telemetry,
+    // but low-rate, so read reliably.
+    r.add_with::<msg::LinkStatistics>(names::LINK_STATISTICS, telemetry, |m| ns(&m.header.stamp), ignore, true, false)?;
     r.add::<msg::Clock>(names::CLOCK, clock, |m| ns(&m.clock), ignore)?;
 
     // SAFETY: the handler only stores to an atomic, which is async-signal-safe.
@@ -301,7 +305,7 @@ fn run(args: Args, me: &str) -> Result<u8> {
                 let behind: Vec<&str> = r.topics.iter().filter(|t| t.behind()).map(|t| t.topic().0).collect();
                 let quiet = last_message.is_some_and(|m| now.duration_since(m) >= grace);
                 if behind.is_empty() {
-                    break "the run ended and every reliable per-step topic holds the last step".to_string();
+                    break "the run ended and every per-step topic holds the last step".to_string();
                 }
                 if quiet || now.duration_since(t) >= end_timeout {
                     break format!(
