@@ -38,7 +38,7 @@ cat "$out/cvxpy.txt"
 import statistics, sys
 rust = [float(l.split()[0]) for l in open(sys.argv[1]) if l.strip()]
 print(f"rust certify wall_s per round: {' '.join(f'{x:.3f}' for x in rust)} (median {statistics.median(rust):.3f})")
-for label in ("default", "faer", "direct"):
+for label in ("default", "faer", "faer-lean", "direct", "direct-lean"):
     py = [float(l.split()[3]) for l in open(sys.argv[2]) if l.split()[:2] == ["cvxpy", label]]
     if py:
         print(f"cvxpy({label}) total_s per round: {' '.join(f'{x:.3f}' for x in py)}; "

@@ -10,6 +10,8 @@ Two models of the same certificate:
 * "direct": what a CVXPY user writes from the theorem — one symmetric variable per
   matrix, every mode's Φ_k. Same LMI form, same feasibility question and the same t*
   (the reduction is exact, docs §6.1); the ratio to Rust is the formulation's gain.
+Each also with "-lean": Clarabel with lmi-tool's lean settings (no equilibration, no
+iterative refinement, docs §11), so solver settings can be held equal.
 
 Usage: python bench_lmi_cvxpy.py system.json [reps]
 """
@@ -98,8 +100,12 @@ def build(sysd, direct=False):
 def main():
     sysd = json.load(open(sys.argv[1]))
     reps = int(sys.argv[2]) if len(sys.argv) > 2 else 3
+    # Clarabel settings of lmi-tool's lean profile (docs §11), so the ratio can also be
+    # read with the solver settings held equal.
+    lean = {"direct_solve_method": "faer", "equilibrate_enable": False, "iterative_refinement_enable": False}
     configs = [("default", {}, False), ("faer", {"direct_solve_method": "faer"}, False),
-               ("direct", {"direct_solve_method": "faer"}, True)]
+               ("faer-lean", lean, False),
+               ("direct", {"direct_solve_method": "faer"}, True), ("direct-lean", lean, True)]
     for label, opts, direct in configs:
         tot, sol, tval = [], [], None
         for _ in range(reps):

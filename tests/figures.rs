@@ -79,6 +79,19 @@ fn figures_from_a_distributed_run_folder() {
     assert_eq!(report.lines().filter(|l| l.starts_with("### ")).count(), 16);
     let svg = std::fs::read_to_string(dist.join("figures/formation_error.svg")).unwrap();
     assert!(svg.contains("<polyline"), "formation_error.svg has no curves");
+    // The folder does not say which controller ran: titles follow --controller.
+    let titles = |dir: &str| std::fs::read_to_string(dist.join(dir).join("fig14_thrust_surge.svg")).unwrap();
+    assert!(titles("figures").contains("PD law (eq. 27)"));
+    let out = dist.join("figures-baseline");
+    let figs = Command::new(env!("CARGO_BIN_EXE_formation-figures"))
+        .arg(&dist)
+        .args(["--controller", "baseline", "--out"])
+        .arg(&out)
+        .output()
+        .unwrap();
+    assert!(figs.status.success(), "{}", String::from_utf8_lossy(&figs.stderr));
+    let t = titles("figures-baseline");
+    assert!(t.contains("baseline (ref. [13])") && !t.contains("PD law"));
     // The errors come from formation_errors.csv: without it the folder is refused, with
     // the file named.
     std::fs::remove_file(dist.join("formation_errors.csv")).unwrap();

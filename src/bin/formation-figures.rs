@@ -26,6 +26,10 @@ struct Cli {
     /// CSV of an (α, β) region map from `lmi-tool ranges` (columns alpha,beta,certified).
     #[arg(long)]
     region: Option<PathBuf>,
+    /// Controller that ran, for the titles of a distributed run folder (its CSV does not
+    /// say; pd/ and baseline/ sub-folders are named by it).
+    #[arg(long, value_parser = ["pd", "baseline"], default_value = "pd")]
+    controller: String,
 }
 
 /// A CSV table of numbers with named columns.
@@ -589,11 +593,11 @@ fn read_distributed(dir: &Path) -> Result<Option<(Run, Table)>> {
 fn run(cli: Cli) -> Result<()> {
     load_font()?;
     let distributed = read_distributed(&cli.run)?;
-    let (pd, distributed_switches) = match distributed {
-        Some((run, switches)) => (Some(run), Some(switches)),
-        None => (Run::read(&cli.run.join("pd"))?, None),
+    let (pd, baseline, distributed_switches) = match distributed {
+        Some((run, switches)) if cli.controller == "baseline" => (None, Some(run), Some(switches)),
+        Some((run, switches)) => (Some(run), None, Some(switches)),
+        None => (Run::read(&cli.run.join("pd"))?, Run::read(&cli.run.join("baseline"))?, None),
     };
-    let baseline = Run::read(&cli.run.join("baseline"))?;
     let Some(main) = pd.as_ref().or(baseline.as_ref()) else {
         bail!(
             "{} holds no auv0.csv, pd/auv0.csv or baseline/auv0.csv; run `formation-sim run --out {}` (or the \

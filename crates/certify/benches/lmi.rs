@@ -11,7 +11,7 @@ use std::time::Instant;
 use certify::functional::{Setup, Shape};
 use certify::packing::tri_index;
 use certify::problem::sets;
-use certify::sweep::{default_threads, max_delay, ranges};
+use certify::sweep::{analyze, default_threads, max_delay, ranges, AnalyzeSpec};
 use certify::{certify, variant_system, DelayRate, LmiForm, Options, Variant};
 
 fn median(mut v: Vec<f64>) -> f64 {
@@ -74,6 +74,14 @@ fn main() {
         median(solve),
         margin
     );
+    let od = Options { lean_solver: false, ..o };
+    let mut times_d = Vec::new();
+    for _ in 0..reps {
+        let t0 = Instant::now();
+        assert!(certify(&p, &od).expect("valid problem").is_certified());
+        times_d.push(t0.elapsed().as_secs_f64());
+    }
+    println!("bench certify_markov_tdma_clarabel_defaults_s {:.4}", median(times_d));
     // The previous formulation (reciprocally convex form, eq. (Φ), 28×28, no symmetry
     // reduction) on the same problem, same run.
     let orc = Options { form: LmiForm::ReciprocallyConvex, symmetry: false, ..o };
@@ -114,5 +122,19 @@ fn main() {
         );
     }
     println!("bench ranges_markov_tdma_s {:.3}", t_r);
-    println!("bench max_delay_plus_ranges_s {:.3}", t_md + t_r);
+    println!("bench max_delay_then_ranges_s {:.3}", t_md + t_r);
+    // Both in one pool (`lmi-tool ranges --max-delay`): the delay search is a seventh job.
+    let t0 = Instant::now();
+    let spec = AnalyzeSpec { delay: Some((0.01, 20.0)), rel_tol: 0.01, cap: 64.0 };
+    let an = analyze(&p, &o, &spec, threads).expect("valid problem");
+    let t_an = t0.elapsed().as_secs_f64();
+    let md = an.max_delay.expect("delay searched");
+    let n: usize = an.ranges.iter().map(|r| r.solves).sum::<usize>() + md.solves + 1;
+    println!("bench max_delay_plus_ranges_s {:.3} (one pool, {} solves, h_d {:?})", t_an, n, md.h_d);
+    // The same with Clarabel's default settings (equilibration, iterative refinement).
+    let od = Options { lean_solver: false, ..o };
+    let t0 = Instant::now();
+    let an_d = analyze(&p, &od, &spec, threads).expect("valid problem");
+    let n_d: usize = an_d.ranges.iter().map(|r| r.solves).sum::<usize>() + an_d.max_delay.map_or(0, |m| m.solves) + 1;
+    println!("bench max_delay_plus_ranges_clarabel_defaults_s {:.3} ({} solves)", t0.elapsed().as_secs_f64(), n_d);
 }

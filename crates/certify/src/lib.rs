@@ -209,12 +209,24 @@ pub fn certify(problem: &CertifyProblem, opts: &Options) -> Result<Certificate, 
     }
     let data = sdp::assemble(&layout);
     let mut res = sdp::solve(&data, opts)?;
-    // Up to two retries after a numerical hiccup (seen on the TDMA set at small α, where
-    // t* > 0 but Clarabel stops `AlmostSolved`): chordal decomposition toggled, then a
-    // 10× looser tolerance. A hiccup must not end a search early; the verdict still
-    // needs `Solved` and the independent check (docs §7).
-    let retries = [Options { chordal: !opts.chordal, ..*opts }, Options { tol: 10.0 * opts.tol, ..*opts }];
-    for retry in &retries {
+    // Retries after a numerical hiccup (seen on the TDMA set at small α, 0.0035–0.0039,
+    // where t* > 0 but Clarabel stops `AlmostSolved` with any one setting): a 10× looser
+    // tolerance (AlmostSolved is usually one decade short; cheapest), the other KKT
+    // factorisation, Clarabel's default equilibration and refinement (if the lean profile
+    // was used), chordal decomposition toggled. A hiccup must not end a search early; the
+    // verdict still needs `Solved` and the independent check (docs §7).
+    let other_kkt = match opts.kkt {
+        KktSolver::Faer => KktSolver::Qdldl,
+        KktSolver::Qdldl => KktSolver::Faer,
+    };
+    let retries = [
+        Options { tol: 10.0 * opts.tol, ..*opts },
+        Options { kkt: other_kkt, ..*opts },
+        Options { lean_solver: false, ..*opts },
+        Options { chordal: !opts.chordal, lean_solver: false, ..*opts },
+    ];
+    let retries = if opts.lean_solver { &retries[..] } else { &[retries[0], retries[1], retries[3]][..] };
+    for retry in retries {
         if !matches!(
             res.status,
             SolverStatus::AlmostSolved | SolverStatus::InsufficientProgress | SolverStatus::NumericalError

@@ -134,6 +134,10 @@ pub struct Options {
     /// Use the symmetries of the mode set: tie the unknowns and keep one `Φ_k` per
     /// orbit of modes (docs §6.1; exact, Markov variant only).
     pub symmetry: bool,
+    /// Clarabel without equilibration and iterative refinement (≈ 30 % less time per
+    /// solve on the paper set, docs §11); a solve that does not end `Solved` is retried
+    /// with Clarabel's defaults. The verdict never depends on it (independent check).
+    pub lean_solver: bool,
 }
 
 /// Linear solver for Clarabel's KKT systems.
@@ -163,6 +167,7 @@ impl Default for Options {
             verbose: false,
             form: LmiForm::default(),
             symmetry: true,
+            lean_solver: true,
         }
     }
 }

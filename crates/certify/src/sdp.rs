@@ -218,6 +218,11 @@ pub fn solve(data: &ConicData, cfg: &Options) -> Result<SolveResult, CertifyErro
         tol_gap_abs: cfg.tol,
         tol_gap_rel: cfg.tol,
         tol_feas: cfg.tol,
+        // Lean profile (docs §11): the SDP is already well scaled (Σ tr = 1, unit-order
+        // data), so Ruiz equilibration only costs iterations (22 → 18 on the paper set)
+        // and iterative refinement only matrix products; `certify` retries without it.
+        equilibrate_enable: !cfg.lean_solver,
+        iterative_refinement_enable: !cfg.lean_solver,
         ..DefaultSettings::default()
     };
     let mut solver = DefaultSolver::new(&p, &data.c, &a, &data.b, &cones, settings)

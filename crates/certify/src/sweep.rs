@@ -27,6 +27,11 @@ pub struct Pt {
 
 /// Certifies `p` and returns the search point for parameter value `x`.
 fn eval(x: f64, p: &CertifyProblem, o: &Options) -> Result<Pt, CertifyError> {
+    eval_labelled("", x, p, o)
+}
+
+/// [`eval`] with a label for `SWEEP_TRACE` output.
+fn eval_labelled(label: &str, x: f64, p: &CertifyProblem, o: &Options) -> Result<Pt, CertifyError> {
     let c = certify(p, o)?;
     let g = match &c.check {
         Some(k) if c.status == SolverStatus::Solved && c.margin.is_finite() => c.margin + k.lmi_threshold,
@@ -34,7 +39,7 @@ fn eval(x: f64, p: &CertifyProblem, o: &Options) -> Result<Pt, CertifyError> {
     };
     if std::env::var_os("SWEEP_TRACE").is_some() {
         eprintln!(
-            "TRACE x {x} ok {} g {g:e} t {:e} status {} {:.3}s",
+            "TRACE {label} x {x} ok {} g {g:e} t {:e} status {} {:.3}s",
             c.is_certified(),
             c.margin,
             c.status,
@@ -82,122 +87,169 @@ pub fn default_threads() -> usize {
     std::thread::available_parallelism().map_or(1, |n| n.get()).min(2)
 }
 
-/// Evaluates `xs` (up to `threads` at once) and returns them in order.
-fn eval_all(
-    xs: &[f64],
-    threads: usize,
-    at: &(impl Fn(f64) -> Result<Pt, CertifyError> + Sync),
-) -> Result<Vec<Pt>, CertifyError> {
-    par_map(xs, threads, |&x| at(x)).into_iter().collect()
+/// How many points one search may evaluate at once: all `threads` when it runs alone,
+/// or its share of them while `open` searches (its own included) run side by side —
+/// one point each while there are more searches than threads, more once others finish.
+#[derive(Clone, Copy)]
+pub struct Lanes<'a> {
+    pub threads: usize,
+    pub open: Option<&'a AtomicUsize>,
 }
 
-/// Walks from the certified point `a` through `steps` (in order, up to `threads`
-/// per round) until a point is not certified: `Ok(Ok((a, b)))` with `a` the last
-/// certified and `b` the first failing point, or `Ok(Err(a))` if every step was
-/// certified (`a` = the last step).
-pub fn expand(
-    mut a: Pt,
-    steps: &[f64],
-    threads: usize,
-    at: &(impl Fn(f64) -> Result<Pt, CertifyError> + Sync),
-) -> Result<Result<(Pt, Pt), Pt>, CertifyError> {
-    for chunk in steps.chunks(threads.max(1)) {
-        for p in eval_all(chunk, threads, at)? {
-            if !p.ok {
-                return Ok(Ok((a, p)));
-            }
-            a = p;
+impl<'a> Lanes<'a> {
+    pub fn alone(threads: usize) -> Self {
+        Lanes { threads: threads.max(1), open: None }
+    }
+    pub fn now(&self) -> usize {
+        match self.open {
+            None => self.threads,
+            Some(n) => (self.threads / n.load(Ordering::Relaxed).max(1)).max(1),
         }
     }
-    Ok(Err(a))
+}
+
+/// Evaluates `xs` (on up to `xs.len()` threads) and returns them in order.
+fn eval_all(xs: &[f64], at: &(impl Fn(f64) -> Result<Pt, CertifyError> + Sync)) -> Result<Vec<Pt>, CertifyError> {
+    par_map(xs, xs.len(), |&x| at(x)).into_iter().collect()
+}
+
+/// Walks from the certified point `a` through `steps` (in order, [`Lanes::now`]
+/// per round) until a point is not certified: `Ok(Ok((path, b)))` with `path` the
+/// certified points from `a` on (its last is the last certified) and `b` the first
+/// failing point, or `Ok(Err(a))` if every step was certified (`a` = the last step).
+pub fn expand(
+    a: Pt,
+    steps: &[f64],
+    lanes: &Lanes,
+    at: &(impl Fn(f64) -> Result<Pt, CertifyError> + Sync),
+) -> Result<Result<(Vec<Pt>, Pt), Pt>, CertifyError> {
+    let mut path = vec![a];
+    let mut rest = steps;
+    while !rest.is_empty() {
+        let (chunk, tail) = rest.split_at(lanes.now().min(rest.len()));
+        rest = tail;
+        for p in eval_all(chunk, at)? {
+            if !p.ok {
+                return Ok(Ok((path, p)));
+            }
+            path.push(p);
+        }
+    }
+    Ok(Err(*path.last().unwrap()))
+}
+
+/// Where the margin `g` of the certified points reaches 0, from the points nearest the
+/// boundary on which `g` falls monotonically towards it. Three points: the power law
+/// `g = c·dᵖ` (`d` the distance to the crossing) through them, which covers how the margin
+/// ends along `h` (`p ≈ ½`) and along a gain (`p ≈ 1…1.3`, docs §9); two points (or no
+/// power law with a crossing below `limit`): a secant through `g^(1/p0)`. `None` without
+/// two such points or when the estimate does not lie beyond the last point.
+fn crossing(hist: &[Pt], dir: f64, p0: f64, limit: f64) -> Option<f64> {
+    let a = *hist.last()?;
+    let mut tail = vec![a]; // nearest first
+    for p in hist.iter().rev().skip(1) {
+        let last = tail.last().unwrap();
+        if tail.len() == 3 || !(p.g.is_finite() && p.g > last.g) {
+            break;
+        }
+        tail.push(*p);
+    }
+    if !(a.g.is_finite() && a.g > 0.0) || tail.len() < 2 {
+        return None;
+    }
+    let beyond = |x: f64| (x.is_finite() && dir * (x - a.x) > 0.0).then_some(x);
+    if tail.len() == 3 {
+        if let Some(x) = power_law_crossing([tail[2], tail[1], tail[0]], dir, limit) {
+            return Some(x);
+        }
+    }
+    let (p, q) = (tail[1], tail[0]); // farther, nearer
+    let (gp, gq) = (p.g.powf(1.0 / p0), q.g.powf(1.0 / p0));
+    beyond(q.x + (q.x - p.x) * gq / (gp - gq))
+}
+
+/// Crossing `x_b` of `g = c·|x_b − x|ᵖ` through three points (farthest first, `g`
+/// falling), searched between the nearest point and `limit`: the log-ratios
+/// `ln(g1/g2)·ln(d2/d3) = ln(g2/g3)·ln(d1/d2)` fix `x_b` (bisection; the left side minus
+/// the right falls from +∞ at the nearest point). `None` if no crossing below `limit`.
+fn power_law_crossing(pts: [Pt; 3], dir: f64, limit: f64) -> Option<f64> {
+    let s: Vec<f64> = pts.iter().map(|p| dir * p.x).collect();
+    let (l12, l23) = ((pts[0].g / pts[1].g).ln(), (pts[1].g / pts[2].g).ln());
+    let f = |sb: f64| {
+        let d: Vec<f64> = s.iter().map(|&si| sb - si).collect();
+        l12 * (d[1] / d[2]).ln() - l23 * (d[0] / d[1]).ln()
+    };
+    let (mut lo, mut hi) = (s[2], dir * limit);
+    if !(hi > lo && f(hi) < 0.0) {
+        return None;
+    }
+    for _ in 0..100 {
+        let mid = 0.5 * (lo + hi);
+        if f(mid) > 0.0 {
+            lo = mid;
+        } else {
+            hi = mid;
+        }
+    }
+    Some(dir * 0.5 * (lo + hi))
 }
 
 /// Boundary of the certified set between `a` (certified) and `b` (not; `b.x` may
 /// lie on either side of `a.x`): returns `(lo, hi)` = (certified, not certified)
-/// points with `|hi.x − lo.x| ≤ tol`.
+/// points with `|hi.x − lo.x| ≤ tol`. `before` are certified points met on the way to
+/// `a` (in order), used by the estimate.
 ///
 /// The margin is informative only on the certified side: there `t*` falls towards 0,
-/// beyond the boundary it stays ≈ 0 (≈ −10⁻¹⁰, docs §9). Along a gain it decays
-/// convexly (a straight line through two points undershoots the crossing a little),
-/// along `h` it drops steeply near the boundary, like a square root of the distance (a
-/// straight line overshoots, one through `g²` fits). So each round extrapolates the
-/// crossing `g = 0` by a straight line through `g^(1/p)` of the last two certified points,
-/// `p` adapted from the misses (start `p0`; overshoot: × 0.6; undershoot: × 1.3, ≤ 2),
-/// (at least `2·tol` apart) and evaluates a window of width `0.9·tol` around the
-/// estimate — both ends with two threads, the end on the certified side with one
-/// (the other end next round). A correct estimate ends the search in that round.
-/// Without an estimate, or when the previous estimate missed and produced no new
-/// certified point, the round k-sects the bracket instead (one point per thread).
+/// beyond the boundary it stays ≈ 0 (≈ −10⁻¹⁰, docs §9). Each round estimates the
+/// crossing ([`crossing`]) and evaluates a window of width `0.8·tol` around it: with
+/// two or more lanes both ends (a correct estimate ends the search in that round),
+/// with one lane the end on the certified side (then, if the new estimate lies within
+/// `tol`, the point `tol` beyond it, which ends the search if it fails). An estimate
+/// that overshot (its point failed) is followed by one k-section round of the bracket,
+/// as is a round without an estimate (one point per lane).
 pub fn boundary(
+    before: &[Pt],
     a: Pt,
     b: Pt,
     tol: f64,
     p0: f64,
-    threads: usize,
+    lanes: &Lanes,
     at: &(impl Fn(f64) -> Result<Pt, CertifyError> + Sync),
 ) -> Result<(Pt, Pt), CertifyError> {
     let (mut a, mut b) = (a, b);
     let dir = (b.x - a.x).signum();
-    let k = threads.max(1);
-    let mut prev: Option<Pt> = None; // the certified point before `a`
-    let mut missed = false;
-    // Model g ∝ (distance to the crossing)^p: extrapolate g^(1/p) linearly. p starts at
-    // p0 and adapts: × 0.6 after an overshoot, × 1.3 (≤ 2) after an undershoot.
-    let mut p_exp: f64 = p0;
-    let mut overshoots = 0;
+    let mut hist: Vec<Pt> = before.iter().copied().filter(|p| p.ok && dir * (a.x - p.x) > 0.0).collect();
+    hist.push(a);
+    let mut overshot = false;
     while (b.x - a.x).abs() > tol {
+        let k = lanes.now();
         let len = (b.x - a.x).abs();
-        let w = 0.9 * tol;
-        // Straight-line extrapolation of g (or g²) from (prev, a) to 0, as distance from a.
-        let est = prev.filter(|_| !missed).and_then(|p0| {
-            let d = (a.x - p0.x).abs();
-            let (g0, g1) = (p0.g.max(0.0).powf(1.0 / p_exp), a.g.max(0.0).powf(1.0 / p_exp));
-            (d >= 2.0 * tol && g0.is_finite() && g1.is_finite() && p0.g > a.g && a.g > 0.0)
-                .then(|| (d * g1 / (g0 - g1)).min(len))
-        });
-        let pts: Vec<f64> = match est {
-            Some(s) => {
-                let lo = (s - 0.5 * w).clamp(0.0, (len - w).max(0.0));
-                let hi = (lo + w).min(len);
-                let mut v: Vec<f64> = [lo, hi].into_iter().filter(|&d| d > 0.05 * tol && d < len).collect();
-                v.truncate(k);
-                if v.is_empty() {
-                    v.push(0.5 * len);
-                }
-                v
-            }
+        let half = 0.4 * tol;
+        // Distances from `a` (inside the open bracket) to evaluate this round.
+        // An estimate at or beyond the failing end says nothing new: k-section instead.
+        let est = if overshot { None } else { crossing(&hist, dir, p0, b.x).map(|x| dir * (x - a.x)) }
+            .filter(|&d| d + half < len);
+        let inside = |d: f64| d.clamp(0.02 * tol, len - 0.02 * tol);
+        let mut ds: Vec<f64> = match est {
+            Some(d) if k >= 2 && d - half > 0.1 * tol => vec![inside(d - half), inside(d + half)],
+            Some(_) if k >= 2 => vec![inside(0.5 * tol), inside(0.98 * tol)],
+            Some(d) if d - half > 0.1 * tol => vec![inside(d - half)],
+            Some(_) => vec![inside(0.98 * tol)],
             None => (1..=k).map(|i| len * i as f64 / (k + 1) as f64).collect(),
         };
-        let xs: Vec<f64> = pts.iter().map(|d| a.x + dir * d).collect();
-        let (old_a, old_b_x) = (a, b.x);
-        for p in eval_all(&xs, threads, at)? {
+        ds.dedup_by(|x, y| (*x - *y).abs() < 1e-3 * tol);
+        let xs: Vec<f64> = ds.iter().map(|d| a.x + dir * d).collect();
+        let old_a = a;
+        for p in eval_all(&xs, at)? {
             if p.ok {
                 a = p;
+                hist.push(p);
             } else {
                 b = p;
                 break;
             }
         }
-        if a != old_a {
-            prev = Some(old_a);
-        }
-        // An estimate that produced no certified point overshot; one whose points were all
-        // certified undershot. Two overshoots in a row are followed by one k-section round.
-        if est.is_some() {
-            if a == old_a {
-                p_exp *= 0.6;
-                overshoots += 1;
-            } else {
-                if b.x == old_b_x {
-                    p_exp = (p_exp * 1.3).min(2.0);
-                }
-                overshoots = 0;
-            }
-        }
-        missed = overshoots >= 2;
-        if missed {
-            overshoots = 0;
-        }
+        overshot = est.is_some() && a == old_a;
     }
     Ok((a, b))
 }
@@ -221,30 +273,53 @@ pub fn max_delay(
     h_max: f64,
     threads: usize,
 ) -> Result<MaxDelay, CertifyError> {
-    let o = &per_solve(o, threads);
+    check_delay_search(p, resolution, h_max)?;
+    max_delay_search(p, &per_solve(o, threads), resolution, h_max, None, &Lanes::alone(threads))
+}
+
+fn check_delay_search(p: &CertifyProblem, resolution: f64, h_max: f64) -> Result<(), CertifyError> {
     if !(resolution > 0.0 && h_max > resolution) {
         return Err(CertifyError::BadSearch(format!("need 0 < resolution ({resolution}) < h_max ({h_max})")));
     }
     let mut q = p.clone();
     q.h_d = resolution;
-    q.validate()?;
+    q.validate()
+}
+
+/// [`max_delay`] on `lanes`; `known` = the problem's own point if already solved.
+fn max_delay_search(
+    p: &CertifyProblem,
+    o: &Options,
+    resolution: f64,
+    h_max: f64,
+    known: Option<Pt>,
+    lanes: &Lanes,
+) -> Result<MaxDelay, CertifyError> {
     let count = AtomicUsize::new(0);
     let at = |h: f64| {
         count.fetch_add(1, Ordering::Relaxed);
         let mut q = p.clone();
         q.h_d = h;
-        eval(h, &q, o)
+        eval_labelled("h", h, &q, o)
     };
     let h0 = p.h_d.clamp(resolution, h_max);
-    // Round 1: h0 and 2·h0 at once (the second is usually the bracket's other end).
+    // Usually h0 is certified and 2·h0 is the bracket's other end: both in round 1.
     let mut ups = vec![h0];
     while *ups.last().unwrap() < h_max {
         ups.push((ups.last().unwrap() * 2.0).min(h_max));
     }
     let start = Pt { x: 0.0, ok: true, g: f64::NAN }; // h = 0: nothing evaluated yet
-    let (a, b) = match expand(start, &ups, threads, &at)? {
+    let walked = match known.filter(|k| k.x == h0) {
+        Some(k) if k.ok => expand(k, &ups[1..], lanes, &at)?.map(|(mut path, b)| {
+            path.insert(0, start);
+            (path, b)
+        }),
+        Some(k) => Ok((vec![start], k)),
+        None => expand(start, &ups, lanes, &at)?,
+    };
+    let (path, b) = match walked {
         Err(top) => return Ok(MaxDelay { h_d: Some(top.x), first_failure: None, solves: count.into_inner() }),
-        Ok((a, b)) if a.x > 0.0 => (a, b),
+        Ok((path, b)) if path.len() > 1 => (path, b),
         Ok((_, fail)) => {
             // h0 fails: halve down to the resolution.
             let mut downs = Vec::new();
@@ -256,8 +331,11 @@ pub fn max_delay(
             downs.push(resolution);
             let mut b = fail;
             let mut found = None;
-            'outer: for chunk in downs.chunks(threads.max(1)) {
-                for p in eval_all(chunk, threads, &at)? {
+            let mut rest = &downs[..];
+            'outer: while !rest.is_empty() {
+                let (chunk, tail) = rest.split_at(lanes.now().min(rest.len()));
+                rest = tail;
+                for p in eval_all(chunk, &at)? {
                     if p.ok {
                         found = Some(p);
                         break 'outer;
@@ -266,18 +344,19 @@ pub fn max_delay(
                 }
             }
             match found {
-                Some(a) => (a, b),
+                Some(a) => (vec![a], b),
                 None => return Ok(MaxDelay { h_d: None, first_failure: Some(b.x), solves: count.into_inner() }),
             }
         }
     };
     // Along h the margin drops like a square root near the boundary (docs §9): p0 = 0.5.
-    let (lo, hi) = boundary(a, b, resolution, 0.5, threads, &at)?;
+    let (a, before) = path.split_last().expect("a certified point");
+    let (lo, hi) = boundary(before, *a, b, resolution, 0.5, lanes, &at)?;
     Ok(MaxDelay { h_d: Some(lo.x), first_failure: Some(hi.x), solves: count.into_inner() })
 }
 
 /// Which gain a range is for.
-#[derive(Clone, Copy, Debug, Serialize, Deserialize, PartialEq, Eq)]
+#[derive(Clone, Copy, Debug, Serialize, Deserialize, PartialEq, Eq, Hash)]
 #[serde(rename_all = "snake_case")]
 pub enum GainName {
     Alpha,
@@ -326,10 +405,8 @@ pub struct GainRange {
 }
 
 /// Certified intervals of α, β, γ around the nominal gains (relative
-/// resolution `rel_tol`; upper search capped at `cap × nominal`). The nominal
-/// point is solved once; then the six one-sided searches (3 gains × lower/upper)
-/// run as independent jobs on `threads` threads, each with [`expand`] and
-/// [`boundary`] on one thread.
+/// resolution `rel_tol`; upper search capped at `cap × nominal`): [`analyze`]
+/// without the delay search.
 pub fn ranges(
     p: &CertifyProblem,
     o: &Options,
@@ -337,70 +414,155 @@ pub fn ranges(
     cap: f64,
     threads: usize,
 ) -> Result<Vec<GainRange>, CertifyError> {
-    let o1 = &per_solve(o, threads);
+    Ok(analyze(p, o, &AnalyzeSpec { delay: None, rel_tol, cap }, threads)?.ranges)
+}
+
+/// What [`analyze`] searches.
+#[derive(Clone, Copy, Debug)]
+pub struct AnalyzeSpec {
+    /// `(resolution, h_max)` of the max-delay search; `None`: ranges only.
+    pub delay: Option<(f64, f64)>,
+    /// Relative resolution of the gain intervals.
+    pub rel_tol: f64,
+    /// Upper gain searches stop (still certified) at `cap × nominal`.
+    pub cap: f64,
+}
+
+/// Result of [`analyze`].
+#[derive(Clone, Debug, Serialize, Deserialize, PartialEq)]
+pub struct Analysis {
+    pub max_delay: Option<MaxDelay>,
+    pub ranges: Vec<GainRange>,
+}
+
+/// Max-delay and the certified gain intervals in one pool of `threads` threads. The
+/// nominal point is solved once (it is also the delay search's first point); then the
+/// delay search and the six one-sided gain searches (3 gains × lower/upper, each
+/// [`expand`] + [`boundary`]) run as seven independent jobs, longest first, one point
+/// at a time while more jobs than threads are open and more points at once when the
+/// last ones run ([`Lanes`]).
+pub fn analyze(p: &CertifyProblem, o: &Options, spec: &AnalyzeSpec, threads: usize) -> Result<Analysis, CertifyError> {
+    let &AnalyzeSpec { delay, rel_tol, cap } = spec;
     p.validate()?;
     if !(rel_tol > 0.0 && cap > 1.0) {
         return Err(CertifyError::BadSearch(format!("need rel_tol ({rel_tol}) > 0 and cap ({cap}) > 1")));
     }
+    if let Some((resolution, h_max)) = delay {
+        check_delay_search(p, resolution, h_max)?;
+    }
+    let o1 = &per_solve(o, threads);
     let nominal = eval(0.0, p, o)?;
-    if !nominal.ok {
-        return Ok(GainName::ALL
-            .iter()
-            .map(|&gn| GainRange {
+    #[derive(Clone, Copy)]
+    enum Job {
+        Delay,
+        Gain(GainName, bool),
+    }
+    enum Done {
+        Delay(MaxDelay),
+        Gain(f64, bool, usize),
+    }
+    // Longest first: the delay search, the upper ends (expansion + boundary), the lower ends.
+    let mut jobs: Vec<Job> = delay.map(|_| Job::Delay).into_iter().collect();
+    if nominal.ok {
+        jobs.extend(GainName::ALL.iter().map(|&g| Job::Gain(g, true)));
+        jobs.extend(GainName::ALL.iter().map(|&g| Job::Gain(g, false)));
+    }
+    let open = AtomicUsize::new(jobs.len());
+    let lanes = Lanes { threads: threads.max(1), open: Some(&open) };
+    let results = par_map(&jobs, threads, |&job| -> Result<Done, CertifyError> {
+        let r = match job {
+            Job::Delay => {
+                let (resolution, h_max) = delay.expect("a delay job only with a delay search");
+                let h0 = Pt { x: p.h_d.clamp(resolution, h_max), ..nominal };
+                max_delay_search(p, o1, resolution, h_max, Some(h0), &lanes).map(Done::Delay)
+            }
+            Job::Gain(gn, upper) => {
+                gain_search(p, o1, nominal, gn, upper, rel_tol, cap, &lanes).map(|(v, c, n)| Done::Gain(v, c, n))
+            }
+        };
+        open.fetch_sub(1, Ordering::Relaxed);
+        r
+    });
+    let mut max_delay = None;
+    let mut ends = std::collections::HashMap::new();
+    for (job, r) in jobs.iter().zip(results) {
+        match (job, r?) {
+            (Job::Delay, Done::Delay(m)) => max_delay = Some(m),
+            (Job::Gain(gn, upper), Done::Gain(v, c, n)) => {
+                ends.insert((*gn, *upper), (v, c, n));
+            }
+            _ => unreachable!("each job returns its own kind"),
+        }
+    }
+    let ranges = GainName::ALL
+        .iter()
+        .map(|&gn| match (ends.get(&(gn, false)), ends.get(&(gn, true))) {
+            (Some(&(lo, _, n_lo)), Some(&(up, capped, n_up))) => GainRange {
+                gain: gn,
+                nominal: gn.get(p.gains),
+                lower: Some(lo),
+                upper: Some(up),
+                upper_capped: capped,
+                solves: n_lo + n_up,
+            },
+            _ => GainRange {
                 gain: gn,
                 nominal: gn.get(p.gains),
                 lower: None,
                 upper: None,
                 upper_capped: false,
                 solves: 0,
-            })
-            .collect());
-    }
-    let jobs: Vec<(GainName, bool)> = GainName::ALL.iter().flat_map(|&g| [(g, false), (g, true)]).collect();
-    let results = par_map(&jobs, threads, |&(gn, upper)| -> Result<(f64, bool, usize), CertifyError> {
-        let nom = gn.get(p.gains);
-        let count = AtomicUsize::new(0);
-        let at = |v: f64| {
-            count.fetch_add(1, Ordering::Relaxed);
-            let mut q = p.clone();
-            q.gains = gn.set(p.gains, v);
-            eval(v, &q, o1)
-        };
-        let tol = (rel_tol * nom).max(1e-6);
-        let a = Pt { x: nom, ..nominal };
-        let bracket = if upper {
-            let mut steps = vec![];
-            let mut v = nom;
-            while v < cap * nom {
-                v = (v * 2.0).min(cap * nom);
-                steps.push(v);
-            }
-            expand(a, &steps, 1, &at)?
-        } else {
-            // The certified set is [l, …] with l ≥ 0; 0 first (γ = 0 is usually certified).
-            expand(a, &[0.0], 1, &at)?
-        };
-        let (v, capped) = match bracket {
-            Err(end) => (end.x, upper),
-            // Along a gain the margin decays about linearly (docs §9): p0 = 1.
-            Ok((a, b)) => (boundary(a, b, tol, 1.0, 1, &at)?.0.x, false),
-        };
-        Ok((v, capped, count.into_inner()))
-    });
-    let mut out = Vec::new();
-    for (i, gn) in GainName::ALL.iter().enumerate() {
-        let (lo, _, n_lo) = results[2 * i].clone()?;
-        let (up, capped, n_up) = results[2 * i + 1].clone()?;
-        out.push(GainRange {
-            gain: *gn,
-            nominal: gn.get(p.gains),
-            lower: Some(lo),
-            upper: Some(up),
-            upper_capped: capped,
-            solves: n_lo + n_up,
-        });
-    }
-    Ok(out)
+            },
+        })
+        .collect();
+    Ok(Analysis { max_delay, ranges })
+}
+
+/// One end of a gain's certified interval from the certified nominal point: returns
+/// (bound, capped, solves).
+#[allow(clippy::too_many_arguments)]
+fn gain_search(
+    p: &CertifyProblem,
+    o: &Options,
+    nominal: Pt,
+    gn: GainName,
+    upper: bool,
+    rel_tol: f64,
+    cap: f64,
+    lanes: &Lanes,
+) -> Result<(f64, bool, usize), CertifyError> {
+    let nom = gn.get(p.gains);
+    let count = AtomicUsize::new(0);
+    let label = format!("{}{}", gn.symbol(), if upper { "+" } else { "-" });
+    let at = |v: f64| {
+        count.fetch_add(1, Ordering::Relaxed);
+        let mut q = p.clone();
+        q.gains = gn.set(p.gains, v);
+        eval_labelled(&label, v, &q, o)
+    };
+    let tol = (rel_tol * nom).max(1e-6);
+    let a = Pt { x: nom, ..nominal };
+    let bracket = if upper {
+        let mut steps = vec![];
+        let mut v = nom;
+        while v < cap * nom {
+            v = (v * 2.0).min(cap * nom);
+            steps.push(v);
+        }
+        expand(a, &steps, lanes, &at)?
+    } else {
+        // The certified set is [l, …] with l ≥ 0; 0 first (γ = 0 is usually certified).
+        expand(a, &[0.0], lanes, &at)?
+    };
+    let (v, capped) = match bracket {
+        Err(end) => (end.x, upper),
+        // Along a gain the margin decays about linearly (docs §9): p0 = 1.
+        Ok((path, b)) => {
+            let (a, before) = path.split_last().expect("a certified point");
+            (boundary(before, *a, b, tol, 1.0, lanes, &at)?.0.x, false)
+        }
+    };
+    Ok((v, capped, count.into_inner()))
 }
 
 /// One point of the (α, β) map.
@@ -443,4 +605,66 @@ pub fn region_csv(points: &[RegionPoint]) -> String {
         s.push_str(&format!("{},{},{},{:e}\n", p.alpha, p.beta, p.certified as u8, p.margin));
     }
     s
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A synthetic margin: `g = c·(x_b − x)ᵖ` on the certified side (direction `dir`), a
+    /// saturated `−10⁻⁸` beyond, like `t*` of the LMI (docs §9).
+    fn synthetic(xb: f64, dir: f64, c: f64, p: f64) -> impl Fn(f64) -> Result<Pt, CertifyError> + Sync {
+        move |x: f64| {
+            let d = dir * (xb - x);
+            Ok(if d > 0.0 { Pt { x, ok: true, g: c * d.powf(p) } } else { Pt { x, ok: false, g: -1e-8 } })
+        }
+    }
+
+    #[test]
+    fn power_law_crossing_is_exact_for_a_power_law() {
+        for (dir, p) in [(1.0, 0.5), (1.0, 1.0), (1.0, 1.3), (-1.0, 0.7), (-1.0, 2.0)] {
+            let f = synthetic(2.0, dir, 3e-6, p);
+            let pts = [0.5, 1.0, 1.5].map(|s| f(2.0 - dir * (2.0 - s)).unwrap());
+            let xb = power_law_crossing(pts, dir, 2.0 + dir * 10.0).expect("a crossing");
+            assert!((xb - 2.0).abs() < 1e-9, "dir {dir} p {p}: {xb}");
+        }
+        // Exponential decay has no finite crossing: no estimate.
+        let pts = [0.0, 1.0, 2.0].map(|x: f64| Pt { x, ok: true, g: (-x).exp() });
+        assert_eq!(power_law_crossing(pts, 1.0, 100.0), None);
+    }
+
+    #[test]
+    fn boundary_brackets_within_tolerance_in_few_solves() {
+        // From two certified points and a far failure: every returned pair is a certified
+        // and a failing point within `tol` of each other around the true crossing, in at
+        // most 6 evaluations with one lane (the bisection alone needs ⌈log2(len/tol)⌉ = 9).
+        for (dir, p) in [(1.0, 0.5), (1.0, 1.0), (1.0, 1.3), (-1.0, 1.0), (-1.0, 0.5)] {
+            let xb = 1.0;
+            let f = synthetic(xb, dir, 1e-6, p);
+            let count = AtomicUsize::new(0);
+            let at = |x: f64| {
+                count.fetch_add(1, Ordering::Relaxed);
+                f(x)
+            };
+            let (p1, p2) = (f(xb - dir * 0.6).unwrap(), f(xb - dir * 0.4).unwrap());
+            let fail = f(xb + dir * 0.3).unwrap();
+            let tol = 0.0015;
+            for lanes in [1, 2] {
+                count.store(0, Ordering::Relaxed);
+                let (lo, hi) = boundary(&[p1], p2, fail, tol, 1.0, &Lanes::alone(lanes), &at).unwrap();
+                let n = count.load(Ordering::Relaxed);
+                assert!(lo.ok && !hi.ok && (hi.x - lo.x).abs() <= tol, "dir {dir} p {p}: {lo:?} {hi:?}");
+                assert!(dir * (xb - lo.x) > 0.0 && dir * (hi.x - xb) >= 0.0);
+                assert!(n <= 6, "dir {dir} p {p} lanes {lanes}: {n} evaluations");
+            }
+        }
+    }
+
+    #[test]
+    fn boundary_without_an_estimate_bisects() {
+        // A margin that says nothing (constant): still a valid bracket, by k-section.
+        let at = |x: f64| Ok(if x < 0.37 { Pt { x, ok: true, g: 1.0 } } else { Pt { x, ok: false, g: -1.0 } });
+        let (lo, hi) = boundary(&[], at(0.0).unwrap(), at(1.0).unwrap(), 1e-3, 1.0, &Lanes::alone(2), &at).unwrap();
+        assert!(lo.ok && !hi.ok && hi.x - lo.x <= 1e-3 && lo.x < 0.37 && hi.x >= 0.37);
+    }
 }

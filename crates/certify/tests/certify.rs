@@ -5,6 +5,7 @@
 //! - the independent check rejects perturbed solutions; unfinished solves are
 //!   never certified;
 //! - the unbounded-rate neutral case is refused with a reason;
+//! - max-delay and ranges in one pool agree with the separate searches;
 //! - bad inputs give one-line errors;
 //! - the CLI exit codes (0 certified, 1 not, 2 bad input).
 #![allow(confusable_idents, mixed_script_confusables)]
@@ -12,7 +13,7 @@
 use certify::functional::{Decision, Setup};
 use certify::margin::{delay_margin, scalar_margin};
 use certify::problem::{mode_from_edges, sets, uniform_rates, union_mode};
-use certify::sweep::max_delay;
+use certify::sweep::{analyze, max_delay, ranges, AnalyzeSpec};
 use certify::*;
 use nalgebra::DMatrix;
 
@@ -35,6 +36,36 @@ fn single_pinned_follower_below_exact_margin() {
     let h = m.h_d.expect("small delays are certified");
     assert!(h < exact, "certified {h} ≥ exact {exact}");
     assert!(h > 0.5 * exact, "certified {h} far below exact {exact}: conservatism regression");
+}
+
+#[test]
+fn one_pool_search_agrees_with_the_separate_searches() {
+    // One pinned follower (tiny SDP): every bound is certified, its first failure lies
+    // within the resolution, and both ways bracket the same boundaries.
+    let md = mode_from_edges(1, &[(0, 1)]);
+    let g = Gains { alpha: 0.5, beta: 1.0, gamma: 0.1 };
+    let p = fixed(md, g, 0.2, DelayRate::Bounded(0.5));
+    let o = opts(Variant::FixedMode(0));
+    let spec = AnalyzeSpec { delay: Some((0.01, 20.0)), rel_tol: 0.02, cap: 16.0 };
+    let pooled = analyze(&p, &o, &spec, 2).unwrap();
+    let alone = max_delay(&p, &o, 0.01, 20.0, 2).unwrap();
+    let md_pool = pooled.max_delay.expect("delay searched");
+    let (h1, h2) = (md_pool.h_d.unwrap(), alone.h_d.unwrap());
+    assert!((h1 - h2).abs() <= 0.01 + 1e-12, "pooled {h1} vs alone {h2}");
+    assert!(md_pool.first_failure.unwrap() - h1 <= 0.01 + 1e-12);
+    let separate = ranges(&p, &o, 0.02, 16.0, 2).unwrap();
+    for (a, b) in pooled.ranges.iter().zip(&separate) {
+        let tol = 0.02 * a.nominal + 1e-9;
+        let (lo_a, lo_b, up_a, up_b) = (a.lower.unwrap(), b.lower.unwrap(), a.upper.unwrap(), b.upper.unwrap());
+        assert!(lo_a <= a.nominal && a.nominal <= up_a, "{a:?}");
+        assert!((lo_a - lo_b).abs() <= tol, "{a:?} vs {b:?}");
+        assert!((up_a - up_b).abs() <= tol || (a.upper_capped && b.upper_capped), "{a:?} vs {b:?}");
+        // The bounds are certified points.
+        for v in [lo_a, up_a] {
+            let q = CertifyProblem { gains: a.gain.set(g, v), ..p.clone() };
+            assert!(certify(&q, &o).unwrap().is_certified(), "{:?} = {v} not certified", a.gain);
+        }
+    }
 }
 
 #[test]

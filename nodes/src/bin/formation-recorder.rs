@@ -157,6 +157,18 @@ struct Recorder {
     last_step_ns: u64,
 }
 
+/// Whether the recorder waits, after END, for a topic's last step, and how it reads it.
+#[derive(Clone, Copy, PartialEq, Eq)]
+enum Awaited {
+    /// Not stepped (events, latched state, clock): recorded, not awaited.
+    No,
+    /// One message per step at a low rate: awaited, read with the offered reliability.
+    PerStep,
+    /// One message per control step (400 Hz unpaced): awaited, read best effort
+    /// (see `reader_qos`).
+    PerStepHighRate,
+}
+
 impl Recorder {
     fn add<M: RosMessage + 'static>(
         &mut self,
@@ -164,19 +176,9 @@ impl Recorder {
         offer: OfferedQos,
         stamp: fn(&M) -> Option<u64>,
         observe: fn(&M, &mut RunState),
+        awaited: Awaited,
     ) -> Result<()> {
-        self.add_with(name, offer, stamp, observe, false, false)
-    }
-
-    fn add_with<M: RosMessage + 'static>(
-        &mut self,
-        name: &str,
-        offer: OfferedQos,
-        stamp: fn(&M) -> Option<u64>,
-        observe: fn(&M, &mut RunState),
-        per_step: bool,
-        high_rate: bool,
-    ) -> Result<()> {
+        let high_rate = awaited == Awaited::PerStepHighRate;
         let mut subscription = self.node.subscription::<M>(name, reader_qos(offer, high_rate))?;
         self.waiter.register(&mut subscription, self.topics.len())?;
         let topic = self.bag.add_topic::<M>(name, offer)?;
@@ -187,7 +189,7 @@ impl Recorder {
             stamp,
             observe,
             undecodable: 0,
-            per_step,
+            per_step: awaited != Awaited::No,
             latest_ns: 0,
             last_step_ns: self.last_step_ns,
         }));
@@ -239,7 +241,7 @@ fn run(args: Args, me: &str) -> Result<u8> {
     let latched = OfferedQos { reliable: true, transient_local: true, depth: 1 };
     let clock = OfferedQos { reliable: false, transient_local: false, depth: 1 };
     for id in 0..vehicles {
-        r.add::<msg::AcousticPacket>(&names::tx(id), lockstep, |m| ns(&m.header.stamp), ignore)?;
+        r.add::<msg::AcousticPacket>(&names::tx(id), lockstep, |m| ns(&m.header.stamp), ignore, Awaited::No)?;
         r.add::<msg::DeliveryList>(
             &names::rx(id),
             lockstep,
@@ -253,23 +255,22 @@ fn run(args: Args, me: &str) -> Result<u8> {
                     run.ended = Some(Instant::now());
                 }
             },
+            Awaited::No,
         )?;
-        // Every step, 400 Hz unpaced: read best effort (see `reader_qos`).
-        let stamp = |m: &msg::Odometry| ns(&m.header.stamp);
-        r.add_with::<msg::Odometry>(&names::odometry(id), telemetry, stamp, ignore, true, true)?;
-        let stamp = |m: &msg::WrenchStamped| ns(&m.header.stamp);
-        r.add_with::<msg::WrenchStamped>(&names::wrench(id), telemetry, stamp, ignore, true, true)?;
-        let stamp = |m: &msg::ActuatorState| ns(&m.header.stamp);
-        r.add_with::<msg::ActuatorState>(&names::actuators(id), telemetry, stamp, ignore, true, true)?;
+        let high = Awaited::PerStepHighRate;
+        r.add::<msg::Odometry>(&names::odometry(id), telemetry, |m| ns(&m.header.stamp), ignore, high)?;
+        r.add::<msg::WrenchStamped>(&names::wrench(id), telemetry, |m| ns(&m.header.stamp), ignore, high)?;
+        r.add::<msg::ActuatorState>(&names::actuators(id), telemetry, |m| ns(&m.header.stamp), ignore, high)?;
     }
     // Gains are stamped with wall time (certified before the run): log them at the
     // simulation time they arrive.
-    r.add::<msg::CertifiedGains>(names::CERTIFIED_GAINS, latched, |_| None, ignore)?;
-    r.add::<msg::TopologyState>(names::TOPOLOGY, latched, |m| ns(&m.header.stamp), ignore)?;
+    r.add::<msg::CertifiedGains>(names::CERTIFIED_GAINS, latched, |_| None, ignore, Awaited::No)?;
+    r.add::<msg::TopologyState>(names::TOPOLOGY, latched, |m| ns(&m.header.stamp), ignore, Awaited::No)?;
     // The channel's last statistics come after the last step: awaited like the telemetry,
     // but low-rate, so read reliably.
-    r.add_with::<msg::LinkStatistics>(names::LINK_STATISTICS, telemetry, |m| ns(&m.header.stamp), ignore, true, false)?;
-    r.add::<msg::Clock>(names::CLOCK, clock, |m| ns(&m.clock), ignore)?;
+    let stats = names::LINK_STATISTICS;
+    r.add::<msg::LinkStatistics>(stats, telemetry, |m| ns(&m.header.stamp), ignore, Awaited::PerStep)?;
+    r.add::<msg::Clock>(names::CLOCK, clock, |m| ns(&m.clock), ignore, Awaited::No)?;
 
     // SAFETY: the handler only stores to an atomic, which is async-signal-safe.
     unsafe {

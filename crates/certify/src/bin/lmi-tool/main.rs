@@ -46,6 +46,9 @@ enum Cmd {
         /// Relative resolution of each bound.
         #[arg(long, default_value_t = 0.01)]
         rel_tol: f64,
+        /// Also the largest certified h_d (to 0.01 s), searched in the same thread pool.
+        #[arg(long)]
+        max_delay: bool,
         /// Write the (alpha, beta) region map as CSV to this file.
         #[arg(long)]
         region_csv: Option<PathBuf>,
@@ -127,6 +130,10 @@ struct Common {
     /// Do not reduce the SDP by the symmetries of the mode set (docs §6.1).
     #[arg(long)]
     no_symmetry: bool,
+    /// Clarabel with its default equilibration and iterative refinement (off by
+    /// default: the SDP is well scaled, docs §11).
+    #[arg(long)]
+    clarabel_defaults: bool,
     /// Clarabel's gap / feasibility tolerance.
     #[arg(long, default_value_t = 1e-8)]
     tol: f64,
@@ -221,6 +228,7 @@ impl Common {
             },
             tol: self.tol,
             symmetry: !self.no_symmetry,
+            lean_solver: !self.clarabel_defaults,
             solver_threads: self.kkt_threads,
             ..Options::default()
         };
@@ -318,10 +326,11 @@ fn run(cli: Cli) -> Result<ExitCode> {
             }
             Ok(if m.h_d.is_some() { ExitCode::SUCCESS } else { ExitCode::from(1) })
         }
-        Cmd::Ranges { c, rel_tol, region_csv, grid, alpha_axis, beta_axis } => {
+        Cmd::Ranges { c, rel_tol, max_delay, region_csv, grid, alpha_axis, beta_axis } => {
             let (p, o) = c.problem()?;
             let t0 = std::time::Instant::now();
-            let rs = sweep::ranges(&p, &o, rel_tol, 64.0, threads)?;
+            let spec = sweep::AnalyzeSpec { delay: max_delay.then_some((0.01, 20.0)), rel_tol, cap: 64.0 };
+            let sweep::Analysis { max_delay, ranges: rs } = sweep::analyze(&p, &o, &spec, threads)?;
             let t_ranges = t0.elapsed().as_secs_f64();
             let mut region = None;
             if let Some(path) = &region_csv {
@@ -352,7 +361,7 @@ fn run(cli: Cli) -> Result<ExitCode> {
             if c.json {
                 println!(
                     "{}",
-                    serde_json::json!({"ranges": rs, "variant": o.variant, "gains": p.gains, "h_d": p.h_d, "r": p.r,
+                    serde_json::json!({"ranges": rs, "max_delay": max_delay, "variant": o.variant, "gains": p.gains, "h_d": p.h_d, "r": p.r,
                     "seconds_ranges": t_ranges, "seconds_total": secs,
                     "region_csv": region.as_ref().map(|r| r.0.display().to_string())})
                 );
@@ -373,7 +382,15 @@ fn run(cli: Cli) -> Result<ExitCode> {
                 if !nominal_ok {
                     println!("nominal gains not certified: no intervals");
                 }
-                println!("ranges in {t_ranges:.2} s");
+                match &max_delay {
+                    Some(sweep::MaxDelay { h_d: Some(h), first_failure, .. }) => {
+                        println!("max certified h_d = {h:.3} s (first failure {first_failure:?})")
+                    }
+                    Some(_) => println!("not certified even for h_d = 0.01 s"),
+                    None => {}
+                }
+                let what = if max_delay.is_some() { "max-delay + ranges" } else { "ranges" };
+                println!("{what} in {t_ranges:.2} s");
                 if let Some((path, n_ok, n)) = &region {
                     println!(
                         "region map: {n_ok}/{n} points certified, written to {} ({secs:.2} s total)",
