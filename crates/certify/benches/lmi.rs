@@ -123,14 +123,14 @@ fn main() {
     }
     println!("bench ranges_markov_tdma_s {:.3}", t_r);
     println!("bench max_delay_then_ranges_s {:.3}", t_md + t_r);
-    // Both in one pool (`lmi-tool ranges --max-delay`): the delay search is a seventh job.
+    // Both in one call (`lmi-tool ranges --max-delay`): one nominal solve for both.
     let t0 = Instant::now();
     let spec = AnalyzeSpec { delay: Some((0.01, 20.0)), rel_tol: 0.01, cap: 64.0 };
     let an = analyze(&p, &o, &spec, threads).expect("valid problem");
     let t_an = t0.elapsed().as_secs_f64();
     let md = an.max_delay.expect("delay searched");
     let n: usize = an.ranges.iter().map(|r| r.solves).sum::<usize>() + md.solves + 1;
-    println!("bench max_delay_plus_ranges_s {:.3} (one pool, {} solves, h_d {:?})", t_an, n, md.h_d);
+    println!("bench max_delay_plus_ranges_s {:.3} (one call, {} solves, h_d {:?})", t_an, n, md.h_d);
     // The same with Clarabel's default settings (equilibration, iterative refinement).
     let od = Options { lean_solver: false, ..o };
     let t0 = Instant::now();

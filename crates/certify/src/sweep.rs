@@ -356,7 +356,7 @@ fn max_delay_search(
 }
 
 /// Which gain a range is for.
-#[derive(Clone, Copy, Debug, Serialize, Deserialize, PartialEq, Eq, Hash)]
+#[derive(Clone, Copy, Debug, Serialize, Deserialize, PartialEq, Eq)]
 #[serde(rename_all = "snake_case")]
 pub enum GainName {
     Alpha,
@@ -435,12 +435,13 @@ pub struct Analysis {
     pub ranges: Vec<GainRange>,
 }
 
-/// Max-delay and the certified gain intervals in one pool of `threads` threads. The
-/// nominal point is solved once (it is also the delay search's first point); then the
-/// delay search and the six one-sided gain searches (3 gains × lower/upper, each
-/// [`expand`] + [`boundary`]) run as seven independent jobs, longest first, one point
-/// at a time while more jobs than threads are open and more points at once when the
-/// last ones run ([`Lanes`]).
+/// Max-delay (if asked) and the certified gain intervals. The nominal point is solved
+/// once and is also the delay search's first point; the delay search then runs on all
+/// `threads` (two points per round), and the six one-sided gain searches (3 gains ×
+/// lower/upper, each [`expand`] + [`boundary`]) as independent jobs, upper ends first,
+/// one point at a time while more jobs than threads are open and more at once when the
+/// last ones run ([`Lanes`]). (Running the delay search as a seventh job of the same
+/// pool was measured no faster: the solves are the same, docs §11.)
 pub fn analyze(p: &CertifyProblem, o: &Options, spec: &AnalyzeSpec, threads: usize) -> Result<Analysis, CertifyError> {
     let &AnalyzeSpec { delay, rel_tol, cap } = spec;
     p.validate()?;
@@ -452,69 +453,43 @@ pub fn analyze(p: &CertifyProblem, o: &Options, spec: &AnalyzeSpec, threads: usi
     }
     let o1 = &per_solve(o, threads);
     let nominal = eval(0.0, p, o)?;
-    #[derive(Clone, Copy)]
-    enum Job {
-        Delay,
-        Gain(GainName, bool),
+    let max_delay = match delay {
+        Some((resolution, h_max)) => {
+            let h0 = Pt { x: p.h_d.clamp(resolution, h_max), ..nominal };
+            Some(max_delay_search(p, o1, resolution, h_max, Some(h0), &Lanes::alone(threads))?)
+        }
+        None => None,
+    };
+    let unknown = |gn: GainName| GainRange {
+        gain: gn,
+        nominal: gn.get(p.gains),
+        lower: None,
+        upper: None,
+        upper_capped: false,
+        solves: 0,
+    };
+    if !nominal.ok {
+        return Ok(Analysis { max_delay, ranges: GainName::ALL.iter().map(|&gn| unknown(gn)).collect() });
     }
-    enum Done {
-        Delay(MaxDelay),
-        Gain(f64, bool, usize),
-    }
-    // Longest first: the delay search, the upper ends (expansion + boundary), the lower ends.
-    let mut jobs: Vec<Job> = delay.map(|_| Job::Delay).into_iter().collect();
-    if nominal.ok {
-        jobs.extend(GainName::ALL.iter().map(|&g| Job::Gain(g, true)));
-        jobs.extend(GainName::ALL.iter().map(|&g| Job::Gain(g, false)));
-    }
+    let jobs: Vec<(GainName, bool)> = [true, false].iter().flat_map(|&up| GainName::ALL.map(|g| (g, up))).collect();
     let open = AtomicUsize::new(jobs.len());
     let lanes = Lanes { threads: threads.max(1), open: Some(&open) };
-    let results = par_map(&jobs, threads, |&job| -> Result<Done, CertifyError> {
-        let r = match job {
-            Job::Delay => {
-                let (resolution, h_max) = delay.expect("a delay job only with a delay search");
-                let h0 = Pt { x: p.h_d.clamp(resolution, h_max), ..nominal };
-                max_delay_search(p, o1, resolution, h_max, Some(h0), &lanes).map(Done::Delay)
-            }
-            Job::Gain(gn, upper) => {
-                gain_search(p, o1, nominal, gn, upper, rel_tol, cap, &lanes).map(|(v, c, n)| Done::Gain(v, c, n))
-            }
-        };
+    let ends = par_map(&jobs, threads, |&(gn, upper)| {
+        let r = gain_search(p, o1, nominal, gn, upper, rel_tol, cap, &lanes);
         open.fetch_sub(1, Ordering::Relaxed);
         r
     });
-    let mut max_delay = None;
-    let mut ends = std::collections::HashMap::new();
-    for (job, r) in jobs.iter().zip(results) {
-        match (job, r?) {
-            (Job::Delay, Done::Delay(m)) => max_delay = Some(m),
-            (Job::Gain(gn, upper), Done::Gain(v, c, n)) => {
-                ends.insert((*gn, *upper), (v, c, n));
-            }
-            _ => unreachable!("each job returns its own kind"),
+    let mut ranges: Vec<GainRange> = GainName::ALL.iter().map(|&gn| unknown(gn)).collect();
+    for (&(gn, upper), end) in jobs.iter().zip(ends) {
+        let (v, capped, n) = end?;
+        let r = &mut ranges[GainName::ALL.iter().position(|&g| g == gn).expect("one of ALL")];
+        if upper {
+            (r.upper, r.upper_capped) = (Some(v), capped);
+        } else {
+            r.lower = Some(v);
         }
+        r.solves += n;
     }
-    let ranges = GainName::ALL
-        .iter()
-        .map(|&gn| match (ends.get(&(gn, false)), ends.get(&(gn, true))) {
-            (Some(&(lo, _, n_lo)), Some(&(up, capped, n_up))) => GainRange {
-                gain: gn,
-                nominal: gn.get(p.gains),
-                lower: Some(lo),
-                upper: Some(up),
-                upper_capped: capped,
-                solves: n_lo + n_up,
-            },
-            _ => GainRange {
-                gain: gn,
-                nominal: gn.get(p.gains),
-                lower: None,
-                upper: None,
-                upper_capped: false,
-                solves: 0,
-            },
-        })
-        .collect();
     Ok(Analysis { max_delay, ranges })
 }
 
