@@ -7,6 +7,7 @@
 #   (BENCH_RC_MAX_DELAY=1: also max-delay with the previous formulation, slow)
 #   3. the ratio CVXPY total / Rust certify.
 # Usage: scripts/bench-lmi.sh [--quick]   (--quick: skip ranges, one certify repetition in cargo bench)
+#        BENCH_ROUNDS=N: interleaved Rust/CVXPY rounds (default 5)
 set -euo pipefail
 cd "$(dirname "$0")/.."
 root=$(pwd)
@@ -27,9 +28,10 @@ cargo build --release --quiet -p formation-certify --bin lmi-tool
 tool="$(cargo metadata --format-version 1 --no-deps | "$venv/bin/python" -c 'import json,sys; print(json.load(sys.stdin)["target_directory"])')/release/lmi-tool"
 
 # Interleave Rust and CVXPY runs so both see the same machine load.
-echo "== interleaved: lmi-tool certify (Rust) vs CVXPY + Clarabel, 3 rounds"
+rounds="${BENCH_ROUNDS:-5}"
+echo "== interleaved: lmi-tool certify (Rust) vs CVXPY + Clarabel, $rounds rounds"
 : > "$out/cvxpy.txt"; : > "$out/rust_certify.txt"
-for round in 1 2 3; do
+for round in $(seq "$rounds"); do
   "$tool" certify --set tdma --json | "$venv/bin/python" -c 'import json,sys; c=json.load(sys.stdin); print(c["wall_time"], c["solve_time"], c["margin"])' >> "$out/rust_certify.txt"
   "$venv/bin/python" "$root/scripts/bench_lmi_cvxpy.py" "$BENCH_EXPORT" 1 >> "$out/cvxpy.txt"
 done

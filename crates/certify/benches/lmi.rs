@@ -1,7 +1,8 @@
 //! `cargo bench -p formation-certify` (harness = false): wall-clock timing of
-//! one certify call, max-delay and ranges on the TDMA Markov set (paper gains,
-//! h_d = 0.8, r = 0.8), release build, default (Jensen) form; one certify in the
-//! reciprocally convex form for comparison (`BENCH_RC_MAX_DELAY=1`: also its max-delay). With `BENCH_EXPORT=file.json` it also
+//! one certify call, max-delay, ranges and both in one call on the TDMA Markov set
+//! (paper gains, h_d = 0.8, r = 0.8), release build, default (Jensen) form and lean
+//! Clarabel settings; the same with Clarabel's default settings, and one certify in the
+//! reciprocally convex form, for comparison (`BENCH_RC_MAX_DELAY=1`: also its max-delay). With `BENCH_EXPORT=file.json` it also
 //! writes the system matrices for the CVXPY comparison
 //! (`scripts/bench_lmi_cvxpy.py`, run by `scripts/bench-lmi.sh`).
 #![allow(confusable_idents, mixed_script_confusables)]

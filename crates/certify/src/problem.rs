@@ -162,7 +162,10 @@ impl Default for Options {
             max_iter: 200,
             tol: 1e-8,
             kkt: KktSolver::Faer,
-            solver_threads: 0,
+            // One: the KKT systems are small (≈ 600 rows), faer's threads cost more than
+            // they give (lmi-tool certify 0.071 / 0.088 s vs 0.084 / 0.108 s per process
+            // with Clarabel's choice, 10 runs each, docs §11).
+            solver_threads: 1,
             chordal: true,
             verbose: false,
             form: LmiForm::default(),

@@ -6,8 +6,9 @@
 //! region map shows; it is not a theorem). Every returned bound is itself a
 //! certified point and the returned first failure lies within the resolution of
 //! it: the search keeps a bracket `(a certified, b not certified)` and only
-//! stops when `|b − a| ≤ tol`. Points are placed by regula falsi on the margin
-//! (one helper, [`boundary`], for every search), never trusted: the verdicts decide.
+//! stops when `|b − a| ≤ tol`. Points are placed where the margin's decay predicts
+//! the boundary (one helper, [`boundary`], for every search), never trusted: the
+//! verdicts decide.
 
 use std::sync::atomic::{AtomicUsize, Ordering};
 
@@ -17,7 +18,7 @@ use crate::{certify, CertifyError, CertifyProblem, Gains, Options, SolverStatus}
 
 /// One evaluated point of a search: certified or not, and the margin relative to
 /// the check's threshold, `g = t* − |lmi_threshold|` (`g > 0` ≈ certified; NaN when
-/// the solver did not finish, then the search bisects).
+/// the solver did not finish: such a point counts as not certified and gives no estimate).
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Pt {
     pub x: f64,
@@ -239,7 +240,7 @@ pub fn boundary(
         };
         ds.dedup_by(|x, y| (*x - *y).abs() < 1e-3 * tol);
         let xs: Vec<f64> = ds.iter().map(|d| a.x + dir * d).collect();
-        let old_a = a;
+        let old_a = a.x;
         for p in eval_all(&xs, at)? {
             if p.ok {
                 a = p;
@@ -249,7 +250,7 @@ pub fn boundary(
                 break;
             }
         }
-        overshot = est.is_some() && a == old_a;
+        overshot = est.is_some() && a.x == old_a;
     }
     Ok((a, b))
 }

@@ -294,7 +294,9 @@ fn run(args: Args) -> Result<u8> {
                     write_errors(dir, &scenario, &errors_csv)?;
                 }
                 // Linger: a reliable reader that is behind (the recorder under load) still
-                // needs the last statistics repaired from this participant.
+                // needs the last statistics repaired from this participant. A fixed sleep
+                // because ros2-client 0.12's Publisher does not expose RustDDS's
+                // `DataWriter::wait_for_acknowledgments` (its writer field is private).
                 std::thread::sleep(Duration::from_millis(1500));
                 return Ok(0);
             }

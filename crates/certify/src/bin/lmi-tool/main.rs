@@ -137,8 +137,9 @@ struct Common {
     /// Clarabel's gap / feasibility tolerance.
     #[arg(long, default_value_t = 1e-8)]
     tol: f64,
-    /// Threads of the KKT factorisation of one solve (0 = Clarabel's choice).
-    #[arg(long, default_value_t = 0)]
+    /// Threads of the KKT factorisation of one solve (0 = Clarabel's choice; 1 is
+    /// faster for these small systems, docs §11).
+    #[arg(long, default_value_t = 1)]
     kkt_threads: u32,
 }
 
