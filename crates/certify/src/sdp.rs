@@ -218,9 +218,10 @@ pub fn solve(data: &ConicData, cfg: &Options) -> Result<SolveResult, CertifyErro
         tol_gap_abs: cfg.tol,
         tol_gap_rel: cfg.tol,
         tol_feas: cfg.tol,
-        // Lean profile (docs §11): the SDP is already well scaled (Σ tr = 1, unit-order
-        // data), so Ruiz equilibration only costs iterations (22 → 18 on the paper set)
-        // and iterative refinement only matrix products; `certify` retries without it.
+        // Lean profile (docs §11): on these SDPs (Σ tr = 1, gains and weights of order
+        // 0.01–1) Ruiz equilibration only costs iterations (22 with, 18 without on the
+        // paper set) and iterative refinement only KKT products; `certify` retries an
+        // unfinished lean solve with Clarabel's defaults.
         equilibrate_enable: !cfg.lean_solver,
         iterative_refinement_enable: !cfg.lean_solver,
         ..DefaultSettings::default()
