@@ -99,3 +99,25 @@ fn topology_switches_then_union() {
         assert_eq!(c.active.number() == 0, t >= 800.0, "t = {t}");
     }
 }
+
+#[test]
+fn acceleration_playout_converges_and_changes_only_the_gamma_term() {
+    // scenarios/paper-playout.toml: the γ terms use 17-step-old accelerations (the
+    // certified sampled channel, docs/certification.md §5.1). Same start and switching as
+    // the paper run, different commands, and it converges as well.
+    let s = formation::files::load_scenario(&repo().join("scenarios/paper-playout.toml")).unwrap();
+    assert_eq!(s.channel.acceleration_playout, Some(17));
+    let played = run(&s, ControllerKind::Pd, |_, _| {});
+    let paper_run = run(&paper(), ControllerKind::Pd, |_, _| {});
+    assert_eq!(played.switches, paper_run.switches);
+    for id in 0..5 {
+        assert_eq!(played.records[id][0].eta, paper_run.records[id][0].eta);
+    }
+    let differs =
+        (1..5).any(|id| played.records[id].iter().zip(&paper_run.records[id]).any(|(a, b)| a.u_cmd != b.u_cmd));
+    assert!(differs, "the playout must change the followers' commands");
+    for f in &played.metrics.followers {
+        assert!(f.convergence_time.is_some(), "follower {} never converges: {f:?}", f.id);
+        assert!(f.steady_state_error < 0.3, "follower {}: {f:?}", f.id);
+    }
+}

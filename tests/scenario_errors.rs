@@ -163,3 +163,10 @@ fn diverging_integration_is_reported_not_written() {
     assert!(stderr.contains("stopped being finite") && stderr.contains("reduce run.integration_step"), "{stderr}");
     assert!(!dir.join("run/pd/auv1.csv").exists(), "no NaN time series written");
 }
+
+#[test]
+fn acceleration_playout_shorter_than_the_lag_is_rejected() {
+    let delay = "delay = { kind = \"abs-sine\", amplitude = 0.8, angular_rate = 1.0 }";
+    let e = error_for("playout", delay, &format!("{delay}\nacceleration_playout_steps = 10"));
+    assert!(e.contains("`channel.acceleration_playout_steps`") && e.contains("at least 16"), "{e}");
+}

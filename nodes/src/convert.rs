@@ -54,11 +54,15 @@ pub fn packet_is_finite(m: &msg::AcousticPacket) -> bool {
 }
 
 pub fn delivery_to_msg(d: &Delivery, period: f64) -> msg::Delivery {
-    msg::Delivery { weight: d.weight, packet: packet_to_msg(&d.packet, period) }
+    msg::Delivery {
+        weight: d.weight,
+        packet: packet_to_msg(&d.packet, period),
+        acceleration: d.acceleration.as_slice().try_into().expect("a Vector5 has 5 entries"),
+    }
 }
 
 pub fn delivery_from_msg(receiver: usize, m: &msg::Delivery) -> Delivery {
-    Delivery { receiver, weight: m.weight, packet: packet_from_msg(&m.packet) }
+    Delivery { receiver, weight: m.weight, packet: packet_from_msg(&m.packet), acceleration: vector(&m.acceleration) }
 }
 
 /// Unit quaternion (x, y, z, w) of the ZYX Euler angles (φ = 0, θ, ψ): body FRD → NED.

@@ -3,7 +3,8 @@
 //!
 //! - a distributed paper run (60 s) gives the in-process trajectories to 1e-9 (in fact
 //!   bit for bit);
-//! - the start order of the nodes does not matter;
+//! - the start order of the nodes does not matter (run with an acceleration playout, so
+//!   the playout is also checked against the in-process run);
 //! - a follower killed mid-run is named by the channel and every node exits non-zero;
 //! - two formations on two domains do not interfere;
 //! - bad packets injected on a vehicle's tx topic are rejected and counted, and change
@@ -30,6 +31,9 @@ fn start_order_does_not_matter() {
     let _one = serial();
     let dir = TempDir::new("order");
     let scenario = short_paper(&dir.path, "s.toml", 30.0, 2022);
+    // With an acceleration playout, so that this run also checks that the channel node
+    // hands every vehicle the same 17-step-old accelerations as the in-process channel.
+    with_acceleration_playout(&scenario, 17);
     // Followers first, the leader, the lmi-tool, and the channel last; with pauses longer
     // than discovery so that early messages really are sent before anyone listens.
     let f = Formation::start(&dir.path, &scenario, domain(1), &Order::Reversed { pause_ms: 400 }, &[]);

@@ -122,6 +122,8 @@ pub struct Certificate {
     pub form: LmiForm,
     /// Order of the symmetry group used to reduce the SDP (1 = none; docs §6.1).
     pub symmetry: usize,
+    /// The acceleration term was taken on a constant delay (playout, docs §5.1).
+    pub acceleration_constant_delay: bool,
 }
 
 impl Certificate {
@@ -194,6 +196,7 @@ pub fn certify(problem: &CertifyProblem, opts: &Options) -> Result<Certificate, 
         size,
         form: opts.form,
         symmetry: layout.group_order,
+        acceleration_constant_delay: opts.neutral_constant_delay,
     };
     if neutral_radius >= 1.0 {
         return Ok(refuse(format!(
@@ -264,5 +267,6 @@ pub fn certify(problem: &CertifyProblem, opts: &Options) -> Result<Certificate, 
         size,
         form: opts.form,
         symmetry: layout.group_order,
+        acceleration_constant_delay: opts.neutral_constant_delay,
     })
 }

@@ -1,7 +1,10 @@
 //! Scenario file → [`CertifyProblem`] (docs/certification.md §9): the topology modes
 //! (`L1` = follower Laplacian, `L2` = leader pinning), the rates `Λ`, the gains, and the
-//! delay bounds `h_d = τ_max + T` (a sampled delay is held up to one control period `T`
-//! longer, see `formation::channel`) and `r = max |τ̇|` (`r ≥ 1`: unbounded rate).
+//! delay bounds `h_d = (k_max + 1)·T` (the largest lag of the grid plus the period the
+//! control is held, `formation::channel`; 0.85 s for the paper's channel) and
+//! `r = max |τ̇|` of the continuous delay (`r ≥ 1`: unbounded rate). With an acceleration
+//! playout the sampled channel itself is certified: `r` unbounded (the held positions'
+//! sawtooth) and the acceleration term on its constant delay ([`options`]).
 //!
 //! This is the only module that knows `crates/formation`; errors of a broken file are
 //! the formation crate's one-line [`ScenarioError`]s, unchanged.
@@ -10,7 +13,7 @@ use std::path::Path;
 
 use formation::scenario::{Scenario, ScenarioError};
 
-use crate::{CertifyProblem, DelayRate, Gains, TopologyMode};
+use crate::{CertifyProblem, DelayRate, Gains, Options, TopologyMode};
 
 /// The certification problem of a validated scenario.
 pub fn problem(s: &Scenario) -> CertifyProblem {
@@ -21,9 +24,19 @@ pub fn problem(s: &Scenario) -> CertifyProblem {
         modes,
         rates: s.rates.clone(),
         gains: Gains { alpha: s.gains.alpha, beta: s.gains.beta, gamma: s.gains.gamma },
-        h_d: s.channel.delay.max() + s.run.control_period,
-        r: if rate < 1.0 { DelayRate::Bounded(rate) } else { DelayRate::Unbounded },
+        h_d: s.channel.max_effective_delay(),
+        r: if rate < 1.0 && s.channel.acceleration_playout.is_none() {
+            DelayRate::Bounded(rate)
+        } else {
+            DelayRate::Unbounded
+        },
     }
+}
+
+/// The scenario's part of the options: the acceleration term on a constant delay iff
+/// the channel plays accelerations out (docs §5.1).
+pub fn options(s: &Scenario, base: Options) -> Options {
+    Options { neutral_constant_delay: base.neutral_constant_delay || s.channel.acceleration_playout.is_some(), ..base }
 }
 
 /// Loads a scenario file (and the vehicle file it names) and converts it.
@@ -55,6 +68,22 @@ mod tests {
         assert_eq!(p.modes, crate::problem::sets::tdma());
         assert_eq!(p.rates, crate::problem::uniform_rates(4, 0.5));
         assert!(p.validate().is_ok());
+    }
+
+    #[test]
+    fn playout_scenario_certifies_the_sampled_channel() {
+        // Same modes, gains and h_d as paper.toml, but the rate unbounded (the held
+        // positions' sawtooth) and the acceleration term on its constant delay: certified
+        // (docs §10.3), while the same problem without the playout is refused.
+        let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../scenarios/paper-playout.toml");
+        let (s, p) = load(&root).unwrap();
+        assert!((p.h_d - 0.85).abs() < 1e-12);
+        assert_eq!(p.r, DelayRate::Unbounded);
+        let o = options(&s, Options::default());
+        assert!(o.neutral_constant_delay);
+        assert!(crate::certify(&p, &o).unwrap().is_certified());
+        let without = crate::certify(&p, &Options::default()).unwrap();
+        assert!(!without.is_certified(), "the neutral term with an unbounded rate must be refused");
     }
 
     #[test]

@@ -12,8 +12,18 @@
 //! needs at least one period to cross). Nothing is delivered over a link that is down,
 //! nor before the sender's first packet exists (m < 0). The effective delay t_n − t_m
 //! is therefore τ(t_n) rounded up to the grid, at least T: it lies in
-//! [max(τ, T), τ + T), and between grid points it grows with slope 1. The certificate
-//! must cover h_d = τ_max + T (see docs/certification.md).
+//! [max(τ, T), τ + T); the control computed from it is held for one more period, so
+//! in continuous time the delay grows with slope 1 between grid points up to
+//! (k_max + 1)·T, k_max = max(1, ⌈τ_max / T⌉) ([`ChannelTiming::max_effective_delay`],
+//! 0.85 s for the paper's channel): the bound the certificate must cover
+//! (docs/certification.md §5, §9).
+//!
+//! Acceleration playout (optional, docs/certification.md §5.1): the η̈ terms of eq. (27)
+//! (the neighbours' and the receiver's own) are then taken from step n − K for a fixed
+//! K ≥ k_max, not from m(n). Each vehicle holds its input over a period, so η̈ of the
+//! linearized model is piecewise constant on the grid and η̈(t_{n−K}) held over
+//! [t_n, t_{n+1}) *is* η̈(t − K·T): a constant delay, no sawtooth, which is what lets the
+//! delay-rate-free certificate cover the sampled channel with the paper's γ > 0.
 //!
 //! The distributed acoustic-channel node runs this same code.
 
@@ -62,6 +72,9 @@ impl DelayModel {
 pub struct ChannelTiming {
     pub period: f64,
     pub delay: DelayModel,
+    /// Acceleration playout K (steps): the η̈ terms use step n − K (module docs);
+    /// `None`: η̈ of the delivered packet, eq. (27) as printed.
+    pub acceleration_playout: Option<u64>,
 }
 
 impl ChannelTiming {
@@ -79,9 +92,31 @@ impl ChannelTiming {
         n.checked_sub(self.lag_steps(n))
     }
 
+    /// The largest lag k(n) any step can have, max(1, ⌈τ_max / T⌉).
+    pub fn max_lag_steps(&self) -> u64 {
+        let k = (self.delay.max() / self.period - 1e-9).ceil();
+        (k.max(1.0)) as u64
+    }
+
+    /// Supremum of the continuous-time delay of what the control uses: the largest lag
+    /// plus the period over which the control is held, (k_max + 1)·T.
+    pub fn max_effective_delay(&self) -> f64 {
+        (self.max_lag_steps() + 1) as f64 * self.period
+    }
+
+    /// The step whose η̈ the law uses at step n: n − K with a playout, else m(n); `None`
+    /// before that step exists (the term is then taken as 0: zero initial acceleration).
+    pub fn acceleration_step(&self, n: u64) -> Option<u64> {
+        match self.acceleration_playout {
+            Some(k) => n.checked_sub(k),
+            None => self.delivered_step(n),
+        }
+    }
+
     /// How many past packets a sender's history must keep.
     pub fn history_len(&self) -> usize {
-        (self.delay.max() / self.period).ceil() as usize + 2
+        let lag = (self.delay.max() / self.period).ceil() as usize;
+        lag.max(self.acceleration_playout.unwrap_or(0) as usize) + 2
     }
 }
 
@@ -137,12 +172,14 @@ impl PacketHistory {
     }
 }
 
-/// One delivery to a receiver at a step: a link weight and the delayed packet.
+/// One delivery to a receiver at a step: a link weight, the delayed packet, and the
+/// sender's η̈ the law uses (the packet's, or with a playout that of step n − K).
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Delivery {
     pub receiver: usize,
     pub weight: f64,
     pub packet: Packet,
+    pub acceleration: Vector5,
 }
 
 /// The channel between all vehicles: packet histories and the delivery rule.
@@ -172,11 +209,17 @@ impl AcousticChannel {
     /// Deliveries to `receiver` at step n over the links of `topology` (in link order).
     pub fn deliveries_to(&self, n: u64, receiver: usize, topology: &crate::topology::Topology) -> Vec<Delivery> {
         let Some(m) = self.timing.delivered_step(n) else { return Vec::new() };
+        let acceleration_step = self.timing.acceleration_step(n);
         topology
             .links_into(receiver)
             .filter_map(|link| {
-                let packet = *self.histories.get(link.from)?.at(m)?;
-                Some(Delivery { receiver, weight: link.weight, packet })
+                let history = self.histories.get(link.from)?;
+                let packet = *history.at(m)?;
+                let acceleration = match self.timing.acceleration_playout {
+                    None => packet.eta_ddot,
+                    Some(_) => acceleration_step.and_then(|k| history.at(k)).map_or(Vector5::zeros(), |p| p.eta_ddot),
+                };
+                Some(Delivery { receiver, weight: link.weight, packet, acceleration })
             })
             .collect()
     }
@@ -187,7 +230,11 @@ mod tests {
     use super::*;
 
     fn timing() -> ChannelTiming {
-        ChannelTiming { period: 0.05, delay: DelayModel::AbsSine { amplitude: 0.8, angular_rate: 1.0 } }
+        ChannelTiming {
+            period: 0.05,
+            delay: DelayModel::AbsSine { amplitude: 0.8, angular_rate: 1.0 },
+            acceleration_playout: None,
+        }
     }
 
     #[test]
@@ -218,7 +265,7 @@ mod tests {
         // t = 1.55: τ = 0.8 sin 1.55 = 0.79993…, /0.05 = 15.9986 → 16 steps.
         assert_eq!(t.lag_steps(31), 16);
         // Constant 0.1 s (exact multiple of T): 2 steps, not 3.
-        let c = ChannelTiming { period: 0.05, delay: DelayModel::Constant { value: 0.1 } };
+        let c = ChannelTiming { period: 0.05, delay: DelayModel::Constant { value: 0.1 }, acceleration_playout: None };
         assert_eq!(c.lag_steps(100), 2);
     }
 
@@ -243,5 +290,58 @@ mod tests {
         assert!(!h.push(p(5)));
         assert!(h.at(0).is_none());
         assert_eq!(h.at(3).unwrap().step, 3);
+    }
+
+    #[test]
+    fn effective_delay_bound_is_lag_plus_hold() {
+        // Paper channel: τ_max = 0.8 = 16 T, so k_max = 16 and the bound is 17 T = 0.85 s.
+        assert_eq!(timing().max_lag_steps(), 16);
+        assert!((timing().max_effective_delay() - 0.85).abs() < 1e-12);
+        // τ_max = 0.81 s: k_max = 17, bound 0.90 s (τ_max + T would undercount).
+        let t = ChannelTiming { delay: DelayModel::AbsSine { amplitude: 0.81, angular_rate: 1.0 }, ..timing() };
+        assert_eq!(t.max_lag_steps(), 17);
+        assert!((t.max_effective_delay() - 0.9).abs() < 1e-12);
+        // Every sampled lag stays within k_max, and the held delay below the bound.
+        for n in 0..20_000u64 {
+            assert!(t.lag_steps(n) <= t.max_lag_steps());
+            assert!(((t.lag_steps(n) + 1) as f64) * t.period <= t.max_effective_delay() + 1e-12);
+        }
+    }
+
+    #[test]
+    fn playout_takes_acceleration_exactly_k_steps_old() {
+        use crate::topology::{Link, Topology};
+        let timing = ChannelTiming { acceleration_playout: Some(17), ..timing() };
+        assert_eq!(timing.history_len(), 19);
+        let mut ch = AcousticChannel::new(timing, 2);
+        let p = |sender, step: u64| Packet {
+            sender,
+            step,
+            eta: Vector5::repeat(step as f64),
+            eta_dot: Vector5::zeros(),
+            eta_ddot: Vector5::repeat(1000.0 + step as f64),
+        };
+        let topo = Topology { followers: 1, links: vec![Link { from: 0, to: 1, weight: 1.0 }] };
+        for n in 0..40u64 {
+            let d = ch.deliveries_to(n, 1, &topo);
+            if let Some(m) = timing.delivered_step(n) {
+                assert_eq!(d.len(), 1, "n {n}");
+                assert_eq!(d[0].packet.step, m);
+                // η̈ of step n − 17, or 0 before that step exists.
+                let want = if n >= 17 { 1000.0 + (n - 17) as f64 } else { 0.0 };
+                assert_eq!(d[0].acceleration, Vector5::repeat(want), "n {n}");
+            } else {
+                assert!(d.is_empty());
+            }
+            assert!(ch.push(p(0, n)));
+        }
+        // Without a playout the acceleration is the delivered packet's.
+        let mut ch = AcousticChannel::new(ChannelTiming { acceleration_playout: None, ..timing }, 2);
+        for n in 0..40u64 {
+            for d in ch.deliveries_to(n, 1, &topo) {
+                assert_eq!(d.acceleration, d.packet.eta_ddot);
+            }
+            ch.push(p(0, n));
+        }
     }
 }

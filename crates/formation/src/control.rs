@@ -61,12 +61,15 @@ fn pose_difference(a: &Vector5, b: &Vector5) -> Vector5 {
 }
 
 /// Eq. (27) for follower `own.sender`, from its own delayed packet and the deliveries of
-/// the same step. `offsets[i]` is vehicle i's desired pose offset from the leader
-/// (zero for the leader). Deliveries from sender 0 are the leader pinning (c_i0 terms).
+/// the same step; the γ terms use `own_acceleration` and each delivery's `acceleration`
+/// (the packets' η̈, or with an acceleration playout those of step n − K, see
+/// `channel`). `offsets[i]` is vehicle i's desired pose offset from the leader (zero for
+/// the leader). Deliveries from sender 0 are the leader pinning (c_i0 terms).
 pub fn consensus_command(
     kind: ControllerKind,
     gains: &Gains,
     own: &Packet,
+    own_acceleration: &Vector5,
     deliveries: &[Delivery],
     offsets: &[Vector5],
 ) -> Vector5 {
@@ -77,7 +80,7 @@ pub fn consensus_command(
         let pose = pose_difference(&own_pose, &(p.eta - offsets[p.sender]));
         u -= (pose * gains.alpha + (own.eta_dot - p.eta_dot) * gains.beta) * d.weight;
         if p.sender != 0 && kind == ControllerKind::Pd {
-            u -= (own.eta_ddot - p.eta_ddot) * (gains.gamma * d.weight);
+            u -= (own_acceleration - d.acceleration) * (gains.gamma * d.weight);
         }
     }
     u
@@ -111,8 +114,9 @@ mod tests {
         let own = packet(2, [12.0, 1.0, 0.0, 0.0, 3.0], [1.0, 0.0, 0.0, 0.0, 0.0], [0.2, 0.0, 0.0, 0.0, 0.0]);
         let leader = packet(0, [1.0, 0.0, 0.0, 0.0, -3.0], [0.5, 0.0, 0.0, 0.0, 0.0], [9.0, 0.0, 0.0, 0.0, 0.0]);
         let nb = packet(1, [-9.0, 0.0, 0.0, 0.0, 3.0], [0.0, 0.0, 0.0, 0.0, 0.0], [0.1, 0.0, 0.0, 0.0, 0.0]);
-        let d = |p, w| Delivery { receiver: 2, weight: w, packet: p };
-        let u = consensus_command(ControllerKind::Pd, &gains, &own, &[d(leader, 2.0), d(nb, 1.0)], &offsets);
+        let d = |p: Packet, w| Delivery { receiver: 2, weight: w, packet: p, acceleration: p.eta_ddot };
+        let u =
+            consensus_command(ControllerKind::Pd, &gains, &own, &own.eta_ddot, &[d(leader, 2.0), d(nb, 1.0)], &offsets);
         // x: leader: σ̃ diff = (12−10) − 1 = 1 → −2(0.5·1 + 0.25·0.5) = −1.25 (no γ for the leader);
         //    neighbour: (12−10) − (−9+10) = 1 → −(0.5 + 0.25·1 + 0.1·0.1) = −0.76.
         assert!((u[0] - (-1.25 - 0.76)).abs() < 1e-12, "{}", u[0]);
@@ -121,8 +125,21 @@ mod tests {
         // ψ: own 3, leader −3: wrapped difference 6 − 2π = −0.2832 → −2·0.5·(−0.2832).
         let wrapped = 6.0 - 2.0 * std::f64::consts::PI;
         assert!((u[4] - (-2.0 * 0.5 * wrapped)).abs() < 1e-12);
-        let b = consensus_command(ControllerKind::Baseline, &gains, &own, &[d(leader, 2.0), d(nb, 1.0)], &offsets);
+        let b = consensus_command(
+            ControllerKind::Baseline,
+            &gains,
+            &own,
+            &own.eta_ddot,
+            &[d(leader, 2.0), d(nb, 1.0)],
+            &offsets,
+        );
         assert!((b[0] - (-1.25 - 0.75)).abs() < 1e-12);
+        // With a playout the γ term uses the accelerations handed in, not the packets':
+        // own 0.5, neighbour 0.3 → −0.1·(0.5 − 0.3) instead of −0.1·(0.2 − 0.1).
+        let played = Delivery { acceleration: Vector5::new(0.3, 0.0, 0.0, 0.0, 0.0), ..d(nb, 1.0) };
+        let own_acc = Vector5::new(0.5, 0.0, 0.0, 0.0, 0.0);
+        let p = consensus_command(ControllerKind::Pd, &gains, &own, &own_acc, &[d(leader, 2.0), played], &offsets);
+        assert!((p[0] - (-1.25 - 0.75 - 0.1 * 0.2)).abs() < 1e-12, "{}", p[0]);
     }
 
     #[test]
@@ -136,7 +153,8 @@ mod tests {
             ControllerKind::Pd,
             &gains,
             &own,
-            &[Delivery { receiver: 1, weight: 1.0, packet: leader }],
+            &own.eta_ddot,
+            &[Delivery { receiver: 1, weight: 1.0, packet: leader, acceleration: leader.eta_ddot }],
             &offsets,
         );
         assert!(u.norm() < 1e-12);

@@ -82,6 +82,10 @@ struct RawFollower {
 #[serde(deny_unknown_fields)]
 struct RawChannel {
     delay: DelayModel,
+    /// Acceleration playout K in control steps (docs/certification.md §5.1); absent:
+    /// eq. (27) as printed.
+    #[serde(default)]
+    acceleration_playout_steps: Option<u64>,
 }
 
 #[derive(Debug, Deserialize)]
@@ -358,6 +362,21 @@ pub fn parse_scenario(file: &str, text: &str, vehicle: VehicleFile) -> Result<Sc
         }
     }
 
+    let channel = ChannelTiming {
+        period: r.control_period,
+        delay: raw.channel.delay,
+        acceleration_playout: raw.channel.acceleration_playout_steps,
+    };
+    if let Some(k) = channel.acceleration_playout {
+        let lag = channel.max_lag_steps();
+        if k < lag {
+            return Err(bad(
+                "channel.acceleration_playout_steps",
+                format!("is {k} but the channel's lag reaches {lag} steps; give at least {lag} (a sample must have arrived to be played out)"),
+            ));
+        }
+    }
+
     // Topology.
     let t = &raw.topology;
     let mut modes = Vec::new();
@@ -447,7 +466,7 @@ pub fn parse_scenario(file: &str, text: &str, vehicle: VehicleFile) -> Result<Sc
             path: raw.leader.path,
         },
         offsets,
-        channel: ChannelTiming { period: r.control_period, delay: raw.channel.delay },
+        channel,
         topology,
         rates,
         switching_ends: t.switching_ends,

@@ -87,7 +87,7 @@ fn run(args: Args) -> Result<u8> {
     let publisher = node.publisher::<CertifiedGains>(names::CERTIFIED_GAINS, ros::latched_qos())?;
 
     let problem = certify::scenario::problem(&scenario);
-    let opts = Options { variant, ..Options::default() };
+    let opts = certify::scenario::options(&scenario, Options { variant, ..Options::default() });
     log(
         &me,
         &format!(

@@ -19,8 +19,9 @@ ros_message! {
 }
 
 ros_message! {
-    /// msgs/msg/Delivery.msg: one delayed packet over one link.
-    pub struct Delivery("auv_formation_msgs") { pub weight: f64, pub packet: AcousticPacket }
+    /// msgs/msg/Delivery.msg: one delayed packet over one link, and the sender's η̈
+    /// the law uses.
+    pub struct Delivery("auv_formation_msgs") { pub weight: f64, pub packet: AcousticPacket, pub acceleration: [f64; 5] }
 }
 
 ros_message! {

@@ -77,6 +77,15 @@ pub fn short_paper(dir: &Path, name: &str, duration: f64, seed: u64) -> PathBuf 
     path
 }
 
+/// Adds an acceleration playout of `steps` to a scenario file (docs/certification.md §5.1).
+pub fn with_acceleration_playout(scenario: &Path, steps: u64) {
+    let text = std::fs::read_to_string(scenario).unwrap();
+    let at = text.find("[channel]").expect("a [channel] section");
+    let end = at + text[at..].find('\n').unwrap() + 1;
+    let line = format!("acceleration_playout_steps = {steps}\n");
+    std::fs::write(scenario, format!("{}{line}{}", &text[..end], &text[end..])).unwrap();
+}
+
 pub enum Order {
     /// lmi-tool, channel, leader, followers, without pauses.
     Normal,

@@ -176,8 +176,13 @@ fn parse_variant(s: &str) -> Result<Variant, BadInput> {
 
 impl Common {
     fn problem(&self) -> Result<(CertifyProblem, Options)> {
+        let mut scenario = None;
         let mut p = match (&self.problem, &self.scenario) {
-            (_, Some(path)) => certify::scenario::load(path).map_err(|e| BadInput(e.to_string()))?.1,
+            (_, Some(path)) => {
+                let (s, p) = certify::scenario::load(path).map_err(|e| BadInput(e.to_string()))?;
+                scenario = Some(s);
+                p
+            }
             (Some(path), None) => {
                 let text = std::fs::read_to_string(path)
                     .with_context(|| format!("reading {}", path.display()))
@@ -233,6 +238,10 @@ impl Common {
             solver_threads: self.kkt_threads,
             ..Options::default()
         };
+        let o = match &scenario {
+            Some(s) => certify::scenario::options(s, o),
+            None => o,
+        };
         if !(self.tol.is_finite() && self.tol > 0.0 && self.tol < 1e-2) {
             return Err(BadInput(format!("--tol {} must be in (0, 0.01)", self.tol)).into());
         }
@@ -256,6 +265,9 @@ fn print_certificate(c: &Certificate) {
     println!("variant        {:?}", c.variant);
     println!("gains          α = {}, β = {}, γ = {}", c.gains.alpha, c.gains.beta, c.gains.gamma);
     println!("delay          0 ≤ τ ≤ {} s, {}", c.h_d, rate_str(c.r));
+    if c.acceleration_constant_delay {
+        println!("acceleration   on a constant delay (playout, docs §5.1)");
+    }
     println!("verdict        {verdict}");
     println!("margin t*      {:.4e}", c.margin);
     println!(
