@@ -46,7 +46,7 @@ enum Cmd {
         /// Relative resolution of each bound.
         #[arg(long, default_value_t = 0.01)]
         rel_tol: f64,
-        /// Also the largest certified h_d (to 0.01 s), searched in the same thread pool.
+        /// Also the largest certified h_d (to 0.01 s), from the same nominal solve.
         #[arg(long)]
         max_delay: bool,
         /// Write the (alpha, beta) region map as CSV to this file.
@@ -131,7 +131,7 @@ struct Common {
     #[arg(long)]
     no_symmetry: bool,
     /// Clarabel with its default equilibration and iterative refinement (off by
-    /// default: the SDP is well scaled, docs §11).
+    /// default: on these SDPs they only cost time, docs §11).
     #[arg(long)]
     clarabel_defaults: bool,
     /// Clarabel's gap / feasibility tolerance.
