@@ -113,6 +113,15 @@ impl ChannelTiming {
         }
     }
 
+    /// The η̈ of a sender the law uses at step n, given its delivered packet and its
+    /// history: the packet's own, or with a playout that of step n − K (0 before it).
+    pub fn acceleration(&self, n: u64, delivered: &Packet, history: &PacketHistory) -> Vector5 {
+        match self.acceleration_playout {
+            None => delivered.eta_ddot,
+            Some(_) => self.acceleration_step(n).and_then(|k| history.at(k)).map_or(Vector5::zeros(), |p| p.eta_ddot),
+        }
+    }
+
     /// How many past packets a sender's history must keep.
     pub fn history_len(&self) -> usize {
         let lag = (self.delay.max() / self.period).ceil() as usize;
@@ -209,16 +218,12 @@ impl AcousticChannel {
     /// Deliveries to `receiver` at step n over the links of `topology` (in link order).
     pub fn deliveries_to(&self, n: u64, receiver: usize, topology: &crate::topology::Topology) -> Vec<Delivery> {
         let Some(m) = self.timing.delivered_step(n) else { return Vec::new() };
-        let acceleration_step = self.timing.acceleration_step(n);
         topology
             .links_into(receiver)
             .filter_map(|link| {
                 let history = self.histories.get(link.from)?;
                 let packet = *history.at(m)?;
-                let acceleration = match self.timing.acceleration_playout {
-                    None => packet.eta_ddot,
-                    Some(_) => acceleration_step.and_then(|k| history.at(k)).map_or(Vector5::zeros(), |p| p.eta_ddot),
-                };
+                let acceleration = self.timing.acceleration(n, &packet, history);
                 Some(Delivery { receiver, weight: link.weight, packet, acceleration })
             })
             .collect()

@@ -132,14 +132,7 @@ impl Agent {
                             .collect();
                         heard = used.len() as u8;
                         // The own η̈ on the same schedule as the neighbours' (channel docs).
-                        let own_acceleration = match s.channel.acceleration_playout {
-                            None => own_packet.eta_ddot,
-                            Some(_) => s
-                                .channel
-                                .acceleration_step(n)
-                                .and_then(|k| own.at(k))
-                                .map_or(Vector5::zeros(), |p| p.eta_ddot),
-                        };
+                        let own_acceleration = s.channel.acceleration(n, own_packet, own);
                         consensus_command(self.kind, &s.gains, own_packet, &own_acceleration, &used, &s.offsets)
                     }
                     None => Vector5::zeros(),
