@@ -40,6 +40,10 @@ done
   { echo "error: --followers must be a whole number 0..1000 (got '${followers}')" >&2; exit 2; }
 [[ "$days" =~ ^[0-9]+$ && "$days" -ge 1 && "$days" -le 36500 ]] ||
   { echo "error: --days must be a whole number 1..36500 (got '$days')" >&2; exit 2; }
+for spec in ${extra[@]+"${extra[@]}"}; do
+  [[ "$spec" == *:* && "${spec%%:*}" =~ ^(/[A-Za-z_][A-Za-z0-9_]*)+$ ]] ||
+    { echo "error: --enclave '$spec' must be NAME:TOPIC,... with NAME a fully qualified node name like /intruder (the list may be empty)" >&2; exit 2; }
+done
 command -v openssl >/dev/null || { echo "error: openssl not found (apt-get install openssl)" >&2; exit 2; }
 
 mkdir -p "$keystore"/{public,private,enclaves}
@@ -174,9 +178,8 @@ enclave /formation_recorder
 for ((n = 0; n <= followers; n++)); do
   enclave "/auv$n/auv_node" "rt/auv$n/acoustic/tx" "rt/auv$n/odometry" "rt/auv$n/wrench" "rt/auv$n/actuators"
 done
-for spec in "${extra[@]}"; do
+for spec in ${extra[@]+"${extra[@]}"}; do
   name=${spec%%:*}; list=${spec#*:}
-  [[ "$spec" == *:* ]] || { echo "error: --enclave '$spec' needs NAME:TOPIC,... (the list may be empty)" >&2; exit 2; }
   IFS=, read -r -a topics <<<"$list"
   enclave "$name" ${topics[@]+"${topics[@]}"}
 done
