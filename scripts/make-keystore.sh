@@ -16,8 +16,9 @@
 # Policy (governance): participants without security are let in (rclpy, echo, record), but
 # every rt/ topic of the formation is write-protected: only the enclave granted it may
 # publish. The command topics (acoustic tx/rx, certified gains) also have their discovery
-# protected and every submessage signed (HMAC with per-receiver keys), so a participant
-# without keys neither sees nor can spoof them; telemetry (odometry, wrench, actuators,
+# protected and every submessage signed with origin authentication (AES-GMAC plus a MAC
+# per receiver, so not even another reader holding the writer's key can forge it), so a
+# participant without keys neither sees nor can spoof them; telemetry (odometry, wrench, actuators,
 # topology, link statistics) and /clock are sent in plain text so anyone can read them.
 set -euo pipefail
 
@@ -68,7 +69,7 @@ sign() { openssl smime -sign -in "$1" -text -out "$2" -signer "$ca_cert" -inkey 
 # --- governance ------------------------------------------------------------------------
 topic_rule() { # EXPRESSION COMMAND(true|false)
   local discovery=false protection=NONE
-  if [[ $2 == true ]]; then discovery=true; protection=SIGN; fi
+  if [[ $2 == true ]]; then discovery=true; protection=SIGN_WITH_ORIGIN_AUTHENTICATION; fi
   cat <<EOF
         <topic_rule>
           <topic_expression>$1</topic_expression>
