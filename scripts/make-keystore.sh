@@ -15,11 +15,13 @@
 #
 # Policy (governance): participants without security are let in (rclpy, echo, record), but
 # every rt/ topic of the formation is write-protected: only the enclave granted it may
-# publish. The command topics (acoustic tx/rx, certified gains) also have their discovery
-# protected and every submessage signed with origin authentication (AES-GMAC plus a MAC
-# per receiver, so not even another reader holding the writer's key can forge it), so a
-# participant without keys neither sees nor can spoof them; telemetry (odometry, wrench, actuators,
-# topology, link statistics) and /clock are sent in plain text so anyone can read them.
+# publish. The lockstep topics (acoustic tx/rx) also have their discovery protected and
+# every submessage signed with origin authentication (AES-GMAC plus a MAC per receiver, so
+# not even another reader holding the writer's key can forge it), so a participant without
+# keys neither sees nor can spoof them. The certified gains, telemetry (odometry, wrench,
+# actuators, topology, link statistics) and /clock are sent in plain text so anyone can
+# read them (a participant without security cannot read a signed topic); proof-carrying
+# gains guard the gains' content.
 set -euo pipefail
 
 usage() { echo "usage: $0 KEYSTORE --followers F [--days D] [--enclave NAME:TOPIC,...]" >&2; exit 2; }
@@ -100,7 +102,8 @@ gov="$keystore/enclaves/governance.xml"
 EOF
   topic_rule 'rt/auv*/acoustic/tx' true
   topic_rule 'rt/auv*/acoustic/rx' true
-  topic_rule 'rt/formation/certified_gains' true
+  # Plain, so rclpy reads it (tests/python/conftest.py); still only /lmi_tool may write it.
+  topic_rule 'rt/formation/certified_gains' false
   topic_rule 'rt/clock' false
   topic_rule 'rt/auv*/odometry' false
   topic_rule 'rt/auv*/wrench' false

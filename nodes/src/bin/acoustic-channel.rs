@@ -51,6 +51,8 @@ struct Args {
     /// Publish link statistics every this many steps.
     #[arg(long, default_value_t = 1000)]
     stats_every: u64,
+    #[command(flatten)]
+    security: formation_nodes::ros::SecurityArgs,
 }
 
 fn main() -> ExitCode {
@@ -101,7 +103,8 @@ fn run(args: Args) -> Result<u8> {
     let schedule = SwitchingSchedule::sample(&scenario.rates, scenario.switching_ends, scenario.run.seed);
     let mut channel = AcousticChannel::new(scenario.channel, vehicles);
 
-    let mut node = RosNode::new(
+    let mut node = RosNode::new_secured(
+        args.security.keystore(),
         domain,
         "/",
         names::CHANNEL_NODE,

@@ -70,6 +70,8 @@ struct Args {
     /// Publish odometry, wrench and actuator state every this many steps (1 = every step).
     #[arg(long, default_value_t = 1)]
     telemetry_every: u64,
+    #[command(flatten)]
+    security: formation_nodes::ros::SecurityArgs,
 }
 
 fn main() -> ExitCode {
@@ -125,7 +127,8 @@ fn run(args: Args) -> Result<u8> {
     let steps = scenario.run.steps();
     let role = if id == 0 { "leader" } else { "follower" };
 
-    let mut node = RosNode::new(
+    let mut node = RosNode::new_secured(
+        args.security.keystore(),
         domain,
         &names::vehicle_namespace(id),
         names::VEHICLE_NODE,

@@ -47,6 +47,8 @@ struct Args {
     /// After the channel's END: stop after this many seconds at most.
     #[arg(long, default_value_t = 60.0)]
     end_timeout: f64,
+    #[command(flatten)]
+    security: formation_nodes::ros::SecurityArgs,
 }
 
 static STOP: AtomicBool = AtomicBool::new(false);
@@ -218,7 +220,8 @@ fn run(args: Args, me: &str) -> Result<u8> {
             return Ok(exit::BAD_INPUT);
         }
     };
-    let node = RosNode::new(
+    let node = RosNode::new_secured(
+        args.security.keystore(),
         domain,
         "/",
         NODE,

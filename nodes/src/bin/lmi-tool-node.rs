@@ -40,6 +40,8 @@ struct Args {
     /// Exit after this many seconds (default: serve until stopped).
     #[arg(long)]
     exit_after: Option<f64>,
+    #[command(flatten)]
+    security: formation_nodes::ros::SecurityArgs,
 }
 
 fn main() -> ExitCode {
@@ -69,7 +71,8 @@ fn run(args: Args) -> Result<u8> {
         VariantArg::FixedUnion => Variant::FixedUnion,
     };
     // Start the node first: discovery runs while the solver works.
-    let mut node = RosNode::new(
+    let mut node = RosNode::new_secured(
+        args.security.keystore(),
         domain,
         "/",
         names::LMI_NODE,

@@ -10,6 +10,7 @@ use ros2_client::{
 };
 
 pub mod params;
+use std::path::{Path, PathBuf};
 use std::time::{Duration, Instant};
 
 /// The DDS domain: `--domain` if given, else `ROS_DOMAIN_ID`, else 0. (ros2-client does
@@ -91,14 +92,30 @@ pub struct RosNode {
 }
 
 impl RosNode {
-    /// `namespace` like "/auv3" or "/", `name` like "auv_node".
+    /// `namespace` like "/auv3" or "/", `name` like "auv_node". Without DDS Security.
     pub fn new(domain: u16, namespace: &str, name: &str, parameters: &[(&str, ParameterValue)]) -> Result<Self> {
+        Self::new_secured(None, domain, namespace, name, parameters)
+    }
+
+    /// As [`RosNode::new`]; with `keystore`, the participant uses DDS Security with the
+    /// enclave `KEYSTORE/enclaves/<fully qualified node name>` (docs/security.md).
+    pub fn new_secured(
+        keystore: Option<&Path>,
+        domain: u16,
+        namespace: &str,
+        name: &str,
+        parameters: &[(&str, ParameterValue)],
+    ) -> Result<Self> {
         if std::env::var_os("ROS_DISTRO").is_none() {
             // ros2-client compares it with its compiled distribution and logs otherwise.
             std::env::set_var("ROS_DISTRO", "kilted");
         }
-        let context = Context::with_options(ContextOptions::new().domain_id(domain))
-            .with_context(|| format!("cannot create the DDS participant on domain {domain}"))?;
+        let full = if namespace == "/" { format!("/{name}") } else { format!("{namespace}/{name}") };
+        let context = match keystore {
+            None => Context::with_options(ContextOptions::new().domain_id(domain))
+                .with_context(|| format!("cannot create the DDS participant on domain {domain}"))?,
+            Some(keystore) => secured_context(keystore, &enclave_dir(keystore, &full)?, domain)?,
+        };
         let options = NodeOptions::new().enable_rosout(true).start_parameter_services(false);
         let mut node = context
             .new_node(
@@ -106,7 +123,6 @@ impl RosNode {
                 options,
             )
             .with_context(|| format!("cannot create node {namespace}/{name}"))?;
-        let full = if namespace == "/" { format!("/{name}") } else { format!("{namespace}/{name}") };
         let mut declared: Vec<(String, ParameterValue)> =
             parameters.iter().map(|(k, v)| (k.to_string(), v.clone())).collect();
         declared.push(("use_sim_time".into(), ParameterValue::Boolean(false)));
@@ -136,6 +152,74 @@ impl RosNode {
         let t = self.topic::<M>(topic, &qos)?;
         self.node.create_subscription(&t, Some(qos)).with_context(|| format!("cannot subscribe to {topic}"))
     }
+}
+
+/// `--keystore DIR`, flattened into each node's arguments.
+#[derive(clap::Args, Debug, Clone, Default)]
+pub struct SecurityArgs {
+    /// DDS Security keystore made by scripts/make-keystore.sh: the node authenticates as
+    /// the enclave DIR/enclaves/<node name>, and only the nodes the keystore grants a
+    /// command topic may write it (docs/security.md). Without it: no DDS Security.
+    #[arg(long, value_name = "DIR")]
+    pub keystore: Option<PathBuf>,
+}
+
+impl SecurityArgs {
+    pub fn keystore(&self) -> Option<&Path> {
+        self.keystore.as_deref()
+    }
+}
+
+/// The files RustDDS reads from an enclave (`with_ros_default_names`).
+const ENCLAVE_FILES: [&str; 7] = [
+    "identity_ca.cert.pem",
+    "cert.pem",
+    "key.pem",
+    "permissions_ca.cert.pem",
+    "governance.p7s",
+    "permissions.p7s",
+    "permissions.xml",
+];
+
+/// The enclave of node `full` ("/auv1/auv_node") in `keystore`, checked for its files.
+fn enclave_dir(keystore: &Path, full: &str) -> Result<PathBuf> {
+    let fix = format!("make the keystore with scripts/make-keystore.sh {} --followers N", keystore.display());
+    if !keystore.join("enclaves").is_dir() {
+        bail!("--keystore {}: not a keystore (no enclaves/ directory); {fix}", keystore.display());
+    }
+    let dir = keystore.join("enclaves").join(full.trim_start_matches('/'));
+    let missing: Vec<&str> = ENCLAVE_FILES.iter().copied().filter(|f| !dir.join(f).is_file()).collect();
+    if !missing.is_empty() {
+        bail!(
+            "--keystore {}: enclave {} of node {full} lacks {}; {fix} (N ≥ this vehicle's id)",
+            keystore.display(),
+            dir.display(),
+            missing.join(", ")
+        );
+    }
+    Ok(dir)
+}
+
+#[cfg(feature = "security")]
+fn secured_context(keystore: &Path, dir: &Path, domain: u16) -> Result<Context> {
+    // RustDDS reads only unencrypted keys (make-keystore.sh writes them so): no password.
+    Context::with_options(ContextOptions::new().domain_id(domain).enable_security(dir, String::new())).map_err(|e| {
+        anyhow::anyhow!(
+            "--keystore {}: DDS Security refused enclave {} ({}); remake it with scripts/make-keystore.sh {} --followers N",
+            keystore.display(),
+            dir.display(),
+            format!("{e}").replace('\n', " "),
+            keystore.display()
+        )
+    })
+}
+
+#[cfg(not(feature = "security"))]
+fn secured_context(keystore: &Path, _dir: &Path, _domain: u16) -> Result<Context> {
+    bail!(
+        "--keystore {}: this build has no DDS Security; build formation-nodes with its default feature `security`",
+        keystore.display()
+    )
 }
 
 /// "/auv3/acoustic/tx" → ("/auv3/acoustic", "tx").
