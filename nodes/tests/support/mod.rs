@@ -115,6 +115,20 @@ impl Formation {
         channel_extra: &[&str],
         skip: &[&str],
     ) -> Self {
+        Self::start_with(dir, scenario, domain, order, channel_extra, skip, &[])
+    }
+
+    /// As [`Formation::start_some`], with `every_node` added to every node's arguments
+    /// (`--keystore DIR`).
+    pub fn start_with(
+        dir: &Path,
+        scenario: &Path,
+        domain: u16,
+        order: &Order,
+        channel_extra: &[&str],
+        skip: &[&str],
+        every_node: &[&str],
+    ) -> Self {
         let s = formation::files::load_scenario(scenario).unwrap();
         let run = dir.join("run");
         let sc = scenario.display().to_string();
@@ -152,6 +166,7 @@ impl Formation {
             let log = File::create(dir.join(format!("{name}.log"))).unwrap();
             let child = Command::new(bin)
                 .args(&args)
+                .args(every_node)
                 .env("ROS_DOMAIN_ID", domain.to_string())
                 .env("ROS_DISTRO", "kilted")
                 .stdin(Stdio::null())
@@ -267,8 +282,9 @@ fn compare(what: &str, a: &[Vec<f64>], b: &[Vec<f64>], skip_last: bool) -> (f64,
 
 /// The distributed outputs in `run_dir` equal `formation::sim::run` of the scenario:
 /// every vehicle's time series (all columns but the formation error, which a vehicle
-/// cannot know) and the channel's formation errors, to 1e-9.
-pub fn assert_equal_to_in_process(scenario: &Path, run_dir: &Path) {
+/// cannot know) and the channel's formation errors, to 1e-9. Returns whether they are
+/// equal bit for bit.
+pub fn assert_equal_to_in_process(scenario: &Path, run_dir: &Path) -> bool {
     let s = formation::files::load_scenario(scenario).unwrap();
     let kind = s.run.controllers[0];
     let out = formation::sim::run(&s, kind, |_, _| {});
@@ -301,6 +317,7 @@ pub fn assert_equal_to_in_process(scenario: &Path, run_dir: &Path) {
         scenario.display(),
         if exact { "bit for bit" } else { "to 1e-9" }
     );
+    exact
 }
 
 /// Publishes bad packets on vehicle `v`'s tx topic for `how_long`: NaN state, an unknown
