@@ -69,9 +69,12 @@ done
 sign() { openssl smime -sign -in "$1" -text -out "$2" -signer "$ca_cert" -inkey "$ca_key"; }
 
 # --- governance ------------------------------------------------------------------------
-topic_rule() { # EXPRESSION COMMAND(true|false)
+# Discovery is never protected: the lockstep topics stay visible in the ROS graph (the rclpy
+# harness lists them) while their signed submessages keep readers without keys from
+# matching them and writers without keys from being taken.
+topic_rule() { # EXPRESSION SIGNED(true|false)
   local discovery=false protection=NONE
-  if [[ $2 == true ]]; then discovery=true; protection=SIGN_WITH_ORIGIN_AUTHENTICATION; fi
+  if [[ $2 == true ]]; then protection=SIGN_WITH_ORIGIN_AUTHENTICATION; fi
   cat <<EOF
         <topic_rule>
           <topic_expression>$1</topic_expression>
