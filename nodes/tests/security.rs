@@ -216,11 +216,9 @@ fn missing_or_broken_keystore_is_one_error_line_and_exit_1() {
     std::fs::write(keystore.join("enclaves/acoustic_channel/permissions.p7s"), "not a signature\n").unwrap();
     let no_enclave = dir.path.join("no-enclave");
     std::fs::create_dir_all(no_enclave.join("enclaves")).unwrap();
-    for (ks, needle) in [
-        (&missing, "not a keystore"),
-        (&no_enclave, "enclave"),
-        (&keystore, "DDS Security refused enclave"),
-    ] {
+    for (ks, needle) in
+        [(&missing, "not a keystore"), (&no_enclave, "lacks"), (&keystore, "DDS Security refused enclave")]
+    {
         let (code, log) = channel_with_keystore(&dir.path, ks, test_domain(1));
         assert_eq!(code, Some(1), "exit code for {}:\n{log}", ks.display());
         let errors: Vec<&str> = log.lines().filter(|l| l.contains("error:")).collect();

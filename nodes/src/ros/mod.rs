@@ -191,7 +191,7 @@ fn enclave_dir(keystore: &Path, full: &str) -> Result<PathBuf> {
     let missing: Vec<&str> = ENCLAVE_FILES.iter().copied().filter(|f| !dir.join(f).is_file()).collect();
     if !missing.is_empty() {
         bail!(
-            "--keystore {}: enclave {} of node {full} lacks {}; {fix} (N ≥ this vehicle's id)",
+            "--keystore {}: enclave {} of node {full} lacks {}; {fix} (for a vehicle, N ≥ its id)",
             keystore.display(),
             dir.display(),
             missing.join(", ")
