@@ -193,7 +193,7 @@ mod tests {
         let mut agent = formation::sim::Agent::new(s.clone(), 2, formation::control::ControllerKind::Pd).unwrap();
         let mut record = None;
         for n in 0..40 {
-            record = Some(agent.step(n, &[]).1);
+            record = Some(agent.step(n, &[]).unwrap().1);
         }
         let r = record.unwrap();
         let back =

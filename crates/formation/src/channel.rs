@@ -211,8 +211,16 @@ impl AcousticChannel {
         }
     }
 
-    pub fn history(&self, vehicle: usize) -> &PacketHistory {
-        &self.histories[vehicle]
+    pub fn history(&self, vehicle: usize) -> Option<&PacketHistory> {
+        self.histories.get(vehicle)
+    }
+
+    /// Forgets a sender's packets: it left the run and comes back at a later step, whose
+    /// packet [`AcousticChannel::push`] then takes as a new start.
+    pub fn restart(&mut self, sender: usize) {
+        if let Some(h) = self.histories.get_mut(sender) {
+            *h = PacketHistory::new(self.timing.history_len());
+        }
     }
 
     /// Deliveries to `receiver` at step n over the links of `topology` (in link order).

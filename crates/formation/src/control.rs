@@ -64,7 +64,8 @@ fn pose_difference(a: &Vector5, b: &Vector5) -> Vector5 {
 /// the same step; the γ terms use `own_acceleration` and each delivery's `acceleration`
 /// (the packets' η̈, or with an acceleration playout those of step n − K, see
 /// `channel`). `offsets[i]` is vehicle i's desired pose offset from the leader (zero for
-/// the leader). Deliveries from sender 0 are the leader pinning (c_i0 terms).
+/// the leader). Deliveries from sender 0 are the leader pinning (c_i0 terms). A sender
+/// without an offset (not in the formation) is an error, not an index panic.
 pub fn consensus_command(
     kind: ControllerKind,
     gains: &Gains,
@@ -72,18 +73,27 @@ pub fn consensus_command(
     own_acceleration: &Vector5,
     deliveries: &[Delivery],
     offsets: &[Vector5],
-) -> Vector5 {
-    let own_pose = own.eta - offsets[own.sender];
+) -> Result<Vector5, UnknownVehicle> {
+    let offset = |id: usize| offsets.get(id).ok_or(UnknownVehicle { id, vehicles: offsets.len() });
+    let own_pose = own.eta - offset(own.sender)?;
     let mut u = Vector5::zeros();
     for d in deliveries {
         let p = &d.packet;
-        let pose = pose_difference(&own_pose, &(p.eta - offsets[p.sender]));
+        let pose = pose_difference(&own_pose, &(p.eta - offset(p.sender)?));
         u -= (pose * gains.alpha + (own.eta_dot - p.eta_dot) * gains.beta) * d.weight;
         if p.sender != 0 && kind == ControllerKind::Pd {
             u -= (own_acceleration - d.acceleration) * (gains.gamma * d.weight);
         }
     }
-    u
+    Ok(u)
+}
+
+/// A vehicle index that is not in the formation.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, thiserror::Error)]
+#[error("vehicle {id} is not in the formation (vehicles 0..{vehicles})")]
+pub struct UnknownVehicle {
+    pub id: usize,
+    pub vehicles: usize,
 }
 
 /// The leader's undelayed tracker: U = η̈_d + K_d (η̇_d − η̇) + K_p (η_d − η).
@@ -116,7 +126,8 @@ mod tests {
         let nb = packet(1, [-9.0, 0.0, 0.0, 0.0, 3.0], [0.0, 0.0, 0.0, 0.0, 0.0], [0.1, 0.0, 0.0, 0.0, 0.0]);
         let d = |p: Packet, w| Delivery { receiver: 2, weight: w, packet: p, acceleration: p.eta_ddot };
         let u =
-            consensus_command(ControllerKind::Pd, &gains, &own, &own.eta_ddot, &[d(leader, 2.0), d(nb, 1.0)], &offsets);
+            consensus_command(ControllerKind::Pd, &gains, &own, &own.eta_ddot, &[d(leader, 2.0), d(nb, 1.0)], &offsets)
+                .unwrap();
         // x: leader: σ̃ diff = (12−10) − 1 = 1 → −2(0.5·1 + 0.25·0.5) = −1.25 (no γ for the leader);
         //    neighbour: (12−10) − (−9+10) = 1 → −(0.5 + 0.25·1 + 0.1·0.1) = −0.76.
         assert!((u[0] - (-1.25 - 0.76)).abs() < 1e-12, "{}", u[0]);
@@ -132,13 +143,15 @@ mod tests {
             &own.eta_ddot,
             &[d(leader, 2.0), d(nb, 1.0)],
             &offsets,
-        );
+        )
+        .unwrap();
         assert!((b[0] - (-1.25 - 0.75)).abs() < 1e-12);
         // With a playout the γ term uses the accelerations handed in, not the packets':
         // own 0.5, neighbour 0.3 → −0.1·(0.5 − 0.3) instead of −0.1·(0.2 − 0.1).
         let played = Delivery { acceleration: Vector5::new(0.3, 0.0, 0.0, 0.0, 0.0), ..d(nb, 1.0) };
         let own_acc = Vector5::new(0.5, 0.0, 0.0, 0.0, 0.0);
-        let p = consensus_command(ControllerKind::Pd, &gains, &own, &own_acc, &[d(leader, 2.0), played], &offsets);
+        let p =
+            consensus_command(ControllerKind::Pd, &gains, &own, &own_acc, &[d(leader, 2.0), played], &offsets).unwrap();
         assert!((p[0] - (-1.25 - 0.75 - 0.1 * 0.2)).abs() < 1e-12, "{}", p[0]);
     }
 
@@ -156,7 +169,22 @@ mod tests {
             &own.eta_ddot,
             &[Delivery { receiver: 1, weight: 1.0, packet: leader, acceleration: leader.eta_ddot }],
             &offsets,
-        );
+        )
+        .unwrap();
         assert!(u.norm() < 1e-12);
+    }
+
+    #[test]
+    fn a_sender_outside_the_formation_is_an_error_not_a_panic() {
+        // Issue 10: a forged delivery from "sender 7" indexed past the offsets.
+        let gains = Gains { alpha: 0.03, beta: 0.8, gamma: 0.08 };
+        let offsets = vec![Vector5::zeros(), Vector5::new(-10.0, 0.0, 0.0, 0.0, 0.0)];
+        let own = packet(1, [0.0; 5], [0.0; 5], [0.0; 5]);
+        let stranger = packet(7, [0.0; 5], [0.0; 5], [0.0; 5]);
+        let d = Delivery { receiver: 1, weight: 1.0, packet: stranger, acceleration: stranger.eta_ddot };
+        let r = consensus_command(ControllerKind::Pd, &gains, &own, &own.eta_ddot, &[d], &offsets);
+        assert_eq!(r, Err(UnknownVehicle { id: 7, vehicles: 2 }));
+        let lost = packet(9, [0.0; 5], [0.0; 5], [0.0; 5]);
+        assert!(consensus_command(ControllerKind::Pd, &gains, &lost, &lost.eta_ddot, &[], &offsets).is_err());
     }
 }

@@ -21,6 +21,7 @@ pub mod rng;
 pub mod scenario;
 pub mod sim;
 pub mod topology;
+pub mod validation;
 
 /// Five-vector of the 5-DOF model: (x, y, z, θ, ψ) or (u, v, w, q, r) or forces.
 pub type Vector5 = nalgebra::SVector<f64, 5>;

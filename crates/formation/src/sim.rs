@@ -53,12 +53,33 @@ pub struct Agent {
     state: State,
     kind: ControllerKind,
     scenario: std::sync::Arc<Scenario>,
+    /// The step this agent takes next: steps go 0, 1, 2, … exactly once each.
+    next: u64,
 }
 
 #[derive(Debug, thiserror::Error, PartialEq)]
 pub enum AgentError {
     #[error("vehicle {id} is not in the scenario: it has vehicles 0 (leader) to {max}")]
     UnknownVehicle { id: usize, max: usize },
+}
+
+/// Why [`Agent::step`] refused a step; the agent is then unchanged.
+#[derive(Clone, Copy, Debug, thiserror::Error, PartialEq)]
+pub enum StepError {
+    #[error("step {got} asked of a vehicle whose next step is {expected}")]
+    OutOfOrder { expected: u64, got: u64 },
+    #[error("a delivery for vehicle {receiver} handed to vehicle {id}")]
+    WrongReceiver { id: usize, receiver: usize },
+    #[error("a delivery from {0}")]
+    UnknownSender(#[from] crate::control::UnknownVehicle),
+    #[error("a delivery from vehicle {sender} to itself")]
+    FromItself { sender: usize },
+    #[error("a delivery of sender {sender}'s step {step} at step {n}, which delivers step {expected:?}")]
+    WrongStep { sender: usize, step: u64, n: u64, expected: Option<u64> },
+    #[error("two deliveries from sender {sender} in one step")]
+    RepeatedSender { sender: usize },
+    #[error("cannot resume from a state where the kinematics is singular (pitch ±90°)")]
+    SingularResume,
 }
 
 /// Initial states of all vehicles: the leader on its path, followers drawn from the
@@ -95,7 +116,7 @@ impl Agent {
         } else {
             Role::Follower { own: PacketHistory::new(scenario.channel.history_len()) }
         };
-        Ok(Self { id, role, vehicle: Vehicle::new(scenario.vehicle.clone()), state, kind, scenario })
+        Ok(Self { id, role, vehicle: Vehicle::new(scenario.vehicle.clone()), state, kind, scenario, next: 0 })
     }
 
     pub fn state(&self) -> &State {
@@ -111,9 +132,63 @@ impl Agent {
         &self.vehicle
     }
 
-    /// One control step (see the module doc). Deliveries of another step than m(n) or
-    /// to another receiver are ignored.
-    pub fn step(&mut self, n: u64, deliveries: &[Delivery]) -> (Packet, StepRecord) {
+    /// The step this agent takes next.
+    pub fn next_step(&self) -> u64 {
+        self.next
+    }
+
+    /// Puts the agent back into a run at step `n` with the state of `packet` (its own
+    /// last packet the channel accepted): η as sent, ν = J(η)⁻¹ η̇. A follower's own
+    /// history restarts, so until its own packet of m(n') exists its command is zero, as
+    /// at the start of a run. Refused (agent unchanged) for another vehicle's packet or a
+    /// pitch where J is singular.
+    pub fn resume(&mut self, n: u64, packet: &Packet) -> Result<(), StepError> {
+        if packet.sender != self.id {
+            return Err(StepError::WrongReceiver { id: self.id, receiver: packet.sender });
+        }
+        let nu = kinematics(&packet.eta).lu().solve(&packet.eta_dot).ok_or(StepError::SingularResume)?;
+        self.state = State { eta: packet.eta, nu };
+        if let Role::Follower { own } = &mut self.role {
+            *own = PacketHistory::new(self.scenario.channel.history_len());
+        }
+        self.next = n;
+        Ok(())
+    }
+
+    /// Checks that `deliveries` can be the input of step n: the next step, each for
+    /// this vehicle, from another vehicle of the formation, of the delivered step m(n),
+    /// one per sender. (Whether they are the *right* deliveries — the topology's links,
+    /// plausible values — is [`crate::validation::check_deliveries`].)
+    pub fn check_step(&self, n: u64, deliveries: &[Delivery]) -> Result<(), StepError> {
+        if n != self.next {
+            return Err(StepError::OutOfOrder { expected: self.next, got: n });
+        }
+        let vehicles = self.scenario.vehicles();
+        let expected = self.scenario.channel.delivered_step(n);
+        for (k, d) in deliveries.iter().enumerate() {
+            let sender = d.packet.sender;
+            if d.receiver != self.id {
+                return Err(StepError::WrongReceiver { id: self.id, receiver: d.receiver });
+            }
+            if sender >= vehicles {
+                return Err(crate::control::UnknownVehicle { id: sender, vehicles }.into());
+            }
+            if sender == self.id {
+                return Err(StepError::FromItself { sender });
+            }
+            if Some(d.packet.step) != expected {
+                return Err(StepError::WrongStep { sender, step: d.packet.step, n, expected });
+            }
+            if deliveries[..k].iter().any(|e| e.packet.sender == sender) {
+                return Err(StepError::RepeatedSender { sender });
+            }
+        }
+        Ok(())
+    }
+
+    /// One control step (see the module doc), refused unchanged by [`Agent::check_step`].
+    pub fn step(&mut self, n: u64, deliveries: &[Delivery]) -> Result<(Packet, StepRecord), StepError> {
+        self.check_step(n, deliveries)?;
         let s = &*self.scenario;
         let period = s.run.control_period;
         let t = n as f64 * period;
@@ -125,15 +200,10 @@ impl Agent {
                 let delayed = s.channel.delivered_step(n);
                 match delayed.and_then(|m| own.at(m)) {
                     Some(own_packet) => {
-                        let used: Vec<Delivery> = deliveries
-                            .iter()
-                            .filter(|d| d.receiver == self.id && Some(d.packet.step) == delayed)
-                            .copied()
-                            .collect();
-                        heard = used.len() as u8;
+                        heard = deliveries.len().min(u8::MAX as usize) as u8;
                         // The own η̈ on the same schedule as the neighbours' (channel docs).
                         let own_acceleration = s.channel.acceleration(n, own_packet, own);
-                        consensus_command(self.kind, &s.gains, own_packet, &own_acceleration, &used, &s.offsets)
+                        consensus_command(self.kind, &s.gains, own_packet, &own_acceleration, deliveries, &s.offsets)?
                     }
                     None => Vector5::zeros(),
                 }
@@ -163,7 +233,8 @@ impl Agent {
         for _ in 0..s.run.substeps() {
             self.state = rk4_step(|x| self.vehicle.derivative(x, &a), &self.state, h);
         }
-        (packet, record)
+        self.next = n + 1;
+        Ok((packet, record))
     }
 }
 
@@ -213,7 +284,7 @@ pub fn run(scenario: &Scenario, kind: ControllerKind, mut progress: impl FnMut(u
         let mut packets = Vec::with_capacity(agents.len());
         for agent in agents.iter_mut() {
             let deliveries = channel.deliveries_to(n, agent.id, topology);
-            let (packet, record) = agent.step(n, &deliveries);
+            let (packet, record) = agent.step(n, &deliveries).expect("the channel's own deliveries fit the step");
             packets.push(packet);
             step_records.push(record);
         }
