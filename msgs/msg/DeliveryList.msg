@@ -9,6 +9,11 @@ uint8 STATUS_GO = 0
 uint8 STATUS_END = 1
 # ABORT: the run cannot go on (reason says which node is missing). Exit non-zero.
 uint8 STATUS_ABORT = 2
+# REJOIN (paced runs only): a vehicle the channel had marked absent is taken back at
+# step n. A vehicle whose next step is n takes it as a GO; any other (a restarted
+# process) first resumes from `resume` (its last packet the channel accepted), then
+# steps n with these deliveries.
+uint8 STATUS_REJOIN = 3
 
 # stamp = t_n (simulation time); frame_id = "world_ned".
 std_msgs/Header header
@@ -25,3 +30,9 @@ float64 delay
 Delivery[] deliveries
 # Human-readable reason for END / ABORT (empty for GO).
 string reason
+# Vehicles whose links are down at this step because the channel holds no packet of
+# theirs for it: marked absent (silent past the dropout time of a paced run), or back
+# too recently. `deliveries` holds nothing from them. Always empty in lockstep runs.
+uint32[] absent
+# With REJOIN: the receiver's last packet the channel accepted (at most one); else empty.
+AcousticPacket[] resume

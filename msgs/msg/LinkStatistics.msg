@@ -18,5 +18,13 @@ uint64 rejected_step_backwards
 uint64 rejected_duplicate
 # Step later than the one the lockstep asked for.
 uint64 rejected_step_ahead
+# A state beyond the physical bounds (formation::validation::PhysicalBounds).
+uint64 rejected_out_of_bounds
+# A state that jumps from the sender's previous packet (beyond the Taylor bound).
+uint64 rejected_discontinuous
+# A packet of step 0 that is not the sender's initial state.
+uint64 rejected_not_initial_state
 # "Go" messages sent again because a vehicle's packet was late.
 uint64 resends
+# Vehicles taken back into a paced run after a dropout or a restart.
+uint64 rejoins

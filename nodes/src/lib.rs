@@ -7,8 +7,10 @@
 //! `formation::sim::run`, so a distributed run gives the same numbers bit for bit.
 //!
 //! Code map: [`msg`] (Rust mirrors of the messages) → [`convert`] (maths types ↔
-//! messages, the only place they meet) → [`lockstep`] (the step protocol as plain state
-//! machines) → [`ros`] (context, QoS, topics, waiting); `src/bin/*` wire these together.
+//! messages, the only place they meet) → [`lockstep`] (the step protocol's decisions)
+//! → [`vehicle_node`], [`channel_node`] (the two sides of the protocol over a
+//! [`link`] and an injected time, tested without DDS) → [`ros`] (context, QoS,
+//! topics, waiting, the DDS links); `src/bin/*` wire these together.
 //!
 //! Invariants: this crate holds no maths; time in messages is simulation time t_n =
 //! n T; nothing depends on scheduling (see [`lockstep`]); a missing peer ends every
@@ -16,11 +18,14 @@
 #![allow(confusable_idents, mixed_script_confusables)]
 
 pub mod bag;
+pub mod channel_node;
 pub mod convert;
+pub mod link;
 pub mod lockstep;
 pub mod msg;
 pub mod names;
 pub mod ros;
+pub mod vehicle_node;
 
 /// Exit codes shared by the nodes (documented in docs/distributed.md).
 pub mod exit {
@@ -39,6 +44,18 @@ pub mod exit {
 /// Loads the scenario or says which file and key is wrong.
 pub fn load_scenario(path: &std::path::Path) -> anyhow::Result<formation::scenario::Scenario> {
     formation::files::load_scenario(path).map_err(|e| anyhow::anyhow!("{e}"))
+}
+
+/// The longest wait any time flag accepts: a week. Longer is surely a typo, and
+/// `Duration::from_secs_f64` panics past ~5.8e11 years.
+pub const MAX_SECONDS: f64 = 7.0 * 24.0 * 3600.0;
+
+/// A time flag in seconds, checked: finite, > 0 and at most [`MAX_SECONDS`].
+pub fn seconds(flag: &str, value: f64) -> Result<std::time::Duration, String> {
+    if !(value > 0.0 && value <= MAX_SECONDS) {
+        return Err(format!("{flag} {value} is not a time: give seconds > 0 and at most {MAX_SECONDS} (a week)"));
+    }
+    Ok(std::time::Duration::from_secs_f64(value))
 }
 
 /// Percentile (0..=100) of a sample, nearest rank; 0 for an empty one.

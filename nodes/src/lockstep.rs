@@ -12,6 +12,8 @@
 //! so resending them on a timeout cannot change the run.
 
 use crate::msg::{AcousticPacket, DeliveryList};
+use formation::channel::Packet;
+use formation::validation::{PacketGate, Refusal};
 
 /// Why the hub refused a packet. A refused packet is counted and never used.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
@@ -26,11 +28,44 @@ pub enum Reject {
     Duplicate,
     /// Later than the step the hub asked for (the sender cannot have had a "go").
     StepAhead,
+    /// Finite but beyond the physical bounds (`formation::validation::PhysicalBounds`).
+    OutOfBounds,
+    /// Does not continue the sender's previous packet (a jump no vehicle can make).
+    Discontinuous,
+    /// A packet of step 0 that is not the sender's initial state.
+    NotInitialState,
+    /// A valid packet 0 from a vehicle already past step 0: its process restarted.
+    /// Not a fault of the packet; the channel decides (take it back or abort).
+    Restarted,
+    /// An absent vehicle's answer to the previous step's rejoin offer, one step late:
+    /// not used, but the vehicle is awaited again from the current step on.
+    LateRejoin,
 }
 
 impl Reject {
-    pub const ALL: [Reject; 5] =
-        [Reject::NotFinite, Reject::UnknownSender, Reject::StepBackwards, Reject::Duplicate, Reject::StepAhead];
+    pub const ALL: [Reject; 10] = [
+        Reject::NotFinite,
+        Reject::UnknownSender,
+        Reject::StepBackwards,
+        Reject::Duplicate,
+        Reject::StepAhead,
+        Reject::OutOfBounds,
+        Reject::Discontinuous,
+        Reject::NotInitialState,
+        Reject::Restarted,
+        Reject::LateRejoin,
+    ];
+
+    fn from_refusal(r: Refusal) -> Self {
+        match r {
+            Refusal::UnknownVehicle => Reject::UnknownSender,
+            Refusal::NotFinite => Reject::NotFinite,
+            Refusal::OutOfBounds => Reject::OutOfBounds,
+            Refusal::NotInitialState => Reject::NotInitialState,
+            // A packet gate never judges delivery lists; a jump is what is left.
+            Refusal::Discontinuous | Refusal::WrongDeliveries => Reject::Discontinuous,
+        }
+    }
 
     pub fn describe(self) -> &'static str {
         match self {
@@ -39,6 +74,11 @@ impl Reject {
             Reject::StepBackwards => "packet whose step goes backwards",
             Reject::Duplicate => "duplicate packet (same step twice; expected after a resend)",
             Reject::StepAhead => "packet for a step the channel has not asked for yet",
+            Reject::OutOfBounds => "packet with a state beyond the physical bounds",
+            Reject::Discontinuous => "packet whose state jumps from the sender's previous one",
+            Reject::NotInitialState => "packet of step 0 that is not the sender's initial state",
+            Reject::Restarted => "packet 0 from a vehicle already past step 0 (its process restarted)",
+            Reject::LateRejoin => "rejoining vehicle's packet one step late (it is awaited again)",
         }
     }
 
@@ -50,7 +90,7 @@ impl Reject {
 /// Counts of rejected packets by kind.
 #[derive(Clone, Debug, Default, PartialEq, Eq)]
 pub struct Rejected {
-    counts: [u64; 5],
+    counts: [u64; Reject::ALL.len()],
 }
 
 impl Rejected {
@@ -68,19 +108,64 @@ impl Rejected {
     }
 }
 
+/// A vehicle's counts of refused delivery lists, by cause (`formation::validation`).
+#[derive(Clone, Debug, Default, PartialEq, Eq)]
+pub struct Refused {
+    counts: [u64; Refusal::ALL.len()],
+}
+
+impl Refused {
+    /// Counts one; returns true the first time this cause occurs (log it then).
+    pub fn count(&mut self, r: Refusal) -> bool {
+        let c = &mut self.counts[r.index()];
+        *c += 1;
+        *c == 1
+    }
+    pub fn get(&self, r: Refusal) -> u64 {
+        self.counts[r.index()]
+    }
+    pub fn total(&self) -> u64 {
+        self.counts.iter().sum()
+    }
+    /// "n (cause a, …)" for the node's final report.
+    pub fn summary(&self) -> String {
+        let parts: Vec<String> = Refusal::ALL
+            .iter()
+            .filter(|&&r| self.get(r) > 0)
+            .map(|&r| format!("{}: {}", r.describe(), self.get(r)))
+            .collect();
+        if parts.is_empty() {
+            "0".into()
+        } else {
+            format!("{} ({})", self.total(), parts.join("; "))
+        }
+    }
+}
+
 /// The channel's lockstep bookkeeping: it has sent the "go" for `step` and waits for
-/// every vehicle's packet of that step.
+/// every vehicle's packet of that step. What it accepts passes the packet gate too
+/// (bounds, initial state, continuity: `formation::validation`).
 #[derive(Clone, Debug)]
 pub struct Hub {
     step: u64,
     got: Vec<bool>,
+    /// False for a vehicle marked absent (paced runs): not waited for.
+    present: Vec<bool>,
     last: Vec<Option<u64>>,
+    gate: PacketGate,
     pub rejected: Rejected,
 }
 
 impl Hub {
-    pub fn new(vehicles: usize) -> Self {
-        Self { step: 0, got: vec![false; vehicles], last: vec![None; vehicles], rejected: Rejected::default() }
+    pub fn new(vehicles: usize, gate: PacketGate) -> Self {
+        Self {
+            step: 0,
+            got: vec![false; vehicles],
+            present: vec![true; vehicles],
+            last: vec![None; vehicles],
+            gate,
+            rejected: Rejected::default(),
+        }
     }
 
     /// The step whose packets the hub waits for.
@@ -88,15 +173,26 @@ impl Hub {
         self.step
     }
 
-    /// Checks a packet that came on vehicle `topic_vehicle`'s tx topic. Ok(()) means
-    /// accepted: it is the sender's packet of the current step, seen for the first time.
-    pub fn offer(&mut self, topic_vehicle: usize, m: &AcousticPacket) -> Result<(), Reject> {
+    /// Checks a packet that came on vehicle `topic_vehicle`'s tx topic. Ok(packet) means
+    /// accepted: it is the sender's packet of the current step, seen for the first time,
+    /// and a state the sender can have.
+    pub fn offer(&mut self, topic_vehicle: usize, m: &AcousticPacket) -> Result<Packet, Reject> {
         let verdict = self.check(topic_vehicle, m);
         match verdict {
-            Ok(()) => {
-                let s = m.sender as usize;
+            Ok(p) => {
+                let s = p.sender;
                 self.got[s] = true;
+                self.present[s] = true;
+                self.last[s] = Some(p.step);
+                self.gate.accept(&p);
+            }
+            Err(Reject::LateRejoin) => {
+                // Awaited from the current step on; its next packet is the one after.
+                let s = m.sender as usize;
+                self.present[s] = true;
+                self.got[s] = false;
                 self.last[s] = Some(m.step);
+                self.rejected.count(Reject::LateRejoin);
             }
             Err(r) => {
                 self.rejected.count(r);
@@ -105,13 +201,18 @@ impl Hub {
         verdict
     }
 
-    fn check(&self, topic_vehicle: usize, m: &AcousticPacket) -> Result<(), Reject> {
+    fn check(&self, topic_vehicle: usize, m: &AcousticPacket) -> Result<Packet, Reject> {
         let s = m.sender as usize;
         if s >= self.got.len() || s != topic_vehicle {
             return Err(Reject::UnknownSender);
         }
         if !crate::convert::packet_is_finite(m) {
             return Err(Reject::NotFinite);
+        }
+        if m.step == 0 && self.last[s].is_some_and(|l| l >= 1) {
+            let p = crate::convert::packet_from_msg(m);
+            self.gate.admit(&p).map_err(Reject::from_refusal)?;
+            return Err(Reject::Restarted);
         }
         if let Some(last) = self.last[s] {
             if m.step < last {
@@ -124,18 +225,47 @@ impl Hub {
         if m.step > self.step {
             return Err(Reject::StepAhead);
         }
-        // m.step < self.step cannot reach here: every vehicle's last is step − 1 then.
-        Ok(())
+        let p = crate::convert::packet_from_msg(m);
+        if m.step < self.step {
+            // Only from a vehicle that was absent and answers a rejoin too late.
+            if !self.present[s] && m.step + 1 == self.step {
+                self.gate.admit(&p).map_err(Reject::from_refusal)?;
+                return Err(Reject::LateRejoin);
+            }
+            return Err(Reject::StepBackwards);
+        }
+        self.gate.admit(&p).map_err(Reject::from_refusal)?;
+        Ok(p)
     }
 
-    /// True when every vehicle's packet of the current step has arrived.
+    /// True when every present vehicle's packet of the current step has arrived.
     pub fn complete(&self) -> bool {
-        self.got.iter().all(|&g| g)
+        self.got.iter().zip(&self.present).all(|(&g, &p)| g || !p)
     }
 
-    /// Vehicles whose packet of the current step is still missing.
+    /// Present vehicles whose packet of the current step is still missing.
     pub fn missing(&self) -> Vec<usize> {
-        self.got.iter().enumerate().filter(|(_, &g)| !g).map(|(v, _)| v).collect()
+        (0..self.got.len()).filter(|&v| self.present[v] && !self.got[v]).collect()
+    }
+
+    pub fn is_present(&self, v: usize) -> bool {
+        self.present.get(v).copied().unwrap_or(false)
+    }
+
+    /// Vehicles marked absent, in id order.
+    pub fn absent(&self) -> Vec<usize> {
+        (0..self.present.len()).filter(|&v| !self.present[v]).collect()
+    }
+
+    /// Stops waiting for vehicle `v` (it went silent in a paced run). Its next accepted
+    /// packet, of the step in flight, brings it back; the continuity reference is
+    /// dropped, since it comes back from another time.
+    pub fn leave(&mut self, v: usize) {
+        if v < self.present.len() {
+            self.present[v] = false;
+            self.got[v] = false;
+            self.gate.forget(v);
+        }
     }
 
     /// Moves to the next step (call once [`Hub::complete`]).
@@ -151,8 +281,13 @@ impl Hub {
 pub enum Go {
     /// Take step n with these deliveries.
     Step(u64),
+    /// Taken back into a paced run at step n: resume there (from the list's `resume`
+    /// state unless the vehicle is at step n already), then take it.
+    Rejoin(u64),
     /// The channel asks again for the packet of the step just taken: send it again.
     Resend(u64),
+    /// A vehicle at step 0 hears a go for a later step: it joined a run in progress.
+    Late(u64),
     /// The run is over and complete.
     End,
     /// The channel gave up; the reason names the node that is missing.
@@ -173,8 +308,10 @@ pub fn decide(id: usize, next: u64, steps: u64, m: &DeliveryList) -> Go {
             "the channel ended the run after {} steps but this vehicle has taken {next} of {steps}: are all nodes on the same scenario?",
             m.step
         )),
+        DeliveryList::STATUS_GO | DeliveryList::STATUS_REJOIN if m.step + 1 == next => Go::Resend(m.step),
         DeliveryList::STATUS_GO if m.step == next && next < steps => Go::Step(next),
-        DeliveryList::STATUS_GO if m.step + 1 == next => Go::Resend(m.step),
+        DeliveryList::STATUS_GO if next == 0 && m.step > 0 && m.step < steps => Go::Late(m.step),
+        DeliveryList::STATUS_REJOIN if m.step < steps => Go::Rejoin(m.step),
         _ => Go::Ignore,
     }
 }
@@ -195,14 +332,18 @@ mod tests {
         }
     }
 
+    fn hub(vehicles: usize) -> Hub {
+        Hub::new(vehicles, PacketGate::new(Default::default(), 0.05, vehicles))
+    }
+
     #[test]
     fn hub_waits_for_every_vehicle_then_advances() {
-        let mut hub = Hub::new(3);
-        assert_eq!(hub.offer(0, &packet(0, 0)), Ok(()));
-        assert_eq!(hub.offer(2, &packet(2, 0)), Ok(()));
+        let mut hub = hub(3);
+        assert!(hub.offer(0, &packet(0, 0)).is_ok());
+        assert!(hub.offer(2, &packet(2, 0)).is_ok());
         assert!(!hub.complete());
         assert_eq!(hub.missing(), vec![1]);
-        assert_eq!(hub.offer(1, &packet(1, 0)), Ok(()));
+        assert!(hub.offer(1, &packet(1, 0)).is_ok());
         assert!(hub.complete());
         hub.advance();
         assert_eq!(hub.step(), 1);
@@ -211,7 +352,7 @@ mod tests {
 
     #[test]
     fn hub_rejects_each_kind_and_counts_it() {
-        let mut hub = Hub::new(3);
+        let mut hub = hub(3);
         for v in 0..3 {
             hub.offer(v, &packet(v as u32, 0)).unwrap();
         }
@@ -228,17 +369,50 @@ mod tests {
         assert_eq!(hub.offer(1, &inf), Err(Reject::NotFinite));
         assert_eq!(hub.offer(1, &packet(7, 2)), Err(Reject::UnknownSender));
         assert_eq!(hub.offer(1, &packet(2, 2)), Err(Reject::UnknownSender), "sender must match its topic");
-        assert_eq!(hub.offer(1, &packet(1, 0)), Err(Reject::StepBackwards));
+        assert_eq!(hub.offer(1, &packet(1, 0)), Err(Reject::Restarted), "a valid packet 0 past step 0");
         assert_eq!(hub.offer(1, &packet(1, 1)), Err(Reject::Duplicate));
         assert_eq!(hub.offer(1, &packet(1, 3)), Err(Reject::StepAhead));
         assert_eq!(hub.missing(), vec![0, 1, 2], "nothing rejected was taken");
-        assert_eq!(hub.offer(1, &packet(1, 2)), Ok(()));
+        // Issue 10: a forged packet of the right sender and step, η + 5 m or 1e300, was
+        // taken and the genuine one then dropped as a duplicate.
+        let mut jump = packet(1, 2);
+        jump.eta[0] += 5.0;
+        assert_eq!(hub.offer(1, &jump), Err(Reject::Discontinuous));
+        let mut huge = packet(1, 2);
+        huge.eta = [1e300; 5];
+        assert_eq!(hub.offer(1, &huge), Err(Reject::OutOfBounds));
+        assert!(hub.offer(1, &packet(1, 2)).is_ok(), "the genuine packet is still taken");
         assert_eq!(hub.offer(1, &packet(1, 2)), Err(Reject::Duplicate));
         assert_eq!(hub.rejected.get(Reject::NotFinite), 2);
         assert_eq!(hub.rejected.get(Reject::Duplicate), 2);
-        assert_eq!(hub.rejected.total(), 8);
+        assert_eq!(hub.rejected.get(Reject::Discontinuous), 1);
+        assert_eq!(hub.rejected.get(Reject::OutOfBounds), 1);
+        assert_eq!(hub.rejected.total(), 10);
         let mut r = Rejected::default();
         assert!(r.count(Reject::Duplicate) && !r.count(Reject::Duplicate), "first occurrence is flagged once");
+    }
+
+    #[test]
+    fn hub_rejects_old_steps_and_takes_back_a_late_rejoin() {
+        let mut hub = hub(2);
+        for n in 0..3 {
+            for v in 0..2 {
+                hub.offer(v, &packet(v as u32, n)).unwrap();
+            }
+            hub.advance();
+        }
+        assert_eq!(hub.offer(1, &packet(1, 1)), Err(Reject::StepBackwards));
+        // Vehicle 1 drops out at step 3; its answer to the rejoin offer of step 3 comes
+        // when the hub is at 4: not used, but vehicle 1 is awaited again from step 4.
+        hub.leave(1);
+        assert_eq!(hub.absent(), vec![1]);
+        hub.offer(0, &packet(0, 3)).unwrap();
+        assert!(hub.complete(), "the absent vehicle is not waited for");
+        hub.advance();
+        assert_eq!(hub.offer(1, &packet(1, 3)), Err(Reject::LateRejoin));
+        assert_eq!(hub.absent(), Vec::<usize>::new());
+        assert_eq!(hub.missing(), vec![0, 1]);
+        assert!(hub.offer(1, &packet(1, 4)).is_ok());
     }
 
     fn go(receiver: u32, status: u8, step: u64) -> DeliveryList {
@@ -251,6 +425,8 @@ mod tests {
             delay: 0.0,
             deliveries: vec![],
             reason: "vehicle 3 missing".into(),
+            absent: vec![],
+            resume: vec![],
         }
     }
 
@@ -265,5 +441,11 @@ mod tests {
         assert!(matches!(decide(2, 4, 10, &go(2, DeliveryList::STATUS_END, 10)), Go::Abort(_)));
         assert_eq!(decide(2, 4, 10, &go(2, DeliveryList::STATUS_ABORT, 4)), Go::Abort("vehicle 3 missing".into()));
         assert_eq!(decide(2, 10, 10, &go(2, g, 10)), Go::Ignore, "no step past the end");
+        assert_eq!(decide(2, 0, 10, &go(2, g, 6)), Go::Late(6), "a restarted vehicle hears a run in progress");
+        let r = DeliveryList::STATUS_REJOIN;
+        assert_eq!(decide(2, 0, 10, &go(2, r, 6)), Go::Rejoin(6));
+        assert_eq!(decide(2, 6, 10, &go(2, r, 6)), Go::Rejoin(6), "at step n already: taken as a go");
+        assert_eq!(decide(2, 7, 10, &go(2, r, 6)), Go::Resend(6));
+        assert_eq!(decide(2, 0, 10, &go(2, r, 10)), Go::Ignore);
     }
 }

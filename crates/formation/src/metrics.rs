@@ -7,6 +7,7 @@
 
 use crate::scenario::Scenario;
 use crate::sim::StepRecord;
+use crate::Vector5;
 use serde::Serialize;
 
 #[derive(Clone, Debug, Default, PartialEq, Serialize)]
@@ -93,8 +94,7 @@ impl MetricsAccumulator {
         let mut errors = Vec::with_capacity(self.per.len());
         for (k, m) in self.per.iter_mut().enumerate() {
             let r = &records[k + 1];
-            let slot = leader.eta + self.offsets[k + 1];
-            let e = (r.eta.fixed_rows::<3>(0) - slot.fixed_rows::<3>(0)).norm();
+            let e = formation_error(&leader.eta, &r.eta, &self.offsets[k + 1]);
             errors.push(e);
             m.final_error = e;
             m.max_error = m.max_error.max(e);
@@ -152,6 +152,13 @@ fn fmt_time(t: Option<f64>) -> String {
 /// The run summary as Markdown: one row per controller and follower (times, errors,
 /// peaks, saturation), then the formation's convergence per controller. `runs` holds
 /// (controller name, its metrics, wall time if measured).
+/// Formation error ‖p_i − p_0 − d_i‖ (m) of a follower at pose `eta` with offset `offset`
+/// from the leader at `leader`: position only.
+pub fn formation_error(leader: &Vector5, eta: &Vector5, offset: &Vector5) -> f64 {
+    let slot = leader + offset;
+    (eta.fixed_rows::<3>(0) - slot.fixed_rows::<3>(0)).norm()
+}
+
 pub fn summary_markdown(s: &Scenario, runs: &[(&str, &Metrics, Option<f64>)]) -> String {
     let mut out = format!(
         "# {} — {} s, {} followers, α = {}, β = {}, γ = {}\n\nGathered / converged after: the first time after which the formation \

@@ -132,6 +132,10 @@ impl Agent {
         &self.vehicle
     }
 
+    pub fn scenario(&self) -> &std::sync::Arc<Scenario> {
+        &self.scenario
+    }
+
     /// The step this agent takes next.
     pub fn next_step(&self) -> u64 {
         self.next

@@ -9,17 +9,18 @@
 
 use anyhow::{Context as _, Result};
 use clap::Parser;
-use formation::channel::{AcousticChannel, Packet};
-use formation::topology::{ActiveTopology, SwitchingSchedule};
-use formation_nodes::lockstep::{Hub, Reject};
-use formation_nodes::msg::{self, DeliveryList};
+use formation_nodes::channel_node::{ChannelNode, ChannelOutcome, ChannelTimes};
+use formation_nodes::link::{Poll, WallClock};
+use formation_nodes::lockstep::Reject;
+use formation_nodes::ros::links::DdsChannelLink;
 use formation_nodes::ros::{self, log, RosNode, Waiter};
-use formation_nodes::{convert, exit, names, percentile};
+use formation_nodes::{exit, names, percentile};
 use ros2_client::ParameterValue;
 use std::io::Write;
 use std::path::PathBuf;
 use std::process::ExitCode;
-use std::time::{Duration, Instant};
+use std::sync::Arc;
+use std::time::Duration;
 
 /// The acoustic channel node of a distributed formation run.
 #[derive(Parser, Debug)]
@@ -51,6 +52,11 @@ struct Args {
     /// Publish link statistics every this many steps.
     #[arg(long, default_value_t = 1000)]
     stats_every: u64,
+    /// Paced runs only: seconds after which a vehicle whose packet has not come is
+    /// marked absent (its links down) while the others go on; it may rejoin (default 1
+    /// with --rate). Lockstep runs never drop a vehicle.
+    #[arg(long)]
+    dropout: Option<f64>,
 }
 
 fn main() -> ExitCode {
@@ -64,19 +70,6 @@ fn main() -> ExitCode {
     }
 }
 
-struct LinkCounter {
-    links: Vec<msg::LinkCount>,
-}
-
-impl LinkCounter {
-    fn count(&mut self, sender: usize, receiver: usize) {
-        if let Some(l) = self.links.iter_mut().find(|l| l.sender as usize == sender && l.receiver as usize == receiver)
-        {
-            l.delivered += 1;
-        }
-    }
-}
-
 fn run(args: Args) -> Result<u8> {
     let me = format!("/{}", names::CHANNEL_NODE);
     let scenario = match formation_nodes::load_scenario(&args.scenario) {
@@ -86,20 +79,20 @@ fn run(args: Args) -> Result<u8> {
             return Ok(exit::BAD_INPUT);
         }
     };
-    if !(args.timeout > 0.0)
-        || !(args.startup_timeout > 0.0)
-        || args.rate.is_some_and(|r| !(r > 0.0))
-        || !(args.resend_ms > 0.0)
-    {
-        log(&me, "--timeout, --startup-timeout, --rate and --resend-ms must be > 0");
+    let times = match channel_times(&args) {
+        Ok(t) => t,
+        Err(e) => {
+            log(&me, &format!("error: {e}"));
+            return Ok(exit::BAD_INPUT);
+        }
+    };
+    if args.stats_every == 0 {
+        log(&me, "error: --stats-every must be ≥ 1");
         return Ok(exit::BAD_INPUT);
     }
     let domain = ros::domain_id(args.domain)?;
     let vehicles = scenario.vehicles();
-    let period = scenario.run.control_period;
     let steps = scenario.run.steps();
-    let schedule = SwitchingSchedule::sample(&scenario.rates, scenario.switching_ends, scenario.run.seed);
-    let mut channel = AcousticChannel::new(scenario.channel, vehicles);
 
     let mut node = RosNode::new(
         domain,
@@ -114,325 +107,131 @@ fn run(args: Args) -> Result<u8> {
         ],
     )?;
     let mut waiter = Waiter::new()?;
-    let mut tx = Vec::new();
-    for v in 0..vehicles {
-        let mut s = node.subscription::<msg::AcousticPacket>(&names::tx(v), ros::lockstep_qos())?;
-        waiter.register(&mut s, v)?;
-        tx.push(s);
-    }
-    let rx: Vec<_> = (0..vehicles)
-        .map(|v| node.publisher::<DeliveryList>(&names::rx(v), ros::lockstep_qos()))
-        .collect::<Result<_>>()?;
-    let topology_pub = node.publisher::<msg::TopologyState>(names::TOPOLOGY, ros::latched_qos())?;
-    let stats_pub = node.publisher::<msg::LinkStatistics>(names::LINK_STATISTICS, ros::telemetry_qos())?;
-    let clock_pub = node.publisher::<msg::Clock>(names::CLOCK, ros::clock_qos())?;
+    let mut link = DdsChannelLink::new(&mut node, vehicles, &mut waiter)?;
     log(
         &me,
         &format!(
-            "domain {domain}, scenario {:?}: {vehicles} vehicles, {steps} steps; waiting for every vehicle's packet 0",
-            scenario.name
+            "domain {domain}, scenario {:?}: {vehicles} vehicles, {steps} steps; waiting for every vehicle's packet 0{}",
+            scenario.name,
+            match times.dropout {
+                Some(d) => format!(" (paced: a vehicle silent for {:.1} s drops out and may rejoin)", d.as_secs_f64()),
+                None => String::new(),
+            }
         ),
     );
 
-    let mut links = LinkCounter {
-        links: scenario
-            .topology
-            .union
-            .links
-            .iter()
-            .map(|l| msg::LinkCount { sender: l.from as u32, receiver: l.to as u32, delivered: 0 })
-            .collect(),
+    let scenario = Arc::new(scenario);
+    let clock = WallClock::new();
+    let logger = me.clone();
+    let mut channel =
+        ChannelNode::new(scenario.clone(), times, args.stats_every, clock.now(), Box::new(move |m| log(&logger, m)));
+    channel.start(&mut link, clock.now());
+    let outcome = loop {
+        let taken = link.taken;
+        let poll = channel.poll(&mut link, clock.now());
+        if link.taken != taken {
+            waiter.progress();
+        }
+        match poll {
+            Poll::Ready(o) => break o,
+            Poll::Pending { until } => {
+                let due = clock.instant(until);
+                // Pacing holds are slept through; message waits block on the topics.
+                waiter.idle(due);
+            }
+        }
     };
-    let mut hub = Hub::new(vehicles);
-    let mut current: Vec<Option<Packet>> = vec![None; vehicles];
-    let mut resends = 0u64;
-    let mut errors_csv = Vec::new();
-    let record_every = scenario.run.record_every;
-
-    // The lists of the step in flight, kept for resends.
-    let mut lists: Vec<DeliveryList>;
-    let build = |n: u64, channel: &AcousticChannel, links: &mut LinkCounter| -> (ActiveTopology, Vec<DeliveryList>) {
-        let t = n as f64 * period;
-        let active = schedule.active_at(t);
-        let topology = scenario.topology.get(active);
-        let delay = scenario.channel.delay.at(t);
-        let lists = (0..vehicles)
-            .map(|v| {
-                let deliveries = channel.deliveries_to(n, v, topology);
-                for d in &deliveries {
-                    links.count(d.packet.sender, v);
-                }
-                DeliveryList {
-                    header: convert::header(t, convert::WORLD_FRAME),
-                    status: DeliveryList::STATUS_GO,
-                    receiver: v as u32,
-                    step: n,
-                    topology: active.number() as u32,
-                    delay,
-                    deliveries: deliveries.iter().map(|d| convert::delivery_to_msg(d, period)).collect(),
-                    reason: String::new(),
-                }
-            })
-            .collect();
-        (active, lists)
-    };
-    let stats = |hub: &Hub, links: &LinkCounter, resends: u64, done: u64| msg::LinkStatistics {
-        header: convert::header(done.saturating_sub(1) as f64 * period, convert::WORLD_FRAME),
-        steps: done,
-        links: links.links.clone(),
-        rejected_not_finite: hub.rejected.get(Reject::NotFinite),
-        rejected_unknown_sender: hub.rejected.get(Reject::UnknownSender),
-        rejected_step_backwards: hub.rejected.get(Reject::StepBackwards),
-        rejected_duplicate: hub.rejected.get(Reject::Duplicate),
-        rejected_step_ahead: hub.rejected.get(Reject::StepAhead),
-        resends,
-    };
-
-    let timeout = Duration::from_secs_f64(args.timeout);
-    let startup_timeout = Duration::from_secs_f64(args.startup_timeout);
-    let resend_after = Duration::from_secs_f64(args.resend_ms / 1000.0);
-    let startup_resend = Duration::from_millis(200);
-    let mut step_us: Vec<u32> = Vec::with_capacity(steps as usize);
-    let mut work_us: Vec<u32> = Vec::with_capacity(steps as usize);
-    let mut paced_from: Option<Instant> = None;
-    let mut run_start = Instant::now();
-
-    let (active, l) = build(0, &channel, &mut links);
-    lists = l;
-    publish_topology(&topology_pub, &scenario, active, 0, period);
-    let mut last_active = Some(active);
-    for (v, m) in lists.iter().enumerate() {
-        ros::publish(&rx[v], m.clone());
+    // END / ABORT again a few times over 0.15 s, so a vehicle whose copy got lost hears it.
+    for _ in 0..3 {
+        std::thread::sleep(Duration::from_millis(50));
+        channel.resend_final(&mut link);
     }
-    let mut sent_at = Instant::now();
-    let mut progress_at = Instant::now();
-
-    loop {
-        // Take everything that arrived.
-        let mut took = false;
-        for (v, sub) in tx.iter().enumerate() {
-            loop {
-                match sub.take() {
-                    Ok(Some((m, _))) => {
-                        took = true;
-                        match hub.offer(v, &m) {
-                            Ok(()) => {
-                                let p = convert::packet_from_msg(&m);
-                                let pushed = channel.push(p);
-                                debug_assert!(pushed, "the hub only accepts the next step");
-                                current[v] = Some(p);
-                                progress_at = Instant::now();
-                            }
-                            Err(r) if hub.rejected.get(r) == 1 => log(
-                                &me,
-                                &format!(
-                                    "rejected a {} on {} (sender {}, step {}); further ones are only counted",
-                                    r.describe(),
-                                    names::tx(v),
-                                    m.sender,
-                                    m.step
-                                ),
-                            ),
-                            Err(_) => {}
-                        }
-                    }
-                    Ok(None) => break,
-                    Err(e) => {
-                        log(&me, &format!("read error on {}: {e:?}", names::tx(v)));
-                        break;
-                    }
-                }
-            }
+    if let Some(dir) = &args.run_dir {
+        write_errors(dir, &scenario, &channel.errors)?;
+    }
+    match outcome {
+        ChannelOutcome::Complete => {
+            let wall = channel.started_at.map_or(0.0, |t| clock.now().saturating_sub(t).as_secs_f64());
+            report(&channel, steps, wall);
+            // Linger: a reliable reader that is behind (the recorder under load) still
+            // needs the last statistics repaired from this participant. A fixed sleep
+            // because ros2-client 0.12's Publisher does not expose RustDDS's
+            // `DataWriter::wait_for_acknowledgments` (its writer field is private).
+            std::thread::sleep(Duration::from_millis(1500));
+            Ok(0)
         }
-        if took {
-            waiter.progress();
-        }
-
-        if hub.complete() {
-            let n = hub.step();
-            let t0 = Instant::now();
-            if n == 0 {
-                log(&me, "every vehicle sent packet 0: lockstep started");
-                run_start = Instant::now();
-            } else {
-                step_us.push(t0.duration_since(sent_at).as_micros() as u32);
-            }
-            if n % record_every == 0 {
-                record_errors(&mut errors_csv, &scenario, n as f64 * period, &current);
-            }
-            hub.advance();
-            let next = n + 1;
-            if next == steps {
-                let wall = run_start.elapsed().as_secs_f64();
-                finish(&rx, vehicles, steps, DeliveryList::STATUS_END, "run complete", period);
-                ros::publish(&stats_pub, stats(&hub, &links, resends, steps));
-                step_us.sort_unstable();
-                work_us.sort_unstable();
-                let final_errors = formation_errors(&scenario, &current);
-                println!(
-                    "acoustic-channel: run complete: {steps} steps in {wall:.2} s wall, {:.2} s CPU ({:.0} µs/step; median {} µs, p99 {} µs, max {} µs; channel work median {} µs); resends {resends}; rejected {} (not finite {}, unknown sender {}, backwards {}, duplicate {}, ahead {})",
-                    formation_nodes::cpu_seconds(),
-                    wall * 1e6 / steps as f64,
-                    percentile(&step_us, 50.0),
-                    percentile(&step_us, 99.0),
-                    step_us.last().copied().unwrap_or(0),
-                    percentile(&work_us, 50.0),
-                    hub.rejected.total(),
-                    hub.rejected.get(Reject::NotFinite),
-                    hub.rejected.get(Reject::UnknownSender),
-                    hub.rejected.get(Reject::StepBackwards),
-                    hub.rejected.get(Reject::Duplicate),
-                    hub.rejected.get(Reject::StepAhead),
-                );
-                let per_link: Vec<String> =
-                    links.links.iter().map(|l| format!("{}→{}: {}", l.sender, l.receiver, l.delivered)).collect();
-                println!("acoustic-channel: deliveries per link: {}", per_link.join(", "));
-                let fe: Vec<String> =
-                    final_errors.iter().enumerate().map(|(i, e)| format!("auv{}: {e:.3} m", i + 1)).collect();
-                println!("acoustic-channel: final formation error: {}", fe.join(", "));
-                if let Some(dir) = &args.run_dir {
-                    write_errors(dir, &scenario, &errors_csv)?;
-                }
-                // Linger: a reliable reader that is behind (the recorder under load) still
-                // needs the last statistics repaired from this participant. A fixed sleep
-                // because ros2-client 0.12's Publisher does not expose RustDDS's
-                // `DataWriter::wait_for_acknowledgments` (its writer field is private).
-                std::thread::sleep(Duration::from_millis(1500));
-                return Ok(0);
-            }
-            if let Some(rate) = args.rate {
-                let from = *paced_from.get_or_insert_with(Instant::now);
-                let due = from + Duration::from_secs_f64(next as f64 * period / rate);
-                let now = Instant::now();
-                if due > now {
-                    std::thread::sleep(due - now);
-                }
-            }
-            let (active, l) = build(next, &channel, &mut links);
-            lists = l;
-            if last_active != Some(active) {
-                publish_topology(&topology_pub, &scenario, active, next, period);
-                last_active = Some(active);
-            }
-            ros::publish(&clock_pub, msg::Clock { clock: msg::Time::from_seconds(next as f64 * period) });
-            for (v, m) in lists.iter().enumerate() {
-                ros::publish(&rx[v], m.clone());
-            }
-            if next % args.stats_every == 0 {
-                ros::publish(&stats_pub, stats(&hub, &links, resends, next));
-            }
-            sent_at = Instant::now();
-            work_us.push(sent_at.duration_since(t0).as_micros() as u32);
-            progress_at = sent_at;
-            waiter.progress();
-            continue;
-        }
-
-        let now = Instant::now();
-        let interval = if hub.step() == 0 { startup_resend } else { resend_after };
-        if now.duration_since(sent_at) >= interval {
-            for v in hub.missing() {
-                ros::publish(&rx[v], lists[v].clone());
-                resends += 1;
-            }
-            sent_at = now;
-        }
-        let limit = if hub.step() == 0 { startup_timeout } else { timeout };
-        if now.duration_since(progress_at) >= limit {
-            let missing = hub.missing();
-            let who: Vec<String> =
-                missing.iter().map(|&v| format!("vehicle {v} ({})", names::vehicle_node(v))).collect();
-            let reason = format!(
-                "{} sent no packet for step {} within {:.1} s; aborting the run",
-                who.join(", "),
-                hub.step(),
-                limit.as_secs_f64()
-            );
-            log(&me, &reason);
-            finish(&rx, vehicles, hub.step(), DeliveryList::STATUS_ABORT, &reason, period);
-            if let Some(dir) = &args.run_dir {
-                write_errors(dir, &scenario, &errors_csv)?;
-            }
-            return Ok(exit::TIMEOUT);
-        }
-        let deadline = (sent_at + interval).min(progress_at + limit);
-        waiter.idle(deadline);
+        ChannelOutcome::Aborted { .. } => Ok(exit::TIMEOUT),
     }
 }
 
-/// Sends END or ABORT to every vehicle a few times over 0.2 s, so a vehicle whose
-/// first copy got lost still hears it before the channel leaves.
-fn finish(
-    rx: &[ros2_client::Publisher<DeliveryList>],
-    vehicles: usize,
-    step: u64,
-    status: u8,
-    reason: &str,
-    period: f64,
-) {
-    for round in 0..4 {
-        for (v, p) in rx.iter().enumerate().take(vehicles) {
-            let m = DeliveryList {
-                header: convert::header(step as f64 * period, convert::WORLD_FRAME),
-                status,
-                receiver: v as u32,
-                step,
-                topology: 0,
-                delay: 0.0,
-                deliveries: Vec::new(),
-                reason: reason.to_string(),
-            };
-            ros::publish(p, m);
+/// The time flags, checked (one line naming the flag when one is not a time).
+fn channel_times(args: &Args) -> std::result::Result<ChannelTimes, String> {
+    let timeout = formation_nodes::seconds("--timeout", args.timeout)?;
+    let startup_timeout = formation_nodes::seconds("--startup-timeout", args.startup_timeout)?;
+    let resend_after = formation_nodes::seconds("--resend-ms (as seconds)", args.resend_ms / 1000.0)?;
+    let rate = match args.rate {
+        Some(r) if !(r > 0.0 && r.is_finite() && r <= 1e6) => {
+            return Err(format!("--rate {r} is not a pace: give a multiple of real time > 0 (e.g. 1, 25), at most 1e6"))
         }
-        if round < 3 {
-            std::thread::sleep(Duration::from_millis(50));
+        r => r,
+    };
+    let dropout = match (rate, args.dropout) {
+        (None, Some(_)) => {
+            return Err("--dropout needs --rate: only paced runs let a vehicle drop out and rejoin (lockstep runs must stay equal to the in-process run)".into())
         }
-    }
+        (None, None) => None,
+        (Some(_), d) => {
+            let d = formation_nodes::seconds("--dropout", d.unwrap_or(1.0))?;
+            if d >= timeout {
+                return Err(format!(
+                    "--dropout {} must be shorter than --timeout {}: a vehicle drops out before the run is aborted",
+                    d.as_secs_f64(),
+                    timeout.as_secs_f64()
+                ));
+            }
+            Some(d)
+        }
+    };
+    Ok(ChannelTimes {
+        timeout,
+        startup_timeout,
+        resend_after,
+        startup_resend: Duration::from_millis(200),
+        rate,
+        dropout,
+    })
 }
 
-fn publish_topology(
-    p: &ros2_client::Publisher<msg::TopologyState>,
-    s: &formation::scenario::Scenario,
-    active: ActiveTopology,
-    step: u64,
-    period: f64,
-) {
-    let graph = s.topology.get(active);
-    ros::publish(
-        p,
-        msg::TopologyState {
-            header: convert::header(step as f64 * period, convert::WORLD_FRAME),
-            step,
-            mode: active.number() as u32,
-            modes: s.topology.modes.len() as u32,
-            topology_set: s.name.clone(),
-            links: graph.links.iter().map(convert::link_to_msg).collect(),
-        },
+fn report(channel: &ChannelNode, steps: u64, wall: f64) {
+    let mut step_us = channel.step_us.clone();
+    step_us.sort_unstable();
+    let r = &channel.hub().rejected;
+    println!(
+        "acoustic-channel: run complete: {steps} steps in {wall:.2} s wall, {:.2} s CPU ({:.0} µs/step; median {} µs, p99 {} µs, max {} µs); resends {}; rejected {} (not finite {}, unknown sender {}, backwards {}, duplicate {}, ahead {}, out of bounds {}, discontinuous {}, not initial state {}); dropouts {}, rejoins {}",
+        formation_nodes::cpu_seconds(),
+        wall * 1e6 / steps as f64,
+        percentile(&step_us, 50.0),
+        percentile(&step_us, 99.0),
+        step_us.last().copied().unwrap_or(0),
+        channel.resends,
+        r.total(),
+        r.get(Reject::NotFinite),
+        r.get(Reject::UnknownSender),
+        r.get(Reject::StepBackwards),
+        r.get(Reject::Duplicate),
+        r.get(Reject::StepAhead),
+        r.get(Reject::OutOfBounds),
+        r.get(Reject::Discontinuous),
+        r.get(Reject::NotInitialState),
+        channel.dropouts,
+        channel.rejoins,
     );
-}
-
-/// Formation error of each follower at a step, from the packets of that step: the same
-/// expression as `formation::metrics` evaluates on the true states.
-fn formation_errors(s: &formation::scenario::Scenario, packets: &[Option<Packet>]) -> Vec<f64> {
-    let Some(leader) = packets[0] else { return Vec::new() };
-    (1..packets.len())
-        .map(|i| match packets[i] {
-            Some(p) => {
-                let slot = leader.eta + s.offsets[i];
-                (p.eta.fixed_rows::<3>(0) - slot.fixed_rows::<3>(0)).norm()
-            }
-            None => f64::NAN,
-        })
-        .collect()
-}
-
-fn record_errors(
-    out: &mut Vec<(f64, Vec<f64>)>,
-    s: &formation::scenario::Scenario,
-    t: f64,
-    packets: &[Option<Packet>],
-) {
-    out.push((t, formation_errors(s, packets)));
+    let per_link: Vec<String> =
+        channel.links().iter().map(|l| format!("{}→{}: {}", l.sender, l.receiver, l.delivered)).collect();
+    println!("acoustic-channel: deliveries per link: {}", per_link.join(", "));
+    let fe: Vec<String> =
+        channel.final_errors().iter().enumerate().map(|(i, e)| format!("auv{}: {e:.3} m", i + 1)).collect();
+    println!("acoustic-channel: final formation error: {}", fe.join(", "));
 }
 
 fn write_errors(dir: &std::path::Path, s: &formation::scenario::Scenario, rows: &[(f64, Vec<f64>)]) -> Result<()> {

@@ -9,9 +9,11 @@ use clap::{Parser, ValueEnum};
 use formation::control::{ControllerKind, Gains};
 use formation::record::ChannelState;
 use formation::sim::{Agent, StepRecord};
-use formation_nodes::lockstep::{decide, Go};
-use formation_nodes::msg::{self, DeliveryList};
+use formation_nodes::link::{Poll, WallClock};
+use formation_nodes::msg;
+use formation_nodes::ros::links::DdsVehicleLink;
 use formation_nodes::ros::{self, log, RosNode, Waiter};
+use formation_nodes::vehicle_node::{VehicleNode, VehicleOutcome, VehicleTimes};
 use formation_nodes::{convert, exit, names, percentile};
 use ros2_client::ParameterValue;
 use std::path::PathBuf;
@@ -87,8 +89,6 @@ fn main() -> ExitCode {
 /// Where the time of a step goes (µs per step).
 #[derive(Default)]
 struct Timing {
-    step: Vec<u32>,
-    tx: Vec<u32>,
     telemetry: Vec<u32>,
     cycle: Vec<u32>,
 }
@@ -111,8 +111,18 @@ fn run(args: Args) -> Result<u8> {
         log(&me, "the leader is vehicle 0 and every other id a follower: use --role leader --id 0 or --role follower --id 1..N");
         return Ok(exit::BAD_INPUT);
     }
-    if !(args.timeout > 0.0) || !(args.startup_timeout > 0.0) || args.telemetry_every == 0 {
-        log(&me, "--timeout and --startup-timeout must be > 0 and --telemetry-every ≥ 1");
+    let (timeout, startup_timeout) = match (
+        formation_nodes::seconds("--timeout", args.timeout),
+        formation_nodes::seconds("--startup-timeout", args.startup_timeout),
+    ) {
+        (Ok(t), Ok(s)) => (t, s),
+        (Err(e), _) | (_, Err(e)) => {
+            log(&me, &format!("error: {e}"));
+            return Ok(exit::BAD_INPUT);
+        }
+    };
+    if args.telemetry_every == 0 {
+        log(&me, "error: --telemetry-every must be ≥ 1 (1 = every step)");
         return Ok(exit::BAD_INPUT);
     }
     let kind = match args.controller {
@@ -121,7 +131,6 @@ fn run(args: Args) -> Result<u8> {
         None => scenario.run.controllers[0],
     };
     let domain = ros::domain_id(args.domain)?;
-    let period = scenario.run.control_period;
     let steps = scenario.run.steps();
     let role = if id == 0 { "leader" } else { "follower" };
 
@@ -140,9 +149,7 @@ fn run(args: Args) -> Result<u8> {
         ],
     )?;
     let mut waiter = Waiter::new()?;
-    let mut rx = node.subscription::<DeliveryList>(&names::rx(id), ros::lockstep_qos())?;
-    waiter.register(&mut rx, 0)?;
-    let tx = node.publisher::<msg::AcousticPacket>(&names::tx(id), ros::lockstep_qos())?;
+    let mut link = DdsVehicleLink::new(&mut node, id, &mut waiter)?;
     let odometry = node.publisher::<msg::Odometry>(&names::odometry(id), ros::telemetry_qos())?;
     let wrench = node.publisher::<msg::WrenchStamped>(&names::wrench(id), ros::telemetry_qos())?;
     let actuators = node.publisher::<msg::ActuatorState>(&names::actuators(id), ros::telemetry_qos())?;
@@ -164,114 +171,85 @@ fn run(args: Args) -> Result<u8> {
         }
     }
     let scenario = Arc::new(scenario);
-    let mut agent = Agent::new(scenario.clone(), id, kind).context("vehicle id checked above")?;
+    let agent = Agent::new(scenario.clone(), id, kind).context("vehicle id checked above")?;
     let actuator_model = agent.vehicle().clone();
 
     let record_every = scenario.run.record_every;
     let mut records: Vec<StepRecord> = Vec::new();
     let mut channel_states: Vec<ChannelState> = Vec::new();
     let mut timing = Timing::default();
-    let mut next = 0u64;
-    let mut last_packet: Option<msg::AcousticPacket> = None;
-    let mut resent_at: Option<Instant> = None;
-    let silence_running = Duration::from_secs_f64(args.timeout * 1.5 + 1.0);
-    let silence_startup = Duration::from_secs_f64(args.startup_timeout * 1.5 + 1.0);
-    let mut heard_at = Instant::now();
-    let mut cycle_start = Instant::now();
-    let mut run_start = Instant::now();
+    let clock = WallClock::new();
+    let times = VehicleTimes {
+        startup_silence: startup_timeout.mul_f64(1.5) + Duration::from_secs(1),
+        running_silence: timeout.mul_f64(1.5) + Duration::from_secs(1),
+        resend_every: Duration::from_millis(20),
+    };
+    let logger = me.clone();
+    let mut vehicle = VehicleNode::new(agent, times, clock.now(), Box::new(move |m| log(&logger, m)));
+    let mut cycle_start: Option<Instant> = None;
     log(&me, "waiting for the channel's go for step 0");
 
-    loop {
-        let mut took = false;
-        loop {
-            let m = match rx.take() {
-                Ok(Some((m, _))) => m,
-                Ok(None) => break,
-                Err(e) => {
-                    log(&me, &format!("read error on {}: {e:?}", names::rx(id)));
-                    break;
-                }
-            };
-            took = true;
-            match decide(id, next, steps, &m) {
-                Go::Step(n) => {
-                    heard_at = Instant::now();
-                    if n == 0 {
-                        run_start = heard_at;
-                    }
-                    let deliveries: Vec<_> = m.deliveries.iter().map(|d| convert::delivery_from_msg(id, d)).collect();
-                    let t0 = Instant::now();
-                    let (packet, record) = agent.step(n, &deliveries);
-                    let t1 = Instant::now();
-                    let pm = convert::packet_to_msg(&packet, period);
-                    ros::publish(&tx, pm.clone());
-                    let t2 = Instant::now();
-                    last_packet = Some(pm);
-                    resent_at = Some(t2);
-                    if n % args.telemetry_every == 0 {
-                        ros::publish(&odometry, convert::odometry(id, &record));
-                        let tau = actuator_model.actuator_force(&record.nu, &record.actuators);
-                        ros::publish(&wrench, convert::wrench(id, &record, &tau));
-                        ros::publish(&actuators, convert::actuator_state(id, &record));
-                    }
-                    let t3 = Instant::now();
-                    if args.run_dir.is_some() && n % record_every == 0 {
-                        records.push(record);
-                        channel_states
-                            .push(ChannelState { active: convert::active_from_number(m.topology), delay: m.delay });
-                    }
-                    timing.step.push(t1.duration_since(t0).as_micros() as u32);
-                    timing.tx.push(t2.duration_since(t1).as_micros() as u32);
-                    timing.telemetry.push(t3.duration_since(t2).as_micros() as u32);
-                    if n > 0 {
-                        timing.cycle.push(t0.duration_since(cycle_start).as_micros() as u32);
-                    }
-                    cycle_start = t0;
-                    next = n + 1;
-                }
-                Go::Resend(_) => {
-                    heard_at = Instant::now();
-                    // Repeats queued while this vehicle was busy (e.g. waiting for its
-                    // gains) are answered once, not once each.
-                    if let Some(p) = &last_packet {
-                        if resent_at.map_or(true, |t: Instant| t.elapsed() >= Duration::from_millis(20)) {
-                            ros::publish(&tx, p.clone());
-                            resent_at = Some(Instant::now());
-                        }
-                    }
-                }
-                Go::End => {
-                    let wall = run_start.elapsed().as_secs_f64();
-                    if let Some(dir) = &args.run_dir {
-                        write_csv(dir, id, &records, &channel_states)?;
-                    }
-                    report(&me, steps, wall, &mut timing);
-                    return Ok(0);
-                }
-                Go::Abort(reason) => {
-                    log(&me, &format!("the channel aborted the run at step {next}: {reason}"));
-                    return Ok(exit::ABORTED);
-                }
-                Go::Ignore => {}
+    let outcome = loop {
+        let taken = link.taken;
+        let now = clock.now();
+        let poll = vehicle.poll(&mut link, now, |step| {
+            let t0 = Instant::now();
+            let r = step.record;
+            if r.step % args.telemetry_every == 0 {
+                ros::publish(&odometry, convert::odometry(id, r));
+                let tau = actuator_model.actuator_force(&r.nu, &r.actuators);
+                ros::publish(&wrench, convert::wrench(id, r, &tau));
+                ros::publish(&actuators, convert::actuator_state(id, r));
             }
-        }
-        if took {
+            if args.run_dir.is_some() && r.step % record_every == 0 {
+                records.push(*r);
+                channel_states.push(ChannelState {
+                    active: convert::active_from_number(step.list.topology),
+                    delay: step.list.delay,
+                });
+            }
+            timing.telemetry.push(t0.elapsed().as_micros() as u32);
+            if let Some(c) = cycle_start {
+                timing.cycle.push(t0.duration_since(c).as_micros() as u32);
+            }
+            cycle_start = Some(t0);
+        });
+        if link.taken != taken {
             waiter.progress();
         }
-        let silence = if next <= 1 { silence_startup } else { silence_running };
-        if heard_at.elapsed() >= silence {
+        match poll {
+            Poll::Ready(o) => break o,
+            Poll::Pending { until } => waiter.idle(clock.instant(until)),
+        }
+    };
+    if vehicle.refused.total() > 0 {
+        log(&me, &format!("refused delivery lists: {}", vehicle.refused.summary()));
+    }
+    match outcome {
+        VehicleOutcome::Complete => {
+            let wall = vehicle.started_at.map_or(0.0, |t| clock.now().saturating_sub(t).as_secs_f64());
+            if let Some(dir) = &args.run_dir {
+                write_csv(dir, id, &records, &channel_states)?;
+            }
+            report(&me, steps, wall, &mut timing, vehicle.rejoins);
+            Ok(0)
+        }
+        VehicleOutcome::Aborted { at, reason } => {
+            log(&me, &format!("the channel aborted the run at step {at}: {reason}"));
+            Ok(exit::ABORTED)
+        }
+        VehicleOutcome::Silent { next, waited } => {
             log(
                 &me,
                 &format!(
                     "no go for step {next} on {} from /{} within {:.1} s: is the acoustic-channel node running on domain {domain}?",
                     names::rx(id),
                     names::CHANNEL_NODE,
-                    silence.as_secs_f64()
+                    waited.as_secs_f64()
                 ),
             );
-            return Ok(exit::TIMEOUT);
+            Ok(exit::TIMEOUT)
         }
-        waiter.idle(heard_at + silence);
     }
 }
 
@@ -355,19 +333,17 @@ fn write_csv(dir: &std::path::Path, id: usize, records: &[StepRecord], channel: 
     Ok(())
 }
 
-fn report(me: &str, steps: u64, wall: f64, t: &mut Timing) {
-    for v in [&mut t.step, &mut t.tx, &mut t.telemetry, &mut t.cycle] {
+fn report(me: &str, steps: u64, wall: f64, t: &mut Timing, rejoins: u64) {
+    for v in [&mut t.telemetry, &mut t.cycle] {
         v.sort_unstable();
     }
     let med = |v: &Vec<u32>| percentile(v, 50.0);
     let cycle = med(&t.cycle);
-    let busy = med(&t.step) + med(&t.tx) + med(&t.telemetry);
+    let rejoined = if rejoins > 0 { format!("; rejoined the run {rejoins} time(s)") } else { String::new() };
     println!(
-        "{me}: done: {steps} steps in {wall:.2} s wall, {:.2} s CPU; per step (median) cycle {cycle} µs = agent.step {} µs + publish packet {} µs + telemetry {} µs + waiting for the channel {} µs",
+        "{me}: done: {steps} steps in {wall:.2} s wall, {:.2} s CPU; per step (median) cycle {cycle} µs = step, checks and packet {} µs + telemetry {} µs + waiting for the channel{rejoined}",
         formation_nodes::cpu_seconds(),
-        med(&t.step),
-        med(&t.tx),
+        cycle.saturating_sub(med(&t.telemetry)),
         med(&t.telemetry),
-        cycle.saturating_sub(busy)
     );
 }

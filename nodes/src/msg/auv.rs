@@ -35,8 +35,10 @@ ros_message! {
         pub delay: f64,
         pub deliveries: Vec<Delivery>,
         pub reason: String,
+        pub absent: Vec<u32>,
+        pub resume: Vec<AcousticPacket>,
     }
-    consts { STATUS_GO: u8 = 0, STATUS_END: u8 = 1, STATUS_ABORT: u8 = 2 }
+    consts { STATUS_GO: u8 = 0, STATUS_END: u8 = 1, STATUS_ABORT: u8 = 2, STATUS_REJOIN: u8 = 3 }
 }
 
 ros_message! {
@@ -72,7 +74,11 @@ ros_message! {
         pub rejected_step_backwards: u64,
         pub rejected_duplicate: u64,
         pub rejected_step_ahead: u64,
+        pub rejected_out_of_bounds: u64,
+        pub rejected_discontinuous: u64,
+        pub rejected_not_initial_state: u64,
         pub resends: u64,
+        pub rejoins: u64,
     }
 }
 

@@ -9,6 +9,7 @@ use ros2_client::{
     Context, ContextOptions, Name, Node, NodeName, NodeOptions, ParameterValue, Publisher, QosProfile, Subscription,
 };
 
+pub mod links;
 pub mod params;
 use std::time::{Duration, Instant};
 

@@ -1,0 +1,460 @@
+//! The acoustic channel's side of the step protocol (docs/distributed.md), without DDS
+//! and without a clock of its own: [`ChannelNode::poll`] takes the packets that arrived
+//! on its [`ChannelLink`], feeds the accepted ones to the library's
+//! [`AcousticChannel`] in step order, sends the goes, resends, paces, times out, and in
+//! paced runs lets a vehicle that went silent drop out and come back. The
+//! `acoustic-channel` binary drives it over DDS; the unit tests over
+//! [`crate::link::memory`] with simulated time.
+//!
+//! Determinism: without dropouts the node calls `AcousticChannel::deliveries_to` and
+//! `push` in the in-process order, so the run equals `formation::sim::run` bit for bit.
+//! A dropout (paced runs only) changes the run: the absent vehicle's links are down for
+//! the steps it missed and it resumes from its last accepted state at the step it is
+//! taken back; which steps those are depends on wall-clock timing.
+
+use crate::convert;
+use crate::link::{ChannelLink, Poll};
+use crate::lockstep::{Hub, Reject};
+use crate::msg::{self, DeliveryList};
+use formation::channel::{AcousticChannel, Packet};
+use formation::scenario::Scenario;
+use formation::topology::{ActiveTopology, SwitchingSchedule};
+use formation::validation::PacketGate;
+use std::sync::Arc;
+use std::time::Duration;
+
+/// How the channel's run ended.
+#[derive(Clone, Debug, PartialEq)]
+pub enum ChannelOutcome {
+    Complete,
+    /// No packet from `missing` within the limit; every vehicle was sent ABORT.
+    Aborted {
+        step: u64,
+        reason: String,
+    },
+}
+
+/// The channel's time settings (its command-line flags).
+#[derive(Clone, Copy, Debug)]
+pub struct ChannelTimes {
+    /// Abort when a present vehicle's packet has not come for this long (running).
+    pub timeout: Duration,
+    /// The same while waiting for every vehicle's packet 0.
+    pub startup_timeout: Duration,
+    /// Send a go again to a vehicle whose packet is this late.
+    pub resend_after: Duration,
+    /// Resend interval while waiting for packet 0 (nodes still starting).
+    pub startup_resend: Duration,
+    /// Pace at this multiple of real time (None: as fast as the messages allow).
+    pub rate: Option<f64>,
+    /// Paced runs: a vehicle silent this long is marked absent (its links down) and the
+    /// others go on; None: never (lockstep waits, then aborts).
+    pub dropout: Option<Duration>,
+}
+
+struct LinkCounter {
+    links: Vec<msg::LinkCount>,
+}
+
+impl LinkCounter {
+    fn count(&mut self, sender: usize, receiver: usize) {
+        if let Some(l) = self.links.iter_mut().find(|l| l.sender as usize == sender && l.receiver as usize == receiver)
+        {
+            l.delivered += 1;
+        }
+    }
+}
+
+pub struct ChannelNode {
+    scenario: Arc<Scenario>,
+    times: ChannelTimes,
+    schedule: SwitchingSchedule,
+    channel: AcousticChannel,
+    hub: Hub,
+    links: LinkCounter,
+    steps: u64,
+    period: f64,
+    /// The packets of the step in flight (formation errors), and each vehicle's last
+    /// accepted packet (what a rejoining vehicle resumes from).
+    current: Vec<Option<Packet>>,
+    last_accepted: Vec<Option<Packet>>,
+    lists: Vec<DeliveryList>,
+    last_active: Option<ActiveTopology>,
+    /// A go held back by the pacing: (step, when it is due).
+    held: Option<(u64, Duration)>,
+    paced_from: Option<Duration>,
+    /// When the goes of the step in flight were first sent, and last (re)sent.
+    go_at: Duration,
+    sent_at: Duration,
+    progress_at: Duration,
+    final_lists: Vec<DeliveryList>,
+    pub resends: u64,
+    pub rejoins: u64,
+    pub dropouts: u64,
+    /// Per step: µs from sending the goes of n − 1 to every packet n − 1 (wall time of the lockstep).
+    pub step_us: Vec<u32>,
+    /// (t, formation error of each follower) every record_every steps.
+    pub errors: Vec<(f64, Vec<f64>)>,
+    pub started_at: Option<Duration>,
+    stats_every: u64,
+    log: Box<dyn FnMut(&str)>,
+}
+
+impl ChannelNode {
+    pub fn new(
+        scenario: Arc<Scenario>,
+        times: ChannelTimes,
+        stats_every: u64,
+        now: Duration,
+        log: Box<dyn FnMut(&str)>,
+    ) -> Self {
+        let vehicles = scenario.vehicles();
+        let schedule = SwitchingSchedule::sample(&scenario.rates, scenario.switching_ends, scenario.run.seed);
+        let links = LinkCounter {
+            links: scenario
+                .topology
+                .union
+                .links
+                .iter()
+                .map(|l| msg::LinkCount { sender: l.from as u32, receiver: l.to as u32, delivered: 0 })
+                .collect(),
+        };
+        Self {
+            times,
+            schedule,
+            channel: AcousticChannel::new(scenario.channel, vehicles),
+            hub: Hub::new(vehicles, PacketGate::for_scenario(&scenario)),
+            links,
+            steps: scenario.run.steps(),
+            period: scenario.run.control_period,
+            current: vec![None; vehicles],
+            last_accepted: vec![None; vehicles],
+            lists: Vec::new(),
+            last_active: None,
+            held: None,
+            paced_from: None,
+            go_at: now,
+            sent_at: now,
+            progress_at: now,
+            final_lists: Vec::new(),
+            resends: 0,
+            rejoins: 0,
+            dropouts: 0,
+            step_us: Vec::new(),
+            errors: Vec::new(),
+            started_at: None,
+            stats_every,
+            scenario,
+            log,
+        }
+    }
+
+    pub fn hub(&self) -> &Hub {
+        &self.hub
+    }
+
+    pub fn links(&self) -> &[msg::LinkCount] {
+        &self.links.links
+    }
+
+    pub fn vehicles(&self) -> usize {
+        self.scenario.vehicles()
+    }
+
+    /// Final formation error of each follower, from the last step's packets.
+    pub fn final_errors(&self) -> Vec<f64> {
+        formation_errors(&self.scenario, &self.current)
+    }
+
+    /// Sends the goes of step 0 (call once, when the node is ready).
+    pub fn start(&mut self, link: &mut impl ChannelLink, now: Duration) {
+        self.send_step(link, 0, now);
+    }
+
+    /// The deliveries of step n for every vehicle, as messages; absent vehicles get a
+    /// REJOIN with the state to resume from, and nothing is delivered from them.
+    fn build(&mut self, n: u64) -> ActiveTopology {
+        let t = n as f64 * self.period;
+        let active = self.schedule.active_at(t);
+        let s = &*self.scenario;
+        let topology = s.topology.get(active);
+        let delay = s.channel.delay.at(t);
+        // Links are down from a vehicle the hub marked absent, and from one back too
+        // recently for the channel to hold its packet of m(n). (Never in a lockstep
+        // run: every vehicle's history holds every step from 0 on.)
+        let marked = self.hub.absent();
+        let m = s.channel.delivered_step(n);
+        let absent: Vec<usize> = (0..s.vehicles())
+            .filter(|&u| {
+                marked.contains(&u) || m.is_some_and(|m| self.channel.history(u).and_then(|h| h.at(m)).is_none())
+            })
+            .collect();
+        let absent_msg: Vec<u32> = absent.iter().map(|&v| v as u32).collect();
+        self.lists = (0..s.vehicles())
+            .map(|v| {
+                let mut deliveries = self.channel.deliveries_to(n, v, topology);
+                deliveries.retain(|d| !absent.contains(&d.packet.sender));
+                for d in &deliveries {
+                    self.links.count(d.packet.sender, v);
+                }
+                let rejoin = marked.contains(&v);
+                DeliveryList {
+                    header: convert::header(t, convert::WORLD_FRAME),
+                    status: if rejoin { DeliveryList::STATUS_REJOIN } else { DeliveryList::STATUS_GO },
+                    receiver: v as u32,
+                    step: n,
+                    topology: active.number() as u32,
+                    delay,
+                    deliveries: deliveries.iter().map(|d| convert::delivery_to_msg(d, self.period)).collect(),
+                    reason: String::new(),
+                    absent: absent_msg.clone(),
+                    resume: match (rejoin, self.last_accepted[v]) {
+                        (true, Some(p)) => vec![convert::packet_to_msg(&p, self.period)],
+                        _ => Vec::new(),
+                    },
+                }
+            })
+            .collect();
+        active
+    }
+
+    fn send_step(&mut self, link: &mut impl ChannelLink, n: u64, now: Duration) {
+        let active = self.build(n);
+        if self.last_active != Some(active) {
+            link.topology(&topology_state(&self.scenario, active, n, self.period));
+            self.last_active = Some(active);
+        }
+        if n > 0 {
+            link.clock(&msg::Clock { clock: msg::Time::from_seconds(n as f64 * self.period) });
+        }
+        for (v, m) in self.lists.iter().enumerate() {
+            link.send(v, m);
+        }
+        if n > 0 && n % self.stats_every == 0 {
+            link.statistics(&self.statistics(n));
+        }
+        self.go_at = now;
+        self.sent_at = now;
+        self.progress_at = now;
+    }
+
+    /// The link statistics after `done` steps.
+    pub fn statistics(&self, done: u64) -> msg::LinkStatistics {
+        let r = &self.hub.rejected;
+        msg::LinkStatistics {
+            header: convert::header(done.saturating_sub(1) as f64 * self.period, convert::WORLD_FRAME),
+            steps: done,
+            links: self.links.links.clone(),
+            rejected_not_finite: r.get(Reject::NotFinite),
+            rejected_unknown_sender: r.get(Reject::UnknownSender),
+            rejected_step_backwards: r.get(Reject::StepBackwards),
+            rejected_duplicate: r.get(Reject::Duplicate),
+            rejected_step_ahead: r.get(Reject::StepAhead),
+            rejected_out_of_bounds: r.get(Reject::OutOfBounds),
+            rejected_discontinuous: r.get(Reject::Discontinuous),
+            rejected_not_initial_state: r.get(Reject::NotInitialState),
+            resends: self.resends,
+            rejoins: self.rejoins,
+        }
+    }
+
+    pub fn poll(&mut self, link: &mut impl ChannelLink, now: Duration) -> Poll<ChannelOutcome> {
+        while let Some((v, m)) = link.take() {
+            let was_present = self.hub.is_present(v);
+            match self.hub.offer(v, &m) {
+                Ok(p) => {
+                    if !self.channel.push(p) {
+                        // A vehicle back from a dropout starts a new history.
+                        self.channel.restart(v);
+                        self.channel.push(p);
+                    }
+                    self.current[v] = Some(p);
+                    self.last_accepted[v] = Some(p);
+                    self.progress_at = now;
+                    if !was_present {
+                        self.rejoins += 1;
+                        (self.log)(&format!(
+                            "vehicle {v} ({}) is back at step {}; its links come up once its packets are old enough",
+                            crate::names::vehicle_node(v),
+                            p.step
+                        ));
+                    }
+                }
+                Err(Reject::Restarted) => {
+                    if self.times.dropout.is_none() {
+                        let reason = format!(
+                            "vehicle {v} ({}) restarted at step {}: a lockstep run cannot take a vehicle back without breaking its equality with the in-process run; aborting (pace the run with --rate to let vehicles rejoin)",
+                            crate::names::vehicle_node(v),
+                            self.hub.step()
+                        );
+                        return self.abort(link, reason);
+                    }
+                    if self.hub.is_present(v) {
+                        self.mark_absent(v, "restarted");
+                    }
+                }
+                Err(Reject::LateRejoin) => {
+                    self.rejoins += 1;
+                    (self.log)(&format!(
+                        "vehicle {v} ({}) answered its rejoin offer one step late; it is awaited from step {} on",
+                        crate::names::vehicle_node(v),
+                        self.hub.step()
+                    ));
+                }
+                Err(r) if self.hub.rejected.get(r) == 1 => (self.log)(&format!(
+                    "rejected a {} on {} (sender {}, step {}); further ones are only counted",
+                    r.describe(),
+                    crate::names::tx(v),
+                    m.sender,
+                    m.step
+                )),
+                Err(_) => {}
+            }
+        }
+
+        let n = self.hub.step();
+        // Paced runs: a vehicle silent for the dropout time since the go is left behind.
+        if let (Some(dropout), None) = (self.times.dropout, self.held) {
+            if n > 0 && now.saturating_sub(self.go_at) >= dropout {
+                for v in self.hub.missing() {
+                    self.mark_absent(v, "silent");
+                }
+                if self.hub.absent().len() == self.vehicles() {
+                    return self.abort(link, "every vehicle is silent; aborting the run".into());
+                }
+            }
+        }
+
+        if self.held.is_none() && self.hub.complete() {
+            if n == 0 {
+                (self.log)("every vehicle sent packet 0: lockstep started");
+                self.started_at = Some(now);
+            } else {
+                self.step_us.push(now.saturating_sub(self.go_at).as_micros().min(u32::MAX as u128) as u32);
+            }
+            if n % self.scenario.run.record_every == 0 {
+                self.errors.push((n as f64 * self.period, formation_errors(&self.scenario, &self.current)));
+            }
+            self.hub.advance();
+            let next = n + 1;
+            if next == self.steps {
+                self.final_lists =
+                    final_lists(self.vehicles(), self.steps, DeliveryList::STATUS_END, "run complete", self.period);
+                self.resend_final(link);
+                link.statistics(&self.statistics(self.steps));
+                return Poll::Ready(ChannelOutcome::Complete);
+            }
+            let due = match self.times.rate {
+                Some(rate) => {
+                    *self.paced_from.get_or_insert(now) + Duration::from_secs_f64(next as f64 * self.period / rate)
+                }
+                None => now,
+            };
+            self.held = Some((next, due));
+        }
+        if let Some((next, due)) = self.held {
+            if now < due {
+                return Poll::Pending { until: due };
+            }
+            self.held = None;
+            self.send_step(link, next, now);
+        }
+
+        let n = self.hub.step();
+        let interval = if n == 0 { self.times.startup_resend } else { self.times.resend_after };
+        if now.saturating_sub(self.sent_at) >= interval {
+            for v in self.hub.missing() {
+                link.send(v, &self.lists[v]);
+                self.resends += 1;
+            }
+            self.sent_at = now;
+        }
+        let limit = if n == 0 { self.times.startup_timeout } else { self.times.timeout };
+        if now.saturating_sub(self.progress_at) >= limit {
+            let who: Vec<String> = self
+                .hub
+                .missing()
+                .iter()
+                .map(|&v| format!("vehicle {v} ({})", crate::names::vehicle_node(v)))
+                .collect();
+            let reason = format!(
+                "{} sent no packet for step {n} within {:.1} s; aborting the run",
+                who.join(", "),
+                limit.as_secs_f64()
+            );
+            return self.abort(link, reason);
+        }
+        let mut until = (self.sent_at + interval).min(self.progress_at + limit);
+        if let (Some(d), true) = (self.times.dropout, n > 0) {
+            until = until.min(self.go_at + d);
+        }
+        Poll::Pending { until }
+    }
+
+    /// Sends the END or ABORT lists again (the driver repeats them a few times over
+    /// ~0.2 s so that a vehicle whose first copy was lost still hears it).
+    pub fn resend_final(&self, link: &mut impl ChannelLink) {
+        for (v, m) in self.final_lists.iter().enumerate() {
+            link.send(v, m);
+        }
+    }
+
+    fn abort(&mut self, link: &mut impl ChannelLink, reason: String) -> Poll<ChannelOutcome> {
+        (self.log)(&reason);
+        let step = self.hub.step();
+        self.final_lists = final_lists(self.vehicles(), step, DeliveryList::STATUS_ABORT, &reason, self.period);
+        self.resend_final(link);
+        Poll::Ready(ChannelOutcome::Aborted { step, reason })
+    }
+
+    fn mark_absent(&mut self, v: usize, why: &str) {
+        self.hub.leave(v);
+        self.dropouts += 1;
+        let n = self.hub.step();
+        (self.log)(&format!(
+            "vehicle {v} ({}) {why} at step {n}: marked absent, its links are down; the others go on, and it is offered to rejoin",
+            crate::names::vehicle_node(v)
+        ));
+    }
+}
+
+fn final_lists(vehicles: usize, step: u64, status: u8, reason: &str, period: f64) -> Vec<DeliveryList> {
+    (0..vehicles)
+        .map(|v| DeliveryList {
+            header: convert::header(step as f64 * period, convert::WORLD_FRAME),
+            status,
+            receiver: v as u32,
+            step,
+            topology: 0,
+            delay: 0.0,
+            deliveries: Vec::new(),
+            reason: reason.to_string(),
+            absent: Vec::new(),
+            resume: Vec::new(),
+        })
+        .collect()
+}
+
+fn topology_state(s: &Scenario, active: ActiveTopology, step: u64, period: f64) -> msg::TopologyState {
+    let graph = s.topology.get(active);
+    msg::TopologyState {
+        header: convert::header(step as f64 * period, convert::WORLD_FRAME),
+        step,
+        mode: active.number() as u32,
+        modes: s.topology.modes.len() as u32,
+        topology_set: s.name.clone(),
+        links: graph.links.iter().map(convert::link_to_msg).collect(),
+    }
+}
+
+/// Formation error of each follower at a step, from the packets of that step (the
+/// library's `metrics::formation_error`, as the in-process metrics evaluate it).
+fn formation_errors(s: &Scenario, packets: &[Option<Packet>]) -> Vec<f64> {
+    let Some(leader) = packets[0] else { return Vec::new() };
+    (1..packets.len())
+        .map(|i| match packets[i] {
+            Some(p) => formation::metrics::formation_error(&leader.eta, &p.eta, &s.offsets[i]),
+            None => f64::NAN,
+        })
+        .collect()
+}

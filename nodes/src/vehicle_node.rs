@@ -1,0 +1,249 @@
+//! A vehicle's side of the step protocol (docs/distributed.md), without DDS and without
+//! a clock of its own: [`VehicleNode::poll`] takes what arrived on its [`VehicleLink`],
+//! checks it, steps the [`Agent`] and answers, and says when to be polled again. The
+//! `auv-node` binary drives it over DDS; the unit tests drive it over
+//! [`crate::link::memory`] with simulated time.
+//!
+//! Everything from the wire is checked before it reaches the library: the lockstep
+//! decision ([`decide`]), then the list itself ([`DeliveryGate`]: the topology in force,
+//! exactly the prescribed links, plausible and continuous states), then
+//! [`Agent::check_step`]. A refused list is counted by cause, logged the first time a
+//! cause occurs, and never used; the genuine list (or the channel's resend) is taken
+//! when it comes.
+
+use crate::convert;
+use crate::link::{Poll, VehicleLink};
+use crate::lockstep::{decide, Go, Refused};
+use crate::msg::{AcousticPacket, DeliveryList};
+use formation::sim::{Agent, StepRecord};
+use formation::validation::{DeliveryGate, Refusal};
+use std::time::Duration;
+
+/// How a vehicle's run ended.
+#[derive(Clone, Debug, PartialEq)]
+pub enum VehicleOutcome {
+    /// Every step taken; the channel said END.
+    Complete,
+    /// The channel aborted the run (the reason names the missing node).
+    Aborted { at: u64, reason: String },
+    /// No go for step `next` within `waited`.
+    Silent { next: u64, waited: Duration },
+}
+
+/// Time limits of a vehicle (docs/distributed.md, "Missing nodes").
+#[derive(Clone, Copy, Debug)]
+pub struct VehicleTimes {
+    /// Silence allowed while the run starts (before step 1 is taken).
+    pub startup_silence: Duration,
+    /// Silence allowed between goes once running.
+    pub running_silence: Duration,
+    /// Repeated goes for the step just taken are answered at most this often.
+    pub resend_every: Duration,
+}
+
+/// What one step produced, for the driver's telemetry and records.
+pub struct Stepped<'a> {
+    pub record: &'a StepRecord,
+    pub list: &'a DeliveryList,
+}
+
+pub struct VehicleNode {
+    id: usize,
+    steps: u64,
+    period: f64,
+    agent: Agent,
+    gate: DeliveryGate,
+    times: VehicleTimes,
+    last_packet: Option<AcousticPacket>,
+    resent_at: Option<Duration>,
+    heard_at: Duration,
+    /// When step 0 was taken (the run's start for the wall-time report).
+    pub started_at: Option<Duration>,
+    /// Delivery lists refused, by cause.
+    pub refused: Refused,
+    /// Times this vehicle was taken back into a paced run from another state.
+    pub rejoins: u64,
+    late_logged: bool,
+    log: Box<dyn FnMut(&str)>,
+}
+
+impl VehicleNode {
+    /// `now`: the driver's time when the node starts waiting for its first go.
+    pub fn new(agent: Agent, times: VehicleTimes, now: Duration, log: Box<dyn FnMut(&str)>) -> Self {
+        let scenario = agent.scenario().clone();
+        Self {
+            id: agent.id,
+            steps: scenario.run.steps(),
+            period: scenario.run.control_period,
+            gate: DeliveryGate::new(scenario, agent.id),
+            agent,
+            times,
+            last_packet: None,
+            resent_at: None,
+            heard_at: now,
+            started_at: None,
+            refused: Refused::default(),
+            rejoins: 0,
+            late_logged: false,
+            log,
+        }
+    }
+
+    /// The step the vehicle takes next.
+    pub fn next_step(&self) -> u64 {
+        self.agent.next_step()
+    }
+
+    pub fn agent(&self) -> &Agent {
+        &self.agent
+    }
+
+    fn refuse(&mut self, r: Refusal, m: &DeliveryList) {
+        if self.refused.count(r) {
+            (self.log)(&format!(
+                "refused a delivery list for step {} ({}: {} deliveries, topology {}); further ones are only counted",
+                m.step,
+                r.describe(),
+                m.deliveries.len(),
+                m.topology
+            ));
+        }
+    }
+
+    /// Takes everything that arrived, steps when a valid go came, and says when to be
+    /// polled again. `on_step` publishes telemetry and keeps records.
+    pub fn poll(
+        &mut self,
+        link: &mut impl VehicleLink,
+        now: Duration,
+        mut on_step: impl FnMut(Stepped<'_>),
+    ) -> Poll<VehicleOutcome> {
+        while let Some(m) = link.take() {
+            let next = self.agent.next_step();
+            match decide(self.id, next, self.steps, &m) {
+                Go::Step(n) => {
+                    if self.try_step(link, now, n, &m, None, &mut on_step) {
+                        self.heard_at = now;
+                    }
+                }
+                Go::Rejoin(n) => {
+                    if self.try_step(link, now, n, &m, m.resume.first(), &mut on_step) {
+                        self.heard_at = now;
+                    }
+                }
+                Go::Resend(_) => {
+                    self.heard_at = now;
+                    // Repeats queued while this vehicle was busy (e.g. waiting for its
+                    // gains) are answered once, not once each.
+                    if let Some(p) = &self.last_packet {
+                        if self.resent_at.map_or(true, |t| now.saturating_sub(t) >= self.times.resend_every) {
+                            link.send(p);
+                            self.resent_at = Some(now);
+                        }
+                    }
+                }
+                Go::Late(n) => self.announce_restart(link, now, n),
+                Go::End => return Poll::Ready(VehicleOutcome::Complete),
+                Go::Abort(reason) => return Poll::Ready(VehicleOutcome::Aborted { at: next, reason }),
+                Go::Ignore => {}
+            }
+        }
+        let next = self.agent.next_step();
+        let silence = if next <= 1 { self.times.startup_silence } else { self.times.running_silence };
+        let waited = now.saturating_sub(self.heard_at);
+        if waited >= silence {
+            return Poll::Ready(VehicleOutcome::Silent { next, waited });
+        }
+        Poll::Pending { until: self.heard_at + silence }
+    }
+
+    /// A fresh process (next step 0) hears a go for a later step: it joined a run in
+    /// progress. It tells the channel by sending its packet 0 (its initial state, from a
+    /// copy of the agent, which stays at step 0): a paced run then takes it back, a
+    /// lockstep run aborts naming it.
+    fn announce_restart(&mut self, link: &mut impl VehicleLink, now: Duration, n: u64) {
+        if !self.late_logged {
+            (self.log)(&format!(
+                "joined a run in progress (the channel is at step {n}, this vehicle at step 0): asking to be taken back (paced runs let a vehicle rejoin; a lockstep run aborts)"
+            ));
+            self.late_logged = true;
+        }
+        if self.resent_at.map_or(true, |t| now.saturating_sub(t) >= Duration::from_millis(200)) {
+            let mut copy = self.agent.clone();
+            if let Ok((p, _)) = copy.step(0, &[]) {
+                link.send(&convert::packet_to_msg(&p, self.period));
+                self.resent_at = Some(now);
+            }
+        }
+    }
+
+    /// Checks and takes step n of list `m`, resuming first from `resume` when this
+    /// vehicle is not at step n (a rejoin). Returns whether the list was used.
+    fn try_step(
+        &mut self,
+        link: &mut impl VehicleLink,
+        now: Duration,
+        n: u64,
+        m: &DeliveryList,
+        resume: Option<&AcousticPacket>,
+        on_step: &mut impl FnMut(Stepped<'_>),
+    ) -> bool {
+        let deliveries: Vec<_> = m.deliveries.iter().map(|d| convert::delivery_from_msg(self.id, d)).collect();
+        let absent: Vec<usize> = m.absent.iter().map(|&v| v as usize).collect();
+        // Bounded lengths first: a list longer than the formation is refused unread.
+        let vehicles = self.agent.scenario().vehicles();
+        if m.absent.len() > vehicles || m.resume.len() > 1 {
+            self.refuse(Refusal::WrongDeliveries, m);
+            return false;
+        }
+        let resuming = self.agent.next_step() != n;
+        if resuming {
+            // Only a REJOIN may move a vehicle to another step, and only with its own state.
+            let Some(p) = resume.map(convert::packet_from_msg) else {
+                self.refuse(Refusal::WrongDeliveries, m);
+                return false;
+            };
+            if let Err(r) = self.gate.bounds.check_packet(&p, vehicles) {
+                self.refuse(r, m);
+                return false;
+            }
+            if p.sender != self.id || p.step >= n {
+                self.refuse(Refusal::UnknownVehicle, m);
+                return false;
+            }
+        }
+        if let Err(r) = self.gate.admit(n, m.topology as u64, &absent, &deliveries) {
+            self.refuse(r, m);
+            return false;
+        }
+        if resuming {
+            let p = convert::packet_from_msg(resume.expect("checked above"));
+            if self.agent.resume(n, &p).is_err() {
+                self.refuse(Refusal::OutOfBounds, m);
+                return false;
+            }
+            self.rejoins += 1;
+            (self.log)(&format!(
+                "taken back into the run at step {n}, from the state of its step {} (the channel's last packet of it)",
+                p.step
+            ));
+        }
+        let (packet, record) = match self.agent.step(n, &deliveries) {
+            Ok(x) => x,
+            Err(_) => {
+                // The gate checks more than check_step; this is belt and braces.
+                self.refuse(Refusal::WrongDeliveries, m);
+                return false;
+            }
+        };
+        if n == 0 {
+            self.started_at = Some(now);
+        }
+        let pm = convert::packet_to_msg(&packet, self.period);
+        link.send(&pm);
+        self.last_packet = Some(pm);
+        self.resent_at = Some(now);
+        on_step(Stepped { record: &record, list: m });
+        true
+    }
+}
