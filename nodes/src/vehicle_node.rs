@@ -57,7 +57,7 @@ pub struct VehicleNode {
     last_packet: Option<AcousticPacket>,
     resent_at: Option<Duration>,
     heard_at: Duration,
-    /// When step 0 was taken (the run's start for the wall-time report).
+    /// When this process took its first step (the run's start for the wall-time report).
     pub started_at: Option<Duration>,
     /// Delivery lists refused, by cause.
     pub refused: Refused,
@@ -236,7 +236,7 @@ impl VehicleNode {
                 return false;
             }
         };
-        if n == 0 {
+        if self.started_at.is_none() {
             self.started_at = Some(now);
         }
         let pm = convert::packet_to_msg(&packet, self.period);

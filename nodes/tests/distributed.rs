@@ -46,8 +46,9 @@ fn killed_follower_is_named_and_every_node_exits_non_zero() {
     let _one = serial();
     let dir = TempDir::new("kill");
     let scenario = short_paper(&dir.path, "s.toml", 600.0, 2022);
-    // Paced at 20× real time, so the run is surely in progress when the follower dies.
-    let mut f = Formation::start(&dir.path, &scenario, domain(2), &Order::Normal, &["--rate", "20"]);
+    // Paced at 20× real time, so the run is surely in progress when the follower dies;
+    // --no-rejoin: abort as lockstep does (a paced run would let it drop out and rejoin).
+    let mut f = Formation::start(&dir.path, &scenario, domain(2), &Order::Normal, &["--rate", "20", "--no-rejoin"]);
     f.wait_for_log("acoustic-channel", "lockstep started", 60.0);
     std::thread::sleep(std::time::Duration::from_millis(800));
     f.kill("auv3");
@@ -63,6 +64,51 @@ fn killed_follower_is_named_and_every_node_exits_non_zero() {
         assert_eq!(codes[v], Some(3), "{v} exits with ABORTED:\n{log}");
         assert!(log.contains("aborted the run") && log.contains("/auv3/auv_node"), "{v} says who is missing:\n{log}");
     }
+}
+
+#[test]
+fn a_restarted_follower_rejoins_a_paced_run() {
+    // Issue 10: a follower killed and restarted by hand was neither let back in nor refused.
+    let _one = serial();
+    let dir = TempDir::new("rejoin");
+    let scenario = short_paper(&dir.path, "s.toml", 200.0, 2022);
+    let mut f = Formation::start(&dir.path, &scenario, domain(0), &Order::Normal, &["--rate", "20"]);
+    f.wait_for_log("acoustic-channel", "lockstep started", 60.0);
+    std::thread::sleep(std::time::Duration::from_millis(1000));
+    f.kill("auv2");
+    std::thread::sleep(std::time::Duration::from_millis(2000));
+    f.restart("auv2");
+    let channel_log = f.expect_success(120.0);
+    assert!(channel_log.contains("vehicle 2 (/auv2/auv_node) silent at step"), "{channel_log}");
+    assert!(
+        channel_log.contains("vehicle 2 (/auv2/auv_node) is back at step")
+            || channel_log.contains("vehicle 2 (/auv2/auv_node) answered its rejoin offer one step late"),
+        "{channel_log}"
+    );
+    assert!(channel_log.contains("dropouts 1, rejoins 1"), "{channel_log}");
+    let auv2 = std::fs::read_to_string(dir.path.join("auv2.log")).unwrap();
+    assert!(auv2.contains("taken back into the run at step"), "{auv2}");
+}
+
+#[test]
+fn a_restarted_follower_is_refused_at_once_in_lockstep() {
+    let _one = serial();
+    let dir = TempDir::new("restart-lockstep");
+    let scenario = short_paper(&dir.path, "s.toml", 1000.0, 2022);
+    // A long channel timeout: the refusal must come from the restart, not the timeout.
+    let mut f = Formation::start(&dir.path, &scenario, domain(1), &Order::Normal, &["--timeout", "20"]);
+    f.wait_for_log("acoustic-channel", "lockstep started", 60.0);
+    f.kill("auv2");
+    let killed = std::time::Instant::now();
+    f.restart("auv2");
+    let codes = f.wait_all(60.0);
+    let channel_log = f.log("acoustic-channel");
+    assert_eq!(codes["acoustic-channel"], Some(4), "{channel_log}");
+    assert!(channel_log.contains("vehicle 2 (/auv2/auv_node) restarted at step"), "{channel_log}");
+    assert!(killed.elapsed().as_secs_f64() < 20.0, "refused before the timeout");
+    let auv2 = f.log("auv2");
+    assert!(auv2.contains("joined a run in progress"), "{auv2}");
+    assert_eq!(codes["auv2"], Some(3), "the restarted follower hears why:\n{auv2}");
 }
 
 #[test]
@@ -91,11 +137,17 @@ fn bad_packets_are_rejected_counted_and_change_nothing() {
     f.wait_for_log("acoustic-channel", "lockstep started", 60.0);
     let sent = inject_bad_packets(d, 1, std::time::Duration::from_millis(1500));
     assert!(sent > 0);
+    // Issue 10's forgeries, aimed at the step vehicle 2 waits for.
+    let (lists, packets) = inject_forgeries(d, 2, std::time::Duration::from_millis(1500));
+    assert!(lists > 0 && packets > 0);
     let channel_log = f.expect_success(120.0);
-    for kind in ["not finite", "unknown sender", "backwards"] {
+    for kind in ["not finite", "unknown sender", "not initial state", "out of bounds", "discontinuous"] {
         let count = rejected_count(&channel_log, kind);
         assert!(count > 0, "no {kind} packet was counted:\n{channel_log}");
     }
+    let auv2 = std::fs::read_to_string(dir.path.join("auv2.log")).unwrap();
+    assert!(auv2.contains("refused a delivery list"), "the forged lists were refused:\n{auv2}");
+    assert!(auv2.contains("refused delivery lists: "), "and counted:\n{auv2}");
     assert!(channel_log.contains("rejected a packet with NaN"), "logged once:\n{channel_log}");
     assert_eq!(channel_log.matches("rejected a packet with NaN").count(), 1, "logged once per kind");
     assert_equal_to_in_process(&scenario, &dir.path.join("run"));

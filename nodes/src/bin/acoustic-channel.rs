@@ -57,6 +57,9 @@ struct Args {
     /// with --rate). Lockstep runs never drop a vehicle.
     #[arg(long)]
     dropout: Option<f64>,
+    /// Paced runs: never drop a vehicle; a missing one aborts the run, as in lockstep.
+    #[arg(long, conflicts_with = "dropout")]
+    no_rejoin: bool,
 }
 
 fn main() -> ExitCode {
@@ -176,6 +179,7 @@ fn channel_times(args: &Args) -> std::result::Result<ChannelTimes, String> {
         r => r,
     };
     let dropout = match (rate, args.dropout) {
+        _ if args.no_rejoin => None,
         (None, Some(_)) => {
             return Err("--dropout needs --rate: only paced runs let a vehicle drop out and rejoin (lockstep runs must stay equal to the in-process run)".into())
         }

@@ -4,7 +4,6 @@
 
 use formation_nodes::msg;
 use std::collections::HashMap;
-use std::fs::File;
 use std::path::{Path, PathBuf};
 use std::process::{Child, Command, Stdio};
 use std::sync::{Mutex, MutexGuard};
@@ -95,8 +94,29 @@ pub enum Order {
 
 pub struct Formation {
     dir: PathBuf,
+    domain: u16,
     children: Vec<(String, Child)>,
+    specs: Vec<(String, String, Vec<String>)>,
     codes: HashMap<String, Option<i32>>,
+}
+
+fn spawn(dir: &Path, domain: u16, name: &str, bin: &str, args: &[String], append: bool) -> Child {
+    let log = std::fs::OpenOptions::new()
+        .create(true)
+        .write(true)
+        .append(append)
+        .truncate(!append)
+        .open(dir.join(format!("{name}.log")))
+        .unwrap();
+    Command::new(bin)
+        .args(args)
+        .env("ROS_DOMAIN_ID", domain.to_string())
+        .env("ROS_DISTRO", "kilted")
+        .stdin(Stdio::null())
+        .stdout(log.try_clone().unwrap())
+        .stderr(log)
+        .spawn()
+        .unwrap()
 }
 
 impl Formation {
@@ -123,8 +143,10 @@ impl Formation {
         if let Some(lmi) = LMI {
             specs.push(("lmi-tool".into(), lmi.into(), vec!["--scenario".into(), sc.clone()]));
         }
-        let mut ch =
-            vec!["--scenario".into(), sc.clone(), "--run-dir".into(), rd.clone(), "--timeout".into(), "3".into()];
+        let mut ch = vec!["--scenario".into(), sc.clone(), "--run-dir".into(), rd.clone()];
+        if !channel_extra.contains(&"--timeout") {
+            ch.extend(["--timeout".into(), "3".into()]);
+        }
         ch.extend(channel_extra.iter().map(|s| s.to_string()));
         specs.push(("acoustic-channel".into(), CHANNEL.into(), ch));
         for id in 0..s.vehicles() {
@@ -147,24 +169,27 @@ impl Formation {
                 *pause_ms
             }
         };
-        let mut f = Formation { dir: dir.to_path_buf(), children: Vec::new(), codes: HashMap::new() };
+        let mut f =
+            Formation { dir: dir.to_path_buf(), domain, children: Vec::new(), specs: specs.clone(), codes: HashMap::new() };
         for (name, bin, args) in specs {
-            let log = File::create(dir.join(format!("{name}.log"))).unwrap();
-            let child = Command::new(bin)
-                .args(&args)
-                .env("ROS_DOMAIN_ID", domain.to_string())
-                .env("ROS_DISTRO", "kilted")
-                .stdin(Stdio::null())
-                .stdout(log.try_clone().unwrap())
-                .stderr(log)
-                .spawn()
-                .unwrap();
+            let child = spawn(dir, domain, &name, &bin, &args, false);
             f.children.push((name, child));
             if pause > 0 {
                 std::thread::sleep(Duration::from_millis(pause));
             }
         }
         f
+    }
+
+    /// Starts node `name` again, as by hand (its log goes on in the same file).
+    pub fn restart(&mut self, name: &str) {
+        let (_, bin, args) = self.specs.iter().find(|(n, _, _)| n == name).expect("node started").clone();
+        let child = spawn(&self.dir, self.domain, name, &bin, &args, true);
+        let slot = self.children.iter_mut().find(|(n, _)| n == name).expect("node started");
+        let _ = slot.1.kill();
+        let _ = slot.1.wait();
+        slot.1 = child;
+        self.codes.remove(name);
     }
 
     pub fn log(&self, name: &str) -> String {
@@ -334,6 +359,85 @@ pub fn inject_bad_packets(domain: u16, v: usize, how_long: Duration) -> usize {
         std::thread::sleep(Duration::from_millis(5));
     }
     sent
+}
+
+/// What a hostile participant on the same domain does to vehicle `v` for `how_long`
+/// (issue 10): it watches `v`'s packets and, for the step `v` waits for next, sends it
+/// forged delivery lists (a sender 7, NaN, an empty list, values of 1e300) and sends the
+/// channel forged packets of `v` (η + 5 m, every value 1e300). Returns (lists, packets) sent.
+pub fn inject_forgeries(domain: u16, v: usize, how_long: Duration) -> (usize, usize) {
+    use formation_nodes::{names, ros};
+    let mut node = ros::RosNode::new(domain, "/test", "forger", &[]).unwrap();
+    let rx = node.publisher::<msg::DeliveryList>(&names::rx(v), ros::lockstep_qos()).unwrap();
+    let tx = node.publisher::<msg::AcousticPacket>(&names::tx(v), ros::lockstep_qos()).unwrap();
+    let watch = node.subscription::<msg::AcousticPacket>(&names::tx(v), ros::lockstep_qos()).unwrap();
+    std::thread::sleep(Duration::from_millis(500)); // matching
+    let header = || msg::Header { stamp: msg::Time::default(), frame_id: "world_ned".into() };
+    let end = Instant::now() + how_long;
+    let (mut lists, mut packets) = (0, 0);
+    let mut last_step = None;
+    while Instant::now() < end {
+        let mut newest: Option<msg::AcousticPacket> = None;
+        while let Ok(Some((m, _))) = watch.take() {
+            if m.sender as usize == v && newest.as_ref().map_or(true, |n| m.step > n.step) {
+                newest = Some(m);
+            }
+        }
+        let Some(p) = newest else {
+            std::thread::sleep(Duration::from_micros(200));
+            continue;
+        };
+        if last_step == Some(p.step) {
+            std::thread::sleep(Duration::from_micros(200));
+            continue;
+        }
+        last_step = Some(p.step);
+        let n = p.step + 1;
+        for k in 0..4 {
+            let mut d = msg::Delivery { weight: 1.0, packet: p.clone(), acceleration: [0.0; 5] };
+            d.packet.sender = 0;
+            let deliveries = match k {
+                0 => {
+                    d.packet.sender = 7;
+                    vec![d]
+                }
+                1 => {
+                    d.packet.eta = [f64::NAN; 5];
+                    vec![d]
+                }
+                2 => vec![],
+                _ => {
+                    d.packet.eta = [1e300; 5];
+                    vec![d]
+                }
+            };
+            let m = msg::DeliveryList {
+                header: header(),
+                status: msg::DeliveryList::STATUS_GO,
+                receiver: v as u32,
+                step: n,
+                topology: 0,
+                delay: 0.0,
+                deliveries,
+                reason: String::new(),
+                absent: vec![],
+                resume: vec![],
+            };
+            lists += rx.publish(m).is_ok() as usize;
+        }
+        let mut jump = p.clone();
+        jump.step = n;
+        jump.eta[0] += 5.0;
+        let mut huge = p.clone();
+        huge.step = n;
+        huge.eta = [1e300; 5];
+        huge.eta_dot = [1e300; 5];
+        huge.eta_ddot = [1e300; 5];
+        for m in [jump, huge] {
+            packets += tx.publish(m).is_ok() as usize;
+        }
+    }
+    (lists, packets)
 }
 
 /// The count after `kind` in the channel's "rejected N (not finite a, …)" summary.
