@@ -14,4 +14,4 @@ need_bin auv-node
 role=follower; [[ $id == 0 ]] && role=leader
 args=(--role "$role" --id "$id" --scenario "$SCENARIO")
 [[ -n ${RUN_DIR:-} ]] && args+=(--run-dir "$RUN_DIR")
-exec "$BIN_DIR/auv-node" "${args[@]}" "$@"
+exec "$BIN_DIR/auv-node" "${args[@]}" "${NODE_ARGS[@]}" "$@"

@@ -6,4 +6,4 @@ source "$(dirname "${BASH_SOURCE[0]}")/common.sh"
 need_bin acoustic-channel
 args=(--scenario "$SCENARIO")
 [[ -n ${RUN_DIR:-} ]] && args+=(--run-dir "$RUN_DIR")
-exec "$BIN_DIR/acoustic-channel" "${args[@]}" "$@"
+exec "$BIN_DIR/acoustic-channel" "${args[@]}" "${NODE_ARGS[@]}" "$@"

@@ -8,6 +8,10 @@ SCENARIO=${SCENARIO:-$ROOT/scenarios/paper.toml}
 export ROS_DISTRO=kilted
 export ROS_DOMAIN_ID=${ROS_DOMAIN_ID:-0}
 
+# Flags that every node gets, from formation.sh and from the by-hand scripts alike
+# (appended after each node's own flags): a flag all nodes need is added here, in one line.
+NODE_ARGS=()
+
 need_bin() {
     if [[ ! -x "$BIN_DIR/$1" ]]; then
         echo "error: $BIN_DIR/$1 not found; build it with 'cargo build --release -p formation-nodes' or point BIN_DIR at the binaries" >&2

@@ -1,122 +1,356 @@
 #!/usr/bin/env bash
-# Runs a whole distributed formation: lmi-tool, acoustic channel, leader and every
-# follower, each its own process, one log per node in the run folder; waits for the
-# run, prints a summary, and stops every node it started on exit or Ctrl-C.
+# Runs a whole distributed formation: recorder, lmi-tool, acoustic channel, leader and
+# every follower, each its own process, one log per node in the run folder; waits for
+# the run, prints a summary, and stops every node it started on exit or Ctrl-C.
+# It watches every node: when one exits with an error, or before the run is complete,
+# it names it (ROS name, exit code or signal, last log line) and stops the others at
+# once (the recorder with SIGINT so that it finishes the bag, the rest with SIGTERM,
+# SIGKILL after 2 s).
 #
 # usage: formation.sh [options] [scenario.toml]
-#   --run-dir DIR        run folder (default runs/distributed-<date>)
-#   --domain D           ROS_DOMAIN_ID (default: $ROS_DOMAIN_ID, else 0)
+#   --run-dir DIR          run folder (default runs/distributed-<date>)
+#   --domain D             ROS_DOMAIN_ID, 0..232 (default: $ROS_DOMAIN_ID, else 0)
 #   --controller pd|baseline
-#   --rate X             pace at X× real time (default: as fast as possible)
-#   --timeout S          seconds before a missing node is reported (default 30)
-#   --allow-uncertified  followers move without an LMI certificate (no lmi-tool started)
-#   --no-record          do not record; by default every topic is recorded into the
-#                        rosbag2 bag (MCAP) <run-dir>/bag by formation-recorder
+#   --rate X               pace at X× real time, 0.001 ≤ X ≤ 1e6 (default: as fast as possible)
+#   --timeout S            seconds before a missing node is reported (default 30)
+#   --startup-timeout S    seconds the start-up (discovery, certification) may take (default 120)
+#   --allow-uncertified    followers move without an LMI certificate (no lmi-tool started)
+#   --no-record            do not record; by default every topic is recorded into the
+#                          rosbag2 bag (MCAP) <run-dir>/bag by formation-recorder
+# Seconds are numbers > 0 and ≤ 86400. Exit: 0 run complete, 1 a node failed,
+# 2 bad arguments (nothing started), 130 interrupted.
 # Environment: BIN_DIR (default target/release; nothing is built here).
 set -uo pipefail
 source "$(dirname "${BASH_SOURCE[0]}")/common.sh"
 
-run_dir="" controller=() rate=() timeout=(--timeout 30) uncertified=0 record=1
+# ---- arguments: all checked before anything is started ----------------------------
+usage_error() {
+    echo "error: $*" >&2
+    exit 2
+}
+# number_where VALUE CONDITION: VALUE is a decimal number x with CONDITION (awk: bash
+# has no floating point; inf and nan are not numbers here).
+number_where() {
+    [[ $1 =~ ^[+-]?([0-9]+[.]?[0-9]*|[.][0-9]+)([eE][-+]?[0-9]+)?$ ]] &&
+        awk -v x="$1" "BEGIN { x += 0; exit !($2) }"
+}
+seconds_arg() { # flag value
+    number_where "$2" 'x > 0 && x <= 86400' || usage_error "$1 must be a number of seconds > 0 and ≤ 86400, got '$2'"
+}
+
+run_dir="" controller=() rate=() timeouts=(--timeout 30) uncertified=0 record=1
+scenario_given="" domain_from=ROS_DOMAIN_ID
+declare -A value_of_flag=([--run-dir]="a folder" [--domain]="a DDS domain id 0..232"
+    [--controller]="pd or baseline" [--rate]="a number from 0.001 to 1e6"
+    [--timeout]="seconds > 0" [--startup-timeout]="seconds > 0")
 while [[ $# -gt 0 ]]; do
+    [[ $1 == --*=* ]] && set -- "${1%%=*}" "${1#*=}" "${@:2}"
+    if [[ -n ${value_of_flag[$1]:-} ]] && [[ $# -lt 2 || $2 == --* ]]; then
+        usage_error "$1 needs a value: ${value_of_flag[$1]} (see --help)"
+    fi
     case $1 in
-        --run-dir) run_dir=$2; shift 2 ;;
-        --domain) export ROS_DOMAIN_ID=$2; shift 2 ;;
-        --controller) controller=(--controller "$2"); shift 2 ;;
-        --rate) rate=(--rate "$2"); shift 2 ;;
-        --timeout) timeout=(--timeout "$2"); shift 2 ;;
-        --allow-uncertified) uncertified=1; shift ;;
-        --no-record) record=0; shift ;;
-        -h|--help) sed -n '2,16p' "$0"; exit 0 ;;
-        -*) echo "unknown option $1 (see --help)" >&2; exit 2 ;;
-        *) SCENARIO=$1; shift ;;
+        --run-dir)
+            [[ -n $2 ]] || usage_error "--run-dir needs a folder, got ''"
+            run_dir=$2
+            shift 2
+            ;;
+        --domain)
+            export ROS_DOMAIN_ID=$2 domain_from=--domain
+            shift 2
+            ;;
+        --controller)
+            [[ $2 == pd || $2 == baseline ]] || usage_error "--controller must be pd or baseline, got '$2'"
+            controller=(--controller "$2")
+            shift 2
+            ;;
+        --rate)
+            number_where "$2" 'x >= 0.001 && x <= 1e6' ||
+                usage_error "--rate must be a number from 0.001 to 1e6 (× real time), got '$2'"
+            rate=(--rate "$2")
+            shift 2
+            ;;
+        --timeout)
+            seconds_arg "$1" "$2"
+            timeouts[1]=$2
+            shift 2
+            ;;
+        --startup-timeout)
+            seconds_arg "$1" "$2"
+            timeouts+=(--startup-timeout "$2")
+            shift 2
+            ;;
+        --allow-uncertified) uncertified=1 && shift ;;
+        --no-record) record=0 && shift ;;
+        -h | --help)
+            awk 'NR > 1 && /^#/ { sub(/^# ?/, ""); print; next } NR > 1 { exit }' "$0"
+            exit 0
+            ;;
+        -*) usage_error "unknown option $1 (see --help)" ;;
+        *)
+            [[ -z $scenario_given ]] || usage_error "one scenario only, got '$scenario_given' and '$1'"
+            SCENARIO=$1 scenario_given=$1
+            shift
+            ;;
     esac
 done
-[[ -f $SCENARIO ]] || { echo "error: scenario $SCENARIO not found" >&2; exit 2; }
+[[ $ROS_DOMAIN_ID =~ ^[0-9]{1,3}$ ]] && ((10#$ROS_DOMAIN_ID <= 232)) ||
+    usage_error "$domain_from must be a DDS domain id 0..232, got '$ROS_DOMAIN_ID'"
+export ROS_DOMAIN_ID=$((10#$ROS_DOMAIN_ID))
+[[ -f $SCENARIO && -r $SCENARIO ]] || usage_error "scenario $SCENARIO is not a readable file"
 for b in auv-node acoustic-channel; do need_bin "$b"; done
-(( uncertified )) || need_bin lmi-tool-node
-(( ! record )) || need_bin formation-recorder
+((uncertified)) || need_bin lmi-tool-node
+((!record)) || need_bin formation-recorder
 run_dir=${run_dir:-$ROOT/runs/distributed-$(date +%Y%m%d-%H%M%S)}
-mkdir -p "$run_dir"
+if ((record)) && [[ -e $run_dir/bag ]]; then
+    usage_error "$run_dir/bag exists already (use another --run-dir)"
+fi
+mkdir -p "$run_dir" || usage_error "cannot create the run folder --run-dir $run_dir"
 n=$(followers_of "$SCENARIO")
+vehicles=(auv0)
+for i in $(seq 1 "$n"); do vehicles+=("auv$i"); done
 
-declare -A pid_of=()
-cleanup() {
-    trap - EXIT INT TERM
-    local left=()
-    for name in "${!pid_of[@]}"; do
-        kill -0 "${pid_of[$name]}" 2>/dev/null && left+=("${pid_of[$name]}")
+# ---- the nodes ----------------------------------------------------------------------
+# Every node's command line is built here, and only here; NODE_ARGS (common.sh) go to
+# every node.
+vehicle_args=(--scenario "$SCENARIO" --run-dir "$run_dir" "${timeouts[@]}" "${controller[@]}")
+((uncertified)) && vehicle_args+=(--allow-uncertified)
+node_command() { # key → the array cmd
+    case $1 in
+        recorder) cmd=("$BIN_DIR/formation-recorder" --scenario "$SCENARIO" --out "$run_dir/bag") ;;
+        lmi-tool) cmd=("$BIN_DIR/lmi-tool-node" --scenario "$SCENARIO") ;;
+        acoustic-channel)
+            cmd=("$BIN_DIR/acoustic-channel" --scenario "$SCENARIO" --run-dir "$run_dir" "${timeouts[@]}" "${rate[@]}")
+            ;;
+        auv0) cmd=("$BIN_DIR/auv-node" --role leader --id 0 "${vehicle_args[@]}") ;;
+        auv*) cmd=("$BIN_DIR/auv-node" --role follower --id "${1#auv}" "${vehicle_args[@]}") ;;
+    esac
+    cmd+=("${NODE_ARGS[@]}")
+}
+ros_name() {
+    case $1 in
+        recorder) echo /formation_recorder ;;
+        lmi-tool) echo /lmi_tool ;;
+        acoustic-channel) echo /acoustic_channel ;;
+        *) echo "/$1/auv_node" ;;
+    esac
+}
+
+# ---- supervision --------------------------------------------------------------------
+exec 3>&2  # the launcher's own messages; fd 2 is muted in the polling loops (below)
+declare -A pid_of=() rc_of=() exit_ms_of=() stopped=() early=()
+started=()  # keys, in start order
+failed=()   # keys of the nodes that failed, in the order noticed
+complete=0  # the channel exited 0: it sent the END of the last step
+stopping=0  # exits from here on were asked for
+start() { # key
+    local -a cmd
+    node_command "$1"
+    "${cmd[@]}" >"$run_dir/$1.log" 2>&1 </dev/null &
+    pid_of[$1]=$!
+    started+=("$1")
+}
+running() { [[ -n ${pid_of[$1]:-} && -z ${rc_of[$1]:-} ]]; }
+# NOW_MS: wall clock in ms (no subshell, so that bash reaps the nodes in this process).
+now_ms() {
+    local us=${EPOCHREALTIME//[!0-9]/}
+    NOW_MS=$((us / 1000))
+}
+
+# Whether a node's exit is a failure. The vehicles and the channel exit 0 only at the
+# END of the run; the recorder exits 0 once it recorded the END (or when stopped or
+# idle); the lmi-tool serves until it is stopped.
+judge() { # key rc
+    ((stopping)) && return
+    case $1 in
+        acoustic-channel) if (($2 == 0)); then complete=1; else failed+=("$1"); fi ;;
+        auv*) (($2 == 0)) || failed+=("$1") ;;
+        recorder)
+            if (($2 != 0)); then
+                failed+=("$1")
+            elif ((!complete)) && ! grep -q 'done: the run ended' "$run_dir/recorder.log"; then
+                failed+=("$1") && early[$1]=1
+            fi
+            ;;
+        lmi-tool)
+            if ((!complete)); then
+                failed+=("$1")
+                (($2 != 0)) || early[$1]=1
+            fi
+            ;;
+    esac
+}
+
+# Reaps the nodes that exited since the last call: bash reaps its children as they
+# exit, so a node whose pid is gone has exited, and `wait` gives its status.
+poll_exits() {
+    local key
+    for key in "${started[@]}"; do
+        running "$key" || continue
+        kill -0 "${pid_of[$key]}" 2>/dev/null && continue
+        wait "${pid_of[$key]}"
+        rc_of[$key]=$?
+        now_ms
+        exit_ms_of[$key]=$NOW_MS
+        judge "$key" "${rc_of[$key]}"
     done
-    if ((${#left[@]})); then
-        kill -TERM "${left[@]}" 2>/dev/null
-        for _ in $(seq 20); do
-            local alive=0
-            for p in "${left[@]}"; do kill -0 "$p" 2>/dev/null && alive=1; done
-            ((alive)) || break
-            sleep 0.1
+}
+
+# Polls every 0.2 s until the command `$@` holds (0) or a node failed (1). Called with
+# 2>/dev/null: bash prints a "Killed" notice of its own for a job killed by a signal,
+# the launcher says which node it was instead.
+supervise_until() {
+    while :; do
+        poll_exits
+        ((${#failed[@]})) && return 1
+        "$@" && return 0
+        sleep 0.2
+    done
+}
+
+# Stops every node still running: SIGINT to the recorder (it finishes the bag; a
+# background job ignores SIGINT until the recorder sets its handler, so SIGTERM follows
+# after 1 s), SIGTERM to the others; SIGKILL after 2 s (the recorder: 5 s). Called with
+# 2>/dev/null, as supervise_until.
+stop_nodes() {
+    stopping=1
+    poll_exits
+    local key since left
+    for key in "${started[@]}"; do
+        running "$key" || continue
+        stopped[$key]=1
+        if [[ $key == recorder ]]; then kill -INT "${pid_of[$key]}"; else kill -TERM "${pid_of[$key]}"; fi
+    done
+    now_ms
+    since=$NOW_MS
+    while :; do
+        poll_exits
+        left=()
+        for key in "${started[@]}"; do running "$key" && left+=("$key"); done
+        ((${#left[@]})) || return 0
+        now_ms
+        for key in "${left[@]}"; do
+            if [[ $key == recorder ]]; then
+                ((NOW_MS - since >= 5000)) && kill -KILL "${pid_of[$key]}"
+                ((NOW_MS - since >= 1000)) && kill -TERM "${pid_of[$key]}"
+            else
+                ((NOW_MS - since >= 2000)) && kill -KILL "${pid_of[$key]}"
+            fi
         done
-        kill -KILL "${left[@]}" 2>/dev/null
-    fi
-    wait 2>/dev/null
-}
-trap cleanup EXIT
-trap 'echo "interrupted: stopping all nodes" >&2; exit 130' INT TERM
-
-start() { # name, command…
-    local name=$1; shift
-    "$@" >"$run_dir/$name.log" 2>&1 &
-    pid_of[$name]=$!
-}
-
-echo "formation: scenario $SCENARIO, $n followers, domain $ROS_DOMAIN_ID, logs in $run_dir"
-t0=$(date +%s.%N)
-if (( record )); then
-    # First, so that its subscriptions are matched before the run's step 0.
-    [[ -e $run_dir/bag ]] && { echo "error: $run_dir/bag exists already (use another --run-dir)" >&2; exit 2; }
-    start recorder "$BIN_DIR/formation-recorder" --scenario "$SCENARIO" --out "$run_dir/bag"
-    for _ in $(seq 100); do
-        grep -q 'recording' "$run_dir/recorder.log" 2>/dev/null && break
-        kill -0 "${pid_of[recorder]}" 2>/dev/null || break
         sleep 0.1
     done
-fi
-if (( ! uncertified )); then
-    start lmi-tool "$BIN_DIR/lmi-tool-node" --scenario "$SCENARIO"
-fi
-start acoustic-channel "$BIN_DIR/acoustic-channel" --scenario "$SCENARIO" --run-dir "$run_dir" "${timeout[@]}" "${rate[@]}"
-vehicle_args=(--scenario "$SCENARIO" --run-dir "$run_dir" "${timeout[@]}" "${controller[@]}")
-(( uncertified )) && vehicle_args+=(--allow-uncertified)
-start auv0 "$BIN_DIR/auv-node" --role leader --id 0 "${vehicle_args[@]}"
-for i in $(seq 1 "$n"); do
-    start "auv$i" "$BIN_DIR/auv-node" --role follower --id "$i" "${vehicle_args[@]}"
-done
+}
 
-status=0
-declare -A rc_of=()
-for name in acoustic-channel auv0 $(for i in $(seq 1 "$n"); do echo "auv$i"; done); do
-    wait "${pid_of[$name]}"; rc_of[$name]=$?
-    (( rc_of[$name] != 0 )) && status=1
-done
+cleanup() {
+    trap '' INT TERM
+    trap - EXIT
+    stop_nodes 2>/dev/null
+}
+trap cleanup EXIT
+trap 'echo "formation: interrupted: stopping all nodes" >&3; exit 130' INT TERM
+
+describe() { # rc → words
+    local rc=$1
+    if ((rc > 128)); then
+        echo "killed by signal SIG$(kill -l $((rc - 128))) ($((rc - 128)))"
+        return
+    fi
+    case $rc in
+        1) echo "exit 1 (middleware or file failure)" ;;
+        2) echo "exit 2 (bad arguments or scenario)" ;;
+        3) echo "exit 3 (aborted by the channel)" ;;
+        4) echo "exit 4 (a peer did not answer)" ;;
+        5) echo "exit 5 (gains not certified)" ;;
+        *) echo "exit $rc" ;;
+    esac
+}
+
+# One line per failed node: ROS name, how it ended, when, its log's last line (and its
+# last error line, if that is another one).
+report_failures() {
+    local key log last err
+    for key in "${failed[@]}"; do
+        log=$run_dir/$key.log
+        printf 'formation: FAILED: %s %s%s after %s s of the run; log %s\n' "$(ros_name "$key")" \
+            "$(describe "${rc_of[$key]}")" "${early[$key]:+ before the run was complete}" \
+            "$(awk -v ms=$((exit_ms_of[$key] - t0_ms)) 'BEGIN { printf "%.1f", ms / 1000 }')" "$log"
+        last=$(grep -v '^[[:space:]]*$' "$log" | tail -n 1)
+        err=$(grep -i 'error' "$log" | tail -n 1)
+        echo "  its last log line: ${last:-(none: the log is empty)}"
+        [[ -n $err && $err != "$last" ]] && echo "  its last error line: $err"
+    done >&3
+}
+
+recorder_ready() {
+    ! running recorder || grep -q 'recording' "$run_dir/recorder.log" || {
+        now_ms
+        ((NOW_MS - t0_ms > 10000))
+    }
+}
+run_finished() {
+    local v
+    for v in acoustic-channel "${vehicles[@]}"; do [[ ${rc_of[$v]:-} == 0 ]] || return 1; done
+}
+recorder_finished() {
+    ! running recorder || {
+        now_ms
+        ((NOW_MS - t1_ms > 70000))
+    }
+}
+
+# ---- the run ------------------------------------------------------------------------
+echo "formation: scenario $SCENARIO, $n followers, domain $ROS_DOMAIN_ID, logs in $run_dir"
+t0=$(date +%s.%N)
+now_ms
+t0_ms=$NOW_MS
+ok=1
+if ((record)); then
+    # First, so that its subscriptions are matched before the run's step 0.
+    start recorder
+    supervise_until recorder_ready 2>/dev/null || ok=0
+fi
+if ((ok)); then
+    ((uncertified)) || start lmi-tool
+    start acoustic-channel
+    for v in "${vehicles[@]}"; do start "$v"; done
+    supervise_until run_finished 2>/dev/null || ok=0
+fi
 t1=$(date +%s.%N)
-if (( record )); then
+now_ms
+t1_ms=$NOW_MS
+if ((ok && record)); then
     # The recorder stops by itself once the last step's telemetry is in after the
-    # channel's END (at most 60 s later); if the run failed it may not have seen an
-    # END: ask it to finish the bag.
-    for _ in $(seq 700); do kill -0 "${pid_of[recorder]}" 2>/dev/null || break; sleep 0.1; done
-    kill -INT "${pid_of[recorder]}" 2>/dev/null
-    wait "${pid_of[recorder]}"; rc_of[recorder]=$?
-    (( rc_of[recorder] != 0 && status == 0 )) && status=1
+    # channel's END (at most 60 s later); past 70 s stop_nodes asks it to finish.
+    supervise_until recorder_finished 2>/dev/null || ok=0
 fi
+if ((!ok)); then
+    report_failures
+    others=()
+    for key in "${started[@]}"; do running "$key" && others+=("$(ros_name "$key")"); done
+    ((${#others[@]})) && echo "formation: stopping ${others[*]}" >&3
+fi
+stop_nodes 2>/dev/null
 
-echo "formation: finished in $(awk -v a="$t0" -v b="$t1" 'BEGIN { printf "%.2f", b - a }') s wall (including start-up and discovery)"
-for name in acoustic-channel auv0 $(for i in $(seq 1 "$n"); do echo "auv$i"; done); do
-    printf '  %-17s exit %s\n' "$name" "${rc_of[$name]}"
-done
-(( record )) && printf '  %-17s exit %s\n' recorder "${rc_of[recorder]}"
-grep -h '^acoustic-channel:' "$run_dir/acoustic-channel.log" | sed 's/^/  /'
-(( record )) && grep -h 'done:' "$run_dir/recorder.log" | sed 's/^/  /'
-grep -h ': done:' "$run_dir"/auv*.log | sed 's/^/  /'
-if (( status != 0 )); then
-    echo "formation: FAILED; the nodes said:" >&2
-    grep -h -i -E 'error|abort|no go|no packet|not certified|within' "$run_dir"/*.log | sed 's/^/  /' >&2
+if ((ok)); then
+    echo "formation: finished in $(awk -v a="$t0" -v b="$t1" 'BEGIN { printf "%.2f", b - a }') s wall (including start-up and discovery)"
+else
+    echo "formation: stopped after $(awk -v a="$t0" -v b="$(date +%s.%N)" 'BEGIN { printf "%.2f", b - a }') s wall"
 fi
-exit $status
+for key in acoustic-channel "${vehicles[@]}" recorder lmi-tool; do
+    [[ -n ${pid_of[$key]:-} ]] || continue
+    if [[ $key == lmi-tool && -n ${stopped[$key]:-} ]] && ((ok)); then
+        printf '  %-17s served the gains until the end\n' "$key"
+    elif [[ -n ${stopped[$key]:-} ]]; then
+        printf '  %-17s stopped by formation.sh: %s\n' "$key" "$(describe "${rc_of[$key]}")"
+    else
+        printf '  %-17s %s\n' "$key" "$(describe "${rc_of[$key]}")"
+    fi
+done
+grep -h '^acoustic-channel:' "$run_dir/acoustic-channel.log" 2>/dev/null | sed 's/^/  /'
+((record)) && grep -h 'done:' "$run_dir/recorder.log" 2>/dev/null | sed 's/^/  /'
+grep -h ': done:' "$run_dir"/auv*.log 2>/dev/null | sed 's/^/  /'
+if ((!ok)); then
+    said=$(grep -h -i -E 'error|abort|no go|no packet|not certified|within' "$run_dir"/*.log)
+    [[ -z $said ]] || printf 'formation: FAILED; the nodes said:\n%s\n' "$(sed 's/^/  /' <<<"$said")" >&2
+    exit 1
+fi
+exit 0

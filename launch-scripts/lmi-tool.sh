@@ -5,4 +5,4 @@
 set -euo pipefail
 source "$(dirname "${BASH_SOURCE[0]}")/common.sh"
 need_bin lmi-tool-node
-exec "$BIN_DIR/lmi-tool-node" --scenario "$SCENARIO" "$@"
+exec "$BIN_DIR/lmi-tool-node" --scenario "$SCENARIO" "${NODE_ARGS[@]}" "$@"

@@ -9,4 +9,4 @@ source "$(dirname "${BASH_SOURCE[0]}")/common.sh"
 need_bin formation-recorder
 out=${RUN_DIR:-$ROOT/runs}/bag-$(date +%Y%m%d-%H%M%S)
 if [[ $# -gt 0 && $1 != -* ]]; then out=$1; shift; fi
-exec "$BIN_DIR/formation-recorder" --scenario "$SCENARIO" --out "$out" "$@"
+exec "$BIN_DIR/formation-recorder" --scenario "$SCENARIO" --out "$out" "${NODE_ARGS[@]}" "$@"

@@ -342,3 +342,41 @@ pub fn rejected_count(log: &str, kind: &str) -> u64 {
     let at = line.find(&format!("{kind} ")).unwrap_or_else(|| panic!("{kind} in {line}"));
     line[at + kind.len() + 1..].chars().take_while(|c| c.is_ascii_digit()).collect::<String>().parse().unwrap()
 }
+
+/// Processes (pid, command line) whose command line mentions `path`, e.g. the nodes of a
+/// run whose scenario or run folder is in a test's temporary folder; not this process.
+pub fn processes_mentioning(path: &Path) -> Vec<(i32, String)> {
+    let needle = path.display().to_string();
+    let me = std::process::id() as i32;
+    let mut found = Vec::new();
+    for entry in std::fs::read_dir("/proc").into_iter().flatten().flatten() {
+        let Some(pid) = entry.file_name().to_str().and_then(|s| s.parse::<i32>().ok()) else { continue };
+        let Ok(raw) = std::fs::read(entry.path().join("cmdline")) else { continue };
+        let cmdline = String::from_utf8_lossy(&raw).replace('\0', " ");
+        if pid != me && cmdline.contains(&needle) {
+            found.push((pid, cmdline.trim_end().to_string()));
+        }
+    }
+    found
+}
+
+/// The pids of the running programs named `program` (the file name of argv[0]) whose
+/// command line mentions `path`.
+pub fn pids_of(program: &str, path: &Path) -> Vec<i32> {
+    processes_mentioning(path)
+        .into_iter()
+        .filter(|(_, cmd)| {
+            let argv0 = cmd.split(' ').next().unwrap_or("");
+            Path::new(argv0).file_name().is_some_and(|n| n == program)
+        })
+        .map(|(pid, _)| pid)
+        .collect()
+}
+
+/// Sends `signal` (libc::SIGKILL, …) to `pid`.
+pub fn send_signal(pid: i32, signal: i32) {
+    // SAFETY: kill(2) has no memory effects on this process.
+    unsafe {
+        libc::kill(pid, signal);
+    }
+}

@@ -1,0 +1,322 @@
+//! launch-scripts/formation.sh against the binaries of this build (BIN_DIR = the folder
+//! of `CARGO_BIN_EXE_auv-node`), each test on its own DDS domain (200–205), every
+//! process it started stopped when a test ends:
+//!
+//! - bad launcher arguments are refused at once, with one `error:` line naming the flag,
+//!   before anything is started;
+//! - kill -9 of the channel mid-run: the launcher names /acoustic_channel and stops every
+//!   node within seconds (not after the recorder's 60 s idle timeout); the bag is finished;
+//! - a follower that exits at once with an error, and a recorder killed mid-run: named,
+//!   the rest stopped promptly;
+//! - a complete short run still exits 0 with the summary and a finished bag.
+//!
+//! Tests that start nodes run one at a time (a formation is seven processes on 2 cores).
+
+mod support;
+
+use std::path::{Path, PathBuf};
+use std::process::{Child, Command, ExitStatus, Stdio};
+use std::time::{Duration, Instant};
+use support::*;
+
+fn root() -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).join("..").canonicalize().unwrap()
+}
+
+/// The folder that holds this build's node binaries.
+fn bin_dir() -> PathBuf {
+    Path::new(env!("CARGO_BIN_EXE_auv-node")).parent().unwrap().to_path_buf()
+}
+
+/// One formation.sh process; stdout and stderr in files of the test folder. On drop it
+/// is sent SIGTERM (its trap stops the nodes), and whatever still mentions the test
+/// folder is killed.
+struct Launch {
+    child: Child,
+    dir: PathBuf,
+    started: Instant,
+    status: Option<ExitStatus>,
+}
+
+impl Launch {
+    fn start(dir: &Path, bin_dir: &Path, args: &[&str]) -> Self {
+        let out = std::fs::File::create(dir.join("launch.out")).unwrap();
+        let err = std::fs::File::create(dir.join("launch.err")).unwrap();
+        let child = Command::new(root().join("launch-scripts/formation.sh"))
+            .args(args)
+            .env("BIN_DIR", bin_dir)
+            .env_remove("ROS_DOMAIN_ID")
+            .stdin(Stdio::null())
+            .stdout(out)
+            .stderr(err)
+            .spawn()
+            .unwrap();
+        Launch { child, dir: dir.to_path_buf(), started: Instant::now(), status: None }
+    }
+
+    /// A formation of `scenario` on `domain`, run folder `dir/run`, certified unless the
+    /// lmi-tool is not built, with `extra` launcher flags.
+    fn formation(dir: &Path, bin_dir: &Path, scenario: &Path, domain: u16, extra: &[&str]) -> Self {
+        let run = dir.join("run").display().to_string();
+        let domain = domain.to_string();
+        let mut args = vec!["--run-dir", &run, "--domain", &domain];
+        if !has_lmi_tool() {
+            args.push("--allow-uncertified");
+        }
+        args.extend_from_slice(extra);
+        let scenario = scenario.display().to_string();
+        args.push(&scenario);
+        Self::start(dir, bin_dir, &args)
+    }
+
+    fn stdout(&self) -> String {
+        std::fs::read_to_string(self.dir.join("launch.out")).unwrap_or_default()
+    }
+
+    fn stderr(&self) -> String {
+        std::fs::read_to_string(self.dir.join("launch.err")).unwrap_or_default()
+    }
+
+    fn node_log(&self, name: &str) -> String {
+        std::fs::read_to_string(self.dir.join("run").join(format!("{name}.log"))).unwrap_or_default()
+    }
+
+    fn everything(&self) -> String {
+        let mut s = format!("----- stdout -----\n{}\n----- stderr -----\n{}", self.stdout(), self.stderr());
+        for name in ["recorder", "lmi-tool", "acoustic-channel", "auv0", "auv1", "auv2", "auv3", "auv4"] {
+            s += &format!("\n----- {name}.log -----\n{}", self.node_log(name));
+        }
+        s
+    }
+
+    /// Its exit status, waiting at most `secs`; None if it still runs then.
+    fn wait(&mut self, secs: f64) -> Option<ExitStatus> {
+        let deadline = Instant::now() + Duration::from_secs_f64(secs);
+        while self.status.is_none() && Instant::now() < deadline {
+            self.status = self.child.try_wait().unwrap();
+            if self.status.is_none() {
+                std::thread::sleep(Duration::from_millis(20));
+            }
+        }
+        self.status
+    }
+
+    /// Waits until the node's log holds `needle`; panics after `secs` or if the launcher ended.
+    fn wait_for_log(&mut self, name: &str, needle: &str, secs: f64) {
+        let deadline = Instant::now() + Duration::from_secs_f64(secs);
+        while !self.node_log(name).contains(needle) {
+            if let Some(status) = self.wait(0.0) {
+                panic!("formation.sh ended ({status}) before {name} logged {needle:?}\n{}", self.everything());
+            }
+            if Instant::now() > deadline {
+                panic!("{name} did not log {needle:?} within {secs} s\n{}", self.everything());
+            }
+            std::thread::sleep(Duration::from_millis(20));
+        }
+    }
+
+    /// The pid of the running node `program` (its binary's name) of this test.
+    fn pid_of(&self, program: &str) -> i32 {
+        let pids = pids_of(program, &self.dir);
+        assert_eq!(pids.len(), 1, "one {program} running: {:?}", processes_mentioning(&self.dir));
+        pids[0]
+    }
+
+    /// No process of this test is left, once formation.sh has ended.
+    fn assert_nothing_left(&self) {
+        let left = processes_mentioning(&self.dir);
+        assert!(left.is_empty(), "processes left behind by formation.sh: {left:?}\n{}", self.everything());
+    }
+}
+
+impl Drop for Launch {
+    fn drop(&mut self) {
+        if self.wait(0.0).is_none() {
+            send_signal(self.child.id() as i32, libc::SIGTERM);
+            if self.wait(10.0).is_none() {
+                let _ = self.child.kill();
+                let _ = self.child.wait();
+            }
+        }
+        for (pid, _) in processes_mentioning(&self.dir) {
+            send_signal(pid, libc::SIGKILL);
+        }
+    }
+}
+
+#[test]
+fn bad_arguments_are_refused_at_once_with_one_error_line() {
+    let dir = TempDir::new("launch-args");
+    let scenario = short_paper(&dir.path, "s.toml", 10.0, 2022);
+    let sc = scenario.display().to_string();
+    let cases: &[(&[&str], &str)] = &[
+        (&["--rate", "0"], "--rate"),
+        (&["--rate", "-1"], "--rate"),
+        (&["--rate", "nan"], "--rate"),
+        (&["--controller", "lqr"], "--controller"),
+        (&["--timeout", "0"], "--timeout"),
+        (&["--startup-timeout", "1e300"], "--startup-timeout"),
+        (&["--domain", "233"], "--domain"),
+        (&["--no-such-flag"], "--no-such-flag"),
+        // Without a value, last on the line.
+        (&["--domain"], "--domain"),
+        (&["--rate"], "--rate"),
+    ];
+    for (k, (flags, named)) in cases.iter().enumerate() {
+        let case = dir.path.join(format!("case{k}"));
+        std::fs::create_dir_all(&case).unwrap();
+        let run = case.join("run").display().to_string();
+        let mut args = vec![sc.as_str(), "--run-dir", &run];
+        if *named != "--domain" {
+            args.extend(["--domain", "200"]);
+        }
+        args.extend_from_slice(flags);
+        let mut launch = Launch::start(&case, &bin_dir(), &args);
+        let status = launch.wait(10.0);
+        let took = launch.started.elapsed().as_secs_f64();
+        let stderr = launch.stderr();
+        assert_eq!(status.and_then(|s| s.code()), Some(2), "{flags:?}: exit 2 at once\n{}", launch.everything());
+        assert!(took < 3.0, "{flags:?}: refused after {took:.1} s");
+        let lines: Vec<&str> = stderr.lines().filter(|l| !l.trim().is_empty()).collect();
+        assert_eq!(lines.len(), 1, "{flags:?}: one line on stderr:\n{stderr}");
+        assert!(lines[0].starts_with("error: ") && lines[0].contains(named), "{flags:?}: names {named}: {stderr}");
+        assert!(!case.join("run").exists(), "{flags:?}: nothing started, no run folder made");
+        launch.assert_nothing_left();
+    }
+    // A scenario that is not there.
+    let mut launch = Launch::start(&dir.path, &bin_dir(), &["--domain", "200", "/nonexistent/s.toml"]);
+    assert_eq!(launch.wait(10.0).and_then(|s| s.code()), Some(2));
+    assert!(launch.stderr().starts_with("error: scenario /nonexistent/s.toml"), "{}", launch.stderr());
+}
+
+#[test]
+fn killed_channel_is_named_and_every_node_stops_within_seconds() {
+    let _one = serial();
+    let dir = TempDir::new("launch-kill-channel");
+    // Paced at 5× real time: 120 s of lockstep, surely in progress when the channel dies.
+    let scenario = short_paper(&dir.path, "s.toml", 600.0, 2022);
+    let mut launch = Launch::formation(&dir.path, &bin_dir(), &scenario, 201, &["--rate", "5"]);
+    launch.wait_for_log("acoustic-channel", "lockstep started", 90.0);
+    std::thread::sleep(Duration::from_millis(500));
+    send_signal(launch.pid_of("acoustic-channel"), libc::SIGKILL);
+    let killed = Instant::now();
+    let status = launch.wait(30.0);
+    let took = killed.elapsed().as_secs_f64();
+    let (stdout, stderr) = (launch.stdout(), launch.stderr());
+    assert!(status.is_some(), "formation.sh still runs 30 s after the channel died\n{}", launch.everything());
+    assert!(took < 15.0, "formation.sh exited {took:.1} s after the channel died\n{}", launch.everything());
+    assert_eq!(status.unwrap().code(), Some(1), "a failed run\n{}", launch.everything());
+    assert!(
+        stderr.contains("FAILED: /acoustic_channel killed by signal SIGKILL (9)"),
+        "names the channel and how it ended:\n{stderr}"
+    );
+    assert!(stderr.contains("its last log line: "), "quotes its log:\n{stderr}");
+    for v in ["auv0", "auv1", "auv2", "auv3", "auv4", "recorder"] {
+        assert!(
+            stdout.lines().any(|l| l.trim_start().starts_with(v) && l.contains("stopped by formation.sh")),
+            "{v} was stopped by the launcher:\n{stdout}"
+        );
+    }
+    launch.assert_nothing_left();
+    // The recorder was asked to finish the bag (SIGINT) rather than killed.
+    assert!(launch.node_log("recorder").contains("done: stopped by a signal"), "{}", launch.node_log("recorder"));
+    assert!(dir.path.join("run/bag/metadata.yaml").exists(), "the bag is finished");
+}
+
+/// A BIN_DIR with this build's binaries, where auv-node is a wrapper that gives
+/// follower `id` an argument it does not know (so it exits 2 at once).
+fn bin_dir_with_bad_follower(dir: &Path, id: u32) -> PathBuf {
+    let bins = dir.join("bin");
+    std::fs::create_dir_all(&bins).unwrap();
+    for entry in std::fs::read_dir(bin_dir()).unwrap().flatten() {
+        let name = entry.file_name();
+        let name = name.to_str().unwrap();
+        if ["acoustic-channel", "lmi-tool-node", "formation-recorder"].contains(&name) {
+            std::os::unix::fs::symlink(entry.path(), bins.join(name)).unwrap();
+        }
+    }
+    let real = bin_dir().join("auv-node");
+    let wrapper = format!(
+        "#!/bin/sh\ncase \" $* \" in\n  *\" --id {id} \"*) exec '{real}' \"$@\" --no-such-argument ;;\nesac\nexec '{real}' \"$@\"\n",
+        real = real.display()
+    );
+    let path = bins.join("auv-node");
+    std::fs::write(&path, wrapper).unwrap();
+    use std::os::unix::fs::PermissionsExt;
+    std::fs::set_permissions(&path, std::fs::Permissions::from_mode(0o755)).unwrap();
+    bins
+}
+
+#[test]
+fn a_follower_that_fails_at_once_is_named_and_the_rest_stopped() {
+    let _one = serial();
+    let dir = TempDir::new("launch-bad-follower");
+    let scenario = short_paper(&dir.path, "s.toml", 30.0, 2022);
+    let bins = bin_dir_with_bad_follower(&dir.path, 2);
+    let mut launch = Launch::formation(&dir.path, &bins, &scenario, 202, &[]);
+    // Without supervision the others would wait for auv2 for the channel's 120 s
+    // start-up timeout.
+    let status = launch.wait(40.0);
+    let took = launch.started.elapsed().as_secs_f64();
+    let (stdout, stderr) = (launch.stdout(), launch.stderr());
+    assert!(status.is_some(), "formation.sh still runs 40 s after auv2 failed\n{}", launch.everything());
+    assert_eq!(status.unwrap().code(), Some(1), "{}", launch.everything());
+    assert!(launch.node_log("auv2").contains("--no-such-argument"), "auv2 got the bad argument");
+    assert!(
+        stderr.contains("FAILED: /auv2/auv_node exit 2 (bad arguments or scenario)"),
+        "names the follower and its exit code:\n{stderr}"
+    );
+    assert!(stderr.contains("its last error line: error: unexpected argument '--no-such-argument'"), "{stderr}");
+    for node in ["acoustic-channel", "auv0", "auv1", "auv3", "auv4", "recorder"] {
+        assert!(
+            stdout.lines().any(|l| l.trim_start().starts_with(node) && l.contains("stopped by formation.sh")),
+            "{node} was stopped by the launcher:\n{stdout}"
+        );
+    }
+    launch.assert_nothing_left();
+    eprintln!("formation.sh with a failing follower ended after {took:.1} s");
+}
+
+#[test]
+fn killed_recorder_is_named_and_the_rest_stopped() {
+    let _one = serial();
+    let dir = TempDir::new("launch-kill-recorder");
+    let scenario = short_paper(&dir.path, "s.toml", 600.0, 2022);
+    let mut launch = Launch::formation(&dir.path, &bin_dir(), &scenario, 203, &["--rate", "5"]);
+    launch.wait_for_log("acoustic-channel", "lockstep started", 90.0);
+    std::thread::sleep(Duration::from_millis(500));
+    send_signal(launch.pid_of("formation-recorder"), libc::SIGKILL);
+    let killed = Instant::now();
+    let status = launch.wait(30.0);
+    let took = killed.elapsed().as_secs_f64();
+    let stderr = launch.stderr();
+    assert!(status.is_some(), "formation.sh still runs 30 s after the recorder died\n{}", launch.everything());
+    assert!(took < 10.0, "formation.sh exited {took:.1} s after the recorder died\n{}", launch.everything());
+    assert_eq!(status.unwrap().code(), Some(1), "{}", launch.everything());
+    assert!(stderr.contains("FAILED: /formation_recorder killed by signal SIGKILL (9)"), "{stderr}");
+    launch.assert_nothing_left();
+}
+
+#[test]
+fn a_complete_short_run_exits_0_with_the_summary_and_a_finished_bag() {
+    let _one = serial();
+    let dir = TempDir::new("launch-complete");
+    let scenario = short_paper(&dir.path, "s.toml", 10.0, 2022);
+    let mut launch = Launch::formation(&dir.path, &bin_dir(), &scenario, 204, &[]);
+    let status = launch.wait(180.0);
+    let (stdout, stderr) = (launch.stdout(), launch.stderr());
+    assert_eq!(status.and_then(|s| s.code()), Some(0), "{}", launch.everything());
+    assert!(stdout.contains("formation: finished in "), "{stdout}");
+    for node in ["acoustic-channel", "auv0", "auv1", "auv2", "auv3", "auv4", "recorder"] {
+        assert!(
+            stdout.lines().any(|l| l.trim_start().starts_with(node) && l.trim_end().ends_with("exit 0")),
+            "{node} exit 0 in the summary:\n{stdout}"
+        );
+    }
+    assert!(stdout.contains("acoustic-channel: run complete: 200 steps"), "{stdout}");
+    assert!(stdout.contains("done: the run ended"), "the recorder saw the END:\n{stdout}");
+    assert!(!stderr.contains("FAILED"), "{stderr}");
+    assert!(dir.path.join("run/bag/metadata.yaml").exists(), "the bag is finished");
+    assert!(dir.path.join("run/auv4.csv").exists() && dir.path.join("run/formation_errors.csv").exists());
+    launch.assert_nothing_left();
+}
