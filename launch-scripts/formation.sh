@@ -55,7 +55,8 @@ while [[ $# -gt 0 ]]; do
             shift 2
             ;;
         --domain)
-            export ROS_DOMAIN_ID=$2 domain_from=--domain
+            export ROS_DOMAIN_ID=$2
+            domain_from=--domain
             shift 2
             ;;
         --controller)
