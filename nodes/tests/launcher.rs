@@ -8,7 +8,8 @@
 //!   node within seconds (not after the recorder's 60 s idle timeout); the bag is finished;
 //! - a follower that exits at once with an error, and a recorder killed mid-run: named,
 //!   the rest stopped promptly;
-//! - a complete short run still exits 0 with the summary and a finished bag.
+//! - a complete short run still exits 0 with the summary and a finished bag;
+//! - SIGTERM to the launcher stops every node (exit 130), the bag finished.
 //!
 //! Tests that start nodes run one at a time (a formation is seven processes on 2 cores).
 
@@ -319,4 +320,19 @@ fn a_complete_short_run_exits_0_with_the_summary_and_a_finished_bag() {
     assert!(dir.path.join("run/bag/metadata.yaml").exists(), "the bag is finished");
     assert!(dir.path.join("run/auv4.csv").exists() && dir.path.join("run/formation_errors.csv").exists());
     launch.assert_nothing_left();
+}
+
+#[test]
+fn sigterm_to_the_launcher_stops_every_node_and_finishes_the_bag() {
+    let _one = serial();
+    let dir = TempDir::new("launch-sigterm");
+    let scenario = short_paper(&dir.path, "s.toml", 600.0, 2022);
+    let mut launch = Launch::formation(&dir.path, &bin_dir(), &scenario, 205, &["--rate", "5"]);
+    launch.wait_for_log("acoustic-channel", "lockstep started", 90.0);
+    send_signal(launch.child.id() as i32, libc::SIGTERM);
+    let status = launch.wait(15.0);
+    assert_eq!(status.and_then(|s| s.code()), Some(130), "{}", launch.everything());
+    assert!(launch.stderr().contains("interrupted: stopping all nodes"), "{}", launch.stderr());
+    launch.assert_nothing_left();
+    assert!(dir.path.join("run/bag/metadata.yaml").exists(), "the recorder finished the bag");
 }
