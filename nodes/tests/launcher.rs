@@ -203,6 +203,7 @@ fn killed_channel_is_named_and_every_node_stops_within_seconds() {
     let killed = Instant::now();
     let status = launch.wait(30.0);
     let took = killed.elapsed().as_secs_f64();
+    eprintln!("formation.sh ended {took:.2} s after the channel was killed");
     let (stdout, stderr) = (launch.stdout(), launch.stderr());
     assert!(status.is_some(), "formation.sh still runs 30 s after the channel died\n{}", launch.everything());
     assert!(took < 15.0, "formation.sh exited {took:.1} s after the channel died\n{}", launch.everything());
@@ -261,6 +262,7 @@ fn a_follower_that_fails_at_once_is_named_and_the_rest_stopped() {
     let took = launch.started.elapsed().as_secs_f64();
     let (stdout, stderr) = (launch.stdout(), launch.stderr());
     assert!(status.is_some(), "formation.sh still runs 40 s after auv2 failed\n{}", launch.everything());
+    assert!(took < 15.0, "formation.sh ended {took:.1} s after its start\n{}", launch.everything());
     assert_eq!(status.unwrap().code(), Some(1), "{}", launch.everything());
     assert!(launch.node_log("auv2").contains("--no-such-argument"), "auv2 got the bad argument");
     assert!(
@@ -275,7 +277,6 @@ fn a_follower_that_fails_at_once_is_named_and_the_rest_stopped() {
         );
     }
     launch.assert_nothing_left();
-    eprintln!("formation.sh with a failing follower ended after {took:.1} s");
 }
 
 #[test]
