@@ -558,7 +558,20 @@ fn load_font() -> Result<()> {
     Ok(())
 }
 
+/// Gives SIGPIPE back its default disposition, which Rust's runtime sets to "ignore":
+/// then output piped into a reader that closes early (`| head -1`) ends the program
+/// quietly by the signal, as for any Unix filter, instead of a panic in `println!`.
+fn restore_default_sigpipe() {
+    #[cfg(unix)]
+    // SAFETY: called first thing in main, before any thread exists; SIG_DFL is a valid
+    // disposition for SIGPIPE.
+    unsafe {
+        libc::signal(libc::SIGPIPE, libc::SIG_DFL);
+    }
+}
+
 fn main() -> std::process::ExitCode {
+    restore_default_sigpipe();
     match run(Cli::parse()) {
         Ok(()) => std::process::ExitCode::SUCCESS,
         Err(e) => {

@@ -54,7 +54,20 @@ fn parse_kind(s: &str) -> Result<ControllerKind, String> {
     }
 }
 
+/// Gives SIGPIPE back its default disposition, which Rust's runtime sets to "ignore":
+/// then output piped into a reader that closes early (`| head -1`) ends the program
+/// quietly by the signal, as for any Unix filter, instead of a panic in `println!`.
+fn restore_default_sigpipe() {
+    #[cfg(unix)]
+    // SAFETY: called first thing in main, before any thread exists; SIG_DFL is a valid
+    // disposition for SIGPIPE.
+    unsafe {
+        libc::signal(libc::SIGPIPE, libc::SIG_DFL);
+    }
+}
+
 fn main() -> ExitCode {
+    restore_default_sigpipe();
     match run_cli(Cli::parse()) {
         Ok(code) => code,
         Err(e) => {
@@ -73,7 +86,7 @@ fn run_cli(cli: Cli) -> Result<ExitCode> {
             let mut outputs = Vec::new();
             for kind in kinds {
                 let started = std::time::Instant::now();
-                let output = run(&s, kind, progress_printer(kind));
+                let output = run(&s, kind, progress_printer(&s, kind));
                 let wall = started.elapsed().as_secs_f64();
                 if let Some((id, t)) = output.diverged {
                     anyhow::bail!(
@@ -156,15 +169,44 @@ mod toml_hull {
     }
 }
 
-fn progress_printer(kind: ControllerKind) -> impl FnMut(u64, u64) {
+/// Wall time of one unit of [`Scenario::work`] (about one RK4 substep of one vehicle),
+/// measured with the dev profile on the project's 2-core machine (docs/model.md,
+/// Scenario limits; a release build is about 3× faster): only for the estimate a long
+/// run prints.
+const SECONDS_PER_WORK_UNIT: f64 = 1.1e-6;
+/// Runs estimated longer than this say so and report progress on stderr even when it
+/// is not a terminal (a log file); shorter ones stay silent there.
+const LONG_RUN_SECONDS: f64 = 30.0;
+/// Interval of the progress lines of a long run when stderr is not a terminal.
+const PROGRESS_INTERVAL: std::time::Duration = std::time::Duration::from_secs(10);
+
+/// Progress on stderr: a live percentage on a terminal; for a long run also a line that
+/// says so at the start and one every [`PROGRESS_INTERVAL`] in a log.
+fn progress_printer(s: &Scenario, kind: ControllerKind) -> impl FnMut(u64, u64) {
     let tty = std::io::stderr().is_terminal();
+    let estimate = s.work() as f64 * SECONDS_PER_WORK_UNIT;
+    let long = estimate > LONG_RUN_SECONDS;
+    if long {
+        eprintln!(
+            "formation-sim: {}: {} steps × {} vehicles, a long run: about {:.0} min (debug build; a third of that in release)",
+            kind.name(),
+            s.run.steps(),
+            s.vehicles(),
+            (estimate / 60.0).ceil()
+        );
+    }
+    let mut last_line = std::time::Instant::now();
     move |n, total| {
+        let percent = 100.0 * n as f64 / total as f64;
         if tty {
-            eprint!("\r{:>8}: {:5.1} %", kind.name(), 100.0 * n as f64 / total as f64);
+            eprint!("\r{:>8}: {percent:5.1} %", kind.name());
             if n == total {
                 eprintln!();
             }
             let _ = std::io::stderr().flush();
+        } else if long && (last_line.elapsed() >= PROGRESS_INTERVAL || n == total) {
+            eprintln!("formation-sim: {}: step {n} of {total} ({percent:.1} %)", kind.name());
+            last_line = std::time::Instant::now();
         }
     }
 }

@@ -19,8 +19,10 @@ pub enum ScenarioError {
     Syntax { file: String, line: usize, message: String },
     #[error("{file}: `{key}` {problem}")]
     Invalid { file: String, key: String, problem: String },
-    #[error("{file}: {source}")]
-    Topology { file: String, source: crate::topology::TopologyError },
+    /// The topology error is part of this message, not its `source`: a source would be
+    /// printed a second time by error reporters that walk the chain (`anyhow`'s `{:#}`).
+    #[error("{file}: {problem}")]
+    Topology { file: String, problem: crate::topology::TopologyError },
     #[error("{file}: [derived] does not match [hull] (`{key}`: file {in_file}, derived {derived}); regenerate it with `formation-sim vehicle --write {file}`")]
     StaleVehicle { file: String, key: String, in_file: f64, derived: f64 },
     #[error("cannot read {path}: {reason}")]
@@ -35,7 +37,7 @@ pub struct VehicleFile {
     pub derived: VehicleParams,
 }
 
-#[derive(Debug, Deserialize)]
+#[derive(Debug, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 struct RawScenario {
     name: String,
@@ -51,7 +53,7 @@ struct RawScenario {
     metrics: MetricSettings,
 }
 
-#[derive(Debug, Deserialize)]
+#[derive(Debug, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 struct RawRun {
     duration: f64,
@@ -62,7 +64,7 @@ struct RawRun {
     record_every: u64,
 }
 
-#[derive(Debug, Deserialize)]
+#[derive(Debug, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 struct RawLeader {
     kp: f64,
@@ -70,15 +72,16 @@ struct RawLeader {
     path: Helix,
 }
 
-#[derive(Debug, Deserialize)]
+#[derive(Debug, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 struct RawFollower {
     id: usize,
-    /// Desired (north, east, down) displacement from the leader (m).
-    offset: [f64; 3],
+    /// Desired (north, east, down) displacement from the leader (m); a list, not an
+    /// array, so that a wrong length is an error rather than silently cut.
+    offset: Vec<f64>,
 }
 
-#[derive(Debug, Deserialize)]
+#[derive(Debug, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 struct RawChannel {
     delay: DelayModel,
@@ -88,7 +91,7 @@ struct RawChannel {
     acceleration_playout_steps: Option<u64>,
 }
 
-#[derive(Debug, Deserialize)]
+#[derive(Debug, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 struct RawTopology {
     /// Each mode a list of links [from, to] or [from, to, weight].
@@ -179,6 +182,96 @@ impl Scenario {
     }
 }
 
+/// Bounds on the scenario values that size a run's memory or time. Each bound is stated,
+/// with its reason, in docs/model.md ("Scenario limits"); the parser names the key that
+/// breaks one. Every program (the in-process run, the nodes, the certificate) reads its
+/// scenario through [`parse_scenario`], so none of them meets an unbounded value.
+pub mod limits {
+    /// Control steps of a run (`run.duration / run.control_period`).
+    pub const MAX_STEPS: u64 = 100_000_000;
+    /// RK4 substeps per control step (`run.control_period / run.integration_step`).
+    pub const MAX_SUBSTEPS: u64 = 1_000;
+    /// Followers N.
+    pub const MAX_FOLLOWERS: usize = 1_024;
+    /// The largest channel lag max(1, ⌈τ_max / T⌉) and the acceleration playout K, in
+    /// steps: each vehicle's packet history holds that many packets.
+    pub const MAX_HISTORY_STEPS: u64 = 100_000;
+    /// Packets held in all histories of a run together (histories × length, 136 B each).
+    pub const MAX_HISTORY_PACKETS: u64 = 2_000_000;
+    /// Rows the run keeps in memory and writes as CSV (recorded steps × vehicles).
+    pub const MAX_RECORDED_ROWS: u64 = 4_000_000;
+    /// Work of one run of one controller in [`super::run_work`] units (one unit ≈ one RK4
+    /// substep of one vehicle).
+    pub const MAX_WORK: u64 = 10_000_000_000;
+    /// Links a receiver scans per step that cost as much as one RK4 substep.
+    pub const LINK_SCANS_PER_UNIT: u64 = 128;
+    /// Topology modes (Λ is modes × modes).
+    pub const MAX_MODES: usize = 1_024;
+    /// Links of all modes together (the union is built by comparing them pairwise).
+    pub const MAX_LINKS: usize = 16_384;
+    /// Links into one receiver in one mode: the per-step `heard` count is one byte.
+    pub const MAX_IN_DEGREE: usize = 255;
+    /// Expected Markov switches before `topology.switching_ends` (the largest exit rate
+    /// times the switching time): the schedule keeps each one.
+    pub const MAX_EXPECTED_SWITCHES: f64 = 10_000_000.0;
+}
+
+/// Work of one run of a scenario for one controller, in units of about one RK4 substep
+/// of one vehicle: per control step, every vehicle computes its control (one unit),
+/// integrates `substeps` substeps and scans the links of the mode in force for those
+/// into it ([`limits::LINK_SCANS_PER_UNIT`] a unit). Saturates instead of overflowing.
+pub fn run_work(steps: u64, vehicles: u64, substeps: u64, largest_mode_links: u64) -> u64 {
+    let per_vehicle_step =
+        1u64.saturating_add(substeps).saturating_add(largest_mode_links.div_ceil(limits::LINK_SCANS_PER_UNIT));
+    steps.saturating_mul(vehicles).saturating_mul(per_vehicle_step)
+}
+
+impl Scenario {
+    /// [`run_work`] of this scenario, for one controller.
+    pub fn work(&self) -> u64 {
+        let links = self.topology.modes.iter().chain([&self.topology.union]).map(|m| m.links.len()).max().unwrap_or(0);
+        run_work(self.run.steps(), self.vehicles() as u64, self.run.substeps() as u64, links as u64)
+    }
+}
+
+/// Checks that every array of the file has the length of the value it was read into:
+/// serde reads a fixed-length array `[f64; N]` from the first N elements and silently
+/// drops the rest.
+fn exact_lengths(file: &str, key: &str, in_file: &toml::Value, read: &toml::Value) -> Result<(), ScenarioError> {
+    match (in_file, read) {
+        (toml::Value::Table(a), toml::Value::Table(b)) => {
+            for (k, va) in a {
+                if let Some(vb) = b.get(k) {
+                    let key = if key.is_empty() { k.clone() } else { format!("{key}.{k}") };
+                    exact_lengths(file, &key, va, vb)?;
+                }
+            }
+            Ok(())
+        }
+        (toml::Value::Array(a), toml::Value::Array(b)) => {
+            if a.len() != b.len() {
+                return Err(invalid(
+                    file,
+                    key,
+                    format!("has {} values; give exactly {}", a.len(), b.len()),
+                ));
+            }
+            a.iter().zip(b).enumerate().try_for_each(|(i, (va, vb))| exact_lengths(file, &format!("{key}[{i}]"), va, vb))
+        }
+        _ => Ok(()),
+    }
+}
+
+/// [`exact_lengths`] of a whole file against what was deserialized from it.
+fn check_lengths<T: Serialize>(file: &str, text: &str, read: &T) -> Result<(), ScenarioError> {
+    let in_file: toml::Value = toml::from_str(text).map_err(|e| syntax(file, text, e))?;
+    match toml::Value::try_from(read) {
+        Ok(read) => exact_lengths(file, "", &in_file, &read),
+        // Only values TOML cannot hold fail to serialize; they came from TOML.
+        Err(_) => Ok(()),
+    }
+}
+
 pub(crate) fn syntax(file: &str, text: &str, e: toml::de::Error) -> ScenarioError {
     let line = e.span().map(|s| text[..s.start.min(text.len())].matches('\n').count() + 1).unwrap_or(0);
     ScenarioError::Syntax { file: file.into(), line, message: e.message().trim().replace('\n', " ") }
@@ -187,6 +280,7 @@ pub(crate) fn syntax(file: &str, text: &str, e: toml::de::Error) -> ScenarioErro
 /// Parses and checks a vehicle file.
 pub fn parse_vehicle(file: &str, text: &str) -> Result<VehicleFile, ScenarioError> {
     let vf: VehicleFile = toml::from_str(text).map_err(|e| syntax(file, text, e))?;
+    check_lengths(file, text, &vf)?;
     let h = &vf.hull;
     let checks: [(&str, f64, bool); 17] = [
         ("hull.mass", h.mass, h.mass > 0.0),
@@ -271,6 +365,7 @@ fn invalid(file: &str, key: &str, problem: String) -> ScenarioError {
 /// Parses a scenario; `vehicle` is the already parsed vehicle file it names.
 pub fn parse_scenario(file: &str, text: &str, vehicle: VehicleFile) -> Result<Scenario, ScenarioError> {
     let raw: RawScenario = toml::from_str(text).map_err(|e| syntax(file, text, e))?;
+    check_lengths(file, text, &raw)?;
     let bad = |key: &str, problem: String| invalid(file, key, problem);
     let positive = |key: &str, v: f64| {
         if v.is_finite() && v > 0.0 {
@@ -301,18 +396,65 @@ pub fn parse_scenario(file: &str, text: &str, vehicle: VehicleFile) -> Result<Sc
             ),
         ));
     }
+    if ratio.round() > limits::MAX_SUBSTEPS as f64 {
+        return Err(bad(
+            "run.integration_step",
+            format!(
+                "is {} s: {} RK4 substeps per control period of {} s, more than the {} allowed (the run's time grows with them); give a step of at least {} s",
+                r.integration_step,
+                ratio.round(),
+                r.control_period,
+                limits::MAX_SUBSTEPS,
+                r.control_period / limits::MAX_SUBSTEPS as f64
+            ),
+        ));
+    }
     let steps = r.duration / r.control_period;
+    if steps.round() < 1.0 {
+        return Err(bad(
+            "run.duration",
+            format!("is {} s; a run must last at least one control period ({} s)", r.duration, r.control_period),
+        ));
+    }
+    if steps.round() > limits::MAX_STEPS as f64 {
+        return Err(bad(
+            "run.duration",
+            format!(
+                "is {} s: {:e} control steps of {} s, more than the {} a run may have; shorten it to at most {} s",
+                r.duration,
+                steps.round(),
+                r.control_period,
+                limits::MAX_STEPS,
+                limits::MAX_STEPS as f64 * r.control_period
+            ),
+        ));
+    }
     if (steps - steps.round()).abs() > 1e-6 {
         return Err(bad(
             "run.duration",
             format!("is {}; it must be a whole number of control periods ({} s)", r.duration, r.control_period),
         ));
     }
+    let steps = steps.round() as u64;
     if r.controllers.is_empty() {
         return Err(bad("run.controllers", "is empty; list \"pd\", \"baseline\" or both".into()));
     }
+    for (i, kind) in r.controllers.iter().enumerate() {
+        if r.controllers[..i].contains(kind) {
+            return Err(bad(
+                "run.controllers",
+                format!("lists \"{}\" twice; each law runs once (its output folder is named after it)", kind.name()),
+            ));
+        }
+    }
     if r.record_every == 0 {
         return Err(bad("run.record_every", "is 0; record every n-th step with n ≥ 1".into()));
+    }
+    if r.record_every > steps {
+        return Err(bad(
+            "run.record_every",
+            format!("is {} but the run has {steps} steps: only step 0 would be recorded; give 1..={steps}", r.record_every),
+        ));
     }
     non_negative("gains.alpha", raw.gains.alpha)?;
     non_negative("gains.beta", raw.gains.beta)?;
@@ -332,6 +474,15 @@ pub fn parse_scenario(file: &str, text: &str, vehicle: VehicleFile) -> Result<Sc
     if n == 0 {
         return Err(bad("followers", "is empty; add [[followers]] entries with id 1..=N".into()));
     }
+    if n > limits::MAX_FOLLOWERS {
+        return Err(bad(
+            "followers",
+            format!(
+                "has {n} entries, more than the {} followers a formation may have (docs/model.md, Scenario limits)",
+                limits::MAX_FOLLOWERS
+            ),
+        ));
+    }
     let mut offsets = vec![None; n + 1];
     offsets[0] = Some(Vector5::zeros());
     for f in &raw.followers {
@@ -344,21 +495,62 @@ pub fn parse_scenario(file: &str, text: &str, vehicle: VehicleFile) -> Result<Sc
         if offsets[f.id].is_some() {
             return Err(bad("followers.id", format!("{} appears twice; give each follower one entry", f.id)));
         }
+        let [north, east, down] = f.offset[..] else {
+            return Err(bad(
+                "followers.offset",
+                format!(
+                    "of follower {} has {} values; give exactly 3: [north, east, down] in m",
+                    f.id,
+                    f.offset.len()
+                ),
+            ));
+        };
         if f.offset.iter().any(|x| !x.is_finite()) {
             return Err(bad("followers.offset", format!("of follower {} is not finite", f.id)));
         }
-        offsets[f.id] = Some(Vector5::new(f.offset[0], f.offset[1], f.offset[2], 0.0, 0.0));
+        offsets[f.id] = Some(Vector5::new(north, east, down, 0.0, 0.0));
     }
     let offsets: Vec<Vector5> = offsets.into_iter().map(|o| o.expect("all ids seen")).collect();
 
     // Channel.
-    match raw.channel.delay {
+    let delay_key = match raw.channel.delay {
         DelayModel::AbsSine { amplitude, angular_rate } => {
             non_negative("channel.delay.amplitude", amplitude)?;
             non_negative("channel.delay.angular_rate", angular_rate)?;
+            "channel.delay.amplitude"
         }
         DelayModel::Constant { value } => {
             non_negative("channel.delay.value", value)?;
+            "channel.delay.value"
+        }
+    };
+    // Every vehicle's packets are kept for the largest lag (or the playout) in the
+    // channel, and each follower keeps its own: 2N + 1 histories of that length + 2.
+    let histories = 2 * n as u64 + 1;
+    let longest_history = limits::MAX_HISTORY_PACKETS / histories - 2;
+    // As `ChannelTiming::history_len` counts it, in floats: a cast would saturate.
+    let lag = (raw.channel.delay.max() / r.control_period).ceil();
+    if lag > longest_history as f64 {
+        return Err(bad(
+            delay_key,
+            format!(
+                "is {} s: a lag of up to {lag:e} steps of {} s, but the {histories} packet histories of {n} followers may hold at most {} packets together, i.e. {longest_history} steps ({} s) of delay; shorten the delay or lengthen run.control_period",
+                raw.channel.delay.max(),
+                r.control_period,
+                limits::MAX_HISTORY_PACKETS,
+                longest_history as f64 * r.control_period
+            ),
+        ));
+    }
+    if let Some(k) = raw.channel.acceleration_playout_steps {
+        if k > longest_history {
+            return Err(bad(
+                "channel.acceleration_playout_steps",
+                format!(
+                    "is {k}, but the {histories} packet histories of {n} followers may hold at most {} packets together, i.e. a playout of at most {longest_history} steps",
+                    limits::MAX_HISTORY_PACKETS
+                ),
+            ));
         }
     }
 
@@ -379,9 +571,22 @@ pub fn parse_scenario(file: &str, text: &str, vehicle: VehicleFile) -> Result<Sc
 
     // Topology.
     let t = &raw.topology;
+    if t.modes.len() > limits::MAX_MODES {
+        return Err(bad(
+            "topology.modes",
+            format!("has {} modes, more than the {} allowed (Λ is modes × modes)", t.modes.len(), limits::MAX_MODES),
+        ));
+    }
+    let total_links: usize = t.modes.iter().map(Vec::len).sum();
+    if total_links > limits::MAX_LINKS {
+        return Err(bad(
+            "topology.modes",
+            format!("has {total_links} links in all, more than the {} allowed", limits::MAX_LINKS),
+        ));
+    }
     let mut modes = Vec::new();
     for (k, mode) in t.modes.iter().enumerate() {
-        let mut links = Vec::new();
+        let mut links: Vec<Link> = Vec::new();
         for link in mode {
             let key = format!("topology.modes[{k}]");
             let whole = |x: f64| x.is_finite() && x >= 0.0 && x.fract() == 0.0;
@@ -398,9 +603,36 @@ pub fn parse_scenario(file: &str, text: &str, vehicle: VehicleFile) -> Result<Sc
                 }
             }
         }
+        let key = format!("topology.modes[{k}]");
+        let mut seen = std::collections::HashSet::new();
+        let mut in_degree = std::collections::HashMap::<usize, usize>::new();
+        for link in &links {
+            if !seen.insert((link.from, link.to)) {
+                return Err(bad(
+                    &key,
+                    format!(
+                        "lists link [{}, {}] twice; give each link once (with the summed weight if that is meant)",
+                        link.from, link.to
+                    ),
+                ));
+            }
+            let degree = in_degree.entry(link.to).or_default();
+            *degree += 1;
+            if *degree > limits::MAX_IN_DEGREE {
+                return Err(bad(
+                    &key,
+                    format!(
+                        "has more than {} links into vehicle {}; a vehicle hears at most {} others in one mode",
+                        limits::MAX_IN_DEGREE,
+                        link.to,
+                        limits::MAX_IN_DEGREE
+                    ),
+                ));
+            }
+        }
         modes.push(Topology { followers: n, links });
     }
-    let topology = TopologySet::new(modes).map_err(|source| ScenarioError::Topology { file: file.into(), source })?;
+    let topology = TopologySet::new(modes).map_err(|problem| ScenarioError::Topology { file: file.into(), problem })?;
     let m = topology.modes.len();
     let rates = match (&t.rate, &t.rates) {
         (Some(rate), None) => crate::topology::uniform_rates(m, non_negative("topology.rate", *rate)?),
@@ -431,6 +663,18 @@ pub fn parse_scenario(file: &str, text: &str, vehicle: VehicleFile) -> Result<Sc
         _ => return Err(bad("topology", "needs exactly one of `rate` (uniform) or `rates` (matrix Λ)".into())),
     };
     non_negative("topology.switching_ends", t.switching_ends)?;
+    let fastest_exit = (0..m).map(|i| -rates[(i, i)]).fold(0.0, f64::max);
+    if fastest_exit * t.switching_ends > limits::MAX_EXPECTED_SWITCHES {
+        return Err(bad(
+            "topology.switching_ends",
+            format!(
+                "is {} s and the fastest mode is left at {fastest_exit} /s (topology.rate or rates): about {:e} switches, more than the {:e} a switching schedule may hold; lower the rate or end switching earlier",
+                t.switching_ends,
+                fastest_exit * t.switching_ends,
+                limits::MAX_EXPECTED_SWITCHES
+            ),
+        ));
+    }
 
     let i = &raw.initial;
     for (key, [lo, hi]) in [
@@ -447,6 +691,35 @@ pub fn parse_scenario(file: &str, text: &str, vehicle: VehicleFile) -> Result<Sc
     positive("metrics.convergence_threshold", raw.metrics.convergence_threshold)?;
     positive("metrics.steady_state_window", raw.metrics.steady_state_window)?;
     positive("metrics.gathering_threshold", raw.metrics.gathering_threshold)?;
+
+    // What the run keeps and what it costs, now that its size is known.
+    let vehicles = n as u64 + 1;
+    let recorded_rows = steps.div_ceil(r.record_every).saturating_mul(vehicles);
+    if recorded_rows > limits::MAX_RECORDED_ROWS {
+        let every = (steps * vehicles).div_ceil(limits::MAX_RECORDED_ROWS);
+        return Err(bad(
+            "run.record_every",
+            format!(
+                "is {}: the run would keep {recorded_rows} rows ({steps} steps / {} × {vehicles} vehicles), more than the {} allowed; record every {every} steps or more",
+                r.record_every,
+                r.record_every,
+                limits::MAX_RECORDED_ROWS
+            ),
+        ));
+    }
+    let largest_mode = topology.modes.iter().chain([&topology.union]).map(|m| m.links.len()).max().unwrap_or(0);
+    let substeps = ratio.round() as u64;
+    let work = run_work(steps, vehicles, substeps, largest_mode as u64);
+    if work > limits::MAX_WORK {
+        return Err(bad(
+            "run.duration",
+            format!(
+                "is {} s: {steps} steps × {vehicles} vehicles with {substeps} substeps and up to {largest_mode} links are {work:e} units of work per controller (about one RK4 substep each), more than the {:e} allowed (docs/model.md, Scenario limits); shorten the run or use fewer followers or links",
+                r.duration,
+                limits::MAX_WORK as f64
+            ),
+        ));
+    }
 
     Ok(Scenario {
         name: raw.name,

@@ -427,7 +427,29 @@ fn run(cli: Cli) -> Result<ExitCode> {
     }
 }
 
+/// Gives SIGPIPE back its default disposition, which Rust's runtime sets to "ignore":
+/// then output piped into a reader that closes early (`| head -1`) ends the tool
+/// quietly by the signal, as for any Unix filter, instead of a panic in `println!`.
+/// `signal(2)` is declared here because this crate does not depend on `libc`; SIGPIPE
+/// is 13 and SIG_DFL 0 on Linux and macOS (elsewhere the runtime's default stays).
+fn restore_default_sigpipe() {
+    #[cfg(any(target_os = "linux", target_os = "macos"))]
+    {
+        extern "C" {
+            fn signal(signum: std::ffi::c_int, handler: usize) -> usize;
+        }
+        const SIGPIPE: std::ffi::c_int = 13;
+        const SIG_DFL: usize = 0;
+        // SAFETY: called first thing in main, before any thread exists; SIG_DFL is a
+        // valid disposition for SIGPIPE.
+        unsafe {
+            signal(SIGPIPE, SIG_DFL);
+        }
+    }
+}
+
 fn main() -> ExitCode {
+    restore_default_sigpipe();
     let cli = match Cli::try_parse() {
         Ok(cli) => cli,
         Err(e) => {
