@@ -193,10 +193,8 @@ pub mod limits {
     pub const MAX_SUBSTEPS: u64 = 1_000;
     /// Followers N.
     pub const MAX_FOLLOWERS: usize = 1_024;
-    /// The largest channel lag max(1, ⌈τ_max / T⌉) and the acceleration playout K, in
-    /// steps: each vehicle's packet history holds that many packets.
-    pub const MAX_HISTORY_STEPS: u64 = 100_000;
-    /// Packets held in all histories of a run together (histories × length, 136 B each).
+    /// Packets held in all histories of a run together: each history keeps the largest
+    /// lag ⌈τ_max / T⌉ or the acceleration playout K, + 2 (136 B a packet).
     pub const MAX_HISTORY_PACKETS: u64 = 2_000_000;
     /// Rows the run keeps in memory and writes as CSV (recorded steps × vehicles).
     pub const MAX_RECORDED_ROWS: u64 = 4_000_000;
@@ -220,17 +218,22 @@ pub mod limits {
 /// of one vehicle: per control step, every vehicle computes its control (one unit),
 /// integrates `substeps` substeps and scans the links of the mode in force for those
 /// into it ([`limits::LINK_SCANS_PER_UNIT`] a unit). Saturates instead of overflowing.
-pub fn run_work(steps: u64, vehicles: u64, substeps: u64, largest_mode_links: u64) -> u64 {
+pub fn run_work(steps: u64, vehicles: u64, substeps: u64, links: u64) -> u64 {
     let per_vehicle_step =
-        1u64.saturating_add(substeps).saturating_add(largest_mode_links.div_ceil(limits::LINK_SCANS_PER_UNIT));
+        1u64.saturating_add(substeps).saturating_add(links.div_ceil(limits::LINK_SCANS_PER_UNIT));
     steps.saturating_mul(vehicles).saturating_mul(per_vehicle_step)
+}
+
+/// Links of the largest graph of a topology set (a mode or the union).
+fn largest_mode_links(topology: &TopologySet) -> usize {
+    topology.modes.iter().chain([&topology.union]).map(|m| m.links.len()).max().unwrap_or(0)
 }
 
 impl Scenario {
     /// [`run_work`] of this scenario, for one controller.
     pub fn work(&self) -> u64 {
-        let links = self.topology.modes.iter().chain([&self.topology.union]).map(|m| m.links.len()).max().unwrap_or(0);
-        run_work(self.run.steps(), self.vehicles() as u64, self.run.substeps() as u64, links as u64)
+        let links = largest_mode_links(&self.topology) as u64;
+        run_work(self.run.steps(), self.vehicles() as u64, self.run.substeps() as u64, links)
     }
 }
 
@@ -707,7 +710,7 @@ pub fn parse_scenario(file: &str, text: &str, vehicle: VehicleFile) -> Result<Sc
             ),
         ));
     }
-    let largest_mode = topology.modes.iter().chain([&topology.union]).map(|m| m.links.len()).max().unwrap_or(0);
+    let largest_mode = largest_mode_links(&topology);
     let substeps = ratio.round() as u64;
     let work = run_work(steps, vehicles, substeps, largest_mode as u64);
     if work > limits::MAX_WORK {
