@@ -176,7 +176,10 @@ fn acceleration_playout_shorter_than_the_lag_is_rejected() {
 #[test]
 fn offset_needs_exactly_three_values() {
     let e = error_for("offset4", "offset = [10.0, 0.0, 0.0]", "offset = [10.0, 0.0, 0.0, 5.0]");
-    assert!(e.contains("`followers.offset`") && e.contains("follower 2 has 4 values") && e.contains("exactly 3"), "{e}");
+    assert!(
+        e.contains("`followers.offset`") && e.contains("follower 2 has 4 values") && e.contains("exactly 3"),
+        "{e}"
+    );
     let e = error_for("offset2", "offset = [10.0, 0.0, 0.0]", "offset = [10.0, 0.0]");
     assert!(e.contains("`followers.offset`") && e.contains("has 2 values"), "{e}");
 }

@@ -219,8 +219,7 @@ pub mod limits {
 /// integrates `substeps` substeps and scans the links of the mode in force for those
 /// into it ([`limits::LINK_SCANS_PER_UNIT`] a unit). Saturates instead of overflowing.
 pub fn run_work(steps: u64, vehicles: u64, substeps: u64, links: u64) -> u64 {
-    let per_vehicle_step =
-        1u64.saturating_add(substeps).saturating_add(links.div_ceil(limits::LINK_SCANS_PER_UNIT));
+    let per_vehicle_step = 1u64.saturating_add(substeps).saturating_add(links.div_ceil(limits::LINK_SCANS_PER_UNIT));
     steps.saturating_mul(vehicles).saturating_mul(per_vehicle_step)
 }
 
@@ -253,13 +252,12 @@ fn exact_lengths(file: &str, key: &str, in_file: &toml::Value, read: &toml::Valu
         }
         (toml::Value::Array(a), toml::Value::Array(b)) => {
             if a.len() != b.len() {
-                return Err(invalid(
-                    file,
-                    key,
-                    format!("has {} values; give exactly {}", a.len(), b.len()),
-                ));
+                return Err(invalid(file, key, format!("has {} values; give exactly {}", a.len(), b.len())));
             }
-            a.iter().zip(b).enumerate().try_for_each(|(i, (va, vb))| exact_lengths(file, &format!("{key}[{i}]"), va, vb))
+            a.iter()
+                .zip(b)
+                .enumerate()
+                .try_for_each(|(i, (va, vb))| exact_lengths(file, &format!("{key}[{i}]"), va, vb))
         }
         _ => Ok(()),
     }
@@ -456,7 +454,10 @@ pub fn parse_scenario(file: &str, text: &str, vehicle: VehicleFile) -> Result<Sc
     if r.record_every > steps {
         return Err(bad(
             "run.record_every",
-            format!("is {} but the run has {steps} steps: only step 0 would be recorded; give 1..={steps}", r.record_every),
+            format!(
+                "is {} but the run has {steps} steps: only step 0 would be recorded; give 1..={steps}",
+                r.record_every
+            ),
         ));
     }
     non_negative("gains.alpha", raw.gains.alpha)?;
@@ -501,11 +502,7 @@ pub fn parse_scenario(file: &str, text: &str, vehicle: VehicleFile) -> Result<Sc
         let [north, east, down] = f.offset[..] else {
             return Err(bad(
                 "followers.offset",
-                format!(
-                    "of follower {} has {} values; give exactly 3: [north, east, down] in m",
-                    f.id,
-                    f.offset.len()
-                ),
+                format!("of follower {} has {} values; give exactly 3: [north, east, down] in m", f.id, f.offset.len()),
             ));
         };
         if f.offset.iter().any(|x| !x.is_finite()) {
@@ -792,4 +789,27 @@ pub fn vehicle_file_text(hull: &HullSpec) -> String {
 /// parts of the project's files).
 pub fn from_toml<T: serde::de::DeserializeOwned>(text: &str) -> Result<T, ScenarioError> {
     toml::from_str(text).map_err(|e| syntax("input", text, e))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn run_work_counts_control_substeps_and_link_scans_and_saturates() {
+        // The paper: 20 000 steps × 5 vehicles × (1 control + 2 substeps + ⌈4 links / 128⌉).
+        assert_eq!(run_work(20_000, 5, 2, 4), 20_000 * 5 * 4);
+        assert_eq!(run_work(1, 1, 0, 129), 1 + 2);
+        assert_eq!(run_work(u64::MAX, 2, 1, 0), u64::MAX);
+        assert_eq!(run_work(3, 2, u64::MAX, u64::MAX), u64::MAX);
+    }
+
+    #[test]
+    fn exact_lengths_names_the_nested_key() {
+        let in_file: toml::Value = toml::from_str("[a]\nb = [[1.0, 2.0], [1.0, 2.0, 3.0]]").unwrap();
+        let read: toml::Value = toml::from_str("[a]\nb = [[1.0, 2.0], [1.0, 2.0]]").unwrap();
+        let e = exact_lengths("f.toml", "", &in_file, &read).unwrap_err().to_string();
+        assert_eq!(e, "f.toml: `a.b[1]` has 3 values; give exactly 2");
+        assert!(exact_lengths("f.toml", "", &read, &read).is_ok());
+    }
 }
