@@ -13,14 +13,21 @@
 //! with wall time) is logged at the latest simulation time the recorder has seen.
 
 use crate::msg::{self, RosMessage};
-use anyhow::{Context as _, Result};
+use anyhow::{bail, Context as _, Result};
+use mcap::records::{self, op};
 use std::collections::BTreeMap;
 use std::fs::File;
-use std::io::{BufWriter, Write as _};
+use std::io::{self, Seek, SeekFrom, Write};
 use std::path::{Path, PathBuf};
+use std::sync::{Arc, Mutex};
 
 /// CDR encapsulation header: representation identifier CDR_LE (0x0001), options 0.
 pub const CDR_LE_HEADER: [u8; 4] = [0x00, 0x01, 0x00, 0x00];
+
+/// Exit code of `formation-recorder` when the bag could not be written to the end (a
+/// write error such as EFBIG, ENOSPC, EIO, or the file-size limit reached): the run may
+/// have been fine, its recording is not complete.
+pub const EXIT_WRITE_FAILED: u8 = 6;
 
 /// The QoS a topic's publisher offers, for `offered_qos_profiles` (what a player uses
 /// to re-publish the topic).
@@ -48,7 +55,7 @@ impl OfferedQos {
 struct TopicEntry {
     name: String,
     type_name: String,
-    qos: OfferedQos,
+    qos_yaml: String,
     channel: u16,
     count: u64,
     sequence: u32,
@@ -69,78 +76,301 @@ pub struct BagSummary {
     pub topics: Vec<(String, String, u64)>,
 }
 
+/// Why a [`BagWriter`] took no more messages.
+#[derive(Debug)]
+pub enum BagError {
+    /// The file-size limit (RLIMIT_FSIZE, `ulimit -f`) leaves no room for this message
+    /// and the summary: nothing was written, [`BagWriter::finish`] still closes the file.
+    Full { file: PathBuf, limit: u64 },
+    /// Writing the file failed (the OS error, e.g. "No space left on device (os error
+    /// 28)"); nothing more goes into it, [`BagWriter::salvage`] writes `metadata.yaml`.
+    Write { file: PathBuf, error: String },
+    /// A message did not encode as CDR.
+    Encode(String),
+}
+
+impl std::fmt::Display for BagError {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            BagError::Full { file, limit } => write!(
+                f,
+                "the bag file {} reached the file-size limit (RLIMIT_FSIZE, ulimit -f) of {limit} bytes",
+                file.display()
+            ),
+            BagError::Write { file, error } => write!(f, "cannot write the bag file {}: {error}", file.display()),
+            BagError::Encode(e) => write!(f, "cannot encode a message as CDR: {e}"),
+        }
+    }
+}
+
+impl std::error::Error for BagError {}
+
+/// What the file sink tells the [`BagWriter`] (the MCAP writer owns the sink).
+#[derive(Default)]
+struct SinkState {
+    /// Length of the file once everything written so far is flushed.
+    len: u64,
+    /// How often the MCAP writer went back to fill in a chunk header: once per chunk.
+    chunks_finished: u64,
+    /// The first I/O error. Every later write and seek is refused, so the file stays a
+    /// prefix of what the MCAP writer meant to write (what `reindex` can read).
+    error: Option<String>,
+}
+
+/// Buffered file writer (what `BufWriter<File>` would do) that knows the file's length
+/// and stops at the first error.
+struct Sink {
+    file: File,
+    buf: Vec<u8>,
+    /// File offset of `buf[0]`.
+    buf_start: u64,
+    pos: u64,
+    state: Arc<Mutex<SinkState>>,
+}
+
+const SINK_BUFFER: usize = 64 * 1024;
+
+impl Sink {
+    fn state(&self) -> std::sync::MutexGuard<'_, SinkState> {
+        self.state.lock().unwrap_or_else(|e| e.into_inner())
+    }
+
+    fn refuse_after_error(&self) -> io::Result<()> {
+        match &self.state().error {
+            Some(e) => Err(io::Error::other(format!("an earlier write failed: {e}"))),
+            None => Ok(()),
+        }
+    }
+
+    fn flush_buf(&mut self) -> io::Result<()> {
+        if self.buf.is_empty() {
+            return Ok(());
+        }
+        let result = self.file.seek(SeekFrom::Start(self.buf_start)).and_then(|_| self.file.write_all(&self.buf));
+        if let Err(e) = &result {
+            self.state().error.get_or_insert_with(|| e.to_string());
+        }
+        self.buf_start += self.buf.len() as u64;
+        self.buf.clear();
+        result
+    }
+}
+
+impl Write for Sink {
+    fn write(&mut self, data: &[u8]) -> io::Result<usize> {
+        self.refuse_after_error()?;
+        if self.pos != self.buf_start + self.buf.len() as u64 {
+            self.flush_buf()?;
+            self.buf_start = self.pos;
+        }
+        self.buf.extend_from_slice(data);
+        self.pos += data.len() as u64;
+        let pos = self.pos;
+        let mut state = self.state();
+        state.len = state.len.max(pos);
+        drop(state);
+        if self.buf.len() >= SINK_BUFFER {
+            self.flush_buf()?;
+        }
+        Ok(data.len())
+    }
+
+    fn flush(&mut self) -> io::Result<()> {
+        self.refuse_after_error()?;
+        self.flush_buf()?;
+        self.file.flush()
+    }
+}
+
+impl Seek for Sink {
+    fn seek(&mut self, to: SeekFrom) -> io::Result<u64> {
+        self.refuse_after_error()?;
+        let len = self.state().len;
+        let target = match to {
+            SeekFrom::Start(x) => Some(x),
+            SeekFrom::End(d) => len.checked_add_signed(d),
+            SeekFrom::Current(d) => self.pos.checked_add_signed(d),
+        };
+        let target = target.ok_or_else(|| io::Error::new(io::ErrorKind::InvalidInput, "seek out of range"))?;
+        if target < self.pos {
+            // The MCAP writer seeks back only to fill in a finished chunk's header.
+            self.state().chunks_finished += 1;
+        }
+        self.pos = target;
+        Ok(target)
+    }
+}
+
+impl Drop for Sink {
+    fn drop(&mut self) {
+        if self.refuse_after_error().is_ok() {
+            let _ = self.flush_buf();
+        }
+    }
+}
+
+/// Bytes the summary section needs besides what [`BagWriter`] counts per record.
+const SUMMARY_SLACK: u64 = 1024;
+
 /// Writes one rosbag2 bag folder.
 pub struct BagWriter {
     dir: PathBuf,
     file_name: String,
-    writer: mcap::Writer<BufWriter<File>>,
+    writer: Option<mcap::Writer<Sink>>,
+    sink: Arc<Mutex<SinkState>>,
+    /// The soft RLIMIT_FSIZE, if any: the recorder stops before the summary would not fit.
+    limit: Option<u64>,
     topics: Vec<TopicEntry>,
     start_ns: Option<u64>,
     end_ns: u64,
     buffer: Vec<u8>,
+    /// Size of the schema and channel records (the summary repeats them).
+    definitions_bytes: u64,
+    /// Messages in the chunk being written (their index entries come when it closes).
+    open_chunk_messages: u64,
+    chunks_seen: u64,
+}
+
+/// The soft file-size limit of this process (`ulimit -f`), if one is set.
+fn file_size_limit() -> Option<u64> {
+    let mut limit = libc::rlimit { rlim_cur: 0, rlim_max: 0 };
+    // SAFETY: getrlimit only writes the struct it is given.
+    let ok = unsafe { libc::getrlimit(libc::RLIMIT_FSIZE, &mut limit) } == 0;
+    (ok && limit.rlim_cur != libc::RLIM_INFINITY).then_some(limit.rlim_cur as u64)
 }
 
 impl BagWriter {
     /// Creates the folder `dir` (must not exist yet, as with `ros2 bag record -o`).
     pub fn create(dir: &Path) -> Result<Self> {
+        Self::create_with_limit(dir, file_size_limit())
+    }
+
+    /// As [`create`](Self::create), stopping before the file would exceed `limit` bytes
+    /// (with its summary), as if that were the file-size limit.
+    pub fn create_with_limit(dir: &Path, limit: Option<u64>) -> Result<Self> {
         if dir.exists() {
-            anyhow::bail!("bag folder {} exists already: remove it or record into another folder", dir.display());
+            bail!("bag folder {} exists already: remove it or record into another folder", dir.display());
         }
         std::fs::create_dir_all(dir).with_context(|| format!("cannot create bag folder {}", dir.display()))?;
         let stem = dir.file_name().and_then(|s| s.to_str()).unwrap_or("bag");
         let file_name = format!("{stem}_0.mcap");
         let path = dir.join(&file_name);
         let file = File::create(&path).with_context(|| format!("cannot create {}", path.display()))?;
-        let writer = mcap::WriteOptions::new()
-            .profile("ros2")
-            .library(concat!("auv-formation ", env!("CARGO_PKG_VERSION")))
-            .compression(None)
-            .create(BufWriter::new(file))
+        let state = Arc::new(Mutex::new(SinkState::default()));
+        let sink = Sink { file, buf: Vec::with_capacity(SINK_BUFFER), buf_start: 0, pos: 0, state: state.clone() };
+        let writer = write_options()
+            .create(sink)
+            .map_err(|e| sink_error(&state, &path, e))
             .with_context(|| format!("cannot start the MCAP file {}", path.display()))?;
         Ok(Self {
             dir: dir.to_path_buf(),
             file_name,
-            writer,
+            writer: Some(writer),
+            sink: state,
+            limit,
             topics: Vec::new(),
             start_ns: None,
             end_ns: 0,
             buffer: Vec::with_capacity(4096),
+            definitions_bytes: 0,
+            open_chunk_messages: 0,
+            chunks_seen: 0,
         })
     }
 
+    /// The MCAP file.
+    pub fn file(&self) -> PathBuf {
+        self.dir.join(&self.file_name)
+    }
+
+    fn sink(&self) -> std::sync::MutexGuard<'_, SinkState> {
+        self.sink.lock().unwrap_or_else(|e| e.into_inner())
+    }
+
+    /// The first write error, if writing failed.
+    pub fn failure(&self) -> Option<String> {
+        self.sink().error.clone()
+    }
+
+    /// Messages written so far.
+    pub fn messages(&self) -> u64 {
+        self.topics.iter().map(|t| t.count).sum()
+    }
+
+    /// Bytes [`finish`](Self::finish) still appends at most (message index of the open
+    /// chunk, data end, summary, footer), record sizes as the MCAP specification gives them.
+    fn finish_reserve(&self) -> u64 {
+        let topics = self.topics.len() as u64;
+        let chunks = self.sink().chunks_finished + 1;
+        let message_index = 16 * (self.open_chunk_messages + 1) + 15 * topics;
+        let statistics = 9 + 46 + 10 * topics;
+        let chunk_indexes = chunks * (9 + 64 + 10 * topics);
+        let new_chunk_header = 9 + 40;
+        message_index + 13 + self.definitions_bytes + statistics + chunk_indexes + new_chunk_header + SUMMARY_SLACK
+    }
+
+    /// Whether `bytes` more (and the summary) fit under the limit.
+    fn room_for(&self, bytes: u64) -> Result<(), BagError> {
+        match self.limit {
+            Some(limit) if self.sink().len + bytes + self.finish_reserve() > limit => {
+                Err(BagError::Full { file: self.file(), limit })
+            }
+            _ => Ok(()),
+        }
+    }
+
     /// Declares a topic of message type `M` with the QoS its publisher offers.
-    pub fn add_topic<M: RosMessage>(&mut self, topic: &str, qos: OfferedQos) -> Result<TopicId> {
+    pub fn add_topic<M: RosMessage>(&mut self, topic: &str, qos: OfferedQos) -> Result<TopicId, BagError> {
         let (pkg, name) = M::TYPE;
         let type_name = format!("{pkg}/msg/{name}");
-        let schema = self
-            .writer
-            .add_schema(&type_name, "ros2msg", msg::schema_text::<M>().as_bytes())
-            .with_context(|| format!("cannot add the schema of {type_name}"))?;
-        let metadata = BTreeMap::from([("offered_qos_profiles".to_string(), qos.yaml())]);
-        let channel = self
-            .writer
-            .add_channel(schema, topic, "cdr", &metadata)
-            .with_context(|| format!("cannot add the channel {topic}"))?;
-        self.topics.push(TopicEntry { name: topic.into(), type_name, qos, channel, count: 0, sequence: 0 });
+        let schema_text = msg::schema_text::<M>();
+        let qos_yaml = qos.yaml();
+        let schema_bytes = 9 + 2 + 4 + type_name.len() + 4 + "ros2msg".len() + 4 + schema_text.len();
+        let channel_bytes = 9 + 4 + 4 + topic.len() + 4 + 3 + 4 + 4 + "offered_qos_profiles".len() + 4 + qos_yaml.len();
+        let bytes = (schema_bytes + channel_bytes) as u64;
+        self.room_for(2 * bytes)?;
+        let file = self.file();
+        let state = self.sink.clone();
+        let writer = self.writer.as_mut().expect("the MCAP writer lives until finish");
+        let schema = writer
+            .add_schema(&type_name, "ros2msg", schema_text.as_bytes())
+            .map_err(|e| sink_error(&state, &file, e))?;
+        let metadata = BTreeMap::from([("offered_qos_profiles".to_string(), qos_yaml.clone())]);
+        let channel = writer.add_channel(schema, topic, "cdr", &metadata).map_err(|e| sink_error(&state, &file, e))?;
+        self.definitions_bytes += bytes;
+        self.topics.push(TopicEntry { name: topic.into(), type_name, qos_yaml, channel, count: 0, sequence: 0 });
         Ok(TopicId(self.topics.len() - 1))
     }
 
     /// Appends one message, logged at `time_ns`.
-    pub fn write<M: RosMessage>(&mut self, topic: TopicId, time_ns: u64, message: &M) -> Result<()> {
+    pub fn write<M: RosMessage>(&mut self, topic: TopicId, time_ns: u64, message: &M) -> Result<(), BagError> {
+        if let Some(error) = self.failure() {
+            return Err(BagError::Write { file: self.file(), error });
+        }
         self.buffer.clear();
         self.buffer.extend_from_slice(&CDR_LE_HEADER);
         cdr_encoding::to_writer::<M, byteorder::LittleEndian, _>(&mut self.buffer, message)
-            .context("cannot encode a message as CDR")?;
+            .map_err(|e| BagError::Encode(e.to_string()))?;
+        self.room_for(9 + 22 + self.buffer.len() as u64)?;
         let entry = &mut self.topics[topic.0];
-        entry.sequence = entry.sequence.wrapping_add(1);
-        entry.count += 1;
         let header = mcap::records::MessageHeader {
             channel_id: entry.channel,
-            sequence: entry.sequence,
+            sequence: entry.sequence.wrapping_add(1),
             log_time: time_ns,
             publish_time: time_ns,
         };
-        self.writer.write_to_known_channel(&header, &self.buffer).context("cannot write to the MCAP file")?;
+        let writer = self.writer.as_mut().expect("the MCAP writer lives until finish");
+        writer
+            .write_to_known_channel(&header, &self.buffer)
+            .map_err(|e| sink_error(&self.sink, &self.dir.join(&self.file_name), e))?;
+        entry.sequence = header.sequence;
+        entry.count += 1;
+        let chunks = self.sink().chunks_finished;
+        if chunks != self.chunks_seen {
+            self.chunks_seen = chunks;
+            self.open_chunk_messages = 0;
+        }
+        self.open_chunk_messages += 1;
         self.start_ns = Some(self.start_ns.map_or(time_ns, |s| s.min(time_ns)));
         self.end_ns = self.end_ns.max(time_ns);
         Ok(())
@@ -150,48 +380,535 @@ impl BagWriter {
         self.topics[topic.0].count
     }
 
-    /// Closes the MCAP file (summary and index) and writes `metadata.yaml`.
-    pub fn finish(mut self) -> Result<BagSummary> {
-        self.writer.finish().context("cannot finish the MCAP file")?;
-        let summary = BagSummary {
-            file: self.dir.join(&self.file_name),
-            messages: self.topics.iter().map(|t| t.count).sum(),
+    fn summary(&self) -> BagSummary {
+        BagSummary {
+            file: self.file(),
+            messages: self.messages(),
             start_ns: self.start_ns.unwrap_or(0),
             end_ns: self.end_ns,
             topics: self.topics.iter().map(|t| (t.name.clone(), t.type_name.clone(), t.count)).collect(),
-        };
-        let path = self.dir.join("metadata.yaml");
-        let mut f = BufWriter::new(File::create(&path).with_context(|| format!("cannot create {}", path.display()))?);
-        f.write_all(self.metadata_yaml(&summary).as_bytes())
-            .and_then(|_| f.flush())
-            .with_context(|| format!("cannot write {}", path.display()))?;
+        }
+    }
+
+    /// Closes the MCAP file (summary and index) and writes `metadata.yaml`.
+    pub fn finish(mut self) -> Result<BagSummary> {
+        let file = self.file();
+        let mut writer = self.writer.take().expect("the MCAP writer lives until finish");
+        let finished = writer.finish().map_err(|e| sink_error(&self.sink, &file, e));
+        // Dropping the writer flushes the sink; its error, if any, is the sink's.
+        drop(writer);
+        finished.context("cannot finish the MCAP file")?;
+        if let Some(error) = self.failure() {
+            return Err(BagError::Write { file, error }.into());
+        }
+        let summary = self.summary();
+        let topics: Vec<TopicMetadata> = self
+            .topics
+            .iter()
+            .map(|t| TopicMetadata {
+                name: t.name.clone(),
+                type_name: t.type_name.clone(),
+                qos_yaml: t.qos_yaml.clone(),
+                count: t.count,
+            })
+            .collect();
+        write_metadata(&self.dir, &self.file_name, &summary, &topics)?;
         Ok(summary)
     }
 
-    /// rosbag2's `metadata.yaml` (bag format version 9, storage `mcap`).
-    fn metadata_yaml(&self, s: &BagSummary) -> String {
-        let duration = s.end_ns - s.start_ns;
-        let mut y = String::new();
-        y.push_str("rosbag2_bagfile_information:\n  version: 9\n  storage_identifier: mcap\n");
-        y.push_str(&format!("  duration:\n    nanoseconds: {duration}\n"));
-        y.push_str(&format!("  starting_time:\n    nanoseconds_since_epoch: {}\n", s.start_ns));
-        y.push_str(&format!("  message_count: {}\n  topics_with_message_count:\n", s.messages));
-        for t in &self.topics {
-            let qos = t.qos.yaml().replace('\n', "\\n").replace('"', "\\\"");
-            y.push_str(&format!(
-                "    - topic_metadata:\n        name: {}\n        type: {}\n        serialization_format: cdr\n        offered_qos_profiles: \"{qos}\"\n        type_description_hash: \"\"\n      message_count: {}\n",
-                t.name, t.type_name, t.count
-            ));
+    /// After a [`BagError::Write`]: writes nothing more into the MCAP file (it has no
+    /// summary, `formation-bag reindex` rebuilds it) and writes `metadata.yaml` for the
+    /// complete messages the file holds, read back from it.
+    pub fn salvage(mut self) -> Result<Recovered> {
+        // The sink refuses every write after its first error, so dropping the MCAP
+        // writer (which tries to finish) leaves the file as it is.
+        let mut writer = self.writer.take().expect("the MCAP writer lives until finish or salvage");
+        if self.failure().is_none() {
+            // Not an I/O error of the file: what is buffered can still go out.
+            let _ = writer.flush();
         }
-        y.push_str("  compression_format: \"\"\n  compression_mode: \"\"\n");
-        y.push_str(&format!("  relative_file_paths:\n    - {}\n", self.file_name));
-        y.push_str(&format!(
-            "  files:\n    - path: {}\n      starting_time:\n        nanoseconds_since_epoch: {}\n      duration:\n        nanoseconds: {duration}\n      message_count: {}\n",
-            self.file_name, s.start_ns, s.messages
-        ));
-        y.push_str("  custom_data: ~\n  ros_distro: kilted\n");
-        y
+        self.sink().error.get_or_insert_with(|| "stopped after a write error".into());
+        drop(writer);
+        let file = self.file();
+        let bytes = std::fs::read(&file).with_context(|| format!("cannot read back {}", file.display()))?;
+        let walk = walk(&bytes).with_context(|| format!("cannot read back {}", file.display()))?;
+        let recovered = walk.recovered(&file);
+        write_metadata(&self.dir, &self.file_name, &recovered.summary, &recovered.topic_metadata())?;
+        Ok(recovered)
     }
+}
+
+fn write_options() -> mcap::WriteOptions {
+    mcap::WriteOptions::new()
+        .profile("ros2")
+        .library(concat!("auv-formation ", env!("CARGO_PKG_VERSION")))
+        .compression(None)
+}
+
+/// An MCAP writer error, named by the OS error the sink saw if it saw one.
+fn sink_error(state: &Mutex<SinkState>, file: &Path, e: mcap::McapError) -> BagError {
+    let seen = state.lock().unwrap_or_else(|e| e.into_inner()).error.clone();
+    BagError::Write { file: file.to_path_buf(), error: seen.unwrap_or_else(|| e.to_string()) }
+}
+
+/// One topic of `metadata.yaml`.
+#[derive(Clone, Debug)]
+pub struct TopicMetadata {
+    pub name: String,
+    pub type_name: String,
+    /// `offered_qos_profiles` as the channel's metadata holds it.
+    pub qos_yaml: String,
+    pub count: u64,
+}
+
+/// Writes rosbag2's `metadata.yaml` (bag format version 9, storage `mcap`) into `dir`.
+fn write_metadata(dir: &Path, file_name: &str, s: &BagSummary, topics: &[TopicMetadata]) -> Result<()> {
+    let path = dir.join("metadata.yaml");
+    std::fs::write(&path, metadata_yaml(file_name, s, topics)).with_context(|| format!("cannot write {}", path.display()))
+}
+
+fn metadata_yaml(file_name: &str, s: &BagSummary, topics: &[TopicMetadata]) -> String {
+    let duration = s.end_ns - s.start_ns;
+    let mut y = String::new();
+    y.push_str("rosbag2_bagfile_information:\n  version: 9\n  storage_identifier: mcap\n");
+    y.push_str(&format!("  duration:\n    nanoseconds: {duration}\n"));
+    y.push_str(&format!("  starting_time:\n    nanoseconds_since_epoch: {}\n", s.start_ns));
+    y.push_str(&format!("  message_count: {}\n  topics_with_message_count:\n", s.messages));
+    for t in topics {
+        let qos = t.qos_yaml.replace('\\', "\\\\").replace('\n', "\\n").replace('"', "\\\"");
+        y.push_str(&format!(
+            "    - topic_metadata:\n        name: {}\n        type: {}\n        serialization_format: cdr\n        offered_qos_profiles: \"{qos}\"\n        type_description_hash: \"\"\n      message_count: {}\n",
+            t.name, t.type_name, t.count
+        ));
+    }
+    y.push_str("  compression_format: \"\"\n  compression_mode: \"\"\n");
+    y.push_str(&format!("  relative_file_paths:\n    - {file_name}\n"));
+    y.push_str(&format!(
+        "  files:\n    - path: {file_name}\n      starting_time:\n        nanoseconds_since_epoch: {}\n      duration:\n        nanoseconds: {duration}\n      message_count: {}\n",
+        s.start_ns, s.messages
+    ));
+    y.push_str("  custom_data: ~\n  ros_distro: kilted\n");
+    y
+}
+
+// ---------------------------------------------------------------------------------------
+// Reading a bag cut short: a record walker and `reindex`.
+//
+// The `mcap` crate's readers stop at the first record they cannot read: `MessageStream`
+// and the sans-io `LinearReader` (`with_skip_end_magic`, what its `recover` example uses)
+// reject the chunk the writer had open — its header still holds the placeholder length
+// (u64::MAX) the writer fills in when the chunk closes — and so lose every message of it
+// (up to a chunk, 1 MiB). The walker below reads such a chunk's records up to the cut.
+
+/// One schema, channel or message record of the data section, in file order.
+enum Item<'a> {
+    Schema { id: u16, name: String, encoding: String, data: &'a [u8] },
+    Channel(records::Channel),
+    Message { header: records::MessageHeader, data: &'a [u8] },
+}
+
+/// What a walk over an MCAP file found.
+pub struct Walk<'a> {
+    header: Option<records::Header>,
+    items: Vec<Item<'a>>,
+    /// Byte offset just after the last complete record read.
+    pub complete_until: u64,
+    pub file_len: u64,
+    /// Where and why the walk stopped.
+    pub stop: String,
+    /// The data section ended (DataEnd) and the summary and footer after it read.
+    pub intact: bool,
+    /// Messages whose channel was never declared (not kept).
+    pub orphans: u64,
+}
+
+/// What a bag's MCAP file holds that can be read: counts and time span of its messages.
+#[derive(Clone, Debug)]
+pub struct Recovered {
+    pub summary: BagSummary,
+    /// Per topic, in channel order.
+    pub topics: Vec<TopicMetadata>,
+    /// Bytes up to the end of the last complete record.
+    pub kept_bytes: u64,
+    /// Bytes after the last complete record (a partial record, or a summary cut short).
+    pub lost_bytes: u64,
+    pub stop: String,
+    pub intact: bool,
+    pub orphans: u64,
+}
+
+impl Recovered {
+    fn topic_metadata(&self) -> Vec<TopicMetadata> {
+        self.topics.clone()
+    }
+
+    /// One line: what was kept and what was lost.
+    pub fn describe(&self) -> String {
+        let mut s = format!(
+            "{} complete messages on {} topics, simulation time {:.3}–{:.3} s",
+            self.summary.messages,
+            self.topics.len(),
+            self.summary.start_ns as f64 * 1e-9,
+            self.summary.end_ns as f64 * 1e-9
+        );
+        if !self.intact {
+            s += &format!("; lost: {} bytes after the last complete record ({})", self.lost_bytes, self.stop);
+        }
+        if self.orphans > 0 {
+            s += &format!("; {} messages of undeclared channels dropped", self.orphans);
+        }
+        s
+    }
+}
+
+fn le_u32(b: &[u8], at: usize) -> Option<u32> {
+    b.get(at..at + 4).map(|x| u32::from_le_bytes(x.try_into().expect("4 bytes")))
+}
+
+fn le_u64(b: &[u8], at: usize) -> Option<u64> {
+    b.get(at..at + 8).map(|x| u64::from_le_bytes(x.try_into().expect("8 bytes")))
+}
+
+fn opcode_name(op: u8) -> &'static str {
+    match op {
+        op::HEADER => "header",
+        op::FOOTER => "footer",
+        op::SCHEMA => "schema",
+        op::CHANNEL => "channel",
+        op::MESSAGE => "message",
+        op::CHUNK => "chunk",
+        op::MESSAGE_INDEX => "message index",
+        op::CHUNK_INDEX => "chunk index",
+        op::ATTACHMENT => "attachment",
+        op::STATISTICS => "statistics",
+        op::METADATA => "metadata",
+        op::DATA_END => "data end",
+        _ => "record",
+    }
+}
+
+/// Reads every complete record of an MCAP file's data section, also of a file cut
+/// short anywhere (inside the magic, the header, a chunk, a message, the summary).
+/// Errors only when the bytes are not an uncompressed MCAP file.
+pub fn walk(bytes: &[u8]) -> Result<Walk<'_>> {
+    let len = bytes.len();
+    let mut w = Walk {
+        header: None,
+        items: Vec::new(),
+        complete_until: 0,
+        file_len: len as u64,
+        stop: String::new(),
+        intact: false,
+        orphans: 0,
+    };
+    if len < mcap::MAGIC.len() {
+        if !mcap::MAGIC.starts_with(bytes) {
+            bail!("not an MCAP file (it does not start with the MCAP magic)");
+        }
+        w.stop = "cut inside the leading magic".into();
+        return Ok(w);
+    }
+    if &bytes[..8] != mcap::MAGIC {
+        bail!("not an MCAP file (it does not start with the MCAP magic)");
+    }
+    let mut pos = 8usize;
+    w.complete_until = 8;
+    let mut channels: std::collections::BTreeSet<u16> = Default::default();
+    loop {
+        if pos == len {
+            w.stop = "the file ends after a complete record, without data end and summary".into();
+            break;
+        }
+        let (Some(&opcode), Some(record_len)) = (bytes.get(pos), le_u64(bytes, pos + 1)) else {
+            w.stop = format!("cut inside the opcode and length of a record at byte {pos}");
+            break;
+        };
+        let body = pos + 9;
+        if opcode == op::CHUNK {
+            match walk_chunk(bytes, body, record_len, &mut w, &mut channels)? {
+                Some(next) => {
+                    pos = next;
+                    w.complete_until = pos as u64;
+                    continue;
+                }
+                None => break,
+            }
+        }
+        let Some(end) = usize::try_from(record_len).ok().and_then(|l| body.checked_add(l)).filter(|&e| e <= len)
+        else {
+            w.stop = format!("cut inside a {} record at byte {pos}", opcode_name(opcode));
+            break;
+        };
+        let data = &bytes[body..end];
+        match opcode {
+            op::HEADER => {
+                if let Ok(records::Record::Header(h)) = mcap::parse_record(opcode, data) {
+                    w.header = Some(h);
+                }
+            }
+            op::SCHEMA | op::CHANNEL | op::MESSAGE => {
+                if !take_item(opcode, data, &mut w, &mut channels)? {
+                    w.stop = format!("a damaged {} record at byte {pos}", opcode_name(opcode));
+                    break;
+                }
+            }
+            op::DATA_END => {
+                w.complete_until = end as u64;
+                // Intact if the summary and footer after it read, and nothing follows.
+                w.intact = matches!(mcap::Summary::read(bytes), Ok(Some(_))) && bytes.ends_with(mcap::MAGIC);
+                w.stop = if w.intact {
+                    "complete file".into()
+                } else {
+                    "the summary after the data section is cut short".into()
+                };
+                return Ok(w);
+            }
+            op::FOOTER => {
+                w.complete_until = end as u64;
+                w.stop = "a footer without data end".into();
+                return Ok(w);
+            }
+            // Message indexes are rebuilt; this crate's writer writes no attachments or metadata.
+            _ => {}
+        }
+        pos = end;
+        w.complete_until = pos as u64;
+    }
+    Ok(w)
+}
+
+/// Reads the records of the chunk whose body starts at `body`; returns the offset after
+/// the chunk if it is complete, None if the file ends inside it.
+fn walk_chunk<'a>(
+    bytes: &'a [u8],
+    body: usize,
+    record_len: u64,
+    w: &mut Walk<'a>,
+    channels: &mut std::collections::BTreeSet<u16>,
+) -> Result<Option<usize>> {
+    let at = body - 9;
+    // message_start_time, message_end_time, uncompressed_size (u64), uncompressed_crc (u32),
+    // compression (u32 length + bytes), records length (u64), records.
+    let Some(compression_len) = le_u32(bytes, body + 28) else {
+        w.stop = format!("cut inside the header of the chunk at byte {at}");
+        return Ok(None);
+    };
+    let compression_at = body + 32;
+    let records_len_at = compression_at + compression_len as usize;
+    let Some(records_len) = le_u64(bytes, records_len_at) else {
+        w.stop = format!("cut inside the header of the chunk at byte {at}");
+        return Ok(None);
+    };
+    let compression = &bytes[compression_at..records_len_at];
+    if !compression.is_empty() {
+        bail!(
+            "the chunk at byte {at} is compressed ({}): this tool reads uncompressed bags (as formation-recorder writes them)",
+            String::from_utf8_lossy(compression)
+        );
+    }
+    let records_start = records_len_at + 8;
+    // The chunk the writer had open holds the placeholder length u64::MAX: its records
+    // run to the end of the file.
+    let open = record_len == u64::MAX;
+    let declared_end = (!open)
+        .then(|| usize::try_from(records_len).ok().and_then(|l| records_start.checked_add(l)))
+        .flatten();
+    let records_end = declared_end.map_or(bytes.len(), |e| e.min(bytes.len()));
+    let mut p = records_start;
+    while p < records_end {
+        let (Some(&opcode), Some(l)) = (bytes.get(p), le_u64(bytes, p + 1)) else { break };
+        let Some(end) = usize::try_from(l).ok().and_then(|l| (p + 9).checked_add(l)).filter(|&e| e <= records_end)
+        else {
+            break;
+        };
+        if !take_item(opcode, &bytes[p + 9..end], w, channels)? {
+            w.stop = format!("a damaged {} record at byte {p} in the chunk at byte {at}", opcode_name(opcode));
+            return Ok(None);
+        }
+        p = end;
+        w.complete_until = p as u64;
+    }
+    let chunk_end = usize::try_from(record_len).ok().and_then(|l| body.checked_add(l));
+    match (declared_end, chunk_end) {
+        (Some(e), Some(c)) if e <= bytes.len() && p == e && c <= bytes.len() => Ok(Some(c)),
+        (Some(e), _) if e <= bytes.len() && p != e => {
+            w.stop = format!("a damaged record at byte {p} in the chunk at byte {at}");
+            Ok(None)
+        }
+        _ => {
+            let which = if open { "the unfinished chunk" } else { "the chunk" };
+            w.stop = format!("cut inside {which} at byte {at}, {} bytes into a record", bytes.len() - p);
+            Ok(None)
+        }
+    }
+}
+
+/// Keeps a schema, channel or message record; false if it does not parse.
+fn take_item<'a>(
+    opcode: u8,
+    data: &'a [u8],
+    w: &mut Walk<'a>,
+    channels: &mut std::collections::BTreeSet<u16>,
+) -> Result<bool> {
+    let record = match mcap::parse_record(opcode, data) {
+        Ok(r) => r,
+        Err(_) => return Ok(false),
+    };
+    match record {
+        records::Record::Schema { header, data: std::borrow::Cow::Borrowed(d) } => {
+            w.items.push(Item::Schema { id: header.id, name: header.name, encoding: header.encoding, data: d })
+        }
+        records::Record::Channel(c) => {
+            channels.insert(c.id);
+            w.items.push(Item::Channel(c))
+        }
+        records::Record::Message { header, data: std::borrow::Cow::Borrowed(d) } => {
+            if channels.contains(&header.channel_id) {
+                w.items.push(Item::Message { header, data: d })
+            } else {
+                w.orphans += 1
+            }
+        }
+        // Indexes, attachments and unknown records inside a chunk: not kept.
+        _ => {}
+    }
+    Ok(true)
+}
+
+impl Walk<'_> {
+    /// Counts and time span of the messages read.
+    pub fn recovered(&self, file: &Path) -> Recovered {
+        let mut schemas: BTreeMap<u16, &str> = BTreeMap::new();
+        let mut channels: BTreeMap<u16, TopicMetadata> = BTreeMap::new();
+        let (mut start, mut end, mut messages) = (u64::MAX, 0u64, 0u64);
+        for item in &self.items {
+            match item {
+                Item::Schema { id, name, .. } => {
+                    schemas.insert(*id, name);
+                }
+                Item::Channel(c) => {
+                    channels.entry(c.id).or_insert_with(|| TopicMetadata {
+                        name: c.topic.clone(),
+                        type_name: schemas.get(&c.schema_id).map(|s| s.to_string()).unwrap_or_default(),
+                        qos_yaml: c.metadata.get("offered_qos_profiles").cloned().unwrap_or_default(),
+                        count: 0,
+                    });
+                }
+                Item::Message { header, .. } => {
+                    if let Some(c) = channels.get_mut(&header.channel_id) {
+                        c.count += 1;
+                    }
+                    messages += 1;
+                    start = start.min(header.log_time);
+                    end = end.max(header.log_time);
+                }
+            }
+        }
+        let topics: Vec<TopicMetadata> = channels.into_values().collect();
+        Recovered {
+            summary: BagSummary {
+                file: file.to_path_buf(),
+                messages,
+                start_ns: if messages == 0 { 0 } else { start },
+                end_ns: end,
+                topics: topics.iter().map(|t| (t.name.clone(), t.type_name.clone(), t.count)).collect(),
+            },
+            topics,
+            kept_bytes: self.complete_until,
+            lost_bytes: self.file_len - self.complete_until,
+            stop: self.stop.clone(),
+            intact: self.intact,
+            orphans: self.orphans,
+        }
+    }
+
+    /// Writes the records read as a complete MCAP file (chunks, message indexes,
+    /// summary), schema and channel ids and every message's bytes and times unchanged.
+    fn write_mcap<W: Write + Seek>(&self, out: W) -> Result<()> {
+        let (profile, library) = match &self.header {
+            Some(h) => (h.profile.clone(), h.library.clone()),
+            None => ("ros2".to_string(), concat!("auv-formation ", env!("CARGO_PKG_VERSION")).to_string()),
+        };
+        let mut writer = write_options().profile(profile).library(library).create(out)?;
+        for item in &self.items {
+            match item {
+                Item::Schema { id, name, encoding, data } => {
+                    writer.add_schema_with_id(*id, name, encoding, data)?;
+                }
+                Item::Channel(c) => {
+                    writer.add_channel_with_id(c.id, c.schema_id, &c.topic, &c.message_encoding, &c.metadata)?;
+                }
+                Item::Message { header, data } => writer.write_to_known_channel(header, data)?,
+            }
+        }
+        writer.finish()?;
+        Ok(())
+    }
+}
+
+/// The bag's MCAP file: the one `*.mcap` in the folder (or the file itself).
+pub fn mcap_file(bag: &Path) -> Result<PathBuf> {
+    if bag.is_file() {
+        return Ok(bag.to_path_buf());
+    }
+    let mut files: Vec<PathBuf> = std::fs::read_dir(bag)
+        .with_context(|| format!("cannot read the bag folder {}", bag.display()))?
+        .filter_map(|e| e.ok().map(|e| e.path()))
+        .filter(|p| p.extension().is_some_and(|x| x == "mcap"))
+        .collect();
+    match files.len() {
+        1 => Ok(files.remove(0)),
+        0 => bail!("{} holds no .mcap file; pass a bag folder written by formation-recorder", bag.display()),
+        n => bail!("{} holds {n} .mcap files; pass one of them", bag.display()),
+    }
+}
+
+/// What [`reindex`] did.
+#[derive(Debug)]
+pub struct Reindexed {
+    pub recovered: Recovered,
+    /// Where the original file went (None: it was intact and is left as it is).
+    pub broken: Option<PathBuf>,
+}
+
+/// Rebuilds a bag cut short (`ros2 bag reindex`, `mcap recover`): reads every complete
+/// record of its MCAP file, writes them as a complete MCAP file under the original name
+/// (the original moves aside to `<file>.broken`) and writes `metadata.yaml` for it. An
+/// intact file is left as it is; only `metadata.yaml` is rewritten.
+pub fn reindex(bag: &Path) -> Result<Reindexed> {
+    let file = mcap_file(bag)?;
+    let dir = file.parent().map(Path::to_path_buf).unwrap_or_default();
+    let file_name = file.file_name().and_then(|s| s.to_str()).context("the bag file name is not UTF-8")?.to_string();
+    let bytes = std::fs::read(&file).with_context(|| format!("cannot read {}", file.display()))?;
+    let walk = walk(&bytes).with_context(|| format!("{}", file.display()))?;
+    let recovered = walk.recovered(&file);
+    if walk.intact {
+        write_metadata(&dir, &file_name, &recovered.summary, &recovered.topics)?;
+        return Ok(Reindexed { recovered, broken: None });
+    }
+    let broken = dir.join(format!("{file_name}.broken"));
+    if broken.exists() {
+        bail!("{} exists already (an earlier reindex?): move it away first", broken.display());
+    }
+    let temp = dir.join(format!("{file_name}.reindex-tmp"));
+    let written = File::create(&temp)
+        .map_err(anyhow::Error::from)
+        .and_then(|f| {
+            let mut out = io::BufWriter::new(f);
+            walk.write_mcap(&mut out)?;
+            out.into_inner().map_err(|e| e.into_error())?.sync_all()?;
+            Ok(())
+        })
+        .with_context(|| format!("cannot write the rebuilt file {}", temp.display()));
+    if let Err(e) = written {
+        let _ = std::fs::remove_file(&temp);
+        return Err(e);
+    }
+    std::fs::rename(&file, &broken)
+        .with_context(|| format!("cannot move {} aside to {}", file.display(), broken.display()))?;
+    std::fs::rename(&temp, &file).with_context(|| format!("cannot move {} to {}", temp.display(), file.display()))?;
+    write_metadata(&dir, &file_name, &recovered.summary, &recovered.topics)?;
+    Ok(Reindexed { recovered, broken: Some(broken) })
 }
 
 #[cfg(test)]

@@ -8,12 +8,16 @@
 //! and writes `DIR/<controller>/auvN.csv`, `switches.csv`, `summary.md` (metrics over
 //! every recorded step) and `DIR/certificate.txt` (from `/formation/certified_gains`).
 //! Export a pd and a baseline bag into the same DIR for the full figure set.
+//! `reindex BAG` rebuilds a bag cut short (recorder killed, disk full, file-size limit):
+//! every complete message record is kept, the MCAP file is rewritten with its summary and
+//! index (the original moves aside to `<file>.broken`) and `metadata.yaml` is rewritten.
 
 use anyhow::{anyhow, bail, Context as _, Result};
 use clap::{Parser, Subcommand};
 use formation::metrics::{summary_markdown, MetricsAccumulator};
 use formation::record::{write_vehicle_csv, ChannelState};
 use formation::sim::StepRecord;
+use formation_nodes::bag::{self, mcap_file};
 use formation_nodes::{convert, msg, names};
 use std::collections::BTreeMap;
 use std::io::Write as _;
@@ -31,6 +35,9 @@ struct Cli {
 enum Command {
     /// Topics, types and message counts of a bag.
     Info { bag: PathBuf },
+    /// Rebuild a bag cut short: keep every complete message, rewrite the MCAP file with
+    /// summary and index (the original is kept as <file>.broken) and metadata.yaml.
+    Reindex { bag: PathBuf },
     /// Rebuild the run folder (CSV per vehicle, switches, summary, certificate).
     Export {
         bag: PathBuf,
@@ -47,6 +54,12 @@ enum Command {
 }
 
 fn main() -> ExitCode {
+    // Unix convention: a closed pipe (`formation-bag info BAG | head -1`) ends the
+    // process quietly. Rust ignores SIGPIPE, so println! would panic on EPIPE instead.
+    // SAFETY: restoring a signal's default disposition before any thread exists.
+    unsafe {
+        libc::signal(libc::SIGPIPE, libc::SIG_DFL);
+    }
     match run(Cli::parse()) {
         Ok(()) => ExitCode::SUCCESS,
         Err(e) => {
@@ -56,21 +69,22 @@ fn main() -> ExitCode {
     }
 }
 
-/// The bag's MCAP file: the one `*.mcap` in the folder (or the file itself).
-fn mcap_file(bag: &Path) -> Result<PathBuf> {
-    if bag.is_file() {
-        return Ok(bag.to_path_buf());
+/// Reads the bag's MCAP file whole, or says it is cut short and how to repair it.
+fn read_bag(bag: &Path) -> Result<(PathBuf, Vec<u8>)> {
+    let file = mcap_file(bag)?;
+    let bytes = std::fs::read(&file).with_context(|| format!("cannot read {}", file.display()))?;
+    if mcap::Summary::read(&bytes).is_err() || !bytes.ends_with(mcap::MAGIC) {
+        let what = match bag::walk(&bytes) {
+            Ok(w) => format!("{} recoverable", w.recovered(&file).describe()),
+            Err(e) => format!("{e}"),
+        };
+        bail!(
+            "{} is cut short (no summary or footer; {what}): `formation-bag reindex {}` rebuilds it",
+            file.display(),
+            bag.display()
+        );
     }
-    let mut files: Vec<PathBuf> = std::fs::read_dir(bag)
-        .with_context(|| format!("cannot read the bag folder {}", bag.display()))?
-        .filter_map(|e| e.ok().map(|e| e.path()))
-        .filter(|p| p.extension().is_some_and(|x| x == "mcap"))
-        .collect();
-    match files.len() {
-        1 => Ok(files.remove(0)),
-        0 => bail!("{} holds no .mcap file; pass a bag folder written by formation-recorder", bag.display()),
-        n => bail!("{} holds {n} .mcap files; pass one of them", bag.display()),
-    }
+    Ok((file, bytes))
 }
 
 fn decode<M: msg::RosMessage>(topic: &str, schema: &str, data: &[u8]) -> Result<M> {
@@ -90,13 +104,13 @@ fn decode<M: msg::RosMessage>(topic: &str, schema: &str, data: &[u8]) -> Result<
 fn run(cli: Cli) -> Result<()> {
     match cli.command {
         Command::Info { bag } => info(&bag),
+        Command::Reindex { bag } => reindex(&bag),
         Command::Export { bag, scenario, out, controller } => export(&bag, &scenario, &out, &controller),
     }
 }
 
 fn info(bag: &Path) -> Result<()> {
-    let file = mcap_file(bag)?;
-    let bytes = std::fs::read(&file).with_context(|| format!("cannot read {}", file.display()))?;
+    let (file, bytes) = read_bag(bag)?;
     let mut topics: BTreeMap<String, (String, u64, u64, u64)> = BTreeMap::new();
     for m in mcap::MessageStream::new(&bytes).with_context(|| format!("{} is not an MCAP file", file.display()))? {
         let m = m.with_context(|| format!("{} is damaged", file.display()))?;
@@ -114,14 +128,27 @@ fn info(bag: &Path) -> Result<()> {
     Ok(())
 }
 
+fn reindex(bag: &Path) -> Result<()> {
+    let r = bag::reindex(bag)?;
+    let file = r.recovered.summary.file.display();
+    match &r.broken {
+        None => println!("formation-bag: {file} is intact ({}); metadata.yaml rewritten", r.recovered.describe()),
+        Some(broken) => println!(
+            "formation-bag: {file} rebuilt with summary and index: {}; the original is {}; metadata.yaml rewritten",
+            r.recovered.describe(),
+            broken.display()
+        ),
+    }
+    Ok(())
+}
+
 fn export(bag: &Path, scenario_path: &Path, out: &Path, controller: &str) -> Result<()> {
     let s = formation_nodes::load_scenario(scenario_path)?;
     let vehicles = s.followers() + 1;
     let steps = s.run.steps() as usize;
     let period = s.run.control_period;
     let vehicle = formation::model::Vehicle::new(s.vehicle.clone());
-    let file = mcap_file(bag)?;
-    let bytes = std::fs::read(&file).with_context(|| format!("cannot read {}", file.display()))?;
+    let (file, bytes) = read_bag(bag)?;
 
     let mut odometry: Vec<Vec<Option<msg::Odometry>>> = vec![vec![None; steps]; vehicles];
     let mut actuators: Vec<Vec<Option<msg::ActuatorState>>> = vec![vec![None; steps]; vehicles];

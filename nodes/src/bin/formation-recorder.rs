@@ -9,10 +9,18 @@
 //! seconds after the END, or `--end-timeout` seconds after it at most; also on
 //! SIGINT/SIGTERM, or when nothing arrived for `--idle-timeout` seconds after the run
 //! started. Either way the bag is finished (index, summary, `metadata.yaml`).
+//!
+//! Write failures: SIGXFSZ is ignored, so a file-size limit (`ulimit -f`) makes writes
+//! fail with EFBIG instead of killing the process. Under a file-size limit the recorder
+//! stops before the file would no longer hold its summary and finishes the bag (readable,
+//! the rest of the run not recorded). On any write error (EFBIG, ENOSPC, EIO) it stops
+//! writing, writes `metadata.yaml` for the complete messages in the file and says so in
+//! one `error:` line naming the file and the OS error; `formation-bag reindex` then
+//! rebuilds the MCAP summary and index. Both exit with `bag::EXIT_WRITE_FAILED` (6).
 
 use anyhow::Result;
 use clap::Parser;
-use formation_nodes::bag::{BagWriter, OfferedQos, TopicId};
+use formation_nodes::bag::{BagError, BagWriter, OfferedQos, TopicId, EXIT_WRITE_FAILED};
 use formation_nodes::msg::{self, RosMessage};
 use formation_nodes::ros::{self, log, RosNode, Waiter};
 use formation_nodes::{exit, names};
@@ -37,16 +45,36 @@ struct Args {
     /// DDS domain (default: ROS_DOMAIN_ID, else 0).
     #[arg(long)]
     domain: Option<u16>,
-    /// Stop when nothing arrived for this many seconds after the first message.
-    #[arg(long, default_value_t = 60.0)]
+    /// Stop when nothing arrived for this many seconds after the first message (> 0).
+    #[arg(long, default_value_t = 60.0, value_parser = positive_seconds)]
     idle_timeout: f64,
     /// After the channel's END: stop when nothing arrived for this many seconds (the
     /// last telemetry and link statistics may still be on their way).
-    #[arg(long, default_value_t = 2.0)]
+    #[arg(long, default_value_t = 2.0, value_parser = seconds)]
     end_grace: f64,
     /// After the channel's END: stop after this many seconds at most.
-    #[arg(long, default_value_t = 60.0)]
+    #[arg(long, default_value_t = 60.0, value_parser = seconds)]
     end_timeout: f64,
+}
+
+/// The longest timeout a flag takes (about 11.6 days): longer ones are typos.
+const MAX_SECONDS: f64 = 1e6;
+
+/// A duration flag: finite seconds in [0, MAX_SECONDS].
+fn seconds(text: &str) -> Result<f64, String> {
+    let x: f64 = text.trim().parse().map_err(|_| format!("{text:?} is not a number of seconds"))?;
+    if !x.is_finite() || !(0.0..=MAX_SECONDS).contains(&x) {
+        return Err(format!("{text} is not a duration: give seconds from 0 to {MAX_SECONDS:e}"));
+    }
+    Ok(x)
+}
+
+/// A duration flag that must be > 0.
+fn positive_seconds(text: &str) -> Result<f64, String> {
+    match seconds(text)? {
+        x if x > 0.0 => Ok(x),
+        _ => Err(format!("{text} is not a duration > 0: give seconds from 0 (excluded) to {MAX_SECONDS:e}")),
+    }
 }
 
 static STOP: AtomicBool = AtomicBool::new(false);
@@ -67,7 +95,7 @@ struct RunState {
 /// One recorded topic, type-erased so the loop can drain them all alike.
 trait Drain {
     /// Takes everything that arrived; returns how many messages it wrote.
-    fn drain(&mut self, bag: &mut BagWriter, run: &mut RunState) -> Result<u64>;
+    fn drain(&mut self, bag: &mut BagWriter, run: &mut RunState) -> Result<u64, BagError>;
     fn topic(&self) -> (&str, TopicId, u64);
     /// Whether this topic is published every step and has delivered the last one.
     fn behind(&self) -> bool;
@@ -89,7 +117,7 @@ struct Recorded<M: RosMessage + 'static> {
 }
 
 impl<M: RosMessage + 'static> Drain for Recorded<M> {
-    fn drain(&mut self, bag: &mut BagWriter, run: &mut RunState) -> Result<u64> {
+    fn drain(&mut self, bag: &mut BagWriter, run: &mut RunState) -> Result<u64, BagError> {
         let mut n = 0;
         loop {
             match self.subscription.take() {
@@ -123,6 +151,12 @@ fn ns(t: &msg::Time) -> Option<u64> {
 }
 
 fn main() -> ExitCode {
+    // A file-size limit then makes write() fail with EFBIG, which the bag handles, instead
+    // of killing the process with no word.
+    // SAFETY: setting a signal's disposition before any thread exists.
+    unsafe {
+        libc::signal(libc::SIGXFSZ, libc::SIG_IGN);
+    }
     let args = Args::parse();
     let me = format!("/{NODE}");
     match run(args, &me) {
@@ -205,10 +239,6 @@ fn run(args: Args, me: &str) -> Result<u8> {
             return Ok(exit::BAD_INPUT);
         }
     };
-    if !(args.idle_timeout > 0.0) || !(args.end_grace >= 0.0) || !(args.end_timeout >= 0.0) {
-        log(me, "--idle-timeout must be > 0, --end-grace and --end-timeout ≥ 0 (seconds)");
-        return Ok(exit::BAD_INPUT);
-    }
     let domain = ros::domain_id(args.domain)?;
     let vehicles = scenario.followers() + 1;
     let bag = match BagWriter::create(&args.out) {
@@ -231,46 +261,56 @@ fn run(args: Args, me: &str) -> Result<u8> {
         (scenario.run.steps().saturating_sub(1) as f64 * scenario.run.control_period * 1e9).round() as u64;
     let mut r = Recorder { node, bag, waiter: Waiter::new()?, topics: Vec::new(), last_step_ns };
 
-    // The offers of docs/distributed.md (topics table).
-    let lockstep = OfferedQos {
-        reliable: std::env::var("AUV_LOCKSTEP_QOS").as_deref() == Ok("reliable"),
-        transient_local: false,
-        depth: 32,
-    };
-    let telemetry = OfferedQos { reliable: true, transient_local: false, depth: ros::TELEMETRY_DEPTH as u32 };
-    let latched = OfferedQos { reliable: true, transient_local: true, depth: 1 };
-    let clock = OfferedQos { reliable: false, transient_local: false, depth: 1 };
-    for id in 0..vehicles {
-        r.add::<msg::AcousticPacket>(&names::tx(id), lockstep, |m| ns(&m.header.stamp), ignore, Awaited::No)?;
-        r.add::<msg::DeliveryList>(
-            &names::rx(id),
-            lockstep,
-            |m| ns(&m.header.stamp),
-            |m, run| {
-                if m.status == msg::DeliveryList::STATUS_END && run.ended.is_none() {
-                    run.ended = Some(Instant::now());
-                }
-                if m.status == msg::DeliveryList::STATUS_ABORT && run.aborted.is_none() {
-                    run.aborted = Some(m.reason.clone());
-                    run.ended = Some(Instant::now());
-                }
-            },
-            Awaited::No,
-        )?;
-        let high = Awaited::PerStepHighRate;
-        r.add::<msg::Odometry>(&names::odometry(id), telemetry, |m| ns(&m.header.stamp), ignore, high)?;
-        r.add::<msg::WrenchStamped>(&names::wrench(id), telemetry, |m| ns(&m.header.stamp), ignore, high)?;
-        r.add::<msg::ActuatorState>(&names::actuators(id), telemetry, |m| ns(&m.header.stamp), ignore, high)?;
+    let added = (|| -> Result<()> {
+        // The offers of docs/distributed.md (topics table).
+        let lockstep = OfferedQos {
+            reliable: std::env::var("AUV_LOCKSTEP_QOS").as_deref() == Ok("reliable"),
+            transient_local: false,
+            depth: 32,
+        };
+        let telemetry = OfferedQos { reliable: true, transient_local: false, depth: ros::TELEMETRY_DEPTH as u32 };
+        let latched = OfferedQos { reliable: true, transient_local: true, depth: 1 };
+        let clock = OfferedQos { reliable: false, transient_local: false, depth: 1 };
+        for id in 0..vehicles {
+            r.add::<msg::AcousticPacket>(&names::tx(id), lockstep, |m| ns(&m.header.stamp), ignore, Awaited::No)?;
+            r.add::<msg::DeliveryList>(
+                &names::rx(id),
+                lockstep,
+                |m| ns(&m.header.stamp),
+                |m, run| {
+                    if m.status == msg::DeliveryList::STATUS_END && run.ended.is_none() {
+                        run.ended = Some(Instant::now());
+                    }
+                    if m.status == msg::DeliveryList::STATUS_ABORT && run.aborted.is_none() {
+                        run.aborted = Some(m.reason.clone());
+                        run.ended = Some(Instant::now());
+                    }
+                },
+                Awaited::No,
+            )?;
+            let high = Awaited::PerStepHighRate;
+            r.add::<msg::Odometry>(&names::odometry(id), telemetry, |m| ns(&m.header.stamp), ignore, high)?;
+            r.add::<msg::WrenchStamped>(&names::wrench(id), telemetry, |m| ns(&m.header.stamp), ignore, high)?;
+            r.add::<msg::ActuatorState>(&names::actuators(id), telemetry, |m| ns(&m.header.stamp), ignore, high)?;
+        }
+        // Gains are stamped with wall time (certified before the run): log them at the
+        // simulation time they arrive.
+        r.add::<msg::CertifiedGains>(names::CERTIFIED_GAINS, latched, |_| None, ignore, Awaited::No)?;
+        r.add::<msg::TopologyState>(names::TOPOLOGY, latched, |m| ns(&m.header.stamp), ignore, Awaited::No)?;
+        // The channel's last statistics come after the last step: awaited like the telemetry,
+        // but low-rate, so read reliably.
+        let stats = names::LINK_STATISTICS;
+        r.add::<msg::LinkStatistics>(stats, telemetry, |m| ns(&m.header.stamp), ignore, Awaited::PerStep)?;
+        r.add::<msg::Clock>(names::CLOCK, clock, |m| ns(&m.clock), ignore, Awaited::No)?;
+        Ok(())
+    })();
+    if let Err(e) = added {
+        // Schemas and channels go into the file as topics are added: a write can fail here.
+        return match e.downcast::<BagError>() {
+            Ok(stop) => Ok(bag_stopped(r.bag, stop, me, &RunState::default())),
+            Err(e) => Err(e),
+        };
     }
-    // Gains are stamped with wall time (certified before the run): log them at the
-    // simulation time they arrive.
-    r.add::<msg::CertifiedGains>(names::CERTIFIED_GAINS, latched, |_| None, ignore, Awaited::No)?;
-    r.add::<msg::TopologyState>(names::TOPOLOGY, latched, |m| ns(&m.header.stamp), ignore, Awaited::No)?;
-    // The channel's last statistics come after the last step: awaited like the telemetry,
-    // but low-rate, so read reliably.
-    let stats = names::LINK_STATISTICS;
-    r.add::<msg::LinkStatistics>(stats, telemetry, |m| ns(&m.header.stamp), ignore, Awaited::PerStep)?;
-    r.add::<msg::Clock>(names::CLOCK, clock, |m| ns(&m.clock), ignore, Awaited::No)?;
 
     // SAFETY: the handler only stores to an atomic, which is async-signal-safe.
     unsafe {
@@ -284,10 +324,13 @@ fn run(args: Args, me: &str) -> Result<u8> {
     let idle = Duration::from_secs_f64(args.idle_timeout);
     let grace = Duration::from_secs_f64(args.end_grace);
     let end_timeout = Duration::from_secs_f64(args.end_timeout);
-    let why = loop {
+    let why = 'recording: loop {
         let mut took = 0;
         for t in r.topics.iter_mut() {
-            took += t.drain(&mut r.bag, &mut state)?;
+            match t.drain(&mut r.bag, &mut state) {
+                Ok(n) => took += n,
+                Err(stop) => break 'recording Err(stop),
+            }
         }
         let now = Instant::now();
         if took > 0 {
@@ -295,32 +338,36 @@ fn run(args: Args, me: &str) -> Result<u8> {
             last_message = Some(now);
         }
         if STOP.load(Ordering::SeqCst) {
-            break "stopped by a signal".to_string();
+            break Ok("stopped by a signal".to_string());
         }
         if let Some(t) = state.ended {
             if let Some(reason) = &state.aborted {
                 if now.duration_since(t) >= grace {
-                    break format!("the channel aborted the run ({reason})");
+                    break Ok(format!("the channel aborted the run ({reason})"));
                 }
             } else {
                 let behind: Vec<&str> = r.topics.iter().filter(|t| t.behind()).map(|t| t.topic().0).collect();
                 let quiet = last_message.is_some_and(|m| now.duration_since(m) >= grace);
                 if behind.is_empty() {
-                    break "the run ended and every per-step topic holds the last step".to_string();
+                    break Ok("the run ended and every per-step topic holds the last step".to_string());
                 }
                 if quiet || now.duration_since(t) >= end_timeout {
-                    break format!(
+                    break Ok(format!(
                         "the run ended; still without the last step after {:.1} s: {}",
                         now.duration_since(t).as_secs_f64(),
                         behind.join(", ")
-                    );
+                    ));
                 }
             }
         }
         if last_message.is_some_and(|t| now.duration_since(t) >= idle) {
-            break format!("nothing arrived for {:.0} s", args.idle_timeout);
+            break Ok(format!("nothing arrived for {:.0} s", args.idle_timeout));
         }
         r.waiter.idle(now + Duration::from_millis(50));
+    };
+    let why = match why {
+        Ok(why) => why,
+        Err(stop) => return Ok(bag_stopped(r.bag, stop, me, &state)),
     };
     let undecodable: Vec<String> =
         r.topics.iter().filter(|t| t.topic().2 > 0).map(|t| format!("{} on {}", t.topic().2, t.topic().0)).collect();
@@ -343,4 +390,50 @@ fn run(args: Args, me: &str) -> Result<u8> {
         (Some(_), _) => exit::ABORTED,
         _ => 0,
     })
+}
+
+/// The bag took no more messages: finish what can be finished, say it in one `error:`
+/// line (the launcher shows a node's last line), and return the exit code.
+fn bag_stopped(bag: BagWriter, stop: BagError, me: &str, state: &RunState) -> u8 {
+    let file = bag.file();
+    let dir = file.parent().map(|d| d.display().to_string()).unwrap_or_default();
+    let at = format!(
+        "after {} messages (simulation time {:.3} s)",
+        bag.messages(),
+        state.latest_ns as f64 * 1e-9
+    );
+    match stop {
+        BagError::Full { .. } => {
+            let line = match bag.finish() {
+                Ok(s) => format!(
+                    "error: {stop}: stopped recording {at}; the bag is finished and readable ({} messages, metadata.yaml written), the rest of the run is not in it",
+                    s.messages
+                ),
+                Err(e) => format!("error: {stop}: stopped recording {at}; finishing the bag failed: {e:#}"),
+            };
+            log(me, &line);
+            EXIT_WRITE_FAILED
+        }
+        BagError::Write { .. } => {
+            let line = match bag.salvage() {
+                Ok(r) => format!(
+                    "error: {stop}; stopped recording {at}; the file holds {}; metadata.yaml written; `formation-bag reindex {dir}` rebuilds the MCAP summary and index (needs room for a {:.1} MB copy)",
+                    r.describe(),
+                    r.kept_bytes as f64 * 1e-6
+                ),
+                Err(e) => format!(
+                    "error: {stop}; stopped recording {at}; metadata.yaml not written ({e:#}); `formation-bag reindex {dir}` recovers the complete messages"
+                ),
+            };
+            log(me, &line);
+            EXIT_WRITE_FAILED
+        }
+        BagError::Encode(_) => {
+            log(me, &format!("error: {stop}"));
+            if let Err(e) = bag.finish() {
+                log(me, &format!("error: cannot finish the bag: {e:#}"));
+            }
+            exit::FAILURE
+        }
+    }
 }
