@@ -311,12 +311,12 @@ impl BagWriter {
 
     /// Whether `bytes` more (and the summary) fit under the limit.
     fn room_for(&self, bytes: u64) -> Result<(), BagError> {
-        match self.limit {
-            Some(limit) if self.sink().len + bytes + self.finish_reserve() > limit => {
-                Err(BagError::Full { file: self.file(), limit })
-            }
-            _ => Ok(()),
+        let Some(limit) = self.limit else { return Ok(()) };
+        let len = self.sink().len;
+        if len + bytes + self.finish_reserve() > limit {
+            return Err(BagError::Full { file: self.file(), limit });
         }
+        Ok(())
     }
 
     /// Declares a topic of message type `M` with the QoS its publisher offers.
