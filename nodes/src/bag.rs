@@ -128,7 +128,8 @@ struct Sink {
     state: Arc<Mutex<SinkState>>,
 }
 
-const SINK_BUFFER: usize = 64 * 1024;
+/// As `BufWriter`'s default: what a kill -9 can lose besides the record being written.
+const SINK_BUFFER: usize = 8 * 1024;
 
 impl Sink {
     fn state(&self) -> std::sync::MutexGuard<'_, SinkState> {
@@ -464,7 +465,8 @@ pub struct TopicMetadata {
 /// Writes rosbag2's `metadata.yaml` (bag format version 9, storage `mcap`) into `dir`.
 fn write_metadata(dir: &Path, file_name: &str, s: &BagSummary, topics: &[TopicMetadata]) -> Result<()> {
     let path = dir.join("metadata.yaml");
-    std::fs::write(&path, metadata_yaml(file_name, s, topics)).with_context(|| format!("cannot write {}", path.display()))
+    std::fs::write(&path, metadata_yaml(file_name, s, topics))
+        .with_context(|| format!("cannot write {}", path.display()))
 }
 
 fn metadata_yaml(file_name: &str, s: &BagSummary, topics: &[TopicMetadata]) -> String {
@@ -634,8 +636,7 @@ pub fn walk(bytes: &[u8]) -> Result<Walk<'_>> {
                 None => break,
             }
         }
-        let Some(end) = usize::try_from(record_len).ok().and_then(|l| body.checked_add(l)).filter(|&e| e <= len)
-        else {
+        let Some(end) = usize::try_from(record_len).ok().and_then(|l| body.checked_add(l)).filter(|&e| e <= len) else {
             w.stop = format!("cut inside a {} record at byte {pos}", opcode_name(opcode));
             break;
         };
@@ -710,9 +711,8 @@ fn walk_chunk<'a>(
     // The chunk the writer had open holds the placeholder length u64::MAX: its records
     // run to the end of the file.
     let open = record_len == u64::MAX;
-    let declared_end = (!open)
-        .then(|| usize::try_from(records_len).ok().and_then(|l| records_start.checked_add(l)))
-        .flatten();
+    let declared_end =
+        (!open).then(|| usize::try_from(records_len).ok().and_then(|l| records_start.checked_add(l))).flatten();
     let records_end = declared_end.map_or(bytes.len(), |e| e.min(bytes.len()));
     let mut p = records_start;
     while p < records_end {

@@ -370,7 +370,9 @@ fn a_real_efbig_stops_the_writer_and_salvage_writes_metadata() {
     let dir = tmp.path.join("bag");
     const LIMIT: libc::rlim_t = 700_000;
     let mut child = Command::new(std::env::current_exe().unwrap());
-    child.args(["--exact", "efbig_child", "--ignored", "--nocapture", "--test-threads", "1"]).env("BAG_EFBIG_DIR", &dir);
+    child
+        .args(["--exact", "efbig_child", "--ignored", "--nocapture", "--test-threads", "1"])
+        .env("BAG_EFBIG_DIR", &dir);
     // SAFETY: only async-signal-safe calls between fork and exec.
     unsafe {
         child.pre_exec(|| {
@@ -454,12 +456,11 @@ fn recorder_float_flags_out_of_range_are_one_line_errors() {
         ("--end-timeout", "NaN"),
     ] {
         let out = output(
-            Command::new(RECORDER)
-                .arg("--scenario")
-                .arg(&scenario)
-                .arg("--out")
-                .arg(tmp.path.join("never"))
-                .args(["--domain", "229", &format!("{flag}={value}")]),
+            Command::new(RECORDER).arg("--scenario").arg(&scenario).arg("--out").arg(tmp.path.join("never")).args([
+                "--domain",
+                "229",
+                &format!("{flag}={value}"),
+            ]),
         );
         let err = String::from_utf8_lossy(&out.stderr);
         assert_eq!(out.status.code(), Some(2), "{flag} {value}: {err}");
@@ -524,6 +525,7 @@ fn the_recorder_under_a_file_size_limit_exits_6_with_a_finished_bag() {
     let last = err.lines().last().unwrap_or("");
     assert!(last.contains("error: the bag file") && last.contains("bag_0.mcap"), "{err}");
     assert!(last.contains("file-size limit") && last.contains("finished and readable"), "{err}");
+    println!("the recorder said: {last}");
     let bytes = std::fs::read(out.join("bag_0.mcap")).unwrap();
     assert!(bytes.len() as u64 <= LIMIT);
     let stored = read_stored(&bytes);
@@ -531,4 +533,75 @@ fn the_recorder_under_a_file_size_limit_exits_6_with_a_finished_bag() {
     let info = output(Command::new(BAG_TOOL).arg("info").arg(&out));
     assert!(info.status.success(), "{}", String::from_utf8_lossy(&info.stderr));
     assert!(out.join("metadata.yaml").exists());
+}
+
+/// The recorder process meets a real EFBIG (the limit lowered under it with prlimit, so
+/// it could not see it coming): SIGXFSZ does not kill it; it stops writing, names the
+/// file and the OS error in one line, writes metadata.yaml, exits 6, and reindex then
+/// rebuilds the bag with the messages metadata.yaml counted.
+#[test]
+fn the_recorder_meeting_efbig_exits_6_and_the_bag_is_reindexed() {
+    use formation_nodes::ros::{self, RosNode};
+    let tmp = TempDir::new("bag-recorder-efbig");
+    let scenario = support::short_paper(&tmp.path, "s.toml", 10.0, 1);
+    let out = tmp.path.join("bag");
+    let log = tmp.path.join("recorder.log");
+    const LIMIT: libc::rlim_t = 150_000;
+    let domain = 221;
+    let mut recorder = Command::new(RECORDER);
+    recorder
+        .arg("--scenario")
+        .arg(&scenario)
+        .arg("--out")
+        .arg(&out)
+        .args(["--domain", &domain.to_string(), "--idle-timeout", "30"])
+        .stderr(std::fs::File::create(&log).unwrap());
+    let mut recorder = KillOnDrop(spawn(&mut recorder));
+    let deadline = Instant::now() + Duration::from_secs(40);
+    while !std::fs::read_to_string(&log).unwrap().contains("recording ") {
+        assert!(Instant::now() < deadline, "the recorder did not start");
+        std::thread::sleep(Duration::from_millis(20));
+    }
+    let limit = libc::rlimit { rlim_cur: LIMIT, rlim_max: LIMIT };
+    // SAFETY: prlimit reads the new limit from the struct it is given.
+    let set =
+        unsafe { libc::prlimit(recorder.0.id() as libc::pid_t, libc::RLIMIT_FSIZE, &limit, std::ptr::null_mut()) };
+    assert_eq!(set, 0, "prlimit: {}", std::io::Error::last_os_error());
+
+    let mut node = RosNode::new(domain, "/", "bag_test_clock", &[]).unwrap();
+    let clock = node.publisher::<msg::Clock>("/clock", ros::clock_qos()).unwrap();
+    let mut sent = 0u64;
+    let status = loop {
+        if let Some(status) = recorder.0.try_wait().unwrap() {
+            break status;
+        }
+        assert!(
+            Instant::now() < deadline,
+            "the recorder did not stop at EFBIG ({sent} sent): {}",
+            std::fs::read_to_string(&log).unwrap_or_default()
+        );
+        for _ in 0..20 {
+            ros::publish(&clock, msg::Clock { clock: msg::Time::from_seconds(sent as f64 * 0.05) });
+            sent += 1;
+        }
+        std::thread::sleep(Duration::from_millis(2));
+    };
+    let err = std::fs::read_to_string(&log).unwrap();
+    assert_eq!(status.code(), Some(bag::EXIT_WRITE_FAILED as i32), "{status:?}: {err}");
+    let last = err.lines().last().unwrap_or("");
+    assert!(last.contains("error: cannot write the bag file") && last.contains("bag_0.mcap"), "{err}");
+    assert!(last.contains("File too large (os error 27)") && last.contains("formation-bag reindex"), "{err}");
+    println!("the recorder said: {last}");
+    let file = out.join("bag_0.mcap");
+    assert_eq!(std::fs::metadata(&file).unwrap().len(), LIMIT as u64);
+    let meta = std::fs::read_to_string(out.join("metadata.yaml")).unwrap();
+    let counted = yaml_value(&meta, "message_count:");
+    assert!(counted > 1000, "{counted} messages in metadata.yaml");
+
+    let r = output(Command::new(BAG_TOOL).arg("reindex").arg(&out));
+    assert!(r.status.success(), "{}", String::from_utf8_lossy(&r.stderr));
+    let stored = read_stored(&std::fs::read(&file).unwrap());
+    assert_eq!(stored.len() as u64, counted);
+    let info = output(Command::new(BAG_TOOL).arg("info").arg(&out));
+    assert!(info.status.success(), "{}", String::from_utf8_lossy(&info.stderr));
 }

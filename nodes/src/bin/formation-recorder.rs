@@ -397,11 +397,7 @@ fn run(args: Args, me: &str) -> Result<u8> {
 fn bag_stopped(bag: BagWriter, stop: BagError, me: &str, state: &RunState) -> u8 {
     let file = bag.file();
     let dir = file.parent().map(|d| d.display().to_string()).unwrap_or_default();
-    let at = format!(
-        "after {} messages (simulation time {:.3} s)",
-        bag.messages(),
-        state.latest_ns as f64 * 1e-9
-    );
+    let at = format!("after {} messages (simulation time {:.3} s)", bag.messages(), state.latest_ns as f64 * 1e-9);
     match stop {
         BagError::Full { .. } => {
             let line = match bag.finish() {
