@@ -168,3 +168,38 @@ def test_figures_from_the_bag(formation, bag, tmp_path):
     assert "fig03_topology.png" in pngs and "fig16_rudders.png" in pngs and "formation_error.png" in pngs, out.stdout
     report = (tmp_path / "figures" / "report.md").read_text()
     assert "certified with" in report and "| pd | 4 |" in report
+
+
+def test_a_bag_cut_short_is_reindexed_and_opens_with_rosbags(bag, tmp_path):
+    # The run's bag cut at 60 % (as a kill -9 or a full disk leaves it: no summary, no
+    # metadata.yaml), rebuilt by `formation-bag reindex`, then read as a ROS user would.
+    bins = os.environ.get("BIN_DIR", str(ROOT / "target" / "debug"))
+    cut_dir = tmp_path / "bag"
+    cut_dir.mkdir()
+    data = bag.path.read_bytes()
+    cut = len(data) * 6 // 10
+    (cut_dir / "bag_0.mcap").write_bytes(data[:cut])
+    out = subprocess.run([f"{bins}/formation-bag", "reindex", str(cut_dir)], check=True, capture_output=True,
+                         text=True)
+    assert "complete messages" in out.stdout and "lost:" in out.stdout, out.stdout
+    assert (cut_dir / "bag_0.mcap.broken").read_bytes() == data[:cut]
+    rebuilt = Bag(cut_dir / "bag_0.mcap")
+    total = sum(rebuilt.counts.values())
+    assert 0.5 * sum(bag.counts.values()) < total < sum(bag.counts.values())
+    # Every topic holds the first messages of the original, in the same order.
+    for topic, times in rebuilt.times.items():
+        assert times == bag.times[topic][: len(times)], topic
+    assert {t: len(v) for t, v in rebuilt.times.items()} == {t: n for t, n in rebuilt.counts.items() if n}
+    typestore = get_typestore(Stores.EMPTY)
+    with Reader(cut_dir) as reader:
+        assert reader.message_count == total
+        assert {c.topic: c.msgcount for c in reader.connections if c.msgcount} == {
+            t: n for t, n in rebuilt.counts.items() if n}
+        types = {}
+        for c in reader.connections:
+            types.update(get_types_from_msg(c.msgdef.data, c.msgtype))
+        typestore.register(types)
+        odometry = [c for c in reader.connections if c.topic == "/auv1/odometry"]
+        first = next(reader.messages(connections=odometry))
+        m = typestore.deserialize_cdr(first[2], odometry[0].msgtype)
+        assert m.pose.pose.position.x == bag.decoded["/auv1/odometry"][0].pose.pose.position.x
