@@ -554,7 +554,10 @@ impl Recovered {
             self.summary.end_ns as f64 * 1e-9
         );
         if !self.intact {
-            s += &format!("; lost: {} bytes after the last complete record ({})", self.lost_bytes, self.stop);
+            s += &match self.lost_bytes {
+                0 => format!("; nothing lost ({}; no summary)", self.stop),
+                n => format!("; lost: {n} bytes after the last complete record ({})", self.stop),
+            };
         }
         if self.orphans > 0 {
             s += &format!("; {} messages of undeclared channels dropped", self.orphans);
@@ -737,7 +740,10 @@ fn walk_chunk<'a>(
         }
         _ => {
             let which = if open { "the unfinished chunk" } else { "the chunk" };
-            w.stop = format!("cut inside {which} at byte {at}, {} bytes into a record", bytes.len() - p);
+            w.stop = match bytes.len() - p {
+                0 => format!("the file ends after a complete record in {which} at byte {at}"),
+                n => format!("cut inside {which} at byte {at}, {n} bytes into a record"),
+            };
             Ok(None)
         }
     }

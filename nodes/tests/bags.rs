@@ -272,7 +272,7 @@ fn a_bag_cut_at_any_byte_is_rebuilt_with_every_message_complete_before_the_cut()
             let complete = original.iter().filter(|(_, end)| *end <= cut).count();
             assert!(said.contains(&format!("{complete} complete messages")), "{what}: {said}");
             if cut < len {
-                assert!(said.contains("lost:"), "{what}: says what was lost: {said}");
+                assert!(said.contains("lost:") || said.contains("nothing lost"), "{what}: says what was lost: {said}");
             }
         }
         check_rebuilt(&dir, &original, cut, &what);
@@ -602,6 +602,66 @@ fn the_recorder_meeting_efbig_exits_6_and_the_bag_is_reindexed() {
     assert!(r.status.success(), "{}", String::from_utf8_lossy(&r.stderr));
     let stored = read_stored(&std::fs::read(&file).unwrap());
     assert_eq!(stored.len() as u64, counted);
+    let info = output(Command::new(BAG_TOOL).arg("info").arg(&out));
+    assert!(info.status.success(), "{}", String::from_utf8_lossy(&info.stderr));
+}
+
+/// kill -9 of the recorder process while it records: the bag has no summary and no
+/// metadata.yaml; `formation-bag reindex` rebuilds it with every complete message, the
+/// ones of the chunk the recorder had open included.
+#[test]
+fn a_recorder_killed_with_sigkill_leaves_a_bag_reindex_rebuilds() {
+    use formation_nodes::ros::{self, RosNode};
+    let tmp = TempDir::new("bag-recorder-kill");
+    let scenario = support::short_paper(&tmp.path, "s.toml", 10.0, 1);
+    let out = tmp.path.join("bag");
+    let log = tmp.path.join("recorder.log");
+    let domain = 222;
+    let mut recorder = Command::new(RECORDER);
+    recorder
+        .arg("--scenario")
+        .arg(&scenario)
+        .arg("--out")
+        .arg(&out)
+        .args(["--domain", &domain.to_string(), "--idle-timeout", "30"])
+        .stderr(std::fs::File::create(&log).unwrap());
+    let mut recorder = KillOnDrop(spawn(&mut recorder));
+    let mut node = RosNode::new(domain, "/", "bag_test_odometry", &[]).unwrap();
+    let odom = node.publisher::<msg::Odometry>("/auv0/odometry", ros::telemetry_qos()).unwrap();
+    let file = out.join("bag_0.mcap");
+    let deadline = Instant::now() + Duration::from_secs(40);
+    let mut sent = 0u64;
+    // Until the file holds a few chunks' worth and then some of an open one.
+    while std::fs::metadata(&file).map_or(0, |m| m.len()) < 1_300_000 {
+        assert!(recorder.0.try_wait().unwrap().is_none(), "{}", std::fs::read_to_string(&log).unwrap());
+        assert!(Instant::now() < deadline, "the recorder did not record ({sent} sent)");
+        for _ in 0..5 {
+            ros::publish(&odom, odometry(sent));
+            sent += 1;
+        }
+        std::thread::sleep(Duration::from_millis(2));
+    }
+    recorder.0.kill().unwrap(); // SIGKILL
+    recorder.0.wait().unwrap();
+    assert!(!out.join("metadata.yaml").exists());
+    let bytes = std::fs::read(&file).unwrap();
+    let stream = mcap::MessageStream::new(&bytes).unwrap().take_while(|m| m.is_ok()).count();
+
+    let r = output(Command::new(BAG_TOOL).arg("reindex").arg(&out));
+    let said = String::from_utf8_lossy(&r.stdout);
+    assert!(r.status.success(), "{}", String::from_utf8_lossy(&r.stderr));
+    println!("{said}");
+    let stored = read_stored(&std::fs::read(&file).unwrap());
+    let odometry_times: Vec<u64> = stored.iter().filter(|m| m.topic == "/auv0/odometry").map(|m| m.log_time).collect();
+    assert!(odometry_times.len() > 1000, "{} odometry messages", odometry_times.len());
+    assert!(
+        stored.len() > stream,
+        "reindex keeps the open chunk the stream reader loses: {} vs {stream}",
+        stored.len()
+    );
+    assert!(odometry_times.windows(2).all(|w| w[0] < w[1]), "in the order recorded");
+    let meta = std::fs::read_to_string(out.join("metadata.yaml")).unwrap();
+    assert_eq!(yaml_value(&meta, "message_count:"), stored.len() as u64);
     let info = output(Command::new(BAG_TOOL).arg("info").arg(&out));
     assert!(info.status.success(), "{}", String::from_utf8_lossy(&info.stderr));
 }

@@ -181,7 +181,7 @@ def test_a_bag_cut_short_is_reindexed_and_opens_with_rosbags(bag, tmp_path):
     (cut_dir / "bag_0.mcap").write_bytes(data[:cut])
     out = subprocess.run([f"{bins}/formation-bag", "reindex", str(cut_dir)], check=True, capture_output=True,
                          text=True)
-    assert "complete messages" in out.stdout and "lost:" in out.stdout, out.stdout
+    assert "complete messages" in out.stdout and "lost" in out.stdout, out.stdout
     assert (cut_dir / "bag_0.mcap.broken").read_bytes() == data[:cut]
     rebuilt = Bag(cut_dir / "bag_0.mcap")
     total = sum(rebuilt.counts.values())
