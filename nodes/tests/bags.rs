@@ -309,6 +309,12 @@ fn a_bag_whose_writer_died_mid_chunk_keeps_every_flushed_message() {
         last_chunk_messages > 100,
         "the mcap crate's reader stops at the open chunk, {last_chunk_messages} messages before the cut"
     );
+    // So does its sans-io reader told not to expect the end magic (its `recover` example).
+    let options = mcap::sans_io::LinearReaderOptions::default().with_skip_end_magic(true);
+    let linear = mcap::io::MessageReader::new_with_options(std::io::Cursor::new(&bytes), options)
+        .take_while(|m| m.is_ok())
+        .count();
+    assert!(linear + 100 < complete, "the sans-io reader keeps {linear} of {complete}");
     assert!(!dir.join("metadata.yaml").exists());
     let out = output(Command::new(BAG_TOOL).arg("info").arg(&dir));
     let err = String::from_utf8_lossy(&out.stderr);
