@@ -237,7 +237,7 @@ fn file_size_limit() -> Option<u64> {
     let mut limit = libc::rlimit { rlim_cur: 0, rlim_max: 0 };
     // SAFETY: getrlimit only writes the struct it is given.
     let ok = unsafe { libc::getrlimit(libc::RLIMIT_FSIZE, &mut limit) } == 0;
-    (ok && limit.rlim_cur != libc::RLIM_INFINITY).then_some(limit.rlim_cur as u64)
+    (ok && limit.rlim_cur != libc::RLIM_INFINITY).then_some(limit.rlim_cur)
 }
 
 impl BagWriter {
@@ -651,7 +651,8 @@ pub fn walk(bytes: &[u8]) -> Result<Walk<'_>> {
                 }
             }
             op::SCHEMA | op::CHANNEL | op::MESSAGE => {
-                if !take_item(opcode, data, &mut w, &mut channels)? {
+                let parsed = take_item(opcode, data, &mut w, &mut channels)?;
+                if !parsed {
                     w.stop = format!("a damaged {} record at byte {pos}", opcode_name(opcode));
                     break;
                 }

@@ -87,7 +87,7 @@ fn write_steps(dir: &Path, steps: u64, limit: Option<u64>) -> (BagWriter, Result
             let t = i * 50_000_000;
             bag.write(ids.0, t, &msg::Clock { clock: msg::Time::from_seconds(i as f64 * 0.05) })?;
             bag.write(ids.1, t, &odometry(i))?;
-            if i % 7 == 0 {
+            if i.is_multiple_of(7) {
                 bag.write(ids.2, t, &msg::Link { sender: i as u32 % 5, receiver: 1, weight: i as f64 })?;
             }
             Ok(())
@@ -400,7 +400,7 @@ fn a_real_efbig_stops_the_writer_and_salvage_writes_metadata() {
     assert!(recovered > 0 && recovered <= written, "{line}");
 
     let file = dir.join("bag_0.mcap");
-    assert_eq!(std::fs::metadata(&file).unwrap().len(), LIMIT as u64, "the file filled up to the limit");
+    assert_eq!(std::fs::metadata(&file).unwrap().len(), LIMIT, "the file filled up to the limit");
     let meta = std::fs::read_to_string(dir.join("metadata.yaml")).unwrap();
     assert_eq!(yaml_value(&meta, "message_count:"), recovered);
     let r = bag::reindex(&dir).unwrap();
@@ -599,7 +599,7 @@ fn the_recorder_meeting_efbig_exits_6_and_the_bag_is_reindexed() {
     assert!(last.contains("File too large (os error 27)") && last.contains("formation-bag reindex"), "{err}");
     println!("the recorder said: {last}");
     let file = out.join("bag_0.mcap");
-    assert_eq!(std::fs::metadata(&file).unwrap().len(), LIMIT as u64);
+    assert_eq!(std::fs::metadata(&file).unwrap().len(), LIMIT);
     let meta = std::fs::read_to_string(out.join("metadata.yaml")).unwrap();
     let counted = yaml_value(&meta, "message_count:");
     assert!(counted > 1000, "{counted} messages in metadata.yaml");
