@@ -261,6 +261,7 @@ describe() { # rc → words
         3) echo "exit 3 (aborted by the channel)" ;;
         4) echo "exit 4 (a peer did not answer)" ;;
         5) echo "exit 5 (gains not certified)" ;;
+        6) echo "exit 6 (the bag could not be written to the end; if it has no summary: formation-bag reindex $run_dir/bag)" ;;
         *) echo "exit $rc" ;;
     esac
 }
@@ -347,7 +348,7 @@ for key in acoustic-channel "${vehicles[@]}" recorder lmi-tool; do
     fi
 done
 grep -h '^acoustic-channel:' "$run_dir/acoustic-channel.log" 2>/dev/null | sed 's/^/  /'
-((record)) && grep -h 'done:' "$run_dir/recorder.log" 2>/dev/null | sed 's/^/  /'
+((record)) && grep -h 'done:\|error:' "$run_dir/recorder.log" 2>/dev/null | sed 's/^/  /'
 grep -h ': done:' "$run_dir"/auv*.log 2>/dev/null | sed 's/^/  /'
 if ((!ok)); then
     said=$(grep -h -i -E 'error|abort|no go|no packet|not certified|within' "$run_dir"/*.log)

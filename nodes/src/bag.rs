@@ -27,7 +27,7 @@ pub const CDR_LE_HEADER: [u8; 4] = [0x00, 0x01, 0x00, 0x00];
 /// Exit code of `formation-recorder` when the bag could not be written to the end (a
 /// write error such as EFBIG, ENOSPC, EIO, or the file-size limit reached): the run may
 /// have been fine, its recording is not complete.
-pub const EXIT_WRITE_FAILED: u8 = 6;
+pub const EXIT_WRITE_FAILED: u8 = crate::exit::WRITE_FAILED;
 
 /// The QoS a topic's publisher offers, for `offered_qos_profiles` (what a player uses
 /// to re-publish the topic).

@@ -39,6 +39,10 @@ pub mod exit {
     pub const NOT_CERTIFIED: u8 = 5;
     /// Middleware failure (participant, topic or file could not be created).
     pub const FAILURE: u8 = 1;
+    /// The recorder could not write its bag to the end (file-size limit, disk full, I/O
+    /// error); the bag holds what was written (finished, or repairable with
+    /// `formation-bag reindex`).
+    pub const WRITE_FAILED: u8 = 6;
 }
 
 /// Loads the scenario or says which file and key is wrong.
