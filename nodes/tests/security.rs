@@ -4,8 +4,8 @@
 //! - a secured formation, attacked during the whole run by a participant without
 //!   security (forged delivery lists on /auv1/acoustic/rx, forged packets on
 //!   /auv1/acoustic/tx, forged latched certified gains), still equals the in-process run
-//!   bit for bit, and the channel counts no rejected packet: nothing of the forger
-//!   arrived, where validation alone would have counted its packets. The same
+//!   bit for bit, the channel counts no rejected packet and follower 1 refuses no list:
+//!   nothing of the forger arrived, where validation alone would have counted it. The same
 //!   participant without security still reads /auv1/odometry and /clock;
 //! - a missing or broken keystore is one `error:` line naming it and the fix, exit 1.
 //!
@@ -118,6 +118,8 @@ fn forge(domain: u16, period: f64, ready: Arc<AtomicBool>, stop: Arc<AtomicBool>
                 acceleration: [f64::NAN; 5],
             }],
             reason: String::new(),
+            absent: Vec::new(),
+            resume: Vec::new(),
         };
         done.delivery_lists += rx.publish(list.clone()).is_ok() as usize;
         list.deliveries[0].packet = packet(0, step, [f64::NAN, 0.0, 0.0, 0.0, 0.0]);
@@ -184,9 +186,14 @@ fn secured_formation_ignores_a_forger_without_security_and_stays_readable() {
     assert!(forged.clock_received > 0, "the forger never saw /clock: {forged:?}");
     assert!(forged.odometry_received > 0, "no /auv1/odometry reached a reader without security: {forged:?}");
     // Nothing of the forger reached the channel: validation would have counted these.
-    for kind in ["not finite", "unknown sender", "backwards", "ahead"] {
+    for kind in
+        ["not finite", "unknown sender", "backwards", "ahead", "out of bounds", "discontinuous", "not initial state"]
+    {
         assert_eq!(rejected_count(&channel_log, kind), 0, "{kind} packets arrived:\n{channel_log}");
     }
+    // Nor did any forged delivery list reach follower 1 (its validation would refuse them).
+    let auv1 = std::fs::read_to_string(dir.path.join("auv1.log")).unwrap();
+    assert!(!auv1.contains("refused delivery lists"), "forged lists reached auv1:\n{auv1}");
     assert!(
         assert_equal_to_in_process(&scenario, &dir.path.join("run")),
         "the secured run under attack is not bit for bit the in-process run"
