@@ -48,6 +48,8 @@ use system::ErrorSystem;
 pub enum CertifyError {
     #[error("no topology modes given: pass at least one mode (l1, l2)")]
     NoModes,
+    #[error("{followers} followers are beyond this certificate's size limit of {max}: its dense mode-dependent LMI grows so fast with N (8 followers: seconds to a minute; 16: over 13 minutes and 2.9 GB; 256: a 5.4 TB allocation) that it is refused up front; certify a formation of at most {max} followers, or run larger ones with --allow-uncertified (a scalable certificate is issue 11)")]
+    TooLarge { followers: usize, max: usize },
     #[error("{what} has size {got}, expected {expected}: make every matrix match the number of followers / modes")]
     Dimension { what: String, expected: usize, got: usize },
     #[error("{0} contains NaN or infinity: pass finite numbers")]

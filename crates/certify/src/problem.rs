@@ -69,6 +69,10 @@ pub enum DelayRate {
     Unbounded,
 }
 
+/// The largest formation the dense LMI is attempted for (measured: 4 followers 0.13 s,
+/// 8 followers 5–71 s, 16 over 13 min and 2.9 GB; the growth is what issue 11 addresses).
+pub const MAX_FOLLOWERS: usize = 12;
+
 /// The certification problem (eq. (28) with the Markov chain of Lemma 1).
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct CertifyProblem {
@@ -292,6 +296,7 @@ impl CertifyProblem {
     }
 
     /// Checks every input once; each failure is one line naming the fix.
+    /// Checks the problem before anything is allocated for the SDP.
     pub fn validate(&self) -> Result<(), CertifyError> {
         if self.modes.is_empty() {
             return Err(CertifyError::NoModes);
@@ -299,6 +304,9 @@ impl CertifyProblem {
         let n = self.followers();
         if n == 0 {
             return Err(CertifyError::Dimension { what: "mode 0 l1".into(), expected: 1, got: 0 });
+        }
+        if n > MAX_FOLLOWERS {
+            return Err(CertifyError::TooLarge { followers: n, max: MAX_FOLLOWERS });
         }
         for (k, m) in self.modes.iter().enumerate() {
             for (name, mat) in [("l1", &m.l1), ("l2", &m.l2)] {
@@ -372,5 +380,24 @@ impl CertifyProblem {
             return Err(CertifyError::NoSpanningTree);
         }
         Ok(())
+    }
+}
+
+#[cfg(test)]
+mod size_tests {
+    use super::*;
+
+    #[test]
+    fn formations_beyond_the_size_limit_are_refused_before_any_allocation() {
+        // A chain 0 → 1 → … → N in one mode.
+        let chain = |n: usize| {
+            let edges: Vec<(usize, usize)> = (0..n).map(|i| (i, i + 1)).collect();
+            sets::paper_problem(vec![mode_from_edges(n, &edges)])
+        };
+        assert!(chain(MAX_FOLLOWERS).validate().is_ok());
+        let e = chain(MAX_FOLLOWERS + 1).validate().unwrap_err();
+        assert_eq!(e, CertifyError::TooLarge { followers: MAX_FOLLOWERS + 1, max: MAX_FOLLOWERS });
+        assert!(e.to_string().contains("--allow-uncertified"), "{e}");
+        assert!(matches!(chain(256).validate(), Err(CertifyError::TooLarge { followers: 256, .. })));
     }
 }
