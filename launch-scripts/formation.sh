@@ -17,6 +17,9 @@
 #   --allow-uncertified    followers move without an LMI certificate (no lmi-tool started)
 #   --no-record            do not record; by default every topic is recorded into the
 #                          rosbag2 bag (MCAP) <run-dir>/bag by formation-recorder
+#   --insecure             no DDS Security; by default the launcher makes a keystore in
+#                          <run-dir>/keystore (scripts/make-keystore.sh, openssl) and
+#                          every node runs secured with it (docs/security.md)
 # Seconds are numbers > 0 and ≤ 86400. Exit: 0 run complete, 1 a node failed,
 # 2 bad arguments (nothing started), 130 interrupted.
 # Environment: BIN_DIR (default target/release; nothing is built here).
@@ -38,7 +41,7 @@ seconds_arg() { # flag value
     number_where "$2" 'x > 0 && x <= 86400' || usage_error "$1 must be a number of seconds > 0 and ≤ 86400, got '$2'"
 }
 
-run_dir="" controller=() rate=() timeouts=(--timeout 30) uncertified=0 record=1
+run_dir="" controller=() rate=() timeouts=(--timeout 30) uncertified=0 record=1 insecure=0
 scenario_given="" domain_from=ROS_DOMAIN_ID
 declare -A value_of_flag=([--run-dir]="a folder" [--domain]="a DDS domain id 0..232"
     [--controller]="pd or baseline" [--rate]="a number from 0.001 to 1e6"
@@ -82,6 +85,7 @@ while [[ $# -gt 0 ]]; do
             ;;
         --allow-uncertified) uncertified=1 && shift ;;
         --no-record) record=0 && shift ;;
+        --insecure) insecure=1 && shift ;;
         -h | --help)
             awk 'NR > 1 && /^#/ { sub(/^# ?/, ""); print; next } NR > 1 { exit }' "$0"
             exit 0
@@ -107,6 +111,14 @@ if ((record)) && [[ -e $run_dir/bag ]]; then
 fi
 mkdir -p "$run_dir" || usage_error "cannot create the run folder --run-dir $run_dir"
 n=$(followers_of "$SCENARIO")
+# DDS Security (docs/security.md): one keystore per run, every node gets its enclave.
+security=()
+if ((!insecure)); then
+    command -v openssl >/dev/null || usage_error "DDS Security needs the openssl command (apt-get install openssl), or pass --insecure"
+    "$ROOT/scripts/make-keystore.sh" "$run_dir/keystore" --followers "$n" >"$run_dir/keystore.log" 2>&1 ||
+        usage_error "cannot make the DDS Security keystore in $run_dir/keystore (see $run_dir/keystore.log), or pass --insecure"
+    security=(--keystore "$run_dir/keystore")
+fi
 vehicles=(auv0)
 for i in $(seq 1 "$n"); do vehicles+=("auv$i"); done
 
@@ -125,7 +137,7 @@ node_command() { # key → the array cmd
         auv0) cmd=("$BIN_DIR/auv-node" --role leader --id 0 "${vehicle_args[@]}") ;;
         auv*) cmd=("$BIN_DIR/auv-node" --role follower --id "${1#auv}" "${vehicle_args[@]}") ;;
     esac
-    cmd+=("${NODE_ARGS[@]}")
+    cmd+=("${security[@]}" "${NODE_ARGS[@]}")
 }
 ros_name() {
     case $1 in
@@ -300,7 +312,7 @@ recorder_finished() {
 }
 
 # ---- the run ------------------------------------------------------------------------
-echo "formation: scenario $SCENARIO, $n followers, domain $ROS_DOMAIN_ID, logs in $run_dir"
+echo "formation: scenario $SCENARIO, $n followers, domain $ROS_DOMAIN_ID, $(((insecure)) && echo "INSECURE (no DDS Security)" || echo "secured (DDS Security, $run_dir/keystore)"), logs in $run_dir"
 t0=$(date +%s.%N)
 now_ms
 t0_ms=$NOW_MS

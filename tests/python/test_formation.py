@@ -101,7 +101,10 @@ def test_followers_hold_the_certified_gains(formation):
         assert reply.values[1].bool_value
 
 
-def test_garbage_on_the_acoustic_topics_is_rejected(formation):
+def test_garbage_on_the_acoustic_topics_is_sent_during_the_run(formation):
+    """A hostile rclpy participant (no DDS Security) publishes garbage on /auv1/acoustic/tx
+    while the run is in progress; test_channel_never_received_the_garbage checks the
+    secured formation never took it (the launcher runs secured by default)."""
     def packet(sender, value):
         p = AcousticPacket()
         p.sender = sender
@@ -111,10 +114,13 @@ def test_garbage_on_the_acoustic_topics_is_rejected(formation):
         p.eta_ddot = [0.0] * 5
         return p
 
+    assert formation.wait_for(lambda: formation.statistics or len(formation.odometry[1]) > 0, timeout=120), \
+        "the run never started"
     for _ in range(5):
         formation.tx.publish(packet(1, math.nan))       # NaN state
         formation.tx.publish(packet(99, 1.0))           # a sender no scenario has
         time.sleep(0.05)
+    assert formation.proc.poll() is None, "the garbage went out while the formation ran"
 
 
 def test_run_completes(finished):
@@ -122,11 +128,14 @@ def test_run_completes(finished):
     assert rc == 0, log
 
 
-def test_channel_counted_the_rejects(formation, finished):
-    assert formation.statistics, "no LinkStatistics heard"
+def test_channel_never_received_the_garbage(formation, finished):
+    # Secured (DDS Security): only /auv1/auv_node may write /auv1/acoustic/tx, so the
+    # unauthenticated writes never reach the channel, not even as counted rejects. (Without
+    # security the channel's validation rejects and counts them: nodes/tests/distributed.rs.)
+    assert formation.statistics, "no LinkStatistics heard: telemetry must stay readable without security"
     last = formation.statistics[-1]
-    assert last.rejected_not_finite >= 1, last
-    assert last.rejected_unknown_sender >= 1, last
+    assert last.rejected_not_finite == 0, last
+    assert last.rejected_unknown_sender == 0, last
     assert last.steps == 20000
     assert any(link.delivered > 0 for link in last.links)
 
