@@ -1,7 +1,9 @@
 # The controller gains of eq. (27) with their LMI certificate, published once at start-up
 # by the lmi-tool node on /formation/certified_gains (latched: reliable,
 # transient-local, depth 1), so vehicles that start later still get it. Followers do
-# not move before they hold a message with certified = true (unless overridden).
+# not move before they hold a message with certified = true whose proof (below) they
+# have re-checked for their own scenario file (unless overridden); see
+# docs/certification.md section 13 and docs/distributed.md.
 
 # stamp = wall-clock time of the certification; frame_id empty.
 std_msgs/Header header
@@ -19,9 +21,25 @@ float64 margin
 # Name of the topology set certified (the scenario name) and its number of modes.
 string topology_set
 uint32 modes
-# Lyapunov-Krasovskii variant (markov, common, fixed_union, fixed_mode).
+# Lyapunov-Krasovskii variant (markov, common, fixed_union, fixed_mode:K).
 string variant
 # True only when the solver solved, the margin is > 0 and the independent check passed.
 bool certified
 # Why not certified (empty when certified).
 string reason
+
+# The proof: what a follower needs to re-check the certificate itself.
+# Witness format version (1 = crates/certify proof.rs PROOF_VERSION 1); 0 = no proof
+# (not certified).
+uint32 proof_version
+# Bound of the integral term the LMIs use: jensen or reciprocally_convex.
+string lmi_form
+# True when the acceleration term is taken on a constant delay (acceleration playout).
+bool acceleration_constant_delay
+# The decision blocks the witness fills, in order, e.g.
+# "P1:sym8 P2:sym8 P3:sym8 P4:sym8 Q1:sym8 S:sym4 R:sym8" (symN: symmetric N x N,
+# fullN: full N x N).
+string witness_layout
+# Every scalar of those blocks, block after block: a symmetric block as its upper
+# triangle column by column (X00, X01, X11, X02, ...), a full block column-major.
+float64[] witness

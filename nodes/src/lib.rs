@@ -17,6 +17,7 @@
 
 pub mod bag;
 pub mod convert;
+pub mod gains;
 pub mod lockstep;
 pub mod msg;
 pub mod names;

@@ -52,9 +52,45 @@ fn spectral_norm_sym(m: &DMatrix<f64>) -> f64 {
     lo.abs().max(hi.abs())
 }
 
+/// The first condition the check found violated (its text is [`CheckReport::failure`]).
+#[derive(Clone, Debug, PartialEq)]
+pub enum CheckFailure {
+    /// A decision block is not finite, or every block is zero.
+    Degenerate,
+    /// `λ_max(block) > threshold` for a block that must be negative definite (`Φ_k`).
+    NotNegative { block: String, eigenvalue: f64, threshold: f64 },
+    /// `λ_min(block) < threshold` for a block that must be positive definite.
+    NotPositive { block: String, eigenvalue: f64, threshold: f64 },
+}
+
+impl std::fmt::Display for CheckFailure {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            CheckFailure::Degenerate => write!(f, "decision matrices are zero or not finite"),
+            CheckFailure::NotNegative { block, eigenvalue, threshold } => {
+                write!(f, "λ_max({block}) = {eigenvalue:.3e} > {threshold:.3e}")
+            }
+            CheckFailure::NotPositive { block, eigenvalue, threshold } => {
+                write!(f, "λ_min({block}) = {eigenvalue:.3e} < {threshold:.3e}")
+            }
+        }
+    }
+}
+
 /// Checks `Φ_k ⪯ −lmi_tol·scale`, `P_k ⪰ pos_tol·scale`, the other PSD blocks
 /// `⪰ pos_tol·scale` (scale = largest decision-block norm, at least that of Φ).
 pub fn check(setup: &Setup, layout: &Layout, d: &Decision, lmi_tol: f64, pos_tol: f64) -> CheckReport {
+    check_detailed(setup, layout, d, lmi_tol, pos_tol).0
+}
+
+/// [`check`] with the first failed condition as a value (for [`crate::proof`]).
+pub fn check_detailed(
+    setup: &Setup,
+    layout: &Layout,
+    d: &Decision,
+    lmi_tol: f64,
+    pos_tol: f64,
+) -> (CheckReport, Option<CheckFailure>) {
     let mut scale: f64 = 0.0;
     for i in 0..layout.blocks.len() {
         let m = &d.mats[i];
@@ -64,7 +100,7 @@ pub fn check(setup: &Setup, layout: &Layout, d: &Decision, lmi_tol: f64, pos_tol
     let mut failure = None;
     let finite = d.mats.iter().all(|m| m.iter().all(|v| v.is_finite()));
     if !finite || scale == 0.0 {
-        failure = Some("decision matrices are zero or not finite".to_string());
+        failure = Some(CheckFailure::Degenerate);
     }
     let phis: Vec<DMatrix<f64>> = (0..layout.modes.len()).map(|k| d.phi(setup, layout, k)).collect();
     let phi_scale = phis.iter().map(spectral_norm_sym).fold(scale, f64::max);
@@ -75,7 +111,11 @@ pub fn check(setup: &Setup, layout: &Layout, d: &Decision, lmi_tol: f64, pos_tol
         let (_, hi) = eig_range(phi);
         max_eig_phi = max_eig_phi.max(hi);
         if !(hi <= lmi_threshold) && failure.is_none() {
-            failure = Some(format!("λ_max(Phi{}) = {hi:.3e} > {lmi_threshold:.3e}", layout.modes[k].0 + 1));
+            failure = Some(CheckFailure::NotNegative {
+                block: format!("Phi{}", layout.modes[k].0 + 1),
+                eigenvalue: hi,
+                threshold: lmi_threshold,
+            });
         }
     }
     let mut min_eig_p = f64::INFINITY;
@@ -83,7 +123,11 @@ pub fn check(setup: &Setup, layout: &Layout, d: &Decision, lmi_tol: f64, pos_tol
         let (lo, _) = eig_range(&d.mats[p]);
         min_eig_p = min_eig_p.min(lo);
         if !(lo >= pos_threshold) && failure.is_none() {
-            failure = Some(format!("λ_min({}) = {lo:.3e} < {pos_threshold:.3e}", layout.blocks[p].name));
+            failure = Some(CheckFailure::NotPositive {
+                block: layout.blocks[p].name.clone(),
+                eigenvalue: lo,
+                threshold: pos_threshold,
+            });
         }
     }
     let n = setup.sys.dim();
@@ -93,7 +137,8 @@ pub fn check(setup: &Setup, layout: &Layout, d: &Decision, lmi_tol: f64, pos_tol
         let (lo, _) = eig_range(m);
         min_eig_psd = min_eig_psd.min(lo);
         if !(lo >= pos_threshold) && failure.is_none() {
-            failure = Some(format!("λ_min({name}) = {lo:.3e} < {pos_threshold:.3e}"));
+            failure =
+                Some(CheckFailure::NotPositive { block: name.clone(), eigenvalue: lo, threshold: pos_threshold });
         }
     }
     let c_norm_s = layout.s.and_then(|s| {
@@ -111,7 +156,7 @@ pub fn check(setup: &Setup, layout: &Layout, d: &Decision, lmi_tol: f64, pos_tol
         }
         Some(worst)
     });
-    CheckReport {
+    let report = CheckReport {
         max_eig_phi,
         min_eig_p,
         min_eig_psd,
@@ -120,6 +165,7 @@ pub fn check(setup: &Setup, layout: &Layout, d: &Decision, lmi_tol: f64, pos_tol
         lmi_threshold,
         pos_threshold,
         passed: failure.is_none(),
-        failure,
-    }
+        failure: failure.as_ref().map(ToString::to_string),
+    };
+    (report, failure)
 }

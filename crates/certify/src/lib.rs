@@ -26,6 +26,7 @@ pub mod margin;
 pub mod packing;
 pub mod paper;
 pub mod problem;
+pub mod proof;
 pub mod scenario;
 pub mod sdp;
 pub mod sweep;
@@ -40,7 +41,7 @@ pub use functional::LmiForm;
 pub use problem::{CertifyProblem, DelayRate, Gains, KktSolver, Options, TopologyMode, Variant};
 pub use sdp::SolverStatus;
 
-use functional::{Decision, Setup};
+use functional::{Decision, Layout, Setup};
 use system::ErrorSystem;
 
 /// Invalid input or solver set-up failure. Each message names the fix.
@@ -173,6 +174,15 @@ pub fn spectral_radius(m: &nalgebra::DMatrix<f64>) -> f64 {
 
 /// Certifies `problem` (docs §4): validate → build LMIs → Clarabel → check.
 pub fn certify(problem: &CertifyProblem, opts: &Options) -> Result<Certificate, CertifyError> {
+    certify_solution(problem, opts).map(|(c, _)| c)
+}
+
+/// [`certify`], also returning the layout and the solver's decision matrices when the
+/// solver ran (what [`proof::certify_with_proof`] publishes).
+pub(crate) fn certify_solution(
+    problem: &CertifyProblem,
+    opts: &Options,
+) -> Result<(Certificate, Option<(Layout, Decision)>), CertifyError> {
     let t0 = Instant::now();
     problem.validate()?;
     let sys = variant_system(problem, opts)?;
@@ -199,16 +209,16 @@ pub fn certify(problem: &CertifyProblem, opts: &Options) -> Result<Certificate, 
         acceleration_constant_delay: opts.neutral_constant_delay,
     };
     if neutral_radius >= 1.0 {
-        return Ok(refuse(format!(
+        return Ok((refuse(format!(
             "neutral difference operator unstable: ρ(C_k) = γ·ρ(L1k) = {neutral_radius:.3} ≥ 1 (unstable for arbitrarily small delays; reduce γ)"
-        )));
+        )), None));
     }
     if sys.is_neutral() && problem.r == DelayRate::Unbounded && !opts.neutral_constant_delay {
-        return Ok(refuse(
+        return Ok((refuse(
             "neutral term γ·L1·Ė(t−τ) with unbounded delay rate: no delay-derivative-independent functional can bound Ė(t−τ) \
              (the LMI block of Ė(t−τ) is ⪰ 0, docs §5); use γ = 0, a rate bound r < 1, or a constant-delay acceleration term"
                 .into(),
-        ));
+        ), None));
     }
     let data = sdp::assemble(&layout);
     let mut res = sdp::solve(&data, opts)?;
@@ -251,7 +261,7 @@ pub fn certify(problem: &CertifyProblem, opts: &Options) -> Result<Certificate, 
     } else {
         Verdict::Certified
     };
-    Ok(Certificate {
+    let certificate = Certificate {
         verdict,
         variant: opts.variant,
         h_d: problem.h_d,
@@ -268,5 +278,6 @@ pub fn certify(problem: &CertifyProblem, opts: &Options) -> Result<Certificate, 
         form: opts.form,
         symmetry: layout.group_order,
         acceleration_constant_delay: opts.neutral_constant_delay,
-    })
+    };
+    Ok((certificate, Some((layout, dec))))
 }

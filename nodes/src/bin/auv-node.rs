@@ -275,8 +275,9 @@ fn run(args: Args) -> Result<u8> {
     }
 }
 
-/// A follower's gains: certified ones from the lmi-tool topic, or (with
-/// `--allow-uncertified`) the scenario's. Err(exit code) when it must not move.
+/// A follower's gains: certified ones from the lmi-tool topic whose proof verifies for
+/// this scenario (`formation_nodes::gains`), or (with `--allow-uncertified`) the
+/// scenario's. Err(exit code) when it must not move.
 fn obtain_gains(
     node: &mut RosNode,
     scenario: &formation::scenario::Scenario,
@@ -297,49 +298,7 @@ fn obtain_gains(
         );
         return Ok(Ok(scenario.gains));
     }
-    let mut sub = node.subscription::<msg::CertifiedGains>(names::CERTIFIED_GAINS, ros::latched_qos())?;
-    let mut waiter = Waiter::new()?;
-    waiter.register(&mut sub, 0)?;
-    log(me, &format!("waiting for certified gains on {} (latched)", names::CERTIFIED_GAINS));
-    let deadline = Instant::now() + Duration::from_secs_f64(args.startup_timeout);
-    loop {
-        while let Ok(Some((m, _))) = sub.take() {
-            if !m.certified {
-                log(
-                    me,
-                    &format!(
-                        "the gains α={} β={} γ={} are NOT certified ({}); not moving. Pass --allow-uncertified to run anyway",
-                        m.alpha, m.beta, m.gamma, m.reason
-                    ),
-                );
-                return Ok(Err(exit::NOT_CERTIFIED));
-            }
-            let g = Gains { alpha: m.alpha, beta: m.beta, gamma: m.gamma };
-            log(
-                me,
-                &format!(
-                    "certified gains α={} β={} γ={} (h_d = {} s, margin {:.3e}, topology set {:?})",
-                    g.alpha, g.beta, g.gamma, m.h_d, m.margin, m.topology_set
-                ),
-            );
-            node.set_parameter("gains", ParameterValue::DoubleArray(vec![g.alpha, g.beta, g.gamma]));
-            node.set_parameter("gains_certified", ParameterValue::Boolean(true));
-            return Ok(Ok(g));
-        }
-        if Instant::now() >= deadline {
-            log(
-                me,
-                &format!(
-                    "no certified gains on {} from /{} within {:.1} s: is lmi-tool-node running on the same domain?",
-                    names::CERTIFIED_GAINS,
-                    names::LMI_NODE,
-                    args.startup_timeout
-                ),
-            );
-            return Ok(Err(exit::TIMEOUT));
-        }
-        waiter.idle(deadline);
-    }
+    formation_nodes::gains::await_certified_gains(node, scenario, args.startup_timeout, me)
 }
 
 fn write_csv(dir: &std::path::Path, id: usize, records: &[StepRecord], channel: &[ChannelState]) -> Result<()> {

@@ -37,7 +37,7 @@ struct Args {
     /// Lyapunov–Krasovskii condition to test.
     #[arg(long, value_enum, default_value = "markov")]
     variant: VariantArg,
-    /// Exit after this many seconds (default: serve until stopped).
+    /// Exit after this many seconds, 0 to 10⁹ (default: serve until stopped).
     #[arg(long)]
     exit_after: Option<f64>,
 }
@@ -53,8 +53,18 @@ fn main() -> ExitCode {
     }
 }
 
+/// Longest `--exit-after` (about 31 years): beyond it the deadline could overflow the clock.
+const MAX_EXIT_AFTER: f64 = 1e9;
+
 fn run(args: Args) -> Result<u8> {
     let me = format!("/{}", names::LMI_NODE);
+    let exit_after = match args.exit_after {
+        Some(s) if !(s >= 0.0 && s <= MAX_EXIT_AFTER) => {
+            log(&me, &format!("error: --exit-after {s}: give a number of seconds from 0 to {MAX_EXIT_AFTER:e}"));
+            return Ok(exit::BAD_INPUT);
+        }
+        other => other.map(Duration::from_secs_f64),
+    };
     let scenario = match formation_nodes::load_scenario(&args.scenario) {
         Ok(s) => s,
         Err(e) => {
@@ -102,21 +112,23 @@ fn run(args: Args) -> Result<u8> {
         ),
     );
     let t0 = Instant::now();
-    let (certified, margin, reason, variant_name) = match certify::certify(&problem, &opts) {
-        Ok(c) => {
+    // The proof (the solved decision matrices) travels with the gains so that every
+    // follower re-checks it for its own scenario (formation_nodes::gains).
+    let (certified, margin, reason, proof) = match certify::proof::certify_with_proof(&problem, &opts) {
+        Ok((c, proof)) => {
             let reason = match &c.verdict {
                 certify::Verdict::Certified => String::new(),
                 certify::Verdict::NotCertified(why) => why.clone(),
             };
-            (c.is_certified(), c.margin, reason, format!("{:?}", c.variant))
+            (c.is_certified(), c.margin, reason, proof.filter(|_| c.is_certified()))
         }
-        Err(e) => (false, f64::NAN, format!("certification failed: {e}"), format!("{variant:?}")),
+        Err(e) => (false, f64::NAN, format!("certification failed: {e}"), None),
     };
     let (r, rate_bounded) = match problem.r {
         DelayRate::Bounded(r) => (r, true),
         DelayRate::Unbounded => (f64::NAN, false),
     };
-    let m = CertifiedGains {
+    let mut m = CertifiedGains {
         header: msg::Header { stamp: msg::Time::now(), frame_id: String::new() },
         alpha: problem.gains.alpha,
         beta: problem.gains.beta,
@@ -127,13 +139,25 @@ fn run(args: Args) -> Result<u8> {
         margin,
         topology_set: scenario.name.clone(),
         modes: problem.modes.len() as u32,
-        variant: variant_name.to_lowercase(),
+        variant: certify::proof::variant_name(variant),
         certified,
         reason: reason.clone(),
+        proof_version: 0,
+        lmi_form: certify::proof::form_name(opts.form).into(),
+        acceleration_constant_delay: opts.neutral_constant_delay,
+        witness_layout: String::new(),
+        witness: Vec::new(),
     };
+    if let Some(p) = &proof {
+        formation_nodes::gains::set_proof(&mut m, p);
+    }
     node.set_parameter("certified", ParameterValue::Boolean(certified));
     node.set_parameter("margin", ParameterValue::Double(margin));
-    let verdict = if certified { "CERTIFIED".to_string() } else { format!("NOT certified: {reason}") };
+    let verdict = match &proof {
+        Some(p) if certified => format!("CERTIFIED, with a proof of {} scalars", p.witness.len()),
+        _ if certified => "CERTIFIED".to_string(),
+        _ => format!("NOT certified: {reason}"),
+    };
     log(
         &me,
         &format!(
@@ -145,7 +169,7 @@ fn run(args: Args) -> Result<u8> {
     println!("lmi-tool-node: {verdict}; margin {margin:.3e}; α={} β={} γ={}", m.alpha, m.beta, m.gamma);
     ros::publish(&publisher, m);
 
-    let until = args.exit_after.map(|s| Instant::now() + Duration::from_secs_f64(s));
+    let until = exit_after.map(|d| Instant::now() + d);
     loop {
         std::thread::sleep(Duration::from_millis(200));
         if until.is_some_and(|u| Instant::now() >= u) {

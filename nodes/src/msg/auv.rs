@@ -103,8 +103,8 @@ ros_message! {
 }
 
 ros_message! {
-    /// msgs/msg/CertifiedGains.msg: gains and certificate (latched on
-    /// /formation/certified_gains).
+    /// msgs/msg/CertifiedGains.msg: gains, certificate and its proof (latched on
+    /// /formation/certified_gains; `formation_nodes::gains` reads and writes the proof).
     pub struct CertifiedGains("auv_formation_msgs") {
         pub header: Header,
         pub alpha: f64,
@@ -119,6 +119,11 @@ ros_message! {
         pub variant: String,
         pub certified: bool,
         pub reason: String,
+        pub proof_version: u32,
+        pub lmi_form: String,
+        pub acceleration_constant_delay: bool,
+        pub witness_layout: String,
+        pub witness: Vec<f64>,
     }
 }
 
