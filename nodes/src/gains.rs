@@ -272,7 +272,7 @@ pub fn await_certified_gains(
     startup_timeout: f64,
     me: &str,
 ) -> Result<std::result::Result<Gains, u8>> {
-    let qos = ros::latched_qos().history(History::KeepLast { depth: READER_DEPTH as i32 });
+    let qos = ros::latched_qos().history(History::KeepLast { depth: READER_DEPTH });
     let mut sub = node.subscription::<CertifiedGains>(names::CERTIFIED_GAINS, qos)?;
     let mut waiter = Waiter::new()?;
     waiter.register(&mut sub, 0)?;

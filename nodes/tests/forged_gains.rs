@@ -1,0 +1,138 @@
+//! Proof-carrying gains against the real processes (docs/certification.md §13): a
+//! stranger on the domain publishes forged latched `CertifiedGains` before and while the
+//! lmi-tool node runs — "certified" α = 1e6 without a proof, the genuine proof with α
+//! changed to 1e6, NaN gains, and a forged refusal — and the run still ends with the true
+//! gains, equal to the in-process run. Also: `lmi-tool-node --exit-after` is validated.
+
+mod support;
+
+use formation_nodes::msg::{self, CertifiedGains};
+use formation_nodes::{names, ros};
+use std::process::Command;
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::Arc;
+use std::time::Duration;
+use support::*;
+
+const LMI: Option<&str> = option_env!("CARGO_BIN_EXE_lmi-tool-node");
+
+/// This test's DDS domain (the range 190–199 is this slice's).
+const DOMAIN: u16 = 193;
+
+/// The message the lmi-tool node would publish for `scenario`, with its proof.
+fn genuine(scenario: &std::path::Path) -> CertifiedGains {
+    let s = formation::files::load_scenario(scenario).unwrap();
+    let p = certify::scenario::problem(&s);
+    let o = certify::scenario::options(&s, certify::Options::default());
+    let (c, proof) = certify::proof::certify_with_proof(&p, &o).unwrap();
+    assert!(c.is_certified(), "{:?}", c.verdict);
+    let mut m = CertifiedGains {
+        header: msg::Header { stamp: msg::Time::default(), frame_id: String::new() },
+        alpha: s.gains.alpha,
+        beta: s.gains.beta,
+        gamma: s.gains.gamma,
+        h_d: p.h_d,
+        r: match p.r {
+            certify::DelayRate::Bounded(r) => r,
+            certify::DelayRate::Unbounded => f64::NAN,
+        },
+        rate_bounded: matches!(p.r, certify::DelayRate::Bounded(_)),
+        margin: c.margin,
+        topology_set: s.name.clone(),
+        modes: p.modes.len() as u32,
+        variant: String::new(),
+        certified: true,
+        reason: String::new(),
+        proof_version: 0,
+        lmi_form: String::new(),
+        acceleration_constant_delay: false,
+        witness_layout: String::new(),
+        witness: Vec::new(),
+    };
+    formation_nodes::gains::set_proof(&mut m, &proof.unwrap());
+    m
+}
+
+#[test]
+fn forged_certified_gains_change_nothing() {
+    let _one = serial();
+    if LMI.is_none() {
+        eprintln!("lmi-tool-node not built: skipped");
+        return;
+    }
+    let dir = TempDir::new("forged-gains");
+    let scenario = short_paper(&dir.path, "s.toml", 30.0, 2022);
+    let real = genuine(&scenario);
+    let forgeries = vec![
+        CertifiedGains { alpha: 1e6, proof_version: 0, witness: Vec::new(), witness_layout: String::new(), ..real.clone() },
+        CertifiedGains { alpha: 1e6, ..real.clone() },
+        CertifiedGains { alpha: f64::NAN, beta: f64::NAN, gamma: f64::NAN, ..real.clone() },
+        CertifiedGains { certified: false, reason: "forged refusal".into(), proof_version: 0, ..real.clone() },
+        CertifiedGains { witness: vec![1e300; real.witness.len()], ..real.clone() },
+    ];
+    // One latched writer per forgery (a late joiner gets every writer's last sample),
+    // started before the formation, and republishing while it runs.
+    let mut node = ros::RosNode::new(DOMAIN, "/test", "forger", &[]).unwrap();
+    let writers: Vec<_> = forgeries
+        .iter()
+        .map(|_| node.publisher::<CertifiedGains>(names::CERTIFIED_GAINS, ros::latched_qos()).unwrap())
+        .collect();
+    for (w, m) in writers.iter().zip(&forgeries) {
+        assert!(ros::publish(w, m.clone()));
+    }
+    std::thread::sleep(Duration::from_millis(1000));
+    let stop = Arc::new(AtomicBool::new(false));
+    let republisher = {
+        let stop = stop.clone();
+        std::thread::spawn(move || {
+            let mut sent = 0u64;
+            while !stop.load(Ordering::Relaxed) {
+                for (w, m) in writers.iter().zip(&forgeries) {
+                    sent += ros::publish(w, m.clone()) as u64;
+                }
+                std::thread::sleep(Duration::from_millis(150));
+            }
+            sent
+        })
+    };
+    let f = Formation::start(&dir.path, &scenario, DOMAIN, &Order::Normal, &[]);
+    // Read the logs before `expect_success` consumes the formation: they are files.
+    let logs: Vec<std::path::PathBuf> = (1..=4).map(|i| dir.path.join(format!("auv{i}.log"))).collect();
+    f.expect_success(150.0);
+    stop.store(true, Ordering::Relaxed);
+    let sent = republisher.join().unwrap();
+    drop(node);
+    assert!(sent > 0, "the forger published");
+    // The true gains were used: the run equals the in-process one with the scenario's.
+    assert_equal_to_in_process(&scenario, &dir.path.join("run"));
+    let mut rejected = 0;
+    for path in &logs {
+        let log = std::fs::read_to_string(path).unwrap();
+        assert!(log.contains("proof verified for this scenario"), "{}:\n{log}", path.display());
+        let used = format!("certified gains α={} β={} γ={} ", real.alpha, real.beta, real.gamma);
+        assert!(log.contains(&used), "{}: uses the true gains:\n{log}", path.display());
+        rejected += log.matches("rejected a message on /formation/certified_gains").count();
+    }
+    assert!(rejected > 0, "the forgeries reached the followers and were rejected");
+    eprintln!("{sent} forged messages published, {rejected} rejections logged by the followers");
+}
+
+#[test]
+fn exit_after_is_validated() {
+    let Some(lmi) = LMI else {
+        eprintln!("lmi-tool-node not built: skipped");
+        return;
+    };
+    let dir = TempDir::new("exit-after");
+    let scenario = short_paper(&dir.path, "s.toml", 30.0, 2022);
+    for bad in ["nan", "1e300", "-1", "inf"] {
+        let out = Command::new(lmi)
+            .args(["--scenario", &scenario.display().to_string(), &format!("--exit-after={bad}"), "--domain", "199"])
+            .output()
+            .unwrap();
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert_eq!(out.status.code(), Some(2), "--exit-after {bad}: {err}");
+        assert!(err.contains("error: --exit-after") && !err.contains("panicked"), "{err}");
+        assert_eq!(err.trim().lines().count(), 1, "one line: {err}");
+    }
+}
