@@ -110,8 +110,8 @@ impl Gate {
                 Ok(()) => self.reject(
                     Cause::ContradictsOwnCheck,
                     format!(
-                        "a message says the gains α={} β={} γ={} are NOT certified ({}), but this follower's own certification of its scenario's gains {:?} says certified",
-                        g.alpha, g.beta, g.gamma, m.reason, self.scenario_gains
+                        "a message says the gains α={} β={} γ={} are NOT certified ({}), but this follower's own certification of its scenario's gains α={} β={} γ={} says certified",
+                        g.alpha, g.beta, g.gamma, m.reason, self.scenario_gains.alpha, self.scenario_gains.beta, self.scenario_gains.gamma
                     ),
                 ),
                 Err(own) => Judgement::NotCertified(format!(

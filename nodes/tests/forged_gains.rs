@@ -112,9 +112,54 @@ fn forged_certified_gains_change_nothing() {
         let used = format!("certified gains α={} β={} γ={} ", real.alpha, real.beta, real.gamma);
         assert!(log.contains(&used), "{}: uses the true gains:\n{log}", path.display());
         rejected += log.matches("rejected a message on /formation/certified_gains").count();
+        if path.ends_with("auv1.log") {
+            log.lines().filter(|l| l.contains("gains")).for_each(|l| eprintln!("auv1| {l}"));
+        }
     }
     assert!(rejected > 0, "the forgeries reached the followers and were rejected");
     eprintln!("{sent} forged messages published, {rejected} rejections logged by the followers");
+}
+
+#[test]
+fn the_playout_proof_crosses_the_wire_whatever_the_start_order() {
+    let _one = serial();
+    if LMI.is_none() {
+        eprintln!("lmi-tool-node not built: skipped");
+        return;
+    }
+    let dir = TempDir::new("proof-playout");
+    let scenario = short_paper(&dir.path, "s.toml", 20.0, 7);
+    with_acceleration_playout(&scenario, 17);
+    // Followers first: they wait, then verify the proof of the unbounded-rate,
+    // constant-delay-acceleration LMIs their own scenario asks for.
+    let f = Formation::start(&dir.path, &scenario, DOMAIN + 1, &Order::Reversed { pause_ms: 300 }, &[]);
+    let log1 = dir.path.join("auv1.log");
+    f.expect_success(150.0);
+    let log = std::fs::read_to_string(log1).unwrap();
+    assert!(log.contains("proof verified for this scenario") && log.contains("markov jensen"), "{log}");
+    assert_equal_to_in_process(&scenario, &dir.path.join("run"));
+}
+
+#[test]
+fn a_genuine_refusal_still_stops_the_followers() {
+    let _one = serial();
+    if LMI.is_none() {
+        eprintln!("lmi-tool-node not built: skipped");
+        return;
+    }
+    let dir = TempDir::new("proof-refusal");
+    let scenario = short_paper(&dir.path, "s.toml", 20.0, 2022);
+    // γ = 2: γ·ρ(L₁) ≥ 1, refused by the lmi-tool and by each follower's own check.
+    let text = std::fs::read_to_string(&scenario).unwrap().replace("gamma = 0.0848", "gamma = 2.0");
+    std::fs::write(&scenario, text).unwrap();
+    let mut f =
+        Formation::start_some(&dir.path, &scenario, DOMAIN + 2, &Order::Normal, &["--startup-timeout", "8"], &[]);
+    let codes = f.wait_all(60.0);
+    for v in ["auv1", "auv2", "auv3", "auv4"] {
+        let log = f.log(v);
+        assert_eq!(codes[v], Some(5), "{v} exits NOT_CERTIFIED:\n{log}");
+        assert!(log.contains("NOT certified") && log.contains("own check agrees"), "{v}:\n{log}");
+    }
 }
 
 #[test]
