@@ -123,7 +123,10 @@ impl Gate {
         if !usable(g) {
             return self.reject(
                 Cause::BadGains,
-                format!("gains α={} β={} γ={}: α and β must be finite and > 0, γ finite and ≥ 0", g.alpha, g.beta, g.gamma),
+                format!(
+                    "gains α={} β={} γ={}: α and β must be finite and > 0, γ finite and ≥ 0",
+                    g.alpha, g.beta, g.gamma
+                ),
             );
         }
         self.check_proof(m, g)
@@ -133,7 +136,9 @@ impl Gate {
     fn check_proof(&mut self, m: &CertifiedGains, g: Gains) -> Judgement {
         let proof = match proof_of(m) {
             Ok(p) => p,
-            Err(why) => return self.reject(Cause::NoProof, format!("gains α={} β={} γ={}: {why}", g.alpha, g.beta, g.gamma)),
+            Err(why) => {
+                return self.reject(Cause::NoProof, format!("gains α={} β={} γ={}: {why}", g.alpha, g.beta, g.gamma))
+            }
         };
         let cg = certify::Gains { alpha: g.alpha, beta: g.beta, gamma: g.gamma };
         match certify::proof::verify(&self.problem, &self.opts, cg, &proof) {
@@ -279,7 +284,8 @@ pub fn await_certified_gains(
     let mut gate = Gate::new(scenario);
     log(me, &format!("waiting for certified gains on {} (latched); each proof is re-checked", names::CERTIFIED_GAINS));
     // Clamped (a year) so that no timeout value can overflow the clock; callers check > 0.
-    let wait = Duration::try_from_secs_f64(startup_timeout).unwrap_or(Duration::MAX).min(Duration::from_secs(365 * 86_400));
+    let wait =
+        Duration::try_from_secs_f64(startup_timeout).unwrap_or(Duration::MAX).min(Duration::from_secs(365 * 86_400));
     let deadline = Instant::now() + wait;
     loop {
         loop {
@@ -313,7 +319,14 @@ pub fn await_certified_gains(
                 Judgement::Reject(cause, why) => {
                     let n = gate.rejected(cause);
                     if should_log(n) {
-                        log(me, &format!("rejected a message on {} ({}, {n} so far): {why}; still waiting", names::CERTIFIED_GAINS, cause.name()));
+                        log(
+                            me,
+                            &format!(
+                                "rejected a message on {} ({}, {n} so far): {why}; still waiting",
+                                names::CERTIFIED_GAINS,
+                                cause.name()
+                            ),
+                        );
                     }
                 }
                 Judgement::NotCertified(why) => {

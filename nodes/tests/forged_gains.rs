@@ -64,7 +64,13 @@ fn forged_certified_gains_change_nothing() {
     let scenario = short_paper(&dir.path, "s.toml", 30.0, 2022);
     let real = genuine(&scenario);
     let forgeries = vec![
-        CertifiedGains { alpha: 1e6, proof_version: 0, witness: Vec::new(), witness_layout: String::new(), ..real.clone() },
+        CertifiedGains {
+            alpha: 1e6,
+            proof_version: 0,
+            witness: Vec::new(),
+            witness_layout: String::new(),
+            ..real.clone()
+        },
         CertifiedGains { alpha: 1e6, ..real.clone() },
         CertifiedGains { alpha: f64::NAN, beta: f64::NAN, gamma: f64::NAN, ..real.clone() },
         CertifiedGains { certified: false, reason: "forged refusal".into(), proof_version: 0, ..real.clone() },

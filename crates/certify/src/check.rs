@@ -137,8 +137,7 @@ pub fn check_detailed(
         let (lo, _) = eig_range(m);
         min_eig_psd = min_eig_psd.min(lo);
         if !(lo >= pos_threshold) && failure.is_none() {
-            failure =
-                Some(CheckFailure::NotPositive { block: name.clone(), eigenvalue: lo, threshold: pos_threshold });
+            failure = Some(CheckFailure::NotPositive { block: name.clone(), eigenvalue: lo, threshold: pos_threshold });
         }
     }
     let c_norm_s = layout.s.and_then(|s| {

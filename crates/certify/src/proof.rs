@@ -353,7 +353,11 @@ mod tests {
             refused += verify(&p, &o, p.gains, &t).is_err() as usize;
         }
         eprintln!("{refused} of {} tampered scalars refused", proof.witness.len());
-        assert!(refused > proof.witness.len() / 2, "only {refused} of {} tampered scalars refused", proof.witness.len());
+        assert!(
+            refused > proof.witness.len() / 2,
+            "only {refused} of {} tampered scalars refused",
+            proof.witness.len()
+        );
         let mut t = proof.clone();
         t.witness[7] = f64::NAN;
         assert!(matches!(verify(&p, &o, p.gains, &t), Err(ProofError::NotFinite { index: 7, .. })));
