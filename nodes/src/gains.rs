@@ -235,6 +235,18 @@ pub fn proof_of(m: &CertifiedGains) -> std::result::Result<certify::proof::Proof
     if m.proof_version == 0 {
         return Err("certified = true but no proof (proof_version 0)".into());
     }
+    // Bounded before anything is copied; verify compares them with the layout.
+    if m.witness.len() > certify::proof::MAX_WITNESS_SCALARS
+        || m.witness_layout.len() > certify::proof::MAX_LAYOUT_CHARS
+    {
+        return Err(format!(
+            "proof of {} scalars and a layout of {} bytes: too large (at most {} and {})",
+            m.witness.len(),
+            m.witness_layout.len(),
+            certify::proof::MAX_WITNESS_SCALARS,
+            certify::proof::MAX_LAYOUT_CHARS
+        ));
+    }
     let clip = |s: &str| s.chars().take(40).collect::<String>();
     let variant = parse_variant(&m.variant).ok_or_else(|| format!("unknown variant {:?}", clip(&m.variant)))?;
     let form = parse_form(&m.lmi_form).ok_or_else(|| format!("unknown lmi_form {:?}", clip(&m.lmi_form)))?;

@@ -20,7 +20,8 @@ enum VariantArg {
     Markov,
     /// One common Lyapunov matrix: any switching.
     Common,
-    /// The union graph held fixed.
+    /// The union graph held fixed (followers refuse its proof: it does not cover the
+    /// scenario's switching; for studies only).
     FixedUnion,
 }
 
