@@ -276,7 +276,7 @@ pub fn set_proof(m: &mut CertifiedGains, p: &certify::proof::Proof) {
 
 /// Logs the first few rejections of each cause, then every 100th.
 fn should_log(count: u64) -> bool {
-    count <= 3 || count % 100 == 0
+    count <= 3 || count.rem_euclid(100) == 0
 }
 
 /// Waits up to `startup_timeout` s on /formation/certified_gains for gains this

@@ -60,7 +60,7 @@ const MAX_EXIT_AFTER: f64 = 1e9;
 fn run(args: Args) -> Result<u8> {
     let me = format!("/{}", names::LMI_NODE);
     let exit_after = match args.exit_after {
-        Some(s) if !(s >= 0.0 && s <= MAX_EXIT_AFTER) => {
+        Some(s) if !(0.0..=MAX_EXIT_AFTER).contains(&s) => {
             log(&me, &format!("error: --exit-after {s}: give a number of seconds from 0 to {MAX_EXIT_AFTER:e}"));
             return Ok(exit::BAD_INPUT);
         }
