@@ -86,6 +86,13 @@ fn forge(domain: u16, period: f64, ready: Arc<AtomicBool>, stop: Arc<AtomicBool>
         variant: "Markov".into(),
         certified: true,
         reason: String::new(),
+        // No proof: even without DDS Security a follower refuses it (gains.rs); secured,
+        // it must not arrive at all.
+        proof_version: 0,
+        lmi_form: String::new(),
+        acceleration_constant_delay: false,
+        witness_layout: String::new(),
+        witness: Vec::new(),
     };
     let mut done = Forged::default();
     let (mut step, mut x) = (0u64, 0.0);
