@@ -153,6 +153,11 @@ impl ChannelNode {
         &self.hub
     }
 
+    /// True while the pacing holds the next go back (nothing is awaited meanwhile).
+    pub fn is_holding(&self) -> bool {
+        self.held.is_some()
+    }
+
     pub fn links(&self) -> &[msg::LinkCount] {
         &self.links.links
     }
@@ -410,6 +415,8 @@ impl ChannelNode {
     fn mark_absent(&mut self, v: usize, why: &str) {
         self.hub.leave(v);
         self.dropouts += 1;
+        // Its formation error is unknown (NaN in formation_errors.csv) until it is back.
+        self.current[v] = None;
         let n = self.hub.step();
         (self.log)(&format!(
             "vehicle {v} ({}) {why} at step {n}: marked absent, its links are down; the others go on, and it is offered to rejoin",

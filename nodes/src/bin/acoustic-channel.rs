@@ -141,9 +141,14 @@ fn run(args: Args) -> Result<u8> {
         match poll {
             Poll::Ready(o) => break o,
             Poll::Pending { until } => {
-                let due = clock.instant(until);
-                // Pacing holds are slept through; message waits block on the topics.
-                waiter.idle(due);
+                // A pacing hold is slept through exactly (a mio poll timeout has 1 ms
+                // resolution); waits for messages block on the topics.
+                let left = until.saturating_sub(clock.now());
+                if channel.is_holding() && left <= Duration::from_millis(2) {
+                    std::thread::sleep(left);
+                } else {
+                    waiter.idle(clock.instant(until));
+                }
             }
         }
     };
