@@ -186,8 +186,13 @@ impl Formation {
                 *pause_ms
             }
         };
-        let mut f =
-            Formation { dir: dir.to_path_buf(), domain, children: Vec::new(), specs: specs.clone(), codes: HashMap::new() };
+        let mut f = Formation {
+            dir: dir.to_path_buf(),
+            domain,
+            children: Vec::new(),
+            specs: specs.clone(),
+            codes: HashMap::new(),
+        };
         for (name, bin, args) in specs {
             let child = spawn(dir, domain, &name, &bin, &args, false);
             f.children.push((name, child));

@@ -1,0 +1,53 @@
+//! The nodes' time flags (issue 10): `--timeout 1e300`, `--startup-timeout 1e300` and
+//! friends panicked in `Duration::from_secs_f64`; now each is one `error:` line and exit 2,
+//! before any DDS participant is made.
+
+use std::path::Path;
+use std::process::Command;
+
+fn paper() -> String {
+    Path::new(env!("CARGO_MANIFEST_DIR")).join("../scenarios/paper.toml").display().to_string()
+}
+
+fn refused(bin: &str, args: &[&str], names: &str) {
+    let out = Command::new(bin).args(args).env("ROS_DOMAIN_ID", "231").output().unwrap();
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(2), "{args:?}: {stderr}");
+    assert!(!stderr.contains("panicked"), "{args:?}: {stderr}");
+    let errors: Vec<&str> = stderr.lines().filter(|l| l.contains("error")).collect();
+    assert_eq!(errors.len(), 1, "{args:?}: one error line: {stderr}");
+    assert!(errors[0].contains(names), "{args:?}: names {names}: {stderr}");
+}
+
+#[test]
+fn vehicle_time_flags_that_are_not_times_are_refused() {
+    let auv = env!("CARGO_BIN_EXE_auv-node");
+    let s = paper();
+    let base = ["--role", "follower", "--id", "1", "--scenario", s.as_str()];
+    for (flag, value) in
+        [("--timeout", "1e300"), ("--startup-timeout", "1e300"), ("--timeout", "nan"), ("--timeout", "0")]
+    {
+        let mut args: Vec<&str> = base.to_vec();
+        args.extend([flag, value]);
+        refused(auv, &args, flag);
+    }
+}
+
+#[test]
+fn channel_flags_that_are_not_times_or_paces_are_refused() {
+    let channel = env!("CARGO_BIN_EXE_acoustic-channel");
+    let s = paper();
+    for (extra, names) in [
+        (&["--timeout", "1e300"][..], "--timeout"),
+        (&["--startup-timeout", "inf"], "--startup-timeout"),
+        (&["--rate", "0"], "--rate"),
+        (&["--rate", "nan"], "--rate"),
+        (&["--dropout", "1"], "--dropout needs --rate"),
+        (&["--rate", "10", "--dropout", "40"], "shorter than --timeout"),
+        (&["--resend-ms", "0"], "--resend-ms"),
+    ] {
+        let mut args = vec!["--scenario", s.as_str()];
+        args.extend(extra);
+        refused(channel, &args, names);
+    }
+}
