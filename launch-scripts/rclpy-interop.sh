@@ -30,7 +30,8 @@ mkdir -p "$ws/src" && cp -r "$ROOT/msgs" "$ws/src/auv_formation_msgs"
 (cd "$ws" && AMENT_PREFIX_PATH=$VENV CMAKE_PREFIX_PATH=$VENV PATH=$VENV/bin:$PATH \
     colcon build --cmake-args -DPython3_EXECUTABLE="$VENV/bin/python" -DBUILD_TESTING=OFF >build.log 2>&1) \
     || { cat "$ws/build.log"; exit 1; }
-"$HERE/formation.sh" --rate 2 --run-dir "$ws/run" >"$ws/formation.log" 2>&1 &
+# --insecure: rclpy (no DDS Security) must read the signed lockstep topics too.
+"$HERE/formation.sh" --insecure --rate 2 --run-dir "$ws/run" >"$ws/formation.log" 2>&1 &
 pids+=($!)
 sleep 20   # certification and discovery; then the run is in progress (paced 2x real time)
 set +u; source "$ws/install/setup.bash"; set -u

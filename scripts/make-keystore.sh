@@ -15,10 +15,11 @@
 #
 # Policy (governance): participants without security are let in (rclpy, echo, record), but
 # every rt/ topic of the formation is write-protected: only the enclave granted it may
-# publish. The lockstep topics (acoustic tx/rx) also have their discovery protected and
-# every submessage signed with origin authentication (AES-GMAC plus a MAC per receiver, so
-# not even another reader holding the writer's key can forge it), so a participant without
-# keys neither sees nor can spoof them. The certified gains, telemetry (odometry, wrench,
+# publish. The lockstep topics (acoustic tx/rx) also have every submessage signed with
+# origin authentication (AES-GMAC plus a MAC per receiver, so not even another reader
+# holding the writer's key can forge it): a participant without keys sees them in the
+# graph (discovery is not protected, so rclpy's graph checks still list them) but can
+# neither read nor spoof them. The certified gains, telemetry (odometry, wrench,
 # actuators, topology, link statistics) and /clock are sent in plain text so anyone can
 # read them (a participant without security cannot read a signed topic); proof-carrying
 # gains guard the gains' content.
