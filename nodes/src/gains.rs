@@ -3,8 +3,9 @@
 //! docs/certification.md §13).
 //!
 //! Policy, for each message taken from the latched topic while the follower waits:
-//! - `certified = true`: used only if its gains are finite (α, β > 0, γ ≥ 0) and its
-//!   proof verifies ([`certify::proof::verify`]) for the follower's *own* scenario
+//! - `certified = true`: used only if its gains are finite (α, β > 0, γ ≥ 0), are the
+//!   follower's scenario's gains (what the lmi-tool certifies; followers with mixed
+//!   gains would be a system no certificate covers), and its proof verifies ([`certify::proof::verify`]) for the follower's *own* scenario
 //!   problem; otherwise rejected, counted by cause, logged (rate-limited), and the
 //!   follower keeps waiting;
 //! - `certified = false`: the follower certifies its own scenario's gains itself (once,
@@ -37,6 +38,10 @@ pub const READER_DEPTH: usize = 16;
 pub enum Cause {
     /// Gains NaN, infinite, or not positive where the law needs it.
     BadGains,
+    /// Other gains than the follower's scenario's: the lmi-tool certifies the scenario's
+    /// gains, and a follower stepping with other gains than the rest would make the
+    /// formation heterogeneous, which no certificate covers (even if each set had a proof).
+    OtherGains,
     /// `certified = true` without a proof (`proof_version = 0`) or with an unreadable one.
     NoProof,
     /// The proof does not verify for this follower's scenario.
@@ -48,12 +53,19 @@ pub enum Cause {
 }
 
 impl Cause {
-    pub const ALL: [Cause; 5] =
-        [Cause::BadGains, Cause::NoProof, Cause::ProofFailed, Cause::ContradictsOwnCheck, Cause::Undecodable];
+    pub const ALL: [Cause; 6] = [
+        Cause::BadGains,
+        Cause::OtherGains,
+        Cause::NoProof,
+        Cause::ProofFailed,
+        Cause::ContradictsOwnCheck,
+        Cause::Undecodable,
+    ];
 
     pub fn name(self) -> &'static str {
         match self {
             Cause::BadGains => "bad gains",
+            Cause::OtherGains => "not the scenario's gains",
             Cause::NoProof => "no proof",
             Cause::ProofFailed => "proof failed",
             Cause::ContradictsOwnCheck => "contradicts own check",
@@ -126,6 +138,16 @@ impl Gate {
                 format!(
                     "gains α={} β={} γ={}: α and β must be finite and > 0, γ finite and ≥ 0",
                     g.alpha, g.beta, g.gamma
+                ),
+            );
+        }
+        if g != self.scenario_gains {
+            let s = self.scenario_gains;
+            return self.reject(
+                Cause::OtherGains,
+                format!(
+                    "gains α={} β={} γ={} are not this scenario's α={} β={} γ={}: every follower must step with the same certified gains",
+                    g.alpha, g.beta, g.gamma, s.alpha, s.beta, s.gamma
                 ),
             );
         }
@@ -420,9 +442,19 @@ mod tests {
         let mut gate = Gate::new(&s);
         let real = genuine(&s);
         let forged = CertifiedGains { alpha: 1e6, ..real.clone() };
-        assert!(matches!(gate.judge(&forged), Judgement::Reject(Cause::ProofFailed, _)));
-        let bare = CertifiedGains { alpha: 1e6, ..blank(s.gains, true) };
+        assert!(matches!(gate.judge(&forged), Judgement::Reject(Cause::OtherGains, _)));
+        let bare = blank(s.gains, true);
         assert!(matches!(gate.judge(&bare), Judgement::Reject(Cause::NoProof, _)));
+        // The scenario's gains with a genuine proof's numbers tampered: the proof fails.
+        let mut tampered = real.clone();
+        tampered.witness[0] = -tampered.witness[0] - 1.0;
+        assert!(matches!(gate.judge(&tampered), Judgement::Reject(Cause::ProofFailed, _)));
+        // A genuine proof of *other* certified gains (a replay from another formation):
+        // each set alone is stable, but followers with mixed gains are covered by none.
+        let mut other = s.clone();
+        other.gains.alpha *= 0.9;
+        let replay = genuine(&other);
+        assert!(matches!(gate.judge(&replay), Judgement::Reject(Cause::OtherGains, _)));
         let nan = CertifiedGains { alpha: f64::NAN, ..real.clone() };
         assert!(matches!(gate.judge(&nan), Judgement::Reject(Cause::BadGains, _)));
         let garbage = CertifiedGains { witness: vec![1.0; 10_000], ..real.clone() };
@@ -436,7 +468,7 @@ mod tests {
         }
         assert_eq!(
             gate.summary(),
-            "rejected 5 messages (bad gains 1, no proof 1, proof failed 2, contradicts own check 1)"
+            "rejected 7 messages (bad gains 1, not the scenario's gains 2, no proof 1, proof failed 2, contradicts own check 1)"
         );
     }
 
