@@ -264,7 +264,15 @@ impl ChannelNode {
     }
 
     pub fn poll(&mut self, link: &mut impl ChannelLink, now: Duration) -> Poll<ChannelOutcome> {
+        // A bounded batch per poll (a flood of forged packets cannot stall the stepping):
+        // a few per vehicle and step; what is left is taken in the next poll.
+        let mut budget = 4 * self.vehicles() + 16;
+        let mut flooded = false;
         while let Some((v, m)) = link.take() {
+            budget -= 1;
+            if budget == 0 {
+                flooded = true;
+            }
             let was_present = self.hub.is_present(v);
             match self.hub.offer(v, &m) {
                 Ok(p) => {
@@ -314,6 +322,9 @@ impl ChannelNode {
                     m.step
                 )),
                 Err(_) => {}
+            }
+            if flooded {
+                break;
             }
         }
 
@@ -393,6 +404,9 @@ impl ChannelNode {
         if let (Some(d), true) = (self.times.dropout, n > 0) {
             until = until.min(self.go_at + d);
         }
+        if flooded {
+            until = now;
+        }
         Poll::Pending { until }
     }
 
@@ -457,7 +471,7 @@ fn topology_state(s: &Scenario, active: ActiveTopology, step: u64, period: f64) 
 /// Formation error of each follower at a step, from the packets of that step (the
 /// library's `metrics::formation_error`, as the in-process metrics evaluate it).
 fn formation_errors(s: &Scenario, packets: &[Option<Packet>]) -> Vec<f64> {
-    let Some(leader) = packets[0] else { return Vec::new() };
+    let Some(leader) = packets[0] else { return vec![f64::NAN; s.followers()] };
     (1..packets.len())
         .map(|i| match packets[i] {
             Some(p) => formation::metrics::formation_error(&leader.eta, &p.eta, &s.offsets[i]),

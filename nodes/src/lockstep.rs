@@ -187,11 +187,12 @@ impl Hub {
                 self.gate.accept(&p);
             }
             Err(Reject::LateRejoin) => {
-                // Awaited from the current step on; its next packet is the one after.
+                // Awaited from the current step on; its next packet continues this one.
                 let s = m.sender as usize;
                 self.present[s] = true;
                 self.got[s] = false;
                 self.last[s] = Some(m.step);
+                self.gate.accept(&crate::convert::packet_from_msg(m));
                 self.rejected.count(Reject::LateRejoin);
             }
             Err(r) => {
@@ -258,13 +259,14 @@ impl Hub {
     }
 
     /// Stops waiting for vehicle `v` (it went silent in a paced run). Its next accepted
-    /// packet, of the step in flight, brings it back; the continuity reference is
-    /// dropped, since it comes back from another time.
+    /// packet, of the step in flight, brings it back; that packet must resume from its
+    /// last accepted pose exactly (`PacketGate::expect_resume`), since it comes back from
+    /// another time.
     pub fn leave(&mut self, v: usize) {
         if v < self.present.len() {
             self.present[v] = false;
             self.got[v] = false;
-            self.gate.forget(v);
+            self.gate.expect_resume(v);
         }
     }
 
@@ -308,7 +310,10 @@ pub fn decide(id: usize, next: u64, steps: u64, m: &DeliveryList) -> Go {
             "the channel ended the run after {} steps but this vehicle has taken {next} of {steps}: are all nodes on the same scenario?",
             m.step
         )),
-        DeliveryList::STATUS_GO | DeliveryList::STATUS_REJOIN if m.step + 1 == next => Go::Resend(m.step),
+        // (`next − 1`, not `m.step + 1`: a step of u64::MAX from the wire must not overflow.)
+        DeliveryList::STATUS_GO | DeliveryList::STATUS_REJOIN if next.checked_sub(1) == Some(m.step) => {
+            Go::Resend(m.step)
+        }
         DeliveryList::STATUS_GO if m.step == next && next < steps => Go::Step(next),
         DeliveryList::STATUS_GO if next == 0 && m.step > 0 && m.step < steps => Go::Late(m.step),
         DeliveryList::STATUS_REJOIN if m.step < steps => Go::Rejoin(m.step),
@@ -447,5 +452,7 @@ mod tests {
         assert_eq!(decide(2, 6, 10, &go(2, r, 6)), Go::Rejoin(6), "at step n already: taken as a go");
         assert_eq!(decide(2, 7, 10, &go(2, r, 6)), Go::Resend(6));
         assert_eq!(decide(2, 0, 10, &go(2, r, 10)), Go::Ignore);
+        assert_eq!(decide(2, 3, 10, &go(2, g, u64::MAX)), Go::Ignore, "no overflow on a step from the wire");
+        assert_eq!(decide(2, 0, 10, &go(2, r, u64::MAX)), Go::Ignore);
     }
 }

@@ -64,8 +64,14 @@ pub struct VehicleNode {
     /// Times this vehicle was taken back into a paced run from another state.
     pub rejoins: u64,
     late_logged: bool,
+    /// The last packets this process sent: a REJOIN may only resume an alive vehicle
+    /// from one of its own states (a stranger's `resume` could put it anywhere).
+    sent: std::collections::VecDeque<formation::channel::Packet>,
     log: Box<dyn FnMut(&str)>,
 }
+
+/// How many of its own last packets a vehicle remembers for a rejoin.
+const REMEMBERED: usize = 64;
 
 impl VehicleNode {
     /// `now`: the driver's time when the node starts waiting for its first go.
@@ -85,6 +91,7 @@ impl VehicleNode {
             refused: Refused::default(),
             rejoins: 0,
             late_logged: false,
+            sent: std::collections::VecDeque::with_capacity(REMEMBERED),
             log,
         }
     }
@@ -118,7 +125,11 @@ impl VehicleNode {
         now: Duration,
         mut on_step: impl FnMut(Stepped<'_>),
     ) -> Poll<VehicleOutcome> {
+        // At most this many messages per poll, so a flood cannot keep the node from its
+        // own deadlines; the rest waits for the next poll, which comes at once.
+        let mut budget = 64usize;
         while let Some(m) = link.take() {
+            budget -= 1;
             let next = self.agent.next_step();
             match decide(self.id, next, self.steps, &m) {
                 Go::Step(n) => {
@@ -146,6 +157,9 @@ impl VehicleNode {
                 Go::End => return Poll::Ready(VehicleOutcome::Complete),
                 Go::Abort(reason) => return Poll::Ready(VehicleOutcome::Aborted { at: next, reason }),
                 Go::Ignore => {}
+            }
+            if budget == 0 {
+                return Poll::Pending { until: now };
             }
         }
         let next = self.agent.next_step();
@@ -211,6 +225,12 @@ impl VehicleNode {
                 self.refuse(Refusal::UnknownVehicle, m);
                 return false;
             }
+            // A process that has stepped knows its own states: it resumes only from one
+            // of them. (A fresh process cannot check; docs/distributed.md says so.)
+            if self.agent.next_step() > 0 && !self.sent.contains(&p) {
+                self.refuse(Refusal::Discontinuous, m);
+                return false;
+            }
         }
         if let Err(r) = self.gate.admit(n, m.topology as u64, &absent, &deliveries) {
             self.refuse(r, m);
@@ -239,6 +259,10 @@ impl VehicleNode {
         if self.started_at.is_none() {
             self.started_at = Some(now);
         }
+        if self.sent.len() == REMEMBERED {
+            self.sent.pop_front();
+        }
+        self.sent.push_back(packet);
         let pm = convert::packet_to_msg(&packet, self.period);
         link.send(&pm);
         self.last_packet = Some(pm);

@@ -398,3 +398,46 @@ fn missing_nodes_time_out_with_names() {
         assert!(matches!(o, Some(VehicleOutcome::Silent { waited, .. }) if *waited >= Duration::from_secs(6)), "{o:?}");
     }
 }
+
+#[test]
+fn a_forged_rejoin_cannot_move_a_vehicle() {
+    // Review of issue 10's work: a REJOIN naming every sender absent and carrying a
+    // `resume` far away would have put an alive vehicle anywhere (paced, insecure runs).
+    let s = scenario(20.0);
+    let times = ChannelTimes { rate: Some(10.0), dropout: Some(ms(500)), ..lockstep_times() };
+    let mut sim = Sim::new(s.clone(), times);
+    let sched = formation::topology::SwitchingSchedule::sample(&s.rates, s.switching_ends, s.run.seed);
+    let mut sent = 0;
+    sim.run(Duration::from_secs(600), |sim, _| {
+        let Some(v) = sim.vehicles[1].as_ref() else { return };
+        let k = v.next_step();
+        if (100..110).contains(&k) && sent < k - 99 {
+            sent += 1;
+            let n = k + 1;
+            let active = sched.active_at(n as f64 * sim.s.run.control_period);
+            let mut m = forged_list(&sim.s, 1, n, active.number() as u32);
+            m.status = DeliveryList::STATUS_REJOIN;
+            m.deliveries.clear();
+            m.absent = (0..sim.s.vehicles() as u32).filter(|&u| u != 1).collect();
+            let mut p = m.deliveries.first().map(|d| d.packet.clone()).unwrap_or_else(|| {
+                let r = sim.records[1].last().unwrap();
+                let p = formation::channel::Packet {
+                    sender: 1,
+                    step: r.step,
+                    eta: r.eta,
+                    eta_dot: r.eta_dot,
+                    eta_ddot: r.eta_ddot,
+                };
+                formation_nodes::convert::packet_to_msg(&p, sim.s.run.control_period)
+            });
+            p.eta[0] += 1000.0;
+            m.resume = vec![p];
+            sim.net.inject_rx(1, m);
+        }
+    });
+    assert_eq!(sim.channel_outcome, Some(ChannelOutcome::Complete), "{}", sim.log_text());
+    let v1 = sim.vehicles[1].as_ref().unwrap();
+    assert!(v1.refused.total() >= 1 && v1.rejoins == 0, "{:?}\n{}", v1.refused, sim.log_text());
+    assert_eq!(sim.channel.dropouts, 0);
+    assert_equal_to_reference(&sim);
+}

@@ -110,6 +110,41 @@ fn finite(v: &Vector5) -> bool {
 }
 
 impl PhysicalBounds {
+    /// The bounds for a scenario: the defaults, widened where the scenario itself allows
+    /// more (initial ranges, the leader's path, the hull's speed and thrust over a long
+    /// run), so that no state the scenario can produce is refused. Each widening keeps a
+    /// margin over the scenario's own scale: 10× for sizes, 2× for speeds and the
+    /// acceleration (physical ceilings: the hull's top speed, thrust against drag; the
+    /// acceleration bound also sets the continuity tolerance).
+    pub fn for_scenario(s: &crate::scenario::Scenario) -> Self {
+        let d = Self::default();
+        let i = &s.initial;
+        let path = &s.leader.path;
+        let abs_max = |r: &[f64; 2]| r[0].abs().max(r[1].abs());
+        let duration = s.run.duration;
+        let v_max = s.hull.top_speed.max(path.speed() + path.dive_rate.abs()).max(abs_max(&i.surge));
+        let w = path.angular_rate.abs();
+        let angular_rate = d.angular_rate.max(10.0 * w);
+        let reach = abs_max(&i.north).max(abs_max(&i.east)).max(abs_max(&i.depth)) + path.radius.abs();
+        // Thrust, net weight and quadratic drag at the fastest speed the scenario starts
+        // or drives at, over the dry mass (added mass only lowers it).
+        let h = &s.hull;
+        let drag = h.max_thrust * (v_max / h.top_speed).powi(2);
+        let net_weight = (h.mass * h.gravity * (1.0 - h.buoyancy_ratio)).abs();
+        let thrust_acceleration = (h.max_thrust + drag + net_weight) / h.mass;
+        Self {
+            position: d.position.max(10.0 * (reach + (path.dive_rate.abs() + v_max) * duration)),
+            heading: d
+                .heading
+                .max(10.0 * (abs_max(&i.heading_deg).to_radians() + std::f64::consts::PI + angular_rate * duration)),
+            pitch: d.pitch,
+            speed: d.speed.max(2.0 * v_max),
+            angular_rate,
+            acceleration: d.acceleration.max(2.0 * thrust_acceleration).max(10.0 * path.radius.abs() * w * w),
+            angular_acceleration: d.angular_acceleration,
+        }
+    }
+
     /// Shape and bounds of one packet of a formation of `vehicles`.
     pub fn check_packet(&self, p: &Packet, vehicles: usize) -> Result<(), Refusal> {
         if p.sender >= vehicles {
@@ -240,17 +275,19 @@ pub struct PacketGate {
     vehicles: usize,
     initial: Option<Vec<crate::model::State>>,
     last: Vec<Option<Packet>>,
+    /// Senders that left the run and are expected back from their last accepted state.
+    resuming: Vec<bool>,
 }
 
 impl PacketGate {
     /// A gate without initial states (step 0 is then only shape- and bound-checked).
     pub fn new(bounds: PhysicalBounds, period: f64, vehicles: usize) -> Self {
-        Self { bounds, period, vehicles, initial: None, last: vec![None; vehicles] }
+        Self { bounds, period, vehicles, initial: None, last: vec![None; vehicles], resuming: vec![false; vehicles] }
     }
 
     /// The gate of a scenario: its period, vehicles and initial states.
     pub fn for_scenario(s: &crate::scenario::Scenario) -> Self {
-        let mut g = Self::new(PhysicalBounds::default(), s.run.control_period, s.vehicles());
+        let mut g = Self::new(PhysicalBounds::for_scenario(s), s.run.control_period, s.vehicles());
         g.initial = Some(crate::sim::initial_states(s));
         g
     }
@@ -261,6 +298,16 @@ impl PacketGate {
             check_initial(p, &initial[p.sender])?;
         }
         match &self.last[p.sender] {
+            // Back from an absence: a restarted vehicle resumes from its last accepted
+            // state, so its first packet back has exactly that pose (time went on, it
+            // did not move); one that was only late continues it (Taylor bound).
+            Some(prev) if self.resuming[p.sender] && p.step > prev.step => {
+                if p.eta == prev.eta {
+                    Ok(())
+                } else {
+                    self.bounds.check_continuity(prev, p, self.period)
+                }
+            }
             Some(prev) if p.step >= prev.step => self.bounds.check_continuity(prev, p, self.period),
             _ => Ok(()),
         }
@@ -269,14 +316,15 @@ impl PacketGate {
     pub fn accept(&mut self, p: &Packet) {
         if let Some(slot) = self.last.get_mut(p.sender) {
             *slot = Some(*p);
+            self.resuming[p.sender] = false;
         }
     }
 
-    /// Forgets a sender's history (a vehicle that left the run; it comes back from
-    /// step 0's checks or a fresh reference).
-    pub fn forget(&mut self, sender: usize) {
-        if let Some(slot) = self.last.get_mut(sender) {
-            *slot = None;
+    /// A sender left the run: its next packet must resume from its last accepted one
+    /// (same pose, any later step) instead of continuing it.
+    pub fn expect_resume(&mut self, sender: usize) {
+        if let Some(r) = self.resuming.get_mut(sender) {
+            *r = true;
         }
     }
 }
@@ -299,7 +347,13 @@ impl DeliveryGate {
         let schedule =
             crate::topology::SwitchingSchedule::sample(&scenario.rates, scenario.switching_ends, scenario.run.seed);
         let vehicles = scenario.vehicles();
-        Self { bounds: PhysicalBounds::default(), receiver, scenario, schedule, last: vec![None; vehicles] }
+        Self {
+            bounds: PhysicalBounds::for_scenario(&scenario),
+            receiver,
+            scenario,
+            schedule,
+            last: vec![None; vehicles],
+        }
     }
 
     /// Checks the list of step `n` that says topology `topology_number` (1..M a mode, 0
@@ -444,6 +498,27 @@ mod tests {
             Err(Refusal::WrongDeliveries)
         );
         assert_eq!(check_deliveries(&b, &t, &topo, 4, 10, 2, &[9], &[d(0, 8, 1.0)]), Err(Refusal::UnknownVehicle));
+    }
+
+    #[test]
+    fn a_gate_takes_a_vehicle_back_only_from_where_it_left() {
+        let mut g = PacketGate::new(PhysicalBounds::default(), 0.05, 3);
+        let left = packet(1, 100, 50.0, 1.0);
+        g.accept(&left);
+        g.expect_resume(1);
+        // Resumed 40 steps later at the same pose: taken.
+        assert_eq!(g.admit(&Packet { step: 140, ..left }), Ok(()));
+        // Kept going (only late): continues within the Taylor bound.
+        let mut on = packet(1, 101, 50.05, 1.0);
+        on.eta[4] += 0.05 * 0.1;
+        assert_eq!(g.admit(&on), Ok(()));
+        // Anywhere else (a stranger's resume): refused.
+        assert_eq!(g.admit(&packet(1, 140, 1050.0, 1.0)), Err(Refusal::Discontinuous));
+        g.accept(&Packet { step: 140, ..left });
+        let mut next = packet(1, 141, 50.05, 1.0);
+        next.eta[4] += 0.05 * 0.1;
+        assert_eq!(g.admit(&next), Ok(()), "then it continues as usual");
+        assert_eq!(g.admit(&Packet { step: 142, ..left }), Err(Refusal::Discontinuous), "and no longer resumes");
     }
 
     #[test]

@@ -77,6 +77,35 @@ fn shipped_scenarios_pass_every_check_with_a_wide_margin() {
 }
 
 #[test]
+fn bounds_follow_what_a_scenario_allows() {
+    // A scenario may start its followers faster than the default bounds, or send its
+    // leader on a faster path: the bounds widen so that its own packets are never refused.
+    let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../scenarios");
+    let text = std::fs::read_to_string(dir.join("paper.toml")).unwrap();
+    let vehicle_text = std::fs::read_to_string(dir.join("vehicles/paper-auv.toml")).unwrap();
+    let vehicle = formation::scenario::parse_vehicle("paper-auv.toml", &vehicle_text).unwrap();
+    let fast = text.replacen("surge = [0.0, 0.5]", "surge = [11.0, 12.0]", 1);
+    let s = formation::scenario::parse_scenario("fast.toml", &fast, vehicle).unwrap();
+    let b = PhysicalBounds::for_scenario(&s);
+    assert!(b.speed >= 2.0 * 12.0, "{b:?}");
+    let mut gate = formation::validation::PacketGate::for_scenario(&s);
+    let s = Arc::new(s);
+    // The first 20 s, while the fast starters brake against their drag: every packet passes.
+    let mut agents: Vec<Agent> =
+        (0..s.vehicles()).map(|id| Agent::new(s.clone(), id, ControllerKind::Pd).unwrap()).collect();
+    for n in 0..400 {
+        for a in agents.iter_mut() {
+            let (p, _) = a.step(n, &[]).unwrap();
+            assert_eq!(gate.admit(&p), Ok(()), "vehicle {} step {n}", p.sender);
+            gate.accept(&p);
+        }
+    }
+    // The paper scenario keeps the defaults (its scale is far inside them).
+    let paper = PhysicalBounds::for_scenario(&scenario("paper.toml"));
+    assert_eq!(paper, PhysicalBounds::default(), "{paper:?}");
+}
+
+#[test]
 fn agent_refuses_steps_it_cannot_take_and_stays_unchanged() {
     let s = Arc::new(scenario("paper.toml"));
     let mut a = Agent::new(s.clone(), 2, ControllerKind::Pd).unwrap();

@@ -179,10 +179,15 @@ fn run(args: Args) -> Result<u8> {
 fn channel_times(args: &Args) -> std::result::Result<ChannelTimes, String> {
     let timeout = formation_nodes::seconds("--timeout", args.timeout)?;
     let startup_timeout = formation_nodes::seconds("--startup-timeout", args.startup_timeout)?;
+    if !(args.resend_ms >= 1.0) {
+        return Err(format!("--resend-ms {} must be at least 1 (milliseconds)", args.resend_ms));
+    }
     let resend_after = formation_nodes::seconds("--resend-ms (as seconds)", args.resend_ms / 1000.0)?;
     let rate = match args.rate {
-        Some(r) if !(r > 0.0 && r.is_finite() && r <= 1e6) => {
-            return Err(format!("--rate {r} is not a pace: give a multiple of real time > 0 (e.g. 1, 25), at most 1e6"))
+        Some(r) if !(r >= 1e-3 && r <= 1e6) => {
+            return Err(format!(
+                "--rate {r} is not a pace: give a multiple of real time from 0.001 to 1e6 (e.g. 1, 25)"
+            ))
         }
         r => r,
     };
