@@ -164,12 +164,8 @@ fn run(args: Args) -> Result<u8> {
     // Followers move only with certified gains.
     if id != 0 {
         match obtain_gains(&mut node, &scenario, &args, &me)? {
-            Ok(g) => {
-                if g != scenario.gains {
-                    log(&me, &format!("using the certified gains {g:?}, not the scenario's {:?}", scenario.gains));
-                }
-                scenario.gains = g;
-            }
+            // Always the scenario's own gains (nodes/src/gains.rs refuses others).
+            Ok(g) => scenario.gains = g,
             Err(code) => return Ok(code),
         }
     }
