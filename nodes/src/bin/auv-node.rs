@@ -299,9 +299,8 @@ fn report(me: &str, steps: u64, wall: f64, t: &mut Timing, rejoins: u64) {
     let cycle = med(&t.cycle);
     let rejoined = if rejoins > 0 { format!("; rejoined the run {rejoins} time(s)") } else { String::new() };
     println!(
-        "{me}: done: {steps} steps in {wall:.2} s wall, {:.2} s CPU; per step (median) cycle {cycle} µs = step, checks and packet {} µs + telemetry {} µs + waiting for the channel{rejoined}",
+        "{me}: done: {steps} steps in {wall:.2} s wall, {:.2} s CPU; per step (median) cycle {cycle} µs (go to go: the step, its checks, the packet, telemetry {} µs, and waiting for the channel){rejoined}",
         formation_nodes::cpu_seconds(),
-        cycle.saturating_sub(med(&t.telemetry)),
         med(&t.telemetry),
     );
 }
