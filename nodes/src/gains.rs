@@ -286,6 +286,57 @@ pub fn proof_of(m: &CertifiedGains) -> std::result::Result<certify::proof::Proof
 }
 
 /// Writes a proof into a message (the lmi-tool node's side of [`proof_of`]).
+/// What the lmi-tool node publishes for a scenario: its certificate of the scenario's
+/// gains under `variant`, stamped `stamp`, with the proof when certified (also returned,
+/// for the node's log). The one place this message is built.
+#[cfg(feature = "lmi")]
+pub fn certificate_message(
+    scenario: &Scenario,
+    variant: certify::Variant,
+    stamp: crate::msg::Time,
+) -> (CertifiedGains, Option<certify::proof::Proof>) {
+    let problem = certify::scenario::problem(scenario);
+    let opts = certify::scenario::options(scenario, certify::Options { variant, ..certify::Options::default() });
+    let (certified, margin, reason, proof) = match certify::proof::certify_with_proof(&problem, &opts) {
+        Ok((c, proof)) => {
+            let reason = match &c.verdict {
+                certify::Verdict::Certified => String::new(),
+                certify::Verdict::NotCertified(why) => why.clone(),
+            };
+            (c.is_certified(), c.margin, reason, proof.filter(|_| c.is_certified()))
+        }
+        Err(e) => (false, f64::NAN, format!("certification failed: {e}"), None),
+    };
+    let (r, rate_bounded) = match problem.r {
+        certify::DelayRate::Bounded(r) => (r, true),
+        certify::DelayRate::Unbounded => (f64::NAN, false),
+    };
+    let mut m = CertifiedGains {
+        header: crate::msg::Header { stamp, frame_id: String::new() },
+        alpha: problem.gains.alpha,
+        beta: problem.gains.beta,
+        gamma: problem.gains.gamma,
+        h_d: problem.h_d,
+        r,
+        rate_bounded,
+        margin,
+        topology_set: scenario.name.clone(),
+        modes: problem.modes.len() as u32,
+        variant: certify::proof::variant_name(variant),
+        certified,
+        reason,
+        proof_version: 0,
+        lmi_form: certify::proof::form_name(opts.form).into(),
+        acceleration_constant_delay: opts.neutral_constant_delay,
+        witness_layout: String::new(),
+        witness: Vec::new(),
+    };
+    if let Some(p) = &proof {
+        set_proof(&mut m, p);
+    }
+    (m, proof)
+}
+
 #[cfg(feature = "lmi")]
 pub fn set_proof(m: &mut CertifiedGains, p: &certify::proof::Proof) {
     m.proof_version = p.version;
@@ -398,18 +449,8 @@ mod tests {
 
     /// The message the lmi-tool node publishes for `s` (its certify + set_proof path).
     fn genuine(s: &Scenario) -> CertifiedGains {
-        let p = certify::scenario::problem(s);
-        let o = certify::scenario::options(s, certify::Options::default());
-        let (c, proof) = certify::proof::certify_with_proof(&p, &o).unwrap();
-        assert!(c.is_certified());
-        let mut m = blank(s.gains, true);
-        m.h_d = p.h_d;
-        (m.r, m.rate_bounded) = match p.r {
-            certify::DelayRate::Bounded(r) => (r, true),
-            certify::DelayRate::Unbounded => (f64::NAN, false),
-        };
-        m.modes = p.modes.len() as u32;
-        set_proof(&mut m, &proof.unwrap());
+        let (m, proof) = certificate_message(s, certify::Variant::Markov, crate::msg::Time::default());
+        assert!(m.certified && proof.is_some(), "{}", m.reason);
         m
     }
 

@@ -22,34 +22,8 @@ const DOMAIN: u16 = 193;
 /// The message the lmi-tool node would publish for `scenario`, with its proof.
 fn genuine(scenario: &std::path::Path) -> CertifiedGains {
     let s = formation::files::load_scenario(scenario).unwrap();
-    let p = certify::scenario::problem(&s);
-    let o = certify::scenario::options(&s, certify::Options::default());
-    let (c, proof) = certify::proof::certify_with_proof(&p, &o).unwrap();
-    assert!(c.is_certified(), "{:?}", c.verdict);
-    let mut m = CertifiedGains {
-        header: msg::Header { stamp: msg::Time::default(), frame_id: String::new() },
-        alpha: s.gains.alpha,
-        beta: s.gains.beta,
-        gamma: s.gains.gamma,
-        h_d: p.h_d,
-        r: match p.r {
-            certify::DelayRate::Bounded(r) => r,
-            certify::DelayRate::Unbounded => f64::NAN,
-        },
-        rate_bounded: matches!(p.r, certify::DelayRate::Bounded(_)),
-        margin: c.margin,
-        topology_set: s.name.clone(),
-        modes: p.modes.len() as u32,
-        variant: String::new(),
-        certified: true,
-        reason: String::new(),
-        proof_version: 0,
-        lmi_form: String::new(),
-        acceleration_constant_delay: false,
-        witness_layout: String::new(),
-        witness: Vec::new(),
-    };
-    formation_nodes::gains::set_proof(&mut m, &proof.unwrap());
+    let (m, proof) = formation_nodes::gains::certificate_message(&s, certify::Variant::Markov, msg::Time::default());
+    assert!(m.certified && proof.is_some(), "{}", m.reason);
     m
 }
 

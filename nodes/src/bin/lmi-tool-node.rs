@@ -4,7 +4,7 @@
 //! keeps serving until stopped (or for `--exit-after` seconds).
 
 use anyhow::Result;
-use certify::{DelayRate, Options, Variant};
+use certify::Variant;
 use clap::{Parser, ValueEnum};
 use formation_nodes::msg::{self, CertifiedGains};
 use formation_nodes::ros::{self, log, RosNode};
@@ -101,7 +101,6 @@ fn run(args: Args) -> Result<u8> {
     let publisher = node.publisher::<CertifiedGains>(names::CERTIFIED_GAINS, ros::latched_qos())?;
 
     let problem = certify::scenario::problem(&scenario);
-    let opts = certify::scenario::options(&scenario, Options { variant, ..Options::default() });
     log(
         &me,
         &format!(
@@ -118,43 +117,8 @@ fn run(args: Args) -> Result<u8> {
     let t0 = Instant::now();
     // The proof (the solved decision matrices) travels with the gains so that every
     // follower re-checks it for its own scenario (formation_nodes::gains).
-    let (certified, margin, reason, proof) = match certify::proof::certify_with_proof(&problem, &opts) {
-        Ok((c, proof)) => {
-            let reason = match &c.verdict {
-                certify::Verdict::Certified => String::new(),
-                certify::Verdict::NotCertified(why) => why.clone(),
-            };
-            (c.is_certified(), c.margin, reason, proof.filter(|_| c.is_certified()))
-        }
-        Err(e) => (false, f64::NAN, format!("certification failed: {e}"), None),
-    };
-    let (r, rate_bounded) = match problem.r {
-        DelayRate::Bounded(r) => (r, true),
-        DelayRate::Unbounded => (f64::NAN, false),
-    };
-    let mut m = CertifiedGains {
-        header: msg::Header { stamp: msg::Time::now(), frame_id: String::new() },
-        alpha: problem.gains.alpha,
-        beta: problem.gains.beta,
-        gamma: problem.gains.gamma,
-        h_d: problem.h_d,
-        r,
-        rate_bounded,
-        margin,
-        topology_set: scenario.name.clone(),
-        modes: problem.modes.len() as u32,
-        variant: certify::proof::variant_name(variant),
-        certified,
-        reason: reason.clone(),
-        proof_version: 0,
-        lmi_form: certify::proof::form_name(opts.form).into(),
-        acceleration_constant_delay: opts.neutral_constant_delay,
-        witness_layout: String::new(),
-        witness: Vec::new(),
-    };
-    if let Some(p) = &proof {
-        formation_nodes::gains::set_proof(&mut m, p);
-    }
+    let (m, proof) = formation_nodes::gains::certificate_message(&scenario, variant, msg::Time::now());
+    let (certified, margin, reason) = (m.certified, m.margin, m.reason.clone());
     node.set_parameter("certified", ParameterValue::Boolean(certified));
     node.set_parameter("margin", ParameterValue::Double(margin));
     let verdict = match &proof {
