@@ -5,27 +5,22 @@
 //! measured in the same process, plus the real-time factor. Best of several repeats.
 
 use formation::control::ControllerKind;
+use formation::generate::{Graph, ModeSplit, Shape};
 use formation::scenario::Scenario;
-use formation::topology::{Link, Topology, TopologySet};
-use formation::Vector5;
+use formation::topology::{Topology, TopologySet};
 use std::time::Instant;
 
-/// The paper scenario with `n` followers: offsets every 10 m along north, alternating
-/// sides; a chain 0→1→…→n split round-robin over four TDMA-like modes.
+/// The paper scenario with `n` followers, as a scenario file would generate it
+/// (`[formation] shape = "centred-column"`, `spacing = 10.0`; `graph = { kind = "chain" }`,
+/// `modes = { kind = "round-robin", count = 4 }`): offsets every 10 m along north,
+/// alternately behind and ahead; the chain 0→1→…→n, link into follower i in mode (i − 1) mod 4.
 fn with_followers(base: &Scenario, n: usize) -> Scenario {
     let mut s = base.clone();
-    s.offsets = (0..=n)
-        .map(|i| {
-            let k = i.div_ceil(2) as f64 * 10.0;
-            let side = if i % 2 == 1 { -1.0 } else { 1.0 };
-            Vector5::new(if i == 0 { 0.0 } else { side * k }, 0.0, 0.0, 0.0, 0.0)
-        })
-        .collect();
-    let mut modes = vec![Topology { followers: n, links: Vec::new() }; 4];
-    for to in 1..=n {
-        modes[(to - 1) % 4].links.push(Link { from: to - 1, to, weight: 1.0 });
-    }
-    s.topology = TopologySet::new(modes).expect("chain has a spanning tree");
+    s.offsets = Shape::CentredColumn.offsets(n, 10.0);
+    let links = Graph::Chain.links(n);
+    let modes = ModeSplit::RoundRobin { count: 4 }.modes(&links);
+    s.topology = TopologySet::new(modes.into_iter().map(|links| Topology { followers: n, links }).collect())
+        .expect("chain has a spanning tree");
     s
 }
 

@@ -19,7 +19,11 @@ need_bin() {
     fi
 }
 
-# Number of followers N in a scenario file (vehicles are 0..=N).
+# Number of followers N in a scenario file (vehicles are 0..=N): the [[followers]] tables,
+# or `followers = N` under [formation] (generated shapes, docs/model.md).
 followers_of() {
-    grep -c '^\[\[followers\]\]' "$1"
+    local n
+    n=$(grep -c '^\[\[followers\]\]' "$1")
+    ((n > 0)) || n=$(awk '/^\[formation\]/{f=1;next} /^\[/{f=0} f && $1=="followers"{print $3; exit}' "$1")
+    echo "${n:-0}"
 }

@@ -40,6 +40,10 @@ bool acceleration_constant_delay
 # "P1:sym8 P2:sym8 P3:sym8 P4:sym8 Q1:sym8 S:sym4 R:sym8" (symN: symmetric N x N,
 # fullN: full N x N).
 string witness_layout
+# 0: the witness is in the formation's own coordinates (the full LMI). s in (0, 1]: it is
+# the cascade certificate's, in coordinates where follower i's state is scaled by
+# s^level(i), levels of the receiver's own union graph (docs/certification.md section 14).
+float64 cascade_scaling
 # Every scalar of those blocks, block after block: a symmetric block as its upper
 # triangle column by column (X00, X01, X11, X02, ...), a full block column-major.
 float64[] witness

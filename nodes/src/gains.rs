@@ -92,7 +92,12 @@ pub struct Gate {
     problem: certify::CertifyProblem,
     #[cfg(feature = "lmi")]
     opts: certify::Options,
+    /// The scenario, for the fixed-union phase the proof does not cover.
+    #[cfg(feature = "lmi")]
+    scenario: Scenario,
     own_verdict: Option<std::result::Result<(), String>>,
+    #[cfg(feature = "lmi")]
+    union_verdict: Option<std::result::Result<(), String>>,
     scenario_gains: Gains,
     rejected: [u64; Cause::ALL.len()],
 }
@@ -108,7 +113,11 @@ impl Gate {
             problem: certify::scenario::problem(scenario),
             #[cfg(feature = "lmi")]
             opts: certify::scenario::options(scenario, certify::Options::default()),
+            #[cfg(feature = "lmi")]
+            scenario: scenario.clone(),
             own_verdict: None,
+            #[cfg(feature = "lmi")]
+            union_verdict: None,
             scenario_gains: scenario.gains,
             rejected: [0; Cause::ALL.len()],
         }
@@ -164,6 +173,10 @@ impl Gate {
         };
         let cg = certify::Gains { alpha: g.alpha, beta: g.beta, gamma: g.gamma };
         match certify::proof::verify(&self.problem, &self.opts, cg, &proof) {
+            Ok(_) if self.union_verdict().is_err() => Judgement::NotCertified(format!(
+                "the proof verifies for the switching phase, but this follower's own check of the rest of the run says: {}",
+                self.union_verdict().err().unwrap_or_default()
+            )),
             Ok(v) => Judgement::Use(
                 g,
                 format!(
@@ -202,11 +215,20 @@ impl Gate {
         self.own_verdict.clone().unwrap_or(Ok(()))
     }
 
+    /// The fixed-union phase (after the switching), computed once.
     #[cfg(feature = "lmi")]
-    fn certify_own(&self) -> std::result::Result<(), String> {
+    fn union_verdict(&mut self) -> std::result::Result<(), String> {
+        if self.union_verdict.is_none() {
+            self.union_verdict = Some(union_phase_verdict(&self.scenario, &self.problem));
+        }
+        self.union_verdict.clone().unwrap_or(Ok(()))
+    }
+
+    #[cfg(feature = "lmi")]
+    fn certify_own(&mut self) -> std::result::Result<(), String> {
         match certify::certify(&self.problem, &self.opts) {
             Ok(c) => match c.verdict {
-                certify::Verdict::Certified => Ok(()),
+                certify::Verdict::Certified => self.union_verdict(),
                 certify::Verdict::NotCertified(why) => Err(format!("not certified: {why}")),
             },
             Err(e) => Err(format!("certification failed: {e}")),
@@ -216,7 +238,7 @@ impl Gate {
     /// Without the certifier the follower cannot tell: it believes the refusal (the
     /// behaviour before proofs; a forged refusal can then stop it).
     #[cfg(not(feature = "lmi"))]
-    fn certify_own(&self) -> std::result::Result<(), String> {
+    fn certify_own(&mut self) -> std::result::Result<(), String> {
         Err("built without the `lmi` feature: own check not available".into())
     }
 
@@ -282,7 +304,28 @@ pub fn proof_of(m: &CertifiedGains) -> std::result::Result<certify::proof::Proof
         modes: m.modes as usize,
         layout: m.witness_layout.clone(),
         witness: m.witness.clone(),
+        // 0 on the wire = none; anything else is checked by `verify` (0 < s ≤ 1).
+        cascade_scaling: (m.cascade_scaling != 0.0).then_some(m.cascade_scaling),
     })
+}
+
+/// The verdict on the scenario's fixed-union phase (after `topology.switching_ends`), if
+/// its run has one: `Err` names the phase and why it is not certified.
+#[cfg(feature = "lmi")]
+pub fn union_phase_verdict(scenario: &Scenario, problem: &certify::CertifyProblem) -> std::result::Result<(), String> {
+    let Some((phase, result)) =
+        certify::scenario::union_phase_certificate(scenario, problem, certify::Options::default())
+    else {
+        return Ok(());
+    };
+    let why = match result {
+        Ok(c) => match c.verdict {
+            certify::Verdict::Certified => return Ok(()),
+            certify::Verdict::NotCertified(why) => why,
+        },
+        Err(e) => format!("certification failed: {e}"),
+    };
+    Err(format!("the fixed union topology after {} s is not certified: {why}", phase.from))
 }
 
 /// Writes a proof into a message (the lmi-tool node's side of [`proof_of`]).
@@ -297,7 +340,7 @@ pub fn certificate_message(
 ) -> (CertifiedGains, Option<certify::proof::Proof>) {
     let problem = certify::scenario::problem(scenario);
     let opts = certify::scenario::options(scenario, certify::Options { variant, ..certify::Options::default() });
-    let (certified, margin, reason, proof) = match certify::proof::certify_with_proof(&problem, &opts) {
+    let (mut certified, margin, mut reason, mut proof) = match certify::proof::certify_with_proof(&problem, &opts) {
         Ok((c, proof)) => {
             let reason = match &c.verdict {
                 certify::Verdict::Certified => String::new(),
@@ -307,6 +350,13 @@ pub fn certificate_message(
         }
         Err(e) => (false, f64::NAN, format!("certification failed: {e}"), None),
     };
+    // The proof covers the switching phase; the fixed union after it is certified here
+    // (and by every follower itself), and the gains are certified only if both are.
+    if certified && matches!(variant, certify::Variant::Markov | certify::Variant::Common) {
+        if let Err(why) = union_phase_verdict(scenario, &problem) {
+            (certified, reason, proof) = (false, why, None);
+        }
+    }
     let (r, rate_bounded) = match problem.r {
         certify::DelayRate::Bounded(r) => (r, true),
         certify::DelayRate::Unbounded => (f64::NAN, false),
@@ -329,6 +379,7 @@ pub fn certificate_message(
         lmi_form: certify::proof::form_name(opts.form).into(),
         acceleration_constant_delay: opts.neutral_constant_delay,
         witness_layout: String::new(),
+        cascade_scaling: 0.0,
         witness: Vec::new(),
     };
     if let Some(p) = &proof {
@@ -344,6 +395,7 @@ pub fn set_proof(m: &mut CertifiedGains, p: &certify::proof::Proof) {
     m.lmi_form = certify::proof::form_name(p.form).into();
     m.acceleration_constant_delay = p.acceleration_constant_delay;
     m.witness_layout = p.layout.clone();
+    m.cascade_scaling = p.cascade_scaling.unwrap_or(0.0);
     m.witness = p.witness.clone();
 }
 
@@ -473,7 +525,25 @@ mod tests {
             lmi_form: String::new(),
             acceleration_constant_delay: false,
             witness_layout: String::new(),
+            cascade_scaling: 0.0,
             witness: Vec::new(),
+        }
+    }
+
+    #[test]
+    fn followers_of_larger_formations_verify_the_cascade_proof() {
+        // Both phases are certified by the cascade (docs/certification.md §14); the proof
+        // is in scaled coordinates and each follower re-checks it with its own levels.
+        for name in ["random-tree-8.toml", "tree-16.toml"] {
+            let s = scenario(name);
+            let m = genuine(&s);
+            assert!(m.cascade_scaling > 0.0 && m.cascade_scaling <= 0.1, "{name}: {}", m.cascade_scaling);
+            let mut gate = Gate::new(&s);
+            assert!(matches!(gate.judge(&m), Judgement::Use(..)), "{name}: {:?}", gate.judge(&m));
+            // A scaling the proof was not made for fails the follower's check.
+            let wrong = CertifiedGains { cascade_scaling: 1.0, ..m.clone() };
+            assert!(matches!(gate.judge(&wrong), Judgement::Reject(Cause::ProofFailed, _)));
+            assert_eq!(union_phase_verdict(&s, &certify::scenario::problem(&s)), Ok(()));
         }
     }
 

@@ -92,6 +92,7 @@ fn forge(domain: u16, period: f64, ready: Arc<AtomicBool>, stop: Arc<AtomicBool>
         lmi_form: String::new(),
         acceleration_constant_delay: false,
         witness_layout: String::new(),
+        cascade_scaling: 0.0,
         witness: Vec::new(),
     };
     let mut done = Forged::default();

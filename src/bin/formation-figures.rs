@@ -5,17 +5,29 @@
 //! accelerations, 12–13 linear control inputs, 14–16 thrusts and rudders with limits,
 //! 17–20 the baseline's states; plus the formation error of both controllers and, given
 //! `--region`, the LMI region map written by `lmi-tool ranges`.
+//!
+//! `formation-figures campaign RESULTS.csv` draws a campaign's figures instead
+//! (formation-figures/campaign.rs).
 
 use anyhow::{anyhow, bail, Context, Result};
-use clap::Parser;
+use clap::{Parser, Subcommand};
 use plotters::coord::Shift;
 use plotters::prelude::*;
 use std::collections::HashMap;
 use std::path::{Path, PathBuf};
 
 #[derive(Parser)]
-#[command(name = "formation-figures", version, about = "Draw the paper's figures from a run folder")]
+#[command(
+    name = "formation-figures",
+    version,
+    about = "Draw the paper's figures from a run folder, or a campaign's from its result file",
+    // `formation-figures campaign FILE` is the subcommand; any other first argument is a
+    // run folder (a folder named `campaign` is `./campaign`).
+    args_conflicts_with_subcommands = true
+)]
 struct Cli {
+    #[command(subcommand)]
+    command: Option<Command>,
     /// Run folder: pd/ and/or baseline/ sub-folders of auv<id>.csv (formation-sim run,
     /// formation-bag export), or auv<id>.csv at the top (a distributed run folder).
     #[arg(default_value = "runs/paper")]
@@ -30,6 +42,22 @@ struct Cli {
     /// say; pd/ and baseline/ sub-folders are named by it).
     #[arg(long, value_parser = ["pd", "baseline"], default_value = "pd")]
     controller: String,
+}
+
+#[derive(Subcommand)]
+enum Command {
+    /// Draw a campaign's figures from its result CSV and print the agreement table.
+    ///
+    /// The figures (convergence time, worst-case error over seeds, the certified (α, β)
+    /// region vs the simulated outcomes) go to DIR, the agreement table of the certificate
+    /// against the outcomes to stdout as Markdown.
+    Campaign {
+        /// Result CSV of `formation-sim campaign` or `formation-sim campaign-merge`.
+        results: PathBuf,
+        /// Output folder (default: <folder of RESULTS>/figures).
+        #[arg(long)]
+        out: Option<PathBuf>,
+    },
 }
 
 /// A CSV table of numbers with named columns.
@@ -547,6 +575,13 @@ macro_rules! both {
     }};
 }
 
+// Declared after `both!`, which the campaign figures use too. The files sit in
+// formation-figures/ so that cargo does not take them for binaries of their own.
+#[path = "formation-figures/campaign.rs"]
+mod campaign;
+#[path = "formation-figures/campaign_plots.rs"]
+mod campaign_plots;
+
 fn load_font() -> Result<()> {
     let path =
         std::env::var("FORMATION_FONT").unwrap_or_else(|_| "/usr/share/fonts/truetype/dejavu/DejaVuSans.ttf".into());
@@ -604,6 +639,9 @@ fn read_distributed(dir: &Path) -> Result<Option<(Run, Table)>> {
 }
 
 fn run(cli: Cli) -> Result<()> {
+    if let Some(Command::Campaign { results, out }) = &cli.command {
+        return campaign::run(results, out.as_deref());
+    }
     load_font()?;
     let distributed = read_distributed(&cli.run)?;
     let (pd, baseline, distributed_switches) = match distributed {

@@ -10,6 +10,9 @@ use std::io::{IsTerminal, Write};
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 
+#[path = "../campaign_runner.rs"]
+mod campaign_runner;
+
 #[derive(Parser)]
 #[command(name = "formation-sim", version, about = "Run an AUV formation scenario in one process")]
 struct Cli {
@@ -33,6 +36,32 @@ enum Command {
         /// Print the summary as JSON on stdout instead of a table.
         #[arg(long)]
         json: bool,
+    },
+    /// Run a campaign: many in-process runs of a base scenario with parameters varied
+    /// (docs/campaigns.md). Resumable: the same command continues a stopped campaign.
+    Campaign {
+        /// Campaign file (TOML).
+        file: PathBuf,
+        /// Folder of the result file(s) and summary (created).
+        #[arg(long, default_value = "runs/campaign")]
+        out: PathBuf,
+        /// Run only the runs whose number is i modulo n, into results-i-of-n.csv.
+        #[arg(long, value_parser = campaign_runner::Shard::parse, default_value = "0/1")]
+        shard: campaign_runner::Shard,
+        /// Worker threads (default: every core).
+        #[arg(long)]
+        threads: Option<usize>,
+        /// Stop after this many new runs (continue with the same command).
+        #[arg(long)]
+        max_runs: Option<u64>,
+    },
+    /// Join the shard result files of one campaign into one file, sorted by run.
+    CampaignMerge {
+        /// Shard result files (results-*-of-*.csv).
+        inputs: Vec<PathBuf>,
+        /// Merged result file.
+        #[arg(long)]
+        out: PathBuf,
     },
     /// Validate a scenario file and say what it holds.
     Check { scenario: PathBuf },
@@ -79,6 +108,15 @@ fn main() -> ExitCode {
 
 fn run_cli(cli: Cli) -> Result<ExitCode> {
     match cli.command {
+        Command::Campaign { file, out, shard, threads, max_runs } => {
+            let threads = threads.unwrap_or_else(|| std::thread::available_parallelism().map_or(1, |n| n.get()));
+            let args = campaign_runner::CampaignArgs { file, out, shard, threads, max_runs };
+            Ok(ExitCode::from(campaign_runner::run_campaign(&args)?))
+        }
+        Command::CampaignMerge { inputs, out } => {
+            campaign_runner::merge(&inputs, &out)?;
+            Ok(ExitCode::SUCCESS)
+        }
         Command::Run { scenario, out, controller, json } => {
             let s = formation::files::load_scenario(&scenario)?;
             let kinds = controller.map(|k| vec![k]).unwrap_or_else(|| s.run.controllers.clone());
@@ -122,6 +160,7 @@ fn run_cli(cli: Cli) -> Result<ExitCode> {
                 s.run.control_period,
                 s.run.controllers.iter().map(|k| k.name()).collect::<Vec<_>>()
             );
+            print!("{}", topology_and_offsets(&s));
             Ok(ExitCode::SUCCESS)
         }
         Command::Vehicle { file, write } => {
@@ -145,6 +184,43 @@ fn run_cli(cli: Cli) -> Result<ExitCode> {
             Ok(ExitCode::SUCCESS)
         }
     }
+}
+
+/// What `check` shows beyond the first line, so that a generated scenario can be read:
+/// each mode's links, the union, and each follower's offset and depth in the union (the
+/// steady-state lag grows with it, docs/model.md).
+fn topology_and_offsets(s: &Scenario) -> String {
+    use std::fmt::Write as _;
+    let links = |t: &formation::topology::Topology| {
+        t.links
+            .iter()
+            .map(|l| {
+                if l.weight == 1.0 {
+                    format!("{}→{}", l.from, l.to)
+                } else {
+                    format!("{}→{} ({})", l.from, l.to, l.weight)
+                }
+            })
+            .collect::<Vec<_>>()
+            .join(" ")
+    };
+    let mut out = String::from("topology modes (links from→to, weight if not 1):\n");
+    for (k, mode) in s.topology.modes.iter().enumerate() {
+        let _ = writeln!(out, "  G{}: {}", k + 1, links(mode));
+    }
+    let _ = writeln!(out, "  union G (from {} s): {} links", s.switching_ends, s.topology.union.links.len());
+    let _ =
+        writeln!(out, "followers (offset north, east, down from the leader; links on the shortest path from it in G):");
+    let hops = s.topology.union.hops_from_leader();
+    for (id, d) in s.offsets.iter().enumerate().skip(1) {
+        let depth = match hops[id] {
+            Some(1) => "1 hop".to_string(),
+            Some(h) => format!("{h} hops"),
+            None => "unreached".to_string(),
+        };
+        let _ = writeln!(out, "  {id}: ({}, {}, {}) m, {depth}", d[0], d[1], d[2]);
+    }
+    out
 }
 
 /// Reads only the [hull] of a vehicle file (its [derived] may be stale: that is why one

@@ -210,6 +210,10 @@ pub struct Setup<'a> {
     pub form: LmiForm,
     /// Use the symmetries of the mode set (docs §6.1; Markov variant only).
     pub symmetry: bool,
+    /// `ξ` has the `v̇(t−τ)` block (and the functional its `S` term). Normally "some
+    /// `C_k ≠ 0`"; a block of a cascade keeps it even without its own neutral term when
+    /// the whole formation has one (docs §14), so the blocks fit together.
+    pub neutral: bool,
 }
 
 /// `J = [0 I]`: velocity half of the state (`n/2 × n`). With `⊗ I_m` the
@@ -230,6 +234,7 @@ impl<'a> Setup<'a> {
             neutral_constant: o.neutral_constant_delay,
             form: o.form,
             symmetry: o.symmetry,
+            neutral: sys.is_neutral(),
         }
     }
 
@@ -252,7 +257,7 @@ impl<'a> Setup<'a> {
 
     /// The blocks of `ξ` for this setup.
     pub fn xi(&self) -> Xi {
-        Xi { n: self.sys.dim(), with_h: self.form == LmiForm::ReciprocallyConvex, neutral: self.sys.is_neutral() }
+        Xi { n: self.sys.dim(), with_h: self.form == LmiForm::ReciprocallyConvex, neutral: self.neutral }
     }
 
     /// Modes entering LMIs (indices into the system's modes).
@@ -265,6 +270,17 @@ impl<'a> Setup<'a> {
 
     /// Builds variables and constraints (docs §4, eqs. (Φ)/(ΦJ), (C1)–(C3)).
     pub fn layout(&self) -> Layout {
+        self.build_layout(true)
+    }
+
+    /// The variables and modes of [`Setup::layout`] without the LMI terms: all the
+    /// independent check ([`crate::check`]) reads. The terms hold dense `n × dim`
+    /// selectors per mode, too much memory for a large cascade (docs §14).
+    pub fn check_layout(&self) -> Layout {
+        self.build_layout(false)
+    }
+
+    fn build_layout(&self, with_terms: bool) -> Layout {
         let n = self.sys.dim();
         let bounded = matches!(self.rate, DelayRate::Bounded(_));
         let xi = self.xi();
@@ -343,8 +359,6 @@ impl<'a> Setup<'a> {
         let mut lmis = Vec::new();
         let mut modes = Vec::new();
         for (idx, &k) in lmi_modes.iter().enumerate() {
-            let (b, c) = &self.sys.modes[k];
-            let g = xi.gamma(&self.sys.a, b, c);
             let pk = if self.variant == Variant::Markov { p[idx] } else { p[0] };
             // Markov weights Σ_j λ_kj P_j (only mode-dependent P; else Σ_j λ_kj = 0).
             let markov: Vec<(VarId, f64)> = if self.variant == Variant::Markov {
@@ -355,6 +369,12 @@ impl<'a> Setup<'a> {
             } else {
                 vec![]
             };
+            if !(with_terms && orbit_rep[idx] == idx) {
+                modes.push((k, pk, markov));
+                continue;
+            }
+            let (b, c) = &self.sys.modes[k];
+            let g = xi.gamma(&self.sys.a, b, c);
             // F = −Φ_k (terms c·He(Lᵀ X M); c = −½ for a quadratic form +LᵀXL).
             let quad =
                 |var: VarId, l: &DMatrix<f64>, coef: f64| Term { var, l: l.clone(), m: l.clone(), c: -0.5 * coef };
@@ -381,14 +401,13 @@ impl<'a> Setup<'a> {
                 t.push(quad(rv, &d2, -1.0));
                 t.push(Term { var: xv, l: d1.clone(), m: d2, c: 1.0 });
             }
-            if orbit_rep[idx] == idx {
-                lmis.push(Lmi { name: format!("Phi{}", k + 1), dim, terms: t, mode: Some(idx) });
-            }
+            lmis.push(Lmi { name: format!("Phi{}", k + 1), dim, terms: t, mode: Some(idx) });
             modes.push((k, pk, markov));
         }
         let eye = |m: usize| DMatrix::<f64>::identity(m, m);
         let reps = p.iter().enumerate().filter(|&(k, _)| p.len() == 1 || orbit_rep[k] == k).map(|(_, &v)| v);
         let layout_psd: Vec<VarId> = reps.chain([q1, q2, s].into_iter().flatten()).collect();
+        let layout_psd = if with_terms { layout_psd } else { vec![] };
         for v in layout_psd {
             let ev = eye(blocks[v].shape.n());
             lmis.push(Lmi {
@@ -399,6 +418,7 @@ impl<'a> Setup<'a> {
             });
         }
         match xv {
+            _ if !with_terms => {}
             // [R X; Xᵀ R] ⪰ t I  (reciprocally convex condition [C3]).
             Some(xv) => {
                 let top = DMatrix::from_fn(n, 2 * n, |a, b| if b == a { 1.0 } else { 0.0 });

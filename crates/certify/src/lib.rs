@@ -13,6 +13,8 @@
 //! - [`functional`]: the corrected Lyapunov–Krasovskii functional and LMIs;
 //! - [`packing`], [`sdp`]: Clarabel's PSD-triangle packing, assembly, solve;
 //! - [`check`]: independent eigenvalue re-check;
+//! - [`cascade`]: the scalable certificate: one small LMI per strongly connected block
+//!   of the union graph, assembled and checked as one (docs §14);
 //! - [`margin`]: exact constant-delay margin (frequency sweep), the soundness reference;
 //! - [`sweep`]: max-delay and gain-range searches, (α, β) region map;
 //! - [`scenario`]: a scenario file of `crates/formation` → [`CertifyProblem`].
@@ -20,6 +22,7 @@
 // `!(x <= bound)` is deliberate: it is true for NaN, so NaN never certifies.
 #![allow(clippy::neg_cmp_op_on_partial_ord)]
 
+pub mod cascade;
 pub mod check;
 pub mod functional;
 pub mod margin;
@@ -38,7 +41,7 @@ use serde::{Deserialize, Serialize};
 
 pub use check::CheckReport;
 pub use functional::LmiForm;
-pub use problem::{CertifyProblem, DelayRate, Gains, KktSolver, Options, TopologyMode, Variant};
+pub use problem::{CertifyProblem, DelayRate, Gains, KktSolver, Method, Options, TopologyMode, Variant};
 pub use sdp::SolverStatus;
 
 use functional::{Decision, Layout, Setup};
@@ -49,8 +52,14 @@ use system::ErrorSystem;
 pub enum CertifyError {
     #[error("no topology modes given: pass at least one mode (l1, l2)")]
     NoModes,
-    #[error("{followers} followers are beyond this certificate's size limit of {max}: its dense mode-dependent LMI grows so fast with N (8 followers: seconds to a minute; 16: over 13 minutes and 2.9 GB; 256: a 5.4 TB allocation) that it is refused up front; certify a formation of at most {max} followers, or run larger ones with --allow-uncertified (a scalable certificate is issue 11)")]
+    #[error("{followers} followers are beyond the certificate's size limit of {max} (the cascade's composite check is a dense eigenvalue problem of 5N rows per mode): certify a formation of at most {max} followers, or run larger ones with --allow-uncertified")]
     TooLarge { followers: usize, max: usize },
+    #[error("the full LMI is limited to {max} followers ({followers} given; 8 followers take a minute, 16 over 13 minutes and 2.9 GB): use the cascade certificate (--method cascade or auto, docs §14)")]
+    FullTooLarge { followers: usize, max: usize },
+    #[error("followers {members} form one strongly connected block of {size} in the union graph (a cycle of links through them); the cascade certifies each block with a full LMI, limited to {max} followers: break the cycle (e.g. a tree or chain topology) or use fewer followers")]
+    BlockTooLarge { size: usize, max: usize, members: String },
+    #[error("the cascade certificate works on one output channel (options.channels = 1, exact by docs §1.1): use --method full for a lifted system")]
+    CascadeChannels,
     #[error("{what} has size {got}, expected {expected}: make every matrix match the number of followers / modes")]
     Dimension { what: String, expected: usize, got: usize },
     #[error("{0} contains NaN or infinity: pass finite numbers")]
@@ -127,6 +136,10 @@ pub struct Certificate {
     pub symmetry: usize,
     /// The acceleration term was taken on a constant delay (playout, docs §5.1).
     pub acceleration_constant_delay: bool,
+    /// The formulation used ([`Method::Full`] or [`Method::Cascade`], never `Auto`).
+    pub method: Method,
+    /// What the cascade did (`None` for the full LMI).
+    pub cascade: Option<cascade::CascadeSummary>,
 }
 
 impl Certificate {
@@ -179,17 +192,59 @@ pub fn certify(problem: &CertifyProblem, opts: &Options) -> Result<Certificate, 
     certify_solution(problem, opts).map(|(c, _)| c)
 }
 
-/// [`certify`], also returning the layout and the solver's decision matrices when the
-/// solver ran (what [`proof::certify_with_proof`] publishes).
+/// The solver's decision matrices and the layout they fill, for [`proof`]: in the
+/// coordinates of the cascade's scaling when `cascade_scaling` is set (docs §14).
+#[derive(Clone, Debug)]
+pub(crate) struct Solution {
+    pub layout: Layout,
+    pub decision: Decision,
+    pub cascade_scaling: Option<f64>,
+}
+
+/// The formulation `opts.method` asks for on this problem ([`Method::Auto`] resolved).
+pub fn resolve_method(problem: &CertifyProblem, opts: &Options) -> Method {
+    match opts.method {
+        Method::Auto if opts.channels != 1 || problem.followers() <= problem::AUTO_FULL_FOLLOWERS => Method::Full,
+        Method::Auto => Method::Cascade,
+        m => m,
+    }
+}
+
+/// [`certify`], also returning the decision matrices when the solver ran (what
+/// [`proof::certify_with_proof`] publishes).
 pub(crate) fn certify_solution(
     problem: &CertifyProblem,
     opts: &Options,
-) -> Result<(Certificate, Option<(Layout, Decision)>), CertifyError> {
+) -> Result<(Certificate, Option<Solution>), CertifyError> {
     let t0 = Instant::now();
     problem.validate()?;
-    let sys = variant_system(problem, opts)?;
+    match resolve_method(problem, opts) {
+        Method::Cascade => cascade::certify(problem, opts, t0),
+        _ => {
+            let n = problem.followers();
+            if n > problem::MAX_FULL_FOLLOWERS {
+                return Err(CertifyError::FullTooLarge { followers: n, max: problem::MAX_FULL_FOLLOWERS });
+            }
+            let sys = variant_system(problem, opts)?;
+            let (c, sol) = solve_system(problem, &sys, opts, sys.is_neutral(), t0)?;
+            Ok((c, sol.map(|(layout, decision)| Solution { layout, decision, cascade_scaling: None })))
+        }
+    }
+}
+
+/// The full LMI of one error system (the whole formation, or one block of a cascade
+/// with `neutral` forced to the formation's): set up, solve with retries, check.
+/// `problem` gives the rates, delay bounds and gains; its modes are not read.
+pub(crate) fn solve_system(
+    problem: &CertifyProblem,
+    sys: &ErrorSystem,
+    opts: &Options,
+    neutral: bool,
+    t0: Instant,
+) -> Result<(Certificate, Option<(Layout, Decision)>), CertifyError> {
     let neutral_radius = sys.modes.iter().map(|(_, c)| spectral_radius(c)).fold(0.0, f64::max);
-    let setup = Setup::new(problem, &sys, opts);
+    let mut setup = Setup::new(problem, sys, opts);
+    setup.neutral = neutral;
     let layout = setup.layout();
     let size = (layout.n_scalars(), layout.lmis[0].dim);
     let refuse = |why: String| Certificate {
@@ -209,13 +264,15 @@ pub(crate) fn certify_solution(
         form: opts.form,
         symmetry: layout.group_order,
         acceleration_constant_delay: opts.neutral_constant_delay,
+        method: Method::Full,
+        cascade: None,
     };
     if neutral_radius >= 1.0 {
         return Ok((refuse(format!(
             "neutral difference operator unstable: ρ(C_k) = γ·ρ(L1k) = {neutral_radius:.3} ≥ 1 (unstable for arbitrarily small delays; reduce γ)"
         )), None));
     }
-    if sys.is_neutral() && problem.r == DelayRate::Unbounded && !opts.neutral_constant_delay {
+    if neutral && problem.r == DelayRate::Unbounded && !opts.neutral_constant_delay {
         return Ok((refuse(
             "neutral term γ·L1·Ė(t−τ) with unbounded delay rate: no delay-derivative-independent functional can bound Ė(t−τ) \
              (the LMI block of Ė(t−τ) is ⪰ 0, docs §5); use γ = 0, a rate bound r < 1, or a constant-delay acceleration term"
@@ -280,6 +337,8 @@ pub(crate) fn certify_solution(
         form: opts.form,
         symmetry: layout.group_order,
         acceleration_constant_delay: opts.neutral_constant_delay,
+        method: Method::Full,
+        cascade: None,
     };
     Ok((certificate, Some((layout, dec))))
 }

@@ -14,6 +14,15 @@
 //! and the difference operator is stable (`ρ(γL1) < 1`). `s = 0` is never a
 //! root when `H` is nonsingular (spanning tree).  This needs no commutation
 //! of `L1` and `L2`: `M(ω)` is the full matrix.
+//!
+//! Any `N`: with the followers ordered by the strongly connected blocks of the graph
+//! ([`crate::cascade::decompose`]), `H`, `L1` and so the characteristic matrix are block
+//! lower triangular, its determinant is the product of the blocks' and the roots are the
+//! union of theirs. So the margin is the smallest of the blocks' margins (equal blocks
+//! computed once), and stability at `τ = 0` holds iff it holds for every block. This is
+//! also what makes it *accurate* for large `N`: a chain's `M(ω)` is bidiagonal with one
+//! eigenvalue repeated `N` times (a Jordan block), whose computed eigenvalues scatter by
+//! `ε^(1/N)` (0.5 % at `N = 8`), while each block of a chain is a scalar.
 
 use nalgebra::{Complex, DMatrix};
 use serde::{Deserialize, Serialize};
@@ -66,8 +75,25 @@ fn n_outside(mode: &TopologyMode, g: Gains, w: f64) -> usize {
     eigs_m(mode, g, w).iter().filter(|z| z.norm() > 1.0).count()
 }
 
-/// `τ = 0`: `(I − C)Ė = (A + B)E` must be Hurwitz.
+/// `τ = 0`: `(I − C)Ė = (A + B)E` must be Hurwitz (block by block, module docs).
 pub fn stable_at_zero(mode: &TopologyMode, g: Gains) -> bool {
+    blocks(mode).iter().all(|b| stable_at_zero_dense(b, g))
+}
+
+/// The diagonal blocks of `mode` (module docs), each distinct block once.
+fn blocks(mode: &TopologyMode) -> Vec<TopologyMode> {
+    let d = crate::cascade::decompose(std::slice::from_ref(mode));
+    let mut out: Vec<TopologyMode> = Vec::new();
+    for members in &d.blocks {
+        let b = crate::cascade::restrict(mode, members);
+        if !out.contains(&b) {
+            out.push(b);
+        }
+    }
+    out
+}
+
+fn stable_at_zero_dense(mode: &TopologyMode, g: Gains) -> bool {
     let n = mode.l1.nrows();
     let a = a_matrix(n, 1);
     let (b, c) = bc_matrices(mode, g, 1);
@@ -81,14 +107,30 @@ pub fn stable_at_zero(mode: &TopologyMode, g: Gains) -> bool {
     }
 }
 
-/// Exact constant-delay margin by a log-spaced frequency sweep with `grid`
-/// points and bisection of every change in the number of eigenvalues of `M(ω)`
-/// outside the unit circle. Two crossings inside one grid cell that cancel in
-/// the count would be missed; `grid = 4000` over 10 decades resolves the
-/// default topologies (docs §8).
+/// Exact constant-delay margin: the smallest of the diagonal blocks' (module docs),
+/// each by a log-spaced frequency sweep with `grid` points and bisection of every
+/// change in the number of eigenvalues of `M(ω)` outside the unit circle. Two
+/// crossings inside one grid cell that cancel in the count would be missed;
+/// `grid = 4000` over 10 decades resolves the default topologies (docs §8).
 pub fn delay_margin(mode: &TopologyMode, g: Gains, grid: usize) -> DelayMargin {
+    let mut best = DelayMargin { tau: f64::INFINITY, omega: f64::NAN, stable_at_zero: true };
+    for b in blocks(mode) {
+        let m = dense_delay_margin(&b, g, grid);
+        if !m.stable_at_zero {
+            return m;
+        }
+        if m.tau < best.tau {
+            best = m;
+        }
+    }
+    best
+}
+
+/// The frequency sweep of [`delay_margin`] on the whole of `mode`, without the block
+/// decomposition (for a block, and as the reference in the tests).
+pub fn dense_delay_margin(mode: &TopologyMode, g: Gains, grid: usize) -> DelayMargin {
     let l1_rad = crate::spectral_radius(&(&mode.l1 * g.gamma));
-    if !stable_at_zero(mode, g) || l1_rad >= 1.0 {
+    if !stable_at_zero_dense(mode, g) || l1_rad >= 1.0 {
         return DelayMargin { tau: 0.0, omega: f64::NAN, stable_at_zero: false };
     }
     let h = &mode.l1 + &mode.l2;
@@ -161,6 +203,30 @@ mod tests {
             let want = scalar_margin(1.0, g);
             assert!((m.tau - want).abs() < 1e-6 * want.max(1.0), "{g:?}: {} vs {want}", m.tau);
         }
+    }
+
+    #[test]
+    fn blocks_give_the_dense_margin_and_stay_accurate_on_long_chains() {
+        // A graph with a 2-cycle (one non-scalar block) and a tail: the block minimum
+        // equals the sweep over the whole matrix.
+        let md = mode_from_edges(4, &[(0, 1), (1, 2), (2, 1), (2, 3), (0, 4)]);
+        let g = Gains { alpha: 0.3, beta: 0.9, gamma: 0.2 };
+        let (a, b) = (delay_margin(&md, g, 4000), dense_delay_margin(&md, g, 4000));
+        assert!((a.tau - b.tau).abs() < 1e-6 * a.tau, "{a:?} vs {b:?}");
+        // A chain of 8 pinned at its head: every block is one follower, either pinned
+        // (closed form) or hearing its predecessor (scalar with the neutral term). The
+        // margin is the smaller of the two kinds, whatever N is.
+        let chain = |n: usize| {
+            let e: Vec<(usize, usize)> = (0..n).map(|i| (i, i + 1)).collect();
+            mode_from_edges(n, &e)
+        };
+        let g = Gains::PAPER;
+        let two = delay_margin(&chain(2), g, 4000).tau;
+        for n in [8, 64] {
+            let m = delay_margin(&chain(n), g, 4000).tau;
+            assert!((m - two).abs() < 1e-9 * two, "N = {n}: {m} vs {two}");
+        }
+        assert!(delay_margin(&chain(2), g, 4000).tau <= scalar_margin(1.0, g) + 1e-9);
     }
 
     #[test]

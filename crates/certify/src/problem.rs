@@ -69,9 +69,14 @@ pub enum DelayRate {
     Unbounded,
 }
 
-/// The largest formation the dense LMI is attempted for (measured: 4 followers 0.13 s,
-/// 8 followers 5–71 s, 16 over 13 min and 2.9 GB; the growth is what issue 11 addresses).
-pub const MAX_FOLLOWERS: usize = 12;
+/// The largest formation the full (dense, mode-dependent) LMI is attempted for
+/// (measured: 4 followers 0.13 s, 8 followers 5–71 s, 16 over 13 minutes and 2.9 GB).
+/// Larger formations use the cascade certificate (docs §14).
+pub const MAX_FULL_FOLLOWERS: usize = 12;
+
+/// The largest formation certified at all: the cascade's composite check is a dense
+/// eigenvalue problem of `5N` rows per mode (N = 256: 1280 rows).
+pub const MAX_FOLLOWERS: usize = 256;
 
 /// The certification problem (eq. (28) with the Markov chain of Lemma 1).
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
@@ -138,11 +143,33 @@ pub struct Options {
     /// Use the symmetries of the mode set: tie the unknowns and keep one `Φ_k` per
     /// orbit of modes (docs §6.1; exact, Markov variant only).
     pub symmetry: bool,
+    /// How the LMIs are built: the full LMI, the cascade of its diagonal blocks, or the
+    /// choice by size (docs §14).
+    #[serde(default)]
+    pub method: Method,
     /// Clarabel without equilibration and iterative refinement (≈ 30 % less time per
     /// solve on the paper set, docs §11); a solve that does not end `Solved` is retried
     /// with Clarabel's defaults. The verdict never depends on it (independent check).
     pub lean_solver: bool,
 }
+
+/// Which formulation of the certificate (docs §14).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize, Default)]
+#[serde(rename_all = "snake_case")]
+pub enum Method {
+    /// The full LMI up to [`AUTO_FULL_FOLLOWERS`] followers (the paper's exact structure,
+    /// unchanged figures), the cascade above.
+    #[default]
+    Auto,
+    /// One LMI over all followers with dense decision matrices (docs §4).
+    Full,
+    /// One small LMI per strongly connected block of the union graph, assembled into a
+    /// certificate of the whole formation and checked as one (docs §14).
+    Cascade,
+}
+
+/// Up to this many followers [`Method::Auto`] uses the full LMI.
+pub const AUTO_FULL_FOLLOWERS: usize = 4;
 
 /// Linear solver for Clarabel's KKT systems.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize, Default)]
@@ -174,6 +201,7 @@ impl Default for Options {
             verbose: false,
             form: LmiForm::default(),
             symmetry: true,
+            method: Method::Auto,
             lean_solver: true,
         }
     }
@@ -398,6 +426,6 @@ mod size_tests {
         let e = chain(MAX_FOLLOWERS + 1).validate().unwrap_err();
         assert_eq!(e, CertifyError::TooLarge { followers: MAX_FOLLOWERS + 1, max: MAX_FOLLOWERS });
         assert!(e.to_string().contains("--allow-uncertified"), "{e}");
-        assert!(matches!(chain(256).validate(), Err(CertifyError::TooLarge { followers: 256, .. })));
+        assert!(matches!(chain(1024).validate(), Err(CertifyError::TooLarge { followers: 1024, .. })));
     }
 }

@@ -50,6 +50,10 @@ pub struct Proof {
     pub layout: String,
     /// The decision blocks' scalars (module docs).
     pub witness: Vec<f64>,
+    /// `Some(s)`: the witness is for the cascade's scaled coordinates (docs §14): follower
+    /// `i`'s state scaled by `s^level(i)`, levels from the verifier's own union graph.
+    #[serde(default)]
+    pub cascade_scaling: Option<f64>,
 }
 
 /// Why a proof does not verify. Each message names what differs or failed.
@@ -73,6 +77,8 @@ pub enum ProofError {
     NeutralUnstable(f64),
     #[error("the neutral term with an unbounded delay rate cannot be certified (docs §5)")]
     NeutralUnboundedRate,
+    #[error("cascade scaling s = {0} is not in (0, 1]: the witness's coordinates x̃ = diag(s^level) x need 0 < s ≤ 1")]
+    BadScaling(f64),
     #[error("the witness is zero or not finite")]
     Degenerate,
     #[error("{block} is not negative definite: λ_max = {eigenvalue:.3e} > {threshold:.3e}")]
@@ -164,7 +170,7 @@ pub fn certify_with_proof(
     opts: &Options,
 ) -> Result<(Certificate, Option<Proof>), CertifyError> {
     let (certificate, solution) = crate::certify_solution(problem, opts)?;
-    let proof = solution.map(|(layout, dec)| Proof {
+    let proof = solution.map(|sol| Proof {
         version: PROOF_VERSION,
         variant: opts.variant,
         form: opts.form,
@@ -172,8 +178,9 @@ pub fn certify_with_proof(
         h_d: problem.h_d,
         r: problem.r,
         modes: problem.modes.len(),
-        layout: layout_description(&layout),
-        witness: pack(&layout, &dec),
+        layout: layout_description(&sol.layout),
+        witness: pack(&sol.layout, &sol.decision),
+        cascade_scaling: sol.cascade_scaling,
     });
     Ok((certificate, proof))
 }
@@ -237,7 +244,18 @@ pub fn verify(problem: &CertifyProblem, opts: &Options, gains: Gains, proof: &Pr
     let p = CertifyProblem { gains, ..problem.clone() };
     p.validate().map_err(ProofError::Problem)?;
     let o = Options { variant: proof.variant, form: proof.form, symmetry: false, ..*opts };
-    let sys = variant_system(&p, &o).map_err(ProofError::Problem)?;
+    let sys = match proof.cascade_scaling {
+        None => variant_system(&p, &o).map_err(ProofError::Problem)?,
+        // The verifier's own decomposition and levels; only `s` comes from the wire.
+        Some(s) => {
+            if !(s.is_finite() && s > 0.0 && s <= 1.0) {
+                return Err(ProofError::BadScaling(s));
+            }
+            let modes = crate::cascade::variant_modes(&p, proof.variant).map_err(ProofError::Problem)?;
+            let levels = crate::cascade::decompose(&modes).follower_levels(p.followers());
+            crate::cascade::scaled_system(&modes, gains, &levels, s).ok_or(ProofError::BadScaling(s))?
+        }
+    };
     let radius = sys.modes.iter().map(|(_, c)| spectral_radius(c)).fold(0.0, f64::max);
     if !(radius < 1.0) {
         return Err(ProofError::NeutralUnstable(radius));
@@ -246,7 +264,7 @@ pub fn verify(problem: &CertifyProblem, opts: &Options, gains: Gains, proof: &Pr
         return Err(ProofError::NeutralUnboundedRate);
     }
     let setup = Setup::new(&p, &sys, &o);
-    let layout = setup.layout();
+    let layout = setup.check_layout();
     let description = layout_description(&layout);
     if proof.layout.len() > MAX_LAYOUT_CHARS || proof.layout != description {
         let got: String = proof.layout.chars().take(200).collect();

@@ -13,7 +13,34 @@ use std::path::Path;
 
 use formation::scenario::{Scenario, ScenarioError};
 
-use crate::{CertifyProblem, DelayRate, Gains, Options, TopologyMode};
+use crate::{CertifyProblem, DelayRate, Gains, Options, TopologyMode, Variant};
+
+/// A stretch of a scenario's run with one kind of topology, and the condition of the
+/// certificate that covers it.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Phase {
+    /// `switching` (Markov over the modes) or `union` (the union graph, fixed).
+    pub name: &'static str,
+    pub variant: Variant,
+    /// Start and end of the phase, s.
+    pub from: f64,
+    pub to: f64,
+}
+
+/// The phases of a scenario's run: Markov switching until `topology.switching_ends`,
+/// then the union graph held fixed to the end of the run. Each needs its own certificate
+/// (the Markov one says nothing about the fixed union, which is none of the modes).
+pub fn phases(s: &Scenario) -> Vec<Phase> {
+    let (ends, duration) = (s.switching_ends.min(s.run.duration), s.run.duration);
+    let mut out = Vec::new();
+    if ends > 0.0 {
+        out.push(Phase { name: "switching", variant: Variant::Markov, from: 0.0, to: ends });
+    }
+    if ends < duration {
+        out.push(Phase { name: "union", variant: Variant::FixedUnion, from: ends, to: duration });
+    }
+    out
+}
 
 /// The certification problem of a validated scenario.
 pub fn problem(s: &Scenario) -> CertifyProblem {
@@ -31,6 +58,19 @@ pub fn problem(s: &Scenario) -> CertifyProblem {
             DelayRate::Unbounded
         },
     }
+}
+
+/// The certificate of the fixed-union phase that follows the switching one, when the
+/// run has both (what a Markov or common proof of the switching phase does not cover):
+/// `None` when there is no such phase. `base` as for [`options`].
+pub fn union_phase_certificate(
+    s: &Scenario,
+    p: &CertifyProblem,
+    base: Options,
+) -> Option<(Phase, Result<crate::Certificate, crate::CertifyError>)> {
+    let ph = phases(s);
+    let union = ph.iter().find(|x| x.variant == Variant::FixedUnion).copied()?;
+    (ph.len() > 1).then(|| (union, crate::certify(p, &Options { variant: Variant::FixedUnion, ..options(s, base) })))
 }
 
 /// The scenario's part of the options: the acceleration term on a constant delay iff
@@ -84,6 +124,24 @@ mod tests {
         assert!(crate::certify(&p, &o).unwrap().is_certified());
         let without = crate::certify(&p, &Options::default()).unwrap();
         assert!(!without.is_certified(), "the neutral term with an unbounded rate must be refused");
+    }
+
+    #[test]
+    fn paper_run_has_a_switching_and_a_union_phase_and_both_are_certified() {
+        let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../scenarios/paper.toml");
+        let (s, p) = load(&root).unwrap();
+        let ph = phases(&s);
+        assert_eq!(ph.len(), 2);
+        assert_eq!((ph[0].variant, ph[0].from, ph[0].to), (Variant::Markov, 0.0, 800.0));
+        assert_eq!((ph[1].variant, ph[1].from, ph[1].to), (Variant::FixedUnion, 800.0, 1000.0));
+        for phase in ph {
+            let o = Options { variant: phase.variant, ..options(&s, Options::default()) };
+            assert!(crate::certify(&p, &o).unwrap().is_certified(), "{phase:?}");
+        }
+        let never = Scenario { switching_ends: 2000.0, ..s.clone() };
+        assert_eq!(phases(&never).len(), 1);
+        let fixed = Scenario { switching_ends: 0.0, ..s };
+        assert_eq!(phases(&fixed)[0].variant, Variant::FixedUnion);
     }
 
     #[test]

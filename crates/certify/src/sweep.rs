@@ -258,7 +258,8 @@ pub fn boundary(
 /// Result of [`max_delay`].
 #[derive(Clone, Debug, Serialize, Deserialize, PartialEq)]
 pub struct MaxDelay {
-    /// Largest certified `h_d` found (s), `None` if not even `resolution` is.
+    /// Largest certified `h_d` found (s); `None` if no `h_d` tried was certified, the
+    /// smallest tried (`first_failure`) being at most `resolution`.
     pub h_d: Option<f64>,
     /// Smallest failing `h_d` tried (s), `None` if `h_max` was certified.
     pub first_failure: Option<f64>,
@@ -266,7 +267,10 @@ pub struct MaxDelay {
 }
 
 /// Largest certified `h_d` to `resolution` s: bracket from the problem's `h_d`
-/// (doubling or halving, two points per round on two threads), then [`boundary`].
+/// (doubling, two points per round on two threads; if the first point fails, halving
+/// towards 0 until a point is certified or one at most `resolution` has failed), then
+/// [`boundary`]. So a certified delay below the first point is never skipped, and
+/// `h_d: None` means every `h_d` tried failed, down to one `≤ resolution`.
 pub fn max_delay(
     p: &CertifyProblem,
     o: &Options,
@@ -278,9 +282,19 @@ pub fn max_delay(
     max_delay_search(p, &per_solve(o, threads), resolution, h_max, None, &Lanes::alone(threads))
 }
 
+/// Finest resolution of [`max_delay`], s: the certified boundary is not sharper than the
+/// solver's noise (≈ 10⁻³ s on the paper set), and a bracket much narrower than `h`'s
+/// floating-point spacing could never close.
+pub const MIN_DELAY_RESOLUTION: f64 = 1e-4;
+/// Largest `h_max` of [`max_delay`], s: the LMI carries `h²`; the delays of an acoustic
+/// link are seconds, and doubling up to it stays a handful of solves.
+pub const MAX_DELAY_SEARCHED: f64 = 1000.0;
+
 fn check_delay_search(p: &CertifyProblem, resolution: f64, h_max: f64) -> Result<(), CertifyError> {
-    if !(resolution > 0.0 && h_max > resolution) {
-        return Err(CertifyError::BadSearch(format!("need 0 < resolution ({resolution}) < h_max ({h_max})")));
+    if !(resolution >= MIN_DELAY_RESOLUTION && h_max > resolution && h_max <= MAX_DELAY_SEARCHED) {
+        return Err(CertifyError::BadSearch(format!(
+            "need {MIN_DELAY_RESOLUTION} ≤ resolution ({resolution}) < h_max ({h_max}) ≤ {MAX_DELAY_SEARCHED}"
+        )));
     }
     let mut q = p.clone();
     q.h_d = resolution;
@@ -322,14 +336,10 @@ fn max_delay_search(
         Err(top) => return Ok(MaxDelay { h_d: Some(top.x), first_failure: None, solves: count.into_inner() }),
         Ok((path, b)) if path.len() > 1 => (path, b),
         Ok((_, fail)) => {
-            // h0 fails: halve down to the resolution.
-            let mut downs = Vec::new();
-            let mut h = fail.x / 2.0;
-            while h > resolution {
-                downs.push(h);
-                h /= 2.0;
-            }
-            downs.push(resolution);
+            // h0 fails: halve towards 0 until a failing point is at most the resolution,
+            // always below h0 (h0 may be the resolution itself; the certified delays
+            // below it are what the search must not skip).
+            let downs = halvings_below(fail.x, resolution);
             let mut b = fail;
             let mut found = None;
             let mut rest = &downs[..];
@@ -354,6 +364,15 @@ fn max_delay_search(
     let (a, before) = path.split_last().expect("a certified point");
     let (lo, hi) = boundary(before, *a, b, resolution, 0.5, lanes, &at)?;
     Ok(MaxDelay { h_d: Some(lo.x), first_failure: Some(hi.x), solves: count.into_inner() })
+}
+
+/// `h/2, h/4, …` down to and including the first value `≤ resolution`.
+fn halvings_below(h: f64, resolution: f64) -> Vec<f64> {
+    let mut downs = vec![h / 2.0];
+    while *downs.last().unwrap() > resolution {
+        downs.push(downs.last().unwrap() / 2.0);
+    }
+    downs
 }
 
 /// Which gain a range is for.
@@ -456,7 +475,9 @@ pub fn analyze(p: &CertifyProblem, o: &Options, spec: &AnalyzeSpec, threads: usi
     let nominal = eval(0.0, p, o)?;
     let max_delay = match delay {
         Some((resolution, h_max)) => {
-            let h0 = Pt { x: p.h_d.clamp(resolution, h_max), ..nominal };
+            // The nominal solve is the search's first point only if it is at h0
+            // (not when h_d was clamped into [resolution, h_max]).
+            let h0 = Pt { x: p.h_d, ..nominal };
             Some(max_delay_search(p, o1, resolution, h_max, Some(h0), &Lanes::alone(threads))?)
         }
         None => None,
@@ -634,6 +655,14 @@ mod tests {
                 assert!(n <= 6, "dir {dir} p {p} lanes {lanes}: {n} evaluations");
             }
         }
+    }
+
+    #[test]
+    fn halvings_go_below_the_first_point_and_reach_the_resolution() {
+        // The first point may be the resolution itself (`--resolution 1` raises it there).
+        assert_eq!(halvings_below(1.0, 1.0), vec![0.5]);
+        assert_eq!(halvings_below(0.8, 0.2), vec![0.4, 0.2]);
+        assert_eq!(halvings_below(0.8, 0.15), vec![0.4, 0.2, 0.1]);
     }
 
     #[test]

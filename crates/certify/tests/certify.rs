@@ -286,10 +286,24 @@ mod cli {
         let path = paper_toml();
         let (c, out) = tool(&["certify", "--scenario", path.to_str().unwrap(), "--json"]);
         assert_eq!(c, 0, "{out}");
+        // Both phases of the run: the Markov switching, then the union held fixed.
+        let v: serde_json::Value = serde_json::from_str(&out).unwrap();
+        assert_eq!(v["certified"], true, "{out}");
+        let phases = v["phases"].as_array().unwrap();
+        assert_eq!(phases.len(), 2, "{out}");
+        for (ph, (name, variant)) in phases.iter().zip([("switching", "markov"), ("union", "fixed_union")]) {
+            assert_eq!(ph["phase"], name, "{out}");
+            let c = &ph["certificate"];
+            assert_eq!(c["variant"], variant, "{out}");
+            assert_eq!(c["verdict"]["verdict"], "certified", "{out}");
+            assert!((c["h_d"].as_f64().unwrap() - 0.85).abs() < 1e-12, "{out}");
+            assert_eq!(c["r"]["bounded"].as_f64(), Some(0.8), "{out}");
+        }
+        // --variant certifies one condition, as one certificate.
+        let (c, out) = tool(&["certify", "--scenario", path.to_str().unwrap(), "--variant", "markov", "--json"]);
+        assert_eq!(c, 0, "{out}");
         let v: serde_json::Value = serde_json::from_str(&out).unwrap();
         assert_eq!(v["verdict"]["verdict"], "certified", "{out}");
-        assert!((v["h_d"].as_f64().unwrap() - 0.85).abs() < 1e-12, "{out}");
-        assert_eq!(v["r"]["bounded"].as_f64(), Some(0.8), "{out}");
         // --scenario and --set are exclusive.
         let (c, _) = tool(&["certify", "--scenario", path.to_str().unwrap(), "--set", "tdma"]);
         assert_eq!(c, 2);
@@ -353,6 +367,7 @@ fn assembly_matches_direct_formula() {
             neutral_constant: nc,
             form,
             symmetry: true,
+            neutral: sys.is_neutral(),
         };
         let layout = setup.layout();
         let data = sdp::assemble(&layout);

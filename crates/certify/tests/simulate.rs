@@ -130,3 +130,32 @@ fn sampled_channel_with_constant_acceleration_delay_decays() {
     println!("tdma sampled |x(T)|/|x0| = {ratios:?}");
     assert!(ratios.iter().all(|&r| r < 1e-3), "{ratios:?}");
 }
+
+/// Links dealt round-robin to 4 modes (link `l` → mode `l mod 4`), as the generated
+/// TDMA scenarios do.
+fn round_robin(n: usize, links: &[(usize, usize)]) -> Vec<certify::TopologyMode> {
+    (0..4)
+        .map(|m| {
+            let e: Vec<(usize, usize)> =
+                links.iter().enumerate().filter(|(l, _)| l % 4 == m).map(|(_, &e)| e).collect();
+            certify::problem::mode_from_edges(n, &e)
+        })
+        .collect()
+}
+
+/// The cascade certificate (docs §14) for N = 8 (chain) and 16 (binary tree) at the
+/// paper's channel, h_d = 0.85 s, r = 0.8: certified, and sample paths of (28) under
+/// Markov switching with τ(t) = 0.8|sin t| decay for every seed.
+#[test]
+fn cascade_certified_formations_of_8_and_16_decay_over_many_seeds() {
+    let chain: Vec<(usize, usize)> = (0..8).map(|i| (i, i + 1)).collect();
+    let tree: Vec<(usize, usize)> = (1..=16).map(|i| ((i - 1) / 2, i)).collect();
+    for (name, n, links) in [("chain-8", 8, chain), ("tree-16", 16, tree)] {
+        let p = CertifyProblem { h_d: 0.85, ..sets::paper_problem(round_robin(n, &links)) };
+        let c = certify::certify(&p, &Options::default()).unwrap();
+        assert!(c.is_certified() && c.method == certify::Method::Cascade, "{name}: {:?}", c.verdict);
+        let ratios = simulate(&p, |t| 0.8 * t.sin().abs(), 1000.0, 0.02, 8, 2022 + n as u64);
+        println!("{name} |x(T)|/|x0| = {ratios:?}");
+        assert!(ratios.iter().all(|&r| r < 1e-6), "{name}: {ratios:?}");
+    }
+}

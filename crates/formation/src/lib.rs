@@ -8,9 +8,11 @@
 //! the file system.
 #![allow(confusable_idents, mixed_script_confusables)]
 
+pub mod campaign;
 pub mod channel;
 pub mod control;
 pub mod files;
+pub mod generate;
 pub mod integrate;
 pub mod linearization;
 pub mod metrics;

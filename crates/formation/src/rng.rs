@@ -10,6 +10,10 @@ use rand_core::{RngCore, SeedableRng};
 pub enum Stream {
     InitialStates = 1,
     Switching = 2,
+    // 3: the random spanning tree of `generate.rs` (its own constant there).
+    /// Seeded draws of a campaign's `uniform` values (`campaign.rs`), from the campaign
+    /// file's own seed.
+    Campaign = 4,
 }
 
 pub struct Rng(ChaCha8Rng);

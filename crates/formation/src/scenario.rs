@@ -6,6 +6,7 @@
 
 use crate::channel::{ChannelTiming, DelayModel};
 use crate::control::{ControllerKind, Gains, TrackerGains};
+use crate::generate::{Graph, ModeSplit, Shape};
 use crate::model::{HullSpec, VehicleParams};
 use crate::path::Helix;
 use crate::topology::{Link, Topology, TopologySet};
@@ -46,7 +47,12 @@ struct RawScenario {
     run: RawRun,
     gains: Gains,
     leader: RawLeader,
-    followers: Vec<RawFollower>,
+    /// Followers one by one, or
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    followers: Option<Vec<RawFollower>>,
+    /// a count and a shape (exactly one of the two).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    formation: Option<RawFormation>,
     channel: RawChannel,
     topology: RawTopology,
     initial: InitialRanges,
@@ -81,6 +87,18 @@ struct RawFollower {
     offset: Vec<f64>,
 }
 
+/// `[formation]`: N followers at the slots of a shape (docs/model.md, "Generated
+/// topologies and shapes").
+#[derive(Debug, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct RawFormation {
+    shape: Shape,
+    /// Distance between neighbouring slots (m).
+    spacing: f64,
+    /// N; signed so that a negative count reaches the one-line check.
+    followers: i64,
+}
+
 #[derive(Debug, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 struct RawChannel {
@@ -94,13 +112,83 @@ struct RawChannel {
 #[derive(Debug, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 struct RawTopology {
-    /// Each mode a list of links [from, to] or [from, to, weight].
-    modes: Vec<Vec<Vec<f64>>>,
+    /// Each mode a list of links [from, to] or [from, to, weight], or a split of `graph`.
+    modes: RawModes,
+    /// A generated graph (then `modes` says how to split it).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    graph: Option<RawGraph>,
     /// Uniform transition rate between any two modes (1/s), or
     rate: Option<f64>,
     /// the full transition-rate matrix Λ.
     rates: Option<Vec<Vec<f64>>>,
     switching_ends: f64,
+}
+
+/// `topology.modes`: the modes' links listed (an array) or a split of `topology.graph`
+/// (a table).
+#[derive(Debug, Serialize)]
+#[serde(untagged)]
+enum RawModes {
+    Listed(Vec<Vec<Vec<f64>>>),
+    Generated(RawModeSplit),
+}
+
+impl<'de> Deserialize<'de> for RawModes {
+    fn deserialize<D: serde::Deserializer<'de>>(d: D) -> Result<Self, D::Error> {
+        use serde::de::value::{MapAccessDeserializer, SeqAccessDeserializer};
+        struct ListOrTable;
+        impl<'de> serde::de::Visitor<'de> for ListOrTable {
+            type Value = RawModes;
+            fn expecting(&self, f: &mut std::fmt::Formatter) -> std::fmt::Result {
+                f.write_str("a list of modes, each a list of [from, to] links, or a table such as { kind = \"round-robin\", count = 4 }")
+            }
+            fn visit_seq<A: serde::de::SeqAccess<'de>>(self, seq: A) -> Result<RawModes, A::Error> {
+                Deserialize::deserialize(SeqAccessDeserializer::new(seq)).map(RawModes::Listed)
+            }
+            fn visit_map<A: serde::de::MapAccess<'de>>(self, map: A) -> Result<RawModes, A::Error> {
+                Deserialize::deserialize(MapAccessDeserializer::new(map)).map(RawModes::Generated)
+            }
+        }
+        d.deserialize_any(ListOrTable)
+    }
+}
+
+#[derive(Debug, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct RawModeSplit {
+    kind: ModeSplitKind,
+    /// K of a round-robin split.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    count: Option<i64>,
+}
+
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+enum ModeSplitKind {
+    RoundRobin,
+    OnePerLink,
+    AllInOne,
+}
+
+/// `topology.graph`; the keys a kind does not use must be absent (checked).
+#[derive(Debug, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct RawGraph {
+    kind: GraphKind,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    branching: Option<i64>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    seed: Option<i64>,
+}
+
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+enum GraphKind {
+    Chain,
+    Tree,
+    BidirectionalPath,
+    Ring,
+    RandomTree,
 }
 
 /// Ranges of the followers' random initial states (uniform).
@@ -363,6 +451,90 @@ fn invalid(file: &str, key: &str, problem: String) -> ScenarioError {
     ScenarioError::Invalid { file: file.into(), key: key.into(), problem }
 }
 
+/// `topology.graph` checked: each kind with exactly the keys it uses.
+fn generated_graph(file: &str, g: &RawGraph) -> Result<Graph, ScenarioError> {
+    let kind = match g.kind {
+        GraphKind::Chain => "chain",
+        GraphKind::Tree => "tree",
+        GraphKind::BidirectionalPath => "bidirectional-path",
+        GraphKind::Ring => "ring",
+        GraphKind::RandomTree => "random-tree",
+    };
+    let unused =
+        |key: &str, only: &str| invalid(file, key, format!("is only for kind = \"{only}\", not \"{kind}\"; remove it"));
+    if g.kind != GraphKind::Tree && g.branching.is_some() {
+        return Err(unused("topology.graph.branching", "tree"));
+    }
+    if g.kind != GraphKind::RandomTree && g.seed.is_some() {
+        return Err(unused("topology.graph.seed", "random-tree"));
+    }
+    Ok(match g.kind {
+        GraphKind::Chain => Graph::Chain,
+        GraphKind::BidirectionalPath => Graph::BidirectionalPath,
+        GraphKind::Ring => Graph::Ring,
+        GraphKind::Tree => match g.branching {
+            Some(b) if b >= 1 => Graph::Tree { branching: usize::try_from(b).unwrap_or(usize::MAX) },
+            Some(b) => {
+                return Err(invalid(
+                    file,
+                    "topology.graph.branching",
+                    format!("is {b}; give the children per vehicle, a whole number ≥ 1"),
+                ))
+            }
+            None => {
+                return Err(invalid(
+                    file,
+                    "topology.graph.branching",
+                    "is missing; kind = \"tree\" needs branching = b ≥ 1 (children per vehicle)".into(),
+                ))
+            }
+        },
+        GraphKind::RandomTree => match g.seed {
+            Some(seed) if seed >= 0 => Graph::RandomTree { seed: seed as u64 },
+            Some(seed) => {
+                return Err(invalid(
+                    file,
+                    "topology.graph.seed",
+                    format!("is {seed}; give a whole number 0..={} (the tree's own seed, not run.seed)", i64::MAX),
+                ))
+            }
+            None => {
+                return Err(invalid(
+                    file,
+                    "topology.graph.seed",
+                    "is missing; kind = \"random-tree\" needs seed = s (0 or more)".into(),
+                ))
+            }
+        },
+    })
+}
+
+/// `topology.modes = { kind = … }` checked against the `links` the graph has.
+fn mode_split(file: &str, m: &RawModeSplit, links: usize) -> Result<ModeSplit, ScenarioError> {
+    match (m.kind, m.count) {
+        (ModeSplitKind::RoundRobin, Some(k)) if k >= 1 && k as u64 <= links as u64 => {
+            Ok(ModeSplit::RoundRobin { count: k as usize })
+        }
+        (ModeSplitKind::RoundRobin, Some(k)) => Err(invalid(
+            file,
+            "topology.modes.count",
+            format!("is {k}, but the graph has {links} links; give 1..={links} so that every mode holds a link"),
+        )),
+        (ModeSplitKind::RoundRobin, None) => Err(invalid(
+            file,
+            "topology.modes.count",
+            "is missing; kind = \"round-robin\" needs count = K, the number of modes".into(),
+        )),
+        (_, Some(_)) => Err(invalid(
+            file,
+            "topology.modes.count",
+            "is only for kind = \"round-robin\"; remove it (\"one-per-link\" and \"all-in-one\" fix the count)".into(),
+        )),
+        (ModeSplitKind::OnePerLink, None) => Ok(ModeSplit::OnePerLink),
+        (ModeSplitKind::AllInOne, None) => Ok(ModeSplit::AllInOne),
+    }
+}
+
 /// Parses a scenario; `vehicle` is the already parsed vehicle file it names.
 pub fn parse_scenario(file: &str, text: &str, vehicle: VehicleFile) -> Result<Scenario, ScenarioError> {
     let raw: RawScenario = toml::from_str(text).map_err(|e| syntax(file, text, e))?;
@@ -473,44 +645,85 @@ pub fn parse_scenario(file: &str, text: &str, vehicle: VehicleFile) -> Result<Sc
         return Err(bad("leader.path.dive_rate", "must be finite (m/s, positive down)".into()));
     }
 
-    // Followers: ids 1..=N, each once.
-    let n = raw.followers.len();
-    if n == 0 {
-        return Err(bad("followers", "is empty; add [[followers]] entries with id 1..=N".into()));
-    }
-    if n > limits::MAX_FOLLOWERS {
-        return Err(bad(
-            "followers",
-            format!(
-                "has {n} entries, more than the {} followers a formation may have (docs/model.md, Scenario limits)",
-                limits::MAX_FOLLOWERS
-            ),
-        ));
-    }
-    let mut offsets = vec![None; n + 1];
-    offsets[0] = Some(Vector5::zeros());
-    for f in &raw.followers {
-        if f.id == 0 || f.id > n {
+    // Followers: listed with ids 1..=N, each once, or N at the slots of a shape.
+    let (n, offsets): (usize, Vec<Vector5>) = match (&raw.followers, &raw.formation) {
+        (Some(list), None) => {
+            let n = list.len();
+            if n == 0 {
+                return Err(bad("followers", "is empty; add [[followers]] entries with id 1..=N".into()));
+            }
+            if n > limits::MAX_FOLLOWERS {
+                return Err(bad(
+                    "followers",
+                    format!(
+                        "has {n} entries, more than the {} followers a formation may have (docs/model.md, Scenario limits)",
+                        limits::MAX_FOLLOWERS
+                    ),
+                ));
+            }
+            let mut offsets = vec![None; n + 1];
+            offsets[0] = Some(Vector5::zeros());
+            for f in list {
+                if f.id == 0 || f.id > n {
+                    return Err(bad(
+                        "followers.id",
+                        format!("{} is not a follower id: with {n} followers the ids are 1..={n} (0 is the leader)", f.id),
+                    ));
+                }
+                if offsets[f.id].is_some() {
+                    return Err(bad("followers.id", format!("{} appears twice; give each follower one entry", f.id)));
+                }
+                let [north, east, down] = f.offset[..] else {
+                    return Err(bad(
+                        "followers.offset",
+                        format!("of follower {} has {} values; give exactly 3: [north, east, down] in m", f.id, f.offset.len()),
+                    ));
+                };
+                if f.offset.iter().any(|x| !x.is_finite()) {
+                    return Err(bad("followers.offset", format!("of follower {} is not finite", f.id)));
+                }
+                offsets[f.id] = Some(Vector5::new(north, east, down, 0.0, 0.0));
+            }
+            (n, offsets.into_iter().map(|o| o.expect("all ids seen")).collect())
+        }
+        (None, Some(f)) => {
+            if f.followers < 1 || f.followers as u64 > limits::MAX_FOLLOWERS as u64 {
+                return Err(bad(
+                    "formation.followers",
+                    format!(
+                        "is {}; give the number of followers N, 1..={} (docs/model.md, Scenario limits)",
+                        f.followers,
+                        limits::MAX_FOLLOWERS
+                    ),
+                ));
+            }
+            let n = f.followers as usize;
+            let spacing = f.spacing;
+            if !(spacing.is_finite() && spacing > 0.0) {
+                return Err(bad("formation.spacing", format!("is {spacing}; it must be finite and > 0 (m)")));
+            }
+            let offsets = f.shape.offsets(n, spacing);
+            if offsets.iter().any(|d| !d.iter().all(|x| x.is_finite())) {
+                return Err(bad(
+                    "formation.spacing",
+                    format!("is {spacing:e} m: the farthest of {n} slots would not be a finite offset; give a smaller spacing"),
+                ));
+            }
+            (n, offsets)
+        }
+        (Some(_), Some(_)) => {
             return Err(bad(
-                "followers.id",
-                format!("{} is not a follower id: with {n} followers the ids are 1..={n} (0 is the leader)", f.id),
-            ));
+                "formation",
+                "and [[followers]] are both given; describe the followers one way: [[followers]] tables (id, offset) or [formation] (shape, spacing, followers)".into(),
+            ))
         }
-        if offsets[f.id].is_some() {
-            return Err(bad("followers.id", format!("{} appears twice; give each follower one entry", f.id)));
-        }
-        let [north, east, down] = f.offset[..] else {
+        (None, None) => {
             return Err(bad(
-                "followers.offset",
-                format!("of follower {} has {} values; give exactly 3: [north, east, down] in m", f.id, f.offset.len()),
-            ));
-        };
-        if f.offset.iter().any(|x| !x.is_finite()) {
-            return Err(bad("followers.offset", format!("of follower {} is not finite", f.id)));
+                "followers",
+                "are missing; add [[followers]] tables (id, offset) or a [formation] section (shape, spacing, followers)".into(),
+            ))
         }
-        offsets[f.id] = Some(Vector5::new(north, east, down, 0.0, 0.0));
-    }
-    let offsets: Vec<Vector5> = offsets.into_iter().map(|o| o.expect("all ids seen")).collect();
+    };
 
     // Channel.
     let delay_key = match raw.channel.delay {
@@ -571,42 +784,27 @@ pub fn parse_scenario(file: &str, text: &str, vehicle: VehicleFile) -> Result<Sc
 
     // Topology.
     let t = &raw.topology;
-    if t.modes.len() > limits::MAX_MODES {
-        return Err(bad(
-            "topology.modes",
-            format!("has {} modes, more than the {} allowed (Λ is modes × modes)", t.modes.len(), limits::MAX_MODES),
-        ));
-    }
-    let total_links: usize = t.modes.iter().map(Vec::len).sum();
-    if total_links > limits::MAX_LINKS {
-        return Err(bad(
-            "topology.modes",
-            format!("has {total_links} links in all, more than the {} allowed", limits::MAX_LINKS),
-        ));
-    }
-    let mut modes = Vec::new();
-    for (k, mode) in t.modes.iter().enumerate() {
-        let mut links: Vec<Link> = Vec::new();
-        for link in mode {
-            let key = format!("topology.modes[{k}]");
-            let whole = |x: f64| x.is_finite() && x >= 0.0 && x.fract() == 0.0;
-            match link.as_slice() {
-                [from, to] | [from, to, _] if whole(*from) && whole(*to) => {
-                    let weight = link.get(2).copied().unwrap_or(1.0);
-                    links.push(Link { from: *from as usize, to: *to as usize, weight });
-                }
-                _ => {
-                    return Err(bad(
-                        &key,
-                        format!("has link {link:?}; write [from, to] or [from, to, weight] with vehicle ids"),
-                    ))
-                }
-            }
+    let sizes = |modes: usize, total_links: usize| {
+        if modes > limits::MAX_MODES {
+            return Err(bad(
+                "topology.modes",
+                format!("has {modes} modes, more than the {} allowed (Λ is modes × modes)", limits::MAX_MODES),
+            ));
         }
+        if total_links > limits::MAX_LINKS {
+            return Err(bad(
+                "topology.modes",
+                format!("has {total_links} links in all, more than the {} allowed", limits::MAX_LINKS),
+            ));
+        }
+        Ok(())
+    };
+    // No link twice in a mode, at most MAX_IN_DEGREE into one vehicle.
+    let check_mode = |k: usize, links: &[Link]| {
         let key = format!("topology.modes[{k}]");
         let mut seen = std::collections::HashSet::new();
         let mut in_degree = std::collections::HashMap::<usize, usize>::new();
-        for link in &links {
+        for link in links {
             if !seen.insert((link.from, link.to)) {
                 return Err(bad(
                     &key,
@@ -630,7 +828,56 @@ pub fn parse_scenario(file: &str, text: &str, vehicle: VehicleFile) -> Result<Sc
                 ));
             }
         }
-        modes.push(Topology { followers: n, links });
+        Ok(())
+    };
+    let mut modes = Vec::new();
+    match (&t.graph, &t.modes) {
+        (None, RawModes::Listed(listed)) => {
+            sizes(listed.len(), listed.iter().map(Vec::len).sum())?;
+            for (k, mode) in listed.iter().enumerate() {
+                let mut links: Vec<Link> = Vec::new();
+                for link in mode {
+                    let key = format!("topology.modes[{k}]");
+                    let whole = |x: f64| x.is_finite() && x >= 0.0 && x.fract() == 0.0;
+                    match link.as_slice() {
+                        [from, to] | [from, to, _] if whole(*from) && whole(*to) => {
+                            let weight = link.get(2).copied().unwrap_or(1.0);
+                            links.push(Link { from: *from as usize, to: *to as usize, weight });
+                        }
+                        _ => {
+                            return Err(bad(
+                                &key,
+                                format!("has link {link:?}; write [from, to] or [from, to, weight] with vehicle ids"),
+                            ))
+                        }
+                    }
+                }
+                check_mode(k, &links)?;
+                modes.push(Topology { followers: n, links });
+            }
+        }
+        (Some(graph), RawModes::Generated(split)) => {
+            let links = generated_graph(file, graph)?.links(n);
+            let split = mode_split(file, split, links.len())?;
+            let generated = split.modes(&links);
+            sizes(generated.len(), links.len())?;
+            for (k, links) in generated.into_iter().enumerate() {
+                check_mode(k, &links)?;
+                modes.push(Topology { followers: n, links });
+            }
+        }
+        (Some(_), RawModes::Listed(_)) => {
+            return Err(bad(
+                "topology.modes",
+                "lists links, but topology.graph generates them; split the graph with modes = { kind = \"round-robin\", count = K } (or \"one-per-link\", \"all-in-one\"), or remove topology.graph".into(),
+            ))
+        }
+        (None, RawModes::Generated(_)) => {
+            return Err(bad(
+                "topology.graph",
+                "is missing: modes = { kind = … } splits a generated graph; add graph = { kind = \"chain\" } (or \"tree\", \"bidirectional-path\", \"ring\", \"random-tree\"), or list each mode's links".into(),
+            ))
+        }
     }
     let topology = TopologySet::new(modes).map_err(|problem| ScenarioError::Topology { file: file.into(), problem })?;
     let m = topology.modes.len();

@@ -259,8 +259,35 @@ pub struct RunOutput {
     pub errors: Vec<Vec<f64>>,
 }
 
+/// What [`run_with`] keeps and when it stops early.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct RunOptions {
+    /// Keep every `record_every`-th step (time series); `false` keeps only the metrics
+    /// (a campaign's runs).
+    pub record: bool,
+    /// Stop as diverged once a follower's formation error exceeds this (m); a state that
+    /// is not finite always stops the run.
+    pub diverged_error: f64,
+}
+
+impl Default for RunOptions {
+    fn default() -> Self {
+        RunOptions { record: true, diverged_error: f64::INFINITY }
+    }
+}
+
 /// Runs the whole scenario in one process with the given follower law.
-pub fn run(scenario: &Scenario, kind: ControllerKind, mut progress: impl FnMut(u64, u64)) -> RunOutput {
+pub fn run(scenario: &Scenario, kind: ControllerKind, progress: impl FnMut(u64, u64)) -> RunOutput {
+    run_with(scenario, kind, RunOptions::default(), progress)
+}
+
+/// [`run`] with what to keep and when to stop ([`RunOptions`]).
+pub fn run_with(
+    scenario: &Scenario,
+    kind: ControllerKind,
+    options: RunOptions,
+    mut progress: impl FnMut(u64, u64),
+) -> RunOutput {
     let shared = std::sync::Arc::new(scenario.clone());
     let mut agents: Vec<Agent> =
         (0..scenario.vehicles()).map(|id| Agent::new(shared.clone(), id, kind).expect("ids in range")).collect();
@@ -296,7 +323,7 @@ pub fn run(scenario: &Scenario, kind: ControllerKind, mut progress: impl FnMut(u
             channel.push(p);
         }
         let errors = acc.add(&step_records);
-        if n % every == 0 {
+        if options.record && n % every == 0 {
             for (v, r) in step_records.iter().enumerate() {
                 out.records[v].push(*r);
             }
@@ -310,6 +337,11 @@ pub fn run(scenario: &Scenario, kind: ControllerKind, mut progress: impl FnMut(u
         }
         if let Some(agent) = agents.iter().find(|a| !a.is_finite()) {
             out.diverged = Some((agent.id, t + scenario.run.control_period));
+            break;
+        }
+        // `!(e <= bound)`: a NaN error stops the run too.
+        if let Some(k) = errors.iter().position(|e| !(*e <= options.diverged_error)) {
+            out.diverged = Some((k + 1, t));
             break;
         }
     }

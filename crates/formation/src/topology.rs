@@ -76,6 +76,24 @@ impl Topology {
         reached
     }
 
+    /// Fewest links from the leader to each vehicle (index 0, the leader, is 0); `None`
+    /// for a vehicle the leader does not reach. Breadth-first.
+    pub fn hops_from_leader(&self) -> Vec<Option<usize>> {
+        let mut hops = vec![None; self.followers + 1];
+        hops[0] = Some(0);
+        let mut frontier = std::collections::VecDeque::from([0usize]);
+        while let Some(v) = frontier.pop_front() {
+            let next = hops[v].map(|h| h + 1);
+            for link in self.links.iter().filter(|l| l.from == v) {
+                if hops[link.to].is_none() {
+                    hops[link.to] = next;
+                    frontier.push_back(link.to);
+                }
+            }
+        }
+        hops
+    }
+
     fn validate(&self, mode: usize) -> Result<(), TopologyError> {
         let max = self.followers;
         for l in &self.links {
@@ -243,6 +261,13 @@ mod tests {
         assert_eq!(set.union.links.len(), 4);
         assert!(set.union.reached_from_leader().iter().all(|&r| r));
         assert!(!set.modes[0].reached_from_leader()[2]);
+    }
+
+    #[test]
+    fn hops_count_the_shortest_path_from_the_leader() {
+        // 0→1→2→3 and the shortcut 0→3; 4 unreached.
+        let g = graph(&[(0, 1), (1, 2), (2, 3), (0, 3)]);
+        assert_eq!(g.hops_from_leader(), [Some(0), Some(1), Some(2), Some(1), None]);
     }
 
     #[test]

@@ -95,6 +95,9 @@ struct Timing {
     cycle: Vec<u32>,
 }
 
+/// How long a vehicle keeps its participant after its last step (see its use).
+const EXIT_LINGER: std::time::Duration = std::time::Duration::from_millis(500);
+
 fn run(args: Args) -> Result<u8> {
     let me = names::vehicle_node(args.id);
     let mut scenario = match formation_nodes::load_scenario(&args.scenario) {
@@ -231,6 +234,11 @@ fn run(args: Args) -> Result<u8> {
                 write_csv(dir, id, &records, &channel_states)?;
             }
             report(&me, steps, wall, &mut timing, vehicle.rejoins);
+            // RustDDS sends from its event-loop thread: samples of the last steps can
+            // still be queued when `write` returns, and exiting at once lost the last
+            // 1.7 s of best-effort telemetry of several vehicles in a recorded run (CI,
+            // session 5). Give the event loop time to send them.
+            std::thread::sleep(EXIT_LINGER);
             Ok(0)
         }
         VehicleOutcome::Aborted { at, reason } => {

@@ -129,6 +129,7 @@ ros_message! {
         pub lmi_form: String,
         pub acceleration_constant_delay: bool,
         pub witness_layout: String,
+        pub cascade_scaling: f64,
         pub witness: Vec<f64>,
     }
 }

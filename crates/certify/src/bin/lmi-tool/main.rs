@@ -12,7 +12,9 @@ use anyhow::{Context, Result};
 use certify::margin::delay_margin;
 use certify::problem::{sets, uniform_rates, union_mode};
 use certify::sweep::{self, GainRange};
-use certify::{certify, Certificate, CertifyError, CertifyProblem, DelayRate, KktSolver, LmiForm, Options, Variant};
+use certify::{
+    certify, Certificate, CertifyError, CertifyProblem, DelayRate, KktSolver, LmiForm, Method, Options, Variant,
+};
 use clap::{Args, Parser, Subcommand, ValueEnum};
 
 #[derive(Parser)]
@@ -34,17 +36,19 @@ enum Cmd {
     MaxDelay {
         #[command(flatten)]
         c: Common,
-        #[arg(long, default_value_t = 0.01)]
+        /// Resolution of the search, s (≥ 1e-4).
+        #[arg(long, default_value_t = 0.01, allow_negative_numbers = true)]
         resolution: f64,
-        #[arg(long, default_value_t = 20.0)]
+        /// Largest h_d tried, s (≤ 1000).
+        #[arg(long, default_value_t = 20.0, allow_negative_numbers = true)]
         h_max: f64,
     },
     /// Certified interval of each gain (others fixed) and an (alpha, beta) map at fixed gamma.
     Ranges {
         #[command(flatten)]
         c: Common,
-        /// Relative resolution of each bound.
-        #[arg(long, default_value_t = 0.01)]
+        /// Relative resolution of each bound (1e-4 … 0.5).
+        #[arg(long, default_value_t = 0.01, allow_negative_numbers = true)]
         rel_tol: f64,
         /// Also the largest certified h_d (to 0.01 s), from the same nominal solve.
         #[arg(long)]
@@ -52,14 +56,14 @@ enum Cmd {
         /// Write the (alpha, beta) region map as CSV to this file.
         #[arg(long)]
         region_csv: Option<PathBuf>,
-        /// Grid points per axis of the region map.
-        #[arg(long, default_value_t = 21)]
-        grid: usize,
+        /// Grid points per axis of the region map (2 … 101: one solve per point).
+        #[arg(long, default_value_t = 21, allow_negative_numbers = true)]
+        grid: i64,
         /// alpha axis "lo,hi" of the map (default: 0 .. 1.5 × certified upper bound).
-        #[arg(long)]
+        #[arg(long, allow_hyphen_values = true)]
         alpha_axis: Option<String>,
         /// beta axis "lo,hi" of the map (default: 0 .. 1.5 × certified upper bound).
-        #[arg(long)]
+        #[arg(long, allow_hyphen_values = true)]
         beta_axis: Option<String>,
     },
     /// Exact constant-delay margin of the fixed union topology (frequency sweep).
@@ -86,26 +90,35 @@ struct Common {
     /// Built-in topology set (default tdma) with the paper's gains, h_d = 0.8, r = 0.8.
     #[arg(long, value_enum)]
     set: Option<SetName>,
-    /// markov | common | fixed-union | fixed-mode:K (K 0-based).
-    #[arg(long, default_value = "markov")]
-    variant: String,
+    /// markov | common | fixed-union | fixed-mode:K (K 0-based). Default markov; with
+    /// --scenario, `certify` certifies every phase of the run (markov while the topology
+    /// switches, fixed-union after topology.switching_ends) unless this is given.
     #[arg(long)]
+    variant: Option<String>,
+    /// Formulation (docs §14): full (one LMI, dense; up to 12 followers), cascade (one
+    /// small LMI per strongly connected block of the union graph, assembled and checked
+    /// as the full one), auto (full up to 4 followers, cascade above).
+    #[arg(long, value_enum, default_value_t = MethodArg::Auto)]
+    method: MethodArg,
+    // Every numeric flag takes a negative value (`--alpha -0.1`), so that it reaches the
+    // one-line validation instead of clap's "unexpected argument" and usage dump.
+    #[arg(long, allow_negative_numbers = true)]
     alpha: Option<f64>,
-    #[arg(long)]
+    #[arg(long, allow_negative_numbers = true)]
     beta: Option<f64>,
-    #[arg(long)]
+    #[arg(long, allow_negative_numbers = true)]
     gamma: Option<f64>,
-    /// Delay upper bound h_d, s.
-    #[arg(long)]
+    /// Delay upper bound h_d, s (≤ 1000).
+    #[arg(long, allow_negative_numbers = true)]
     h_d: Option<f64>,
     /// Delay-rate bound r (τ̇ ≤ r < 1).
-    #[arg(long, conflicts_with = "unbounded")]
+    #[arg(long, conflicts_with = "unbounded", allow_negative_numbers = true)]
     r: Option<f64>,
     /// No bound on τ̇ (sampled channel, sawtooth delay).
     #[arg(long)]
     unbounded: bool,
     /// Uniform transition rate between modes, 1/s (replaces Λ).
-    #[arg(long)]
+    #[arg(long, allow_negative_numbers = true)]
     rate: Option<f64>,
     /// Print JSON instead of a table.
     #[arg(long)]
@@ -134,13 +147,20 @@ struct Common {
     /// default: on these SDPs they only cost time, docs §11).
     #[arg(long)]
     clarabel_defaults: bool,
-    /// Clarabel's gap / feasibility tolerance.
-    #[arg(long, default_value_t = 1e-8)]
+    /// Clarabel's gap / feasibility tolerance (1e-12 … 0.01).
+    #[arg(long, default_value_t = 1e-8, allow_negative_numbers = true)]
     tol: f64,
     /// Threads of the KKT factorisation of one solve (0 = Clarabel's choice; 1 is
-    /// faster for these small systems, docs §11).
-    #[arg(long, default_value_t = 1)]
-    kkt_threads: u32,
+    /// faster for these small systems, docs §11; at most 64).
+    #[arg(long, default_value_t = 1, allow_negative_numbers = true)]
+    kkt_threads: i64,
+}
+
+#[derive(Clone, Copy, ValueEnum)]
+enum MethodArg {
+    Auto,
+    Full,
+    Cascade,
 }
 
 #[derive(Clone, Copy, ValueEnum)]
@@ -153,6 +173,27 @@ enum Form {
 enum Kkt {
     Faer,
     Qdldl,
+}
+
+/// Bounds of the numeric flags (docs §9): past them a run takes unbounded time or
+/// memory, or the value means nothing in double precision.
+mod limits {
+    /// `ranges --grid`: one certify per point, grid² points. Measured on the paper set
+    /// (release, two threads): 0.07 s a point and a flat 30 MB, so 101² ≈ 10⁴ points take
+    /// ≈ 12 min; the map costs ≈ 50 bytes a point (`--grid 100000`, 10¹⁰ points, ran out of memory).
+    pub const MAX_GRID: i64 = 101;
+    /// `max-delay --resolution`, s (the library's bound, `sweep::MIN_DELAY_RESOLUTION`).
+    pub const MIN_RESOLUTION: f64 = certify::sweep::MIN_DELAY_RESOLUTION;
+    /// `--h-max` and `--h-d`, s: the LMI carries h²; delays of an acoustic link are seconds.
+    pub const MAX_DELAY: f64 = certify::sweep::MAX_DELAY_SEARCHED;
+    /// `--rel-tol`: relative resolution of the gain intervals.
+    pub const REL_TOL: (f64, f64) = (1e-4, 0.5);
+    /// `--tol`: 1e-12 still ends `Solved` on the paper set; far below it double precision
+    /// cannot get there (1e-300 ends `AlmostSolved`: never certified); from 1e-2 on the
+    /// margin is noise.
+    pub const TOL: (f64, f64) = (1e-12, 1e-2);
+    /// `--kkt-threads`: each is an OS thread per solve (100 000 made one solve 100× slower).
+    pub const MAX_KKT_THREADS: i64 = 64;
 }
 
 /// Input errors map to exit code 2.
@@ -174,8 +215,78 @@ fn parse_variant(s: &str) -> Result<Variant, BadInput> {
     })
 }
 
+/// A number as the user would type it (`1e-300`, not 300 zeros).
+fn show(v: f64) -> String {
+    if v != 0.0 && v.is_finite() && !(1e-3..1e6).contains(&v.abs()) {
+        format!("{v:e}")
+    } else {
+        format!("{v}")
+    }
+}
+
+/// `value` of `flag` if it lies in `[lo, hi]` (NaN never does); else the one-line error.
+fn within(flag: &str, value: f64, lo: f64, hi: f64, why: &str) -> Result<f64, BadInput> {
+    if value >= lo && value <= hi {
+        Ok(value)
+    } else {
+        Err(BadInput(format!("{flag} {} must be in [{}, {}] ({why})", show(value), show(lo), show(hi))))
+    }
+}
+
+/// An axis `"lo,hi"` of the region map, `0 ≤ lo < hi` finite.
+fn parse_axis(flag: &str, s: &str) -> Result<(f64, f64), BadInput> {
+    let v: Vec<f64> = s
+        .split(',')
+        .map(|x| x.trim().parse::<f64>())
+        .collect::<Result<_, _>>()
+        .map_err(|_| BadInput(format!("{flag} {s:?}: use lo,hi")))?;
+    if v.len() != 2 || !(v[0] >= 0.0 && v[1] > v[0] && v[1].is_finite()) {
+        return Err(BadInput(format!("{flag} {s:?}: need finite 0 ≤ lo < hi")));
+    }
+    Ok((v[0], v[1]))
+}
+
+/// `--grid`: points per axis of the region map.
+fn grid_points(grid: i64) -> Result<usize, BadInput> {
+    if (2..=limits::MAX_GRID).contains(&grid) {
+        Ok(grid as usize)
+    } else {
+        Err(BadInput(format!(
+            "--grid {grid} must be an integer in 2..={} (points per axis of the map, one solve each)",
+            limits::MAX_GRID
+        )))
+    }
+}
+
 impl Common {
     fn problem(&self) -> Result<(CertifyProblem, Options)> {
+        self.problem_and_scenario().map(|(p, o, _)| (p, o))
+    }
+
+    /// The problem, the options, and the scenario when it came from `--scenario`.
+    fn problem_and_scenario(&self) -> Result<(CertifyProblem, Options, Option<formation::scenario::Scenario>)> {
+        if !(self.tol >= limits::TOL.0 && self.tol < limits::TOL.1) {
+            return Err(BadInput(format!(
+                "--tol {} must be in [{}, {}) (Clarabel's tolerance: below it double precision cannot converge)",
+                show(self.tol),
+                show(limits::TOL.0),
+                show(limits::TOL.1)
+            ))
+            .into());
+        }
+        if !(0..=limits::MAX_KKT_THREADS).contains(&self.kkt_threads) {
+            return Err(BadInput(format!(
+                "--kkt-threads {} must be in 0..={} (0 = Clarabel's choice)",
+                self.kkt_threads,
+                limits::MAX_KKT_THREADS
+            ))
+            .into());
+        }
+        if let Some(h) = self.h_d {
+            if !(h > 0.0 && h <= limits::MAX_DELAY) {
+                return Err(BadInput(format!("--h-d {} must be in (0, {}] s", show(h), limits::MAX_DELAY)).into());
+            }
+        }
         let mut scenario = None;
         let mut p = match (&self.problem, &self.scenario) {
             (_, Some(path)) => {
@@ -223,7 +334,12 @@ impl Common {
             Kkt::Qdldl => KktSolver::Qdldl,
         };
         let o = Options {
-            variant: parse_variant(&self.variant)?,
+            variant: parse_variant(self.variant.as_deref().unwrap_or("markov"))?,
+            method: match self.method {
+                MethodArg::Auto => Method::Auto,
+                MethodArg::Full => Method::Full,
+                MethodArg::Cascade => Method::Cascade,
+            },
             kkt,
             verbose: self.verbose,
             chordal: !self.no_chordal,
@@ -235,18 +351,15 @@ impl Common {
             tol: self.tol,
             symmetry: !self.no_symmetry,
             lean_solver: !self.clarabel_defaults,
-            solver_threads: self.kkt_threads,
+            solver_threads: self.kkt_threads as u32, // in 0..=MAX_KKT_THREADS
             ..Options::default()
         };
         let o = match &scenario {
             Some(s) => certify::scenario::options(s, o),
             None => o,
         };
-        if !(self.tol.is_finite() && self.tol > 0.0 && self.tol < 1e-2) {
-            return Err(BadInput(format!("--tol {} must be in (0, 0.01)", self.tol)).into());
-        }
         p.validate().map_err(|e| BadInput(e.to_string()))?;
-        Ok((p, o))
+        Ok((p, o, scenario))
     }
 }
 
@@ -288,17 +401,87 @@ fn print_certificate(c: &Certificate) {
         );
     }
     println!("neutral ρ(C)   {:.4}", c.neutral_radius);
+    match &c.cascade {
+        None => println!("method         full LMI (dense, all followers in one)"),
+        Some(k) => println!(
+            "method         cascade: {} blocks (largest {}), {} distinct block LMIs, depth {}, assembled check {}",
+            k.blocks,
+            k.largest_block,
+            k.distinct,
+            k.depth,
+            k.scaling.map_or("not reached".to_string(), |s| format!("passed at scaling s = {s:.0e}"))
+        ),
+    }
+    let what = if c.cascade.is_some() { "largest block: " } else { "" };
     println!(
-        "size           {} unknowns, LMI {}×{} ({:?} form, symmetry group of order {})",
+        "size           {} unknowns, {what}LMI {}×{} ({:?} form, symmetry group of order {})",
         c.size.0, c.size.1, c.size.1, c.form, c.symmetry
     );
+}
+
+/// `certify --scenario` without `--variant`: every phase of the run (the switching one
+/// and the fixed union after it), each certified on its own; certified iff all are.
+fn certify_phases(p: &CertifyProblem, o: &Options, s: &formation::scenario::Scenario, json: bool) -> Result<ExitCode> {
+    let mut all = true;
+    let mut out = Vec::new();
+    for (i, phase) in certify::scenario::phases(s).iter().enumerate() {
+        let cert = certify(p, &Options { variant: phase.variant, ..*o })?;
+        all &= cert.is_certified();
+        if json {
+            out.push(serde_json::json!({
+                "phase": phase.name, "from": phase.from, "to": phase.to, "certificate": cert,
+            }));
+        } else {
+            if i > 0 {
+                println!();
+            }
+            println!("phase          {} ({} – {} s)", phase.name, phase.from, phase.to);
+            print_certificate(&cert);
+        }
+    }
+    if json {
+        println!("{}", serde_json::to_string_pretty(&serde_json::json!({ "phases": out, "certified": all }))?);
+    }
+    Ok(if all { ExitCode::SUCCESS } else { ExitCode::from(1) })
+}
+
+/// The result of a delay search in words: only what was tested.
+fn delay_line(m: &sweep::MaxDelay) -> String {
+    match (m.h_d, m.first_failure) {
+        (Some(h), Some(f)) => format!("max certified h_d = {h:.3} s (first failure {f:.4} s)"),
+        (Some(h), None) => format!("max certified h_d = {h:.3} s (= --h-max: certified, nothing above tried)"),
+        (None, Some(f)) => format!("not certified for any h_d tried, down to {f:.4} s (≤ the resolution)"),
+        (None, None) => "no h_d tried".into(),
+    }
+}
+
+/// The exact margin in words; no margin when there is none (unstable without delay, or a
+/// neutral difference operator that is unstable for arbitrarily small delays).
+fn margin_line(union: &certify::TopologyMode, p: &CertifyProblem, m: &certify::margin::DelayMargin) -> String {
+    // The reasons delay_margin returns τ* = 0, in the order it cannot tell apart.
+    let radius = certify::spectral_radius(&(&union.l1 * p.gains.gamma));
+    if radius >= 1.0 {
+        format!(
+            "no delay margin: the difference operator is unstable, ρ(γL1) = {radius:.4} ≥ 1 \
+             (unstable for arbitrarily small delays; reduce γ)"
+        )
+    } else if !m.stable_at_zero {
+        "unstable at τ = 0 ((I − C)⁻¹(A + B) is not Hurwitz): no delay margin".into()
+    } else if m.tau.is_infinite() {
+        "no crossing of the imaginary axis: stable for every constant delay".into()
+    } else {
+        format!("exact delay margin τ* = {:.4} s at ω = {:.4} rad/s", m.tau, m.omega)
+    }
 }
 
 fn run(cli: Cli) -> Result<ExitCode> {
     let threads = sweep::default_threads();
     match cli.cmd {
         Cmd::Certify(c) => {
-            let (p, o) = c.problem()?;
+            let (p, o, scenario) = c.problem_and_scenario()?;
+            if let (Some(s), None) = (&scenario, &c.variant) {
+                return certify_phases(&p, &o, s, c.json);
+            }
             let cert = certify(&p, &o)?;
             if c.json {
                 println!("{}", serde_json::to_string_pretty(&cert)?);
@@ -308,9 +491,8 @@ fn run(cli: Cli) -> Result<ExitCode> {
             Ok(if cert.is_certified() { ExitCode::SUCCESS } else { ExitCode::from(1) })
         }
         Cmd::MaxDelay { c, resolution, h_max } => {
-            if !(resolution > 0.0 && h_max > resolution) {
-                return Err(BadInput("--resolution must be > 0 and < --h-max".into()).into());
-            }
+            within("--h-max", h_max, limits::MIN_RESOLUTION, limits::MAX_DELAY, "s")?;
+            within("--resolution", resolution, limits::MIN_RESOLUTION, h_max, "s, at most --h-max")?;
             let (p, o) = c.problem()?;
             let t0 = std::time::Instant::now();
             let m = sweep::max_delay(&p, &o, resolution, h_max, threads)?;
@@ -329,17 +511,16 @@ fn run(cli: Cli) -> Result<ExitCode> {
                     p.gains.beta,
                     p.gains.gamma
                 );
-                match m.h_d {
-                    Some(h) => println!(
-                        "max certified h_d = {h:.3} s (first failure {:?}), {} solves, {secs:.2} s",
-                        m.first_failure, m.solves
-                    ),
-                    None => println!("not certified even for h_d = {resolution} s ({secs:.2} s)"),
-                }
+                println!("{}, {} solves, {secs:.2} s", delay_line(&m), m.solves);
             }
             Ok(if m.h_d.is_some() { ExitCode::SUCCESS } else { ExitCode::from(1) })
         }
         Cmd::Ranges { c, rel_tol, max_delay, region_csv, grid, alpha_axis, beta_axis } => {
+            within("--rel-tol", rel_tol, limits::REL_TOL.0, limits::REL_TOL.1, "relative resolution")?;
+            let grid = grid_points(grid)?;
+            // Explicit axes are checked before any solve; the defaults need the ranges.
+            let alpha_axis = alpha_axis.as_deref().map(|s| parse_axis("--alpha-axis", s)).transpose()?;
+            let beta_axis = beta_axis.as_deref().map(|s| parse_axis("--beta-axis", s)).transpose()?;
             let (p, o) = c.problem()?;
             let t0 = std::time::Instant::now();
             let spec = sweep::AnalyzeSpec { delay: max_delay.then_some((0.01, 20.0)), rel_tol, cap: 64.0 };
@@ -347,24 +528,11 @@ fn run(cli: Cli) -> Result<ExitCode> {
             let t_ranges = t0.elapsed().as_secs_f64();
             let mut region = None;
             if let Some(path) = &region_csv {
-                let axis = |s: &Option<String>, r: &GainRange| -> Result<(f64, f64)> {
-                    match s {
-                        Some(s) => {
-                            let v: Vec<f64> = s
-                                .split(',')
-                                .map(|x| x.trim().parse::<f64>())
-                                .collect::<Result<_, _>>()
-                                .map_err(|_| BadInput(format!("axis {s:?}: use lo,hi")))?;
-                            if v.len() != 2 || !(v[0] >= 0.0 && v[1] > v[0]) {
-                                return Err(BadInput(format!("axis {s:?}: need 0 ≤ lo < hi")).into());
-                            }
-                            Ok((v[0], v[1]))
-                        }
-                        None => Ok((0.0, 1.5 * r.upper.unwrap_or(2.0 * r.nominal))),
-                    }
+                let axis = |given: Option<(f64, f64)>, r: &GainRange| {
+                    given.unwrap_or((0.0, 1.5 * r.upper.unwrap_or(2.0 * r.nominal)))
                 };
-                let (a0, a1) = axis(&alpha_axis, &rs[0])?;
-                let (b0, b1) = axis(&beta_axis, &rs[1])?;
+                let (a0, a1) = axis(alpha_axis, &rs[0]);
+                let (b0, b1) = axis(beta_axis, &rs[1]);
                 let pts = sweep::region(&p, &o, (a0, a1, grid), (b0, b1, grid), threads)?;
                 std::fs::write(path, sweep::region_csv(&pts)).with_context(|| format!("writing {}", path.display()))?;
                 region = Some((path.clone(), pts.iter().filter(|x| x.certified).count(), pts.len()));
@@ -395,12 +563,8 @@ fn run(cli: Cli) -> Result<ExitCode> {
                 if !nominal_ok {
                     println!("nominal gains not certified: no intervals");
                 }
-                match &max_delay {
-                    Some(sweep::MaxDelay { h_d: Some(h), first_failure, .. }) => {
-                        println!("max certified h_d = {h:.3} s (first failure {first_failure:?})")
-                    }
-                    Some(_) => println!("not certified even for h_d = 0.01 s"),
-                    None => {}
+                if let Some(m) = &max_delay {
+                    println!("{}", delay_line(m));
                 }
                 let what = if max_delay.is_some() { "max-delay + ranges" } else { "ranges" };
                 println!("{what} in {t_ranges:.2} s");
@@ -420,7 +584,7 @@ fn run(cli: Cli) -> Result<ExitCode> {
             if c.json {
                 println!("{}", serde_json::to_string(&m)?);
             } else {
-                println!("fixed union topology, constant delay: exact delay margin τ* = {:.4} s at ω = {:.4} rad/s (stable at τ=0: {})", m.tau, m.omega, m.stable_at_zero);
+                println!("fixed union topology, constant delay: {}", margin_line(&u, &p, &m));
             }
             Ok(if m.stable_at_zero && m.tau > p.h_d { ExitCode::SUCCESS } else { ExitCode::from(1) })
         }
