@@ -98,6 +98,10 @@ fn a_restarted_follower_is_refused_at_once_in_lockstep() {
     // A long channel timeout: the refusal must come from the restart, not the timeout.
     let mut f = Formation::start(&dir.path, &scenario, domain(1), &Order::Normal, &["--timeout", "20"]);
     f.wait_for_log("acoustic-channel", "lockstep started", 60.0);
+    // Let the run get well past step 1 first: a follower killed between its packets 0 and
+    // 1 restarts with the very same packet 0, which the channel cannot tell from a resend
+    // (seen once on a loaded CI machine: the run then aborts on the timeout instead).
+    std::thread::sleep(std::time::Duration::from_secs(2));
     f.kill("auv2");
     let killed = std::time::Instant::now();
     f.restart("auv2");
