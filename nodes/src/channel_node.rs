@@ -52,15 +52,29 @@ pub struct ChannelTimes {
     pub dropout: Option<Duration>,
 }
 
+/// Per link of the union: the paper channel's counts per step (here), or the modem
+/// channel's per frame (the library's, copied in [`ChannelNode::links`]).
 struct LinkCounter {
     links: Vec<msg::LinkCount>,
 }
 
 impl LinkCounter {
-    fn count(&mut self, sender: usize, receiver: usize) {
-        if let Some(l) = self.links.iter_mut().find(|l| l.sender as usize == sender && l.receiver as usize == receiver)
-        {
-            l.delivered += 1;
+    /// Step n of the paper channel: every union link is due (once a packet of m(n)
+    /// exists), delivered when it is among `delivered`, else switched off.
+    fn count_step(&mut self, delivered: &[(usize, usize)]) {
+        for l in &mut self.links {
+            l.sent += 1;
+            if delivered.contains(&(l.sender as usize, l.receiver as usize)) {
+                l.delivered += 1;
+            } else {
+                l.lost_switched_off += 1;
+            }
+        }
+    }
+
+    fn copy_modem(&mut self, stats: &[formation::modem::LinkStats]) {
+        for (l, s) in self.links.iter_mut().zip(stats) {
+            *l = convert::link_count_from_modem(s);
         }
     }
 }
@@ -80,6 +94,10 @@ pub struct ChannelNode {
     last_accepted: Vec<Option<Packet>>,
     lists: Vec<DeliveryList>,
     last_active: Option<ActiveTopology>,
+    /// The links up at the last step built, and whether they changed since the last
+    /// topology message (the modem channel changes them per cycle, within one mode).
+    last_links: Option<Vec<formation::topology::Link>>,
+    topology_changed: bool,
     /// A go held back by the pacing: (step, when it is due).
     held: Option<(u64, Duration)>,
     paced_from: Option<Duration>,
@@ -116,13 +134,19 @@ impl ChannelNode {
                 .union
                 .links
                 .iter()
-                .map(|l| msg::LinkCount { sender: l.from as u32, receiver: l.to as u32, delivered: 0 })
+                .map(|l| {
+                    convert::link_count_from_modem(&formation::modem::LinkStats {
+                        from: l.from,
+                        to: l.to,
+                        ..Default::default()
+                    })
+                })
                 .collect(),
         };
         Self {
             times,
             schedule,
-            channel: AcousticChannel::new(scenario.channel, vehicles),
+            channel: AcousticChannel::for_scenario(&scenario),
             hub: Hub::new(vehicles, PacketGate::for_scenario(&scenario)),
             links,
             steps: scenario.run.steps(),
@@ -131,6 +155,8 @@ impl ChannelNode {
             last_accepted: vec![None; vehicles],
             lists: Vec::new(),
             last_active: None,
+            last_links: None,
+            topology_changed: false,
             held: None,
             paced_from: None,
             go_at: now,
@@ -182,7 +208,10 @@ impl ChannelNode {
         let t = n as f64 * self.period;
         let active = self.schedule.active_at(t);
         let s = &*self.scenario;
-        let topology = s.topology.get(active);
+        // The modems decide the links of the cycle just ended, from the packets pushed
+        // so far (all of step n − 1 in a lockstep run: the in-process order).
+        self.channel.begin_step(n);
+        let topology = self.channel.links_up(s.topology.get(active));
         let delay = s.channel.delay.at(t);
         // Links are down from a vehicle the hub marked absent, and from one back too
         // recently for the channel to hold its packet of m(n). (Never in a lockstep
@@ -195,13 +224,12 @@ impl ChannelNode {
             })
             .collect();
         let absent_msg: Vec<u32> = absent.iter().map(|&v| v as u32).collect();
+        let mut delivered = Vec::new();
         self.lists = (0..s.vehicles())
             .map(|v| {
                 let mut deliveries = self.channel.deliveries_to(n, v, topology);
                 deliveries.retain(|d| !absent.contains(&d.packet.sender));
-                for d in &deliveries {
-                    self.links.count(d.packet.sender, v);
-                }
+                delivered.extend(deliveries.iter().map(|d| (d.packet.sender, v)));
                 let rejoin = marked.contains(&v);
                 DeliveryList {
                     header: convert::header(t, convert::WORLD_FRAME),
@@ -220,14 +248,27 @@ impl ChannelNode {
                 }
             })
             .collect();
+        match self.channel.modem() {
+            Some(modem) => self.links.copy_modem(modem.stats()),
+            None if m.is_some() => self.links.count_step(&delivered),
+            None => {}
+        }
+        // What the topology message says: the links up now (modems: per cycle).
+        let up: Vec<_> = topology.links.clone();
+        if self.last_links.as_ref() != Some(&up) {
+            self.last_links = Some(up);
+            self.topology_changed = true;
+        }
         active
     }
 
     fn send_step(&mut self, link: &mut impl ChannelLink, n: u64, now: Duration) {
         let active = self.build(n);
-        if self.last_active != Some(active) {
-            link.topology(&topology_state(&self.scenario, active, n, self.period));
+        if self.last_active != Some(active) || self.topology_changed {
+            let links = self.last_links.as_deref().unwrap_or_default();
+            link.topology(&topology_state(&self.scenario, active, links, n, self.period));
             self.last_active = Some(active);
+            self.topology_changed = false;
         }
         if n > 0 {
             link.clock(&msg::Clock { clock: msg::Time::from_seconds(n as f64 * self.period) });
@@ -456,15 +497,20 @@ fn final_lists(vehicles: usize, step: u64, status: u8, reason: &str, period: f64
         .collect()
 }
 
-fn topology_state(s: &Scenario, active: ActiveTopology, step: u64, period: f64) -> msg::TopologyState {
-    let graph = s.topology.get(active);
+fn topology_state(
+    s: &Scenario,
+    active: ActiveTopology,
+    links: &[formation::topology::Link],
+    step: u64,
+    period: f64,
+) -> msg::TopologyState {
     msg::TopologyState {
         header: convert::header(step as f64 * period, convert::WORLD_FRAME),
         step,
         mode: active.number() as u32,
         modes: s.topology.modes.len() as u32,
         topology_set: s.name.clone(),
-        links: graph.links.iter().map(convert::link_to_msg).collect(),
+        links: links.iter().map(convert::link_to_msg).collect(),
     }
 }
 

@@ -181,6 +181,23 @@ pub fn link_to_msg(l: &formation::topology::Link) -> msg::Link {
     msg::Link { sender: l.from as u32, receiver: l.to as u32, weight: l.weight }
 }
 
+/// The modem channel's counts of one link, as the link-statistics message carries them.
+pub fn link_count_from_modem(s: &formation::modem::LinkStats) -> msg::LinkCount {
+    msg::LinkCount {
+        sender: s.from as u32,
+        receiver: s.to as u32,
+        delivered: s.delivered,
+        sent: s.sent,
+        lost_switched_off: 0,
+        lost_range: s.out_of_range,
+        lost_half_duplex: s.half_duplex,
+        lost_collision: s.collision,
+        lost_late: s.late,
+        lost_noise: s.noise,
+        lost_burst: s.burst,
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

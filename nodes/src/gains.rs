@@ -309,10 +309,14 @@ pub fn proof_of(m: &CertifiedGains) -> std::result::Result<certify::proof::Proof
     })
 }
 
-/// The verdict on the scenario's fixed-union phase (after `topology.switching_ends`), if
-/// its run has one: `Err` names the phase and why it is not certified.
+/// The verdict on what a proof of the LMI does not cover: a modem channel beyond the
+/// certificate (`certify::scenario::channel_refusal`), and the scenario's fixed-union
+/// phase (after `topology.switching_ends`), if its run has one. `Err` says why.
 #[cfg(feature = "lmi")]
 pub fn union_phase_verdict(scenario: &Scenario, problem: &certify::CertifyProblem) -> std::result::Result<(), String> {
+    if let Some(why) = certify::scenario::channel_refusal(scenario) {
+        return Err(format!("the modem channel is beyond the certificate: {why}"));
+    }
     let Some((phase, result)) =
         certify::scenario::union_phase_certificate(scenario, problem, certify::Options::default())
     else {

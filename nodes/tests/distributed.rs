@@ -27,6 +27,35 @@ fn distributed_paper_run_equals_in_process_run() {
 }
 
 #[test]
+fn distributed_modem_runs_equal_in_process_runs() {
+    // The modem channel (issue 15) in the channel node: TDMA (certified: the lmi-tool
+    // node's proof, checked by every follower) and ALOHA with bursty losses and SNR
+    // errors (not certifiable: the followers run --allow-uncertified). 100 s = five
+    // 20 s cycles of fates decided from the vehicles' own packets.
+    let _one = serial();
+    let dir = TempDir::new("modem-tdma");
+    let tdma = short_modem(&dir.path, "paper-tdma-modem", 100.0, 2022);
+    let f = Formation::start(&dir.path, &tdma, domain(6), &Order::Normal, &[]);
+    let log = f.expect_success(120.0);
+    assert!(log.contains("delivered of sent"), "{log}");
+    assert_equal_to_in_process(&tdma, &dir.path.join("run"));
+    let dir = TempDir::new("modem-aloha");
+    let aloha = short_modem(&dir.path, "paper-aloha-modem", 100.0, 7);
+    let f = Formation::start_with(
+        &dir.path,
+        &aloha,
+        domain(7),
+        &Order::Normal,
+        &[],
+        &["lmi-tool"],
+        &["--allow-uncertified"],
+    );
+    let log = f.expect_success(120.0);
+    assert!(log.contains("lost:"), "ALOHA loses frames in 100 s:\n{log}");
+    assert_equal_to_in_process(&aloha, &dir.path.join("run"));
+}
+
+#[test]
 fn start_order_does_not_matter() {
     let _one = serial();
     let dir = TempDir::new("order");

@@ -139,7 +139,16 @@ fn run_cli(cli: Cli) -> Result<ExitCode> {
             let summary = summary_json(&s, &outputs);
             std::fs::write(out.join("summary.json"), serde_json::to_string_pretty(&summary)?)?;
             let rows: Vec<_> = outputs.iter().map(|(o, wall)| (o.kind.name(), &o.metrics, Some(*wall))).collect();
-            let table = formation::metrics::summary_markdown(&s, &rows);
+            let mut table = formation::metrics::summary_markdown(&s, &rows);
+            for (o, _) in &outputs {
+                if let Some(stats) = &o.link_stats {
+                    table.push_str(&format!(
+                        "\nModem link statistics, {} law (frames per listening link; frames.csv has each one):\n\n",
+                        o.kind.name()
+                    ));
+                    table.push_str(&formation::modem::stats_markdown(stats));
+                }
+            }
             std::fs::write(out.join("summary.md"), &table)?;
             if json {
                 println!("{}", serde_json::to_string_pretty(&summary)?);
@@ -161,6 +170,23 @@ fn run_cli(cli: Cli) -> Result<ExitCode> {
                 s.run.controllers.iter().map(|k| k.name()).collect::<Vec<_>>()
             );
             print!("{}", topology_and_offsets(&s));
+            if let Some(m) = &s.modem {
+                println!(
+                    "modem channel: {:?}; frame {} B = {:.3} s ({} s preamble + {} bit/s); cycle {} s; c = {} m/s, range {} m\n\
+                     epoch delay: the samples of one cycle are used over the next, so {} s ≤ τ < {} s (slope 1); certificate bound h_d = {} s",
+                    m.mac,
+                    m.frame_bytes,
+                    m.frame_duration(),
+                    m.preamble,
+                    m.bit_rate,
+                    m.cycle(),
+                    m.sound_speed,
+                    m.max_range,
+                    m.cycle(),
+                    2.0 * m.cycle(),
+                    s.channel.max_effective_delay()
+                );
+            }
             Ok(ExitCode::SUCCESS)
         }
         Command::Vehicle { file, write } => {
@@ -301,6 +327,32 @@ fn write_run(out: &Path, s: &Scenario, o: &RunOutput) -> Result<()> {
         writeln!(w, "{t:.6},{}", m + 1)?;
     }
     writeln!(w, "{:.6},0", s.switching_ends)?;
+    if let Some(stats) = &o.link_stats {
+        let mut w = std::io::BufWriter::new(std::fs::File::create(dir.join("frames.csv"))?);
+        writeln!(w, "cycle,from,to,sent_at,arrives_at,distance,fate")?;
+        for f in &o.frames {
+            writeln!(
+                w,
+                "{},{},{},{},{},{},{}",
+                f.cycle,
+                f.from,
+                f.to,
+                f.sent_at,
+                f.arrives_at,
+                f.distance,
+                f.fate.name()
+            )?;
+        }
+        let mut w = std::io::BufWriter::new(std::fs::File::create(dir.join("link_statistics.csv"))?);
+        writeln!(w, "from,to,sent,delivered,range,half_duplex,collision,late,noise,burst")?;
+        for l in stats {
+            writeln!(
+                w,
+                "{},{},{},{},{},{},{},{},{},{}",
+                l.from, l.to, l.sent, l.delivered, l.out_of_range, l.half_duplex, l.collision, l.late, l.noise, l.burst
+            )?;
+        }
+    }
     Ok(())
 }
 
@@ -313,6 +365,7 @@ fn summary_json(s: &Scenario, outputs: &[(RunOutput, f64)]) -> serde_json::Value
             "controller": o.kind.name(),
             "wall_seconds": wall,
             "metrics": o.metrics,
+            "link_statistics": o.link_stats,
         })).collect::<Vec<_>>(),
     })
 }

@@ -42,8 +42,87 @@ pub fn phases(s: &Scenario) -> Vec<Phase> {
     out
 }
 
-/// The certification problem of a validated scenario.
+/// Why the scenario's modem channel is beyond the certificate, if it is
+/// (docs/certification.md §15): `None` for the paper's channel and for a TDMA channel
+/// that delivers every listening link every cycle while the vehicles stay within
+/// `d_max` = the formation's largest slot-to-slot distance + `separation_margin`. Then
+/// the topology is the fixed union and the delay the epoch sawtooth, one to two cycles
+/// (slope 1), which the fixed-union certificate with h_d = 2 cycles and an unbounded
+/// rate covers. Random losses (Gilbert–Elliott, SNR errors, ALOHA collisions) switch
+/// links on cycle boundaries: a discrete-time chain, not the continuous-time Markov
+/// switching of the certificate, and no sound bound of one by the other is known here.
+pub fn channel_refusal(s: &Scenario) -> Option<String> {
+    let m = s.modem.as_ref()?;
+    let d_max = formation_diameter(s) + m.separation_margin;
+    if let formation::modem::Mac::Aloha { .. } = m.mac {
+        return Some("the ALOHA channel loses frames to random collisions, so links switch at random on cycle boundaries: a discrete-time chain the continuous-time Markov certificate does not cover (docs/certification.md §15); use TDMA without losses".into());
+    }
+    if let Some(g) = m.loss.filter(|g| g.loss_rate() > 0.0) {
+        return Some(format!(
+            "the Gilbert–Elliott losses (long-run rate {:.3}) switch links at random on cycle boundaries: a discrete-time chain the continuous-time Markov certificate does not cover (docs/certification.md §15); remove [channel.modem.loss]",
+            g.loss_rate()
+        ));
+    }
+    if let Some(snr) = &m.snr {
+        let per = snr.packet_error(d_max, 8.0 * m.frame_bytes as f64, m.bit_rate);
+        if per > 0.0 {
+            return Some(format!(
+                "SNR packet errors lose frames at random (PER {per:.3e} at d_max = {d_max:.0} m): links switch on cycle boundaries, which the certificate does not cover (docs/certification.md §15)"
+            ));
+        }
+    }
+    if d_max > m.max_range {
+        return Some(format!(
+            "d_max = {d_max:.0} m (formation size + channel.modem.separation_margin) exceeds max_range = {} m: links beyond range are down",
+            m.max_range
+        ));
+    }
+    if let formation::modem::Mac::Tdma { slot, .. } = m.mac {
+        let busy = m.frame_duration() + d_max / m.sound_speed;
+        if busy > slot {
+            return Some(format!(
+                "a frame ({:.3} s) and its propagation over d_max = {d_max:.0} m ({:.3} s) outlast the {slot} s slot: it may meet the next sender's frame; lengthen channel.modem.mac.slot to at least {busy:.3} s",
+                m.frame_duration(),
+                d_max / m.sound_speed
+            ));
+        }
+        for link in &s.topology.union.links {
+            if !m.order.contains(&link.from) {
+                return Some(format!(
+                    "vehicle {} has no TDMA slot (channel.modem.mac.order), so its link to {} is never up; give it a slot or drop the link",
+                    link.from, link.to
+                ));
+            }
+        }
+    }
+    None
+}
+
+/// The largest distance between two vehicles' slots p₀ + dᵢ (m): the formation's size.
+pub fn formation_diameter(s: &Scenario) -> f64 {
+    let mut d: f64 = 0.0;
+    for a in &s.offsets {
+        for b in &s.offsets {
+            d = d.max((a.fixed_rows::<3>(0) - b.fixed_rows::<3>(0)).norm());
+        }
+    }
+    d
+}
+
+/// The certification problem of a validated scenario. With the modem channel: the union
+/// graph alone (fixed, Λ = 0), h_d = two cycles, an unbounded rate
+/// ([`channel_refusal`] says whether that describes the channel).
 pub fn problem(s: &Scenario) -> CertifyProblem {
+    if s.modem.is_some() {
+        let u = &s.topology.union;
+        return CertifyProblem {
+            modes: vec![TopologyMode { l1: u.follower_laplacian(), l2: u.leader_pinning() }],
+            rates: nalgebra::DMatrix::zeros(1, 1),
+            gains: Gains { alpha: s.gains.alpha, beta: s.gains.beta, gamma: s.gains.gamma },
+            h_d: s.channel.max_effective_delay(),
+            r: DelayRate::Unbounded,
+        };
+    }
     let modes =
         s.topology.modes.iter().map(|m| TopologyMode { l1: m.follower_laplacian(), l2: m.leader_pinning() }).collect();
     let rate = s.channel.delay.max_rate();

@@ -40,6 +40,12 @@ pub enum DelayModel {
     AbsSine { amplitude: f64, angular_rate: f64 },
     /// τ(t) = value.
     Constant { value: f64 },
+    /// The modem channel's epochs (`crate::modem`): the samples of the cycle that began
+    /// at E_k = k·cycle are used from E_{k+1} to E_{k+2}, so τ(t) = t − E_{⌊t/cycle⌋−1},
+    /// a sawtooth of slope 1 from one cycle to two. Derived from `[channel.modem]`,
+    /// never written in a scenario's `delay`.
+    #[serde(skip)]
+    Epoch { cycle: f64 },
 }
 
 impl DelayModel {
@@ -47,6 +53,11 @@ impl DelayModel {
         match *self {
             DelayModel::AbsSine { amplitude, angular_rate } => amplitude * (angular_rate * t).sin().abs(),
             DelayModel::Constant { value } => value,
+            DelayModel::Epoch { cycle } => {
+                // The slack keeps t = k·cycle on the grid from falling one cycle short.
+                let k = (t / cycle + 1e-9).floor();
+                t - (k - 1.0) * cycle
+            }
         }
     }
 
@@ -55,6 +66,7 @@ impl DelayModel {
         match *self {
             DelayModel::AbsSine { amplitude, .. } => amplitude,
             DelayModel::Constant { value } => value,
+            DelayModel::Epoch { cycle } => 2.0 * cycle,
         }
     }
 
@@ -63,6 +75,7 @@ impl DelayModel {
         match *self {
             DelayModel::AbsSine { amplitude, angular_rate } => amplitude * angular_rate,
             DelayModel::Constant { .. } => 0.0,
+            DelayModel::Epoch { .. } => 1.0,
         }
     }
 }
@@ -78,8 +91,22 @@ pub struct ChannelTiming {
 }
 
 impl ChannelTiming {
+    /// Control steps per modem cycle C, for the epoch delay (an integer: `scenario`
+    /// checks that the cycle is a whole number of periods).
+    pub fn cycle_steps(&self) -> Option<u64> {
+        match self.delay {
+            DelayModel::Epoch { cycle } => Some((cycle / self.period).round() as u64),
+            _ => None,
+        }
+    }
+
     /// Steps of lag k(n) ≥ 1 at step n.
     pub fn lag_steps(&self, n: u64) -> u64 {
+        if let Some(c) = self.cycle_steps() {
+            // In integers: m(n) = (⌊n/C⌋ − 1)·C; before the first epoch is in, a lag
+            // past n (nothing delivered).
+            return n % c + c;
+        }
         let tau = self.delay.at(n as f64 * self.period);
         // The relative slack keeps a delay that is an exact multiple of T from being
         // bumped one step by rounding.
@@ -92,8 +119,11 @@ impl ChannelTiming {
         n.checked_sub(self.lag_steps(n))
     }
 
-    /// The largest lag k(n) any step can have, max(1, ⌈τ_max / T⌉).
+    /// The largest lag k(n) any step can have, max(1, ⌈τ_max / T⌉) (epochs: 2C − 1).
     pub fn max_lag_steps(&self) -> u64 {
+        if let Some(c) = self.cycle_steps() {
+            return 2 * c - 1;
+        }
         let k = (self.delay.max() / self.period - 1e-9).ceil();
         (k.max(1.0)) as u64
     }
@@ -191,17 +221,58 @@ pub struct Delivery {
     pub acceleration: Vector5,
 }
 
-/// The channel between all vehicles: packet histories and the delivery rule.
+/// The channel between all vehicles: packet histories and the delivery rule, and with
+/// the modem model ([`crate::modem`]) the modems that decide which links are up.
 #[derive(Clone, Debug)]
 pub struct AcousticChannel {
     pub timing: ChannelTiming,
     histories: Vec<PacketHistory>,
+    modem: Option<crate::modem::ModemChannel>,
 }
 
 impl AcousticChannel {
+    /// The paper's channel: links up as the topology in force says.
     pub fn new(timing: ChannelTiming, vehicles: usize) -> Self {
         let cap = timing.history_len();
-        Self { timing, histories: (0..vehicles).map(|_| PacketHistory::new(cap)).collect() }
+        Self { timing, histories: (0..vehicles).map(|_| PacketHistory::new(cap)).collect(), modem: None }
+    }
+
+    /// The scenario's channel: the paper's, or its modems listening over the union graph.
+    pub fn for_scenario(s: &crate::scenario::Scenario) -> Self {
+        let mut channel = Self::new(s.channel, s.vehicles());
+        if let (Some(spec), Some(c)) = (&s.modem, s.channel.cycle_steps()) {
+            let modem = crate::modem::ModemChannel::new(
+                spec.clone(),
+                s.run.control_period,
+                c,
+                s.topology.union.clone(),
+                s.run.seed,
+            );
+            channel.modem = Some(modem);
+        }
+        channel
+    }
+
+    pub fn modem(&self) -> Option<&crate::modem::ModemChannel> {
+        self.modem.as_ref()
+    }
+
+    /// Call once at each step n before its deliveries: the modems decide the fates of
+    /// the cycle that ended at t_n (if one did), from the vehicles' packets.
+    pub fn begin_step(&mut self, n: u64) {
+        let histories = &self.histories;
+        if let Some(m) = &mut self.modem {
+            m.begin_step(n, |v, step| histories.get(v)?.at(step).map(|p| [p.eta[0], p.eta[1], p.eta[2]]));
+        }
+    }
+
+    /// The links up at this step: the modems' (links whose epoch frame arrived), else
+    /// `scheduled`, the topology in force.
+    pub fn links_up<'a>(&'a self, scheduled: &'a crate::topology::Topology) -> &'a crate::topology::Topology {
+        match &self.modem {
+            Some(m) => m.links_up(),
+            None => scheduled,
+        }
     }
 
     pub fn push(&mut self, packet: Packet) -> bool {

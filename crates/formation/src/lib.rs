@@ -17,6 +17,7 @@ pub mod integrate;
 pub mod linearization;
 pub mod metrics;
 pub mod model;
+pub mod modem;
 pub mod path;
 pub mod record;
 pub mod rng;

@@ -14,8 +14,11 @@ pub enum Stream {
     /// Seeded draws of a campaign's `uniform` values (`campaign.rs`), from the campaign
     /// file's own seed.
     Campaign = 4,
+    /// The modem channel's draws (`modem.rs`): ALOHA send times, loss chains, PER.
+    Channel = 5,
 }
 
+#[derive(Clone, Debug)]
 pub struct Rng(ChaCha8Rng);
 
 impl Rng {

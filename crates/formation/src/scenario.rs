@@ -102,11 +102,51 @@ struct RawFormation {
 #[derive(Debug, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 struct RawChannel {
-    delay: DelayModel,
+    /// `paper` (τ(t) and the Markov chain of `[topology]`) or `modem` (`[channel.modem]`).
+    #[serde(default)]
+    model: ChannelModel,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    delay: Option<DelayModel>,
     /// Acceleration playout K in control steps (docs/certification.md §5.1); absent:
     /// eq. (27) as printed.
-    #[serde(default)]
+    #[serde(default, skip_serializing_if = "Option::is_none")]
     acceleration_playout_steps: Option<u64>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    modem: Option<RawModem>,
+}
+
+/// Which channel a scenario runs.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum ChannelModel {
+    #[default]
+    Paper,
+    Modem,
+}
+
+/// `[channel.modem]` (docs/model.md, "The modem channel": every key with its unit).
+#[derive(Debug, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct RawModem {
+    #[serde(default = "default_sound_speed")]
+    sound_speed: f64,
+    max_range: f64,
+    bit_rate: f64,
+    /// Signed so that a negative count reaches the one-line check.
+    frame_bytes: i64,
+    #[serde(default)]
+    preamble: f64,
+    #[serde(default)]
+    separation_margin: f64,
+    mac: crate::modem::Mac,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    loss: Option<crate::modem::GilbertElliott>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    snr: Option<crate::modem::SnrModel>,
+}
+
+fn default_sound_speed() -> f64 {
+    1500.0
 }
 
 #[derive(Debug, Serialize, Deserialize)]
@@ -121,7 +161,9 @@ struct RawTopology {
     rate: Option<f64>,
     /// the full transition-rate matrix Λ.
     rates: Option<Vec<Vec<f64>>>,
-    switching_ends: f64,
+    /// Required by the paper's channel; the modem channel has no Markov chain.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    switching_ends: Option<f64>,
 }
 
 /// `topology.modes`: the modes' links listed (an array) or a split of `topology.graph`
@@ -252,6 +294,10 @@ pub struct Scenario {
     /// Desired pose offset from the leader, by vehicle id (index 0, the leader, is zero).
     pub offsets: Vec<Vector5>,
     pub channel: ChannelTiming,
+    /// The modem channel's settings (`[channel] model = "modem"`), else `None`: the
+    /// paper's channel. With modems the delay is the epoch sawtooth and the links up
+    /// come from the MAC and the losses (`crate::modem`), over the union graph.
+    pub modem: Option<crate::modem::ModemSpec>,
     pub topology: TopologySet,
     /// Transition-rate matrix Λ of the switching.
     pub rates: DMatrix<f64>,
@@ -535,6 +581,147 @@ fn mode_split(file: &str, m: &RawModeSplit, links: usize) -> Result<ModeSplit, S
     }
 }
 
+/// Most bytes a modem frame may have (a frame's duration is bounded by it).
+const MAX_FRAME_BYTES: i64 = 65_536;
+
+/// `[channel.modem]` → a validated [`crate::modem::ModemSpec`] for vehicles 0..=n and
+/// control period `period`.
+fn modem_spec(file: &str, m: &RawModem, n: usize, period: f64) -> Result<crate::modem::ModemSpec, ScenarioError> {
+    use crate::modem::Mac;
+    let bad = |key: &str, problem: String| invalid(file, key, problem);
+    let positive = |key: &str, v: f64| {
+        if v.is_finite() && v > 0.0 {
+            Ok(v)
+        } else {
+            Err(bad(key, format!("is {v}; it must be finite and > 0")))
+        }
+    };
+    let non_negative = |key: &str, v: f64| {
+        if v.is_finite() && v >= 0.0 {
+            Ok(v)
+        } else {
+            Err(bad(key, format!("is {v}; it must be finite and ≥ 0")))
+        }
+    };
+    let probability = |key: &str, v: f64| {
+        if (0.0..=1.0).contains(&v) {
+            Ok(v)
+        } else {
+            Err(bad(key, format!("is {v}; a probability must lie in [0, 1]")))
+        }
+    };
+    positive("channel.modem.sound_speed", m.sound_speed)?;
+    positive("channel.modem.max_range", m.max_range)?;
+    positive("channel.modem.bit_rate", m.bit_rate)?;
+    non_negative("channel.modem.preamble", m.preamble)?;
+    non_negative("channel.modem.separation_margin", m.separation_margin)?;
+    if !(1..=MAX_FRAME_BYTES).contains(&m.frame_bytes) {
+        return Err(bad(
+            "channel.modem.frame_bytes",
+            format!("is {}; give the bytes of one frame, 1 to {MAX_FRAME_BYTES}", m.frame_bytes),
+        ));
+    }
+    if let Some(g) = &m.loss {
+        probability("channel.modem.loss.good_to_bad", g.good_to_bad)?;
+        probability("channel.modem.loss.bad_to_good", g.bad_to_good)?;
+        probability("channel.modem.loss.loss_good", g.loss_good)?;
+        probability("channel.modem.loss.loss_bad", g.loss_bad)?;
+        if g.good_to_bad + g.bad_to_good == 0.0 {
+            return Err(bad(
+                "channel.modem.loss",
+                "has good_to_bad = bad_to_good = 0: the chain never moves and has no long-run loss rate; give one of them > 0".into(),
+            ));
+        }
+    }
+    if let Some(snr) = &m.snr {
+        for (key, v) in [
+            ("channel.modem.snr.source_level_db", snr.source_level_db),
+            ("channel.modem.snr.noise_level_db", snr.noise_level_db),
+        ] {
+            if !v.is_finite() {
+                return Err(bad(key, format!("is {v}; give a finite level in dB re 1 µPa")));
+            }
+        }
+        positive("channel.modem.snr.frequency_khz", snr.frequency_khz)?;
+        positive("channel.modem.snr.bandwidth_hz", snr.bandwidth_hz)?;
+        non_negative("channel.modem.snr.spreading", snr.spreading)?;
+    }
+    let mut spec = crate::modem::ModemSpec {
+        sound_speed: m.sound_speed,
+        max_range: m.max_range,
+        bit_rate: m.bit_rate,
+        frame_bytes: m.frame_bytes as u32,
+        preamble: m.preamble,
+        mac: m.mac.clone(),
+        order: Vec::new(),
+        loss: m.loss,
+        snr: m.snr,
+        separation_margin: m.separation_margin,
+    };
+    let frame = spec.frame_duration();
+    match &m.mac {
+        Mac::Tdma { slot, guard, order } => {
+            positive("channel.modem.mac.slot", *slot)?;
+            non_negative("channel.modem.mac.guard", *guard)?;
+            if frame + guard > *slot {
+                return Err(bad(
+                    "channel.modem.mac.slot",
+                    format!(
+                        "is {slot} s, but a frame takes {frame} s (preamble + 8·frame_bytes / bit_rate) and the guard {guard} s; lengthen the slot, shorten the frame or raise the bit rate"
+                    ),
+                ));
+            }
+            let order = order.clone().unwrap_or_else(|| (0..=n).collect());
+            if order.is_empty() {
+                return Err(bad(
+                    "channel.modem.mac.order",
+                    "is empty; list the vehicles that send, in slot order".into(),
+                ));
+            }
+            let mut seen = vec![false; n + 1];
+            for &v in &order {
+                if v > n {
+                    return Err(bad(
+                        "channel.modem.mac.order",
+                        format!("names vehicle {v}, but the formation has vehicles 0..={n}"),
+                    ));
+                }
+                if std::mem::replace(&mut seen[v], true) {
+                    return Err(bad(
+                        "channel.modem.mac.order",
+                        format!("lists vehicle {v} twice; give each sender one slot"),
+                    ));
+                }
+            }
+            spec.order = order;
+        }
+        Mac::Aloha { cycle } => {
+            positive("channel.modem.mac.cycle", *cycle)?;
+            if spec.aloha_window() <= 0.0 {
+                return Err(bad(
+                    "channel.modem.mac.cycle",
+                    format!(
+                        "is {cycle} s, but a frame takes {frame} s and crosses max_range in {} s: no send time lets it arrive within its cycle; lengthen the cycle",
+                        m.max_range / m.sound_speed
+                    ),
+                ));
+            }
+            spec.order = (0..=n).collect();
+        }
+    }
+    let cycle = spec.cycle();
+    let steps = cycle / period;
+    if (steps - steps.round()).abs() > 1e-9 * steps || steps.round() < 1.0 {
+        return Err(bad(
+            "channel.modem.mac",
+            format!(
+                "gives a cycle of {cycle} s, not a whole number of control periods ({period} s): the epochs must fall on the control grid; change the slot (or cycle) or run.control_period"
+            ),
+        ));
+    }
+    Ok(spec)
+}
+
 /// Parses a scenario; `vehicle` is the already parsed vehicle file it names.
 pub fn parse_scenario(file: &str, text: &str, vehicle: VehicleFile) -> Result<Scenario, ScenarioError> {
     let raw: RawScenario = toml::from_str(text).map_err(|e| syntax(file, text, e))?;
@@ -726,7 +913,48 @@ pub fn parse_scenario(file: &str, text: &str, vehicle: VehicleFile) -> Result<Sc
     };
 
     // Channel.
-    let delay_key = match raw.channel.delay {
+    let (delay, modem) = match raw.channel.model {
+        ChannelModel::Paper => {
+            if raw.channel.modem.is_some() {
+                return Err(bad(
+                    "channel.modem",
+                    "is set, but channel.model is \"paper\"; add model = \"modem\" to [channel] or remove [channel.modem]".into(),
+                ));
+            }
+            let Some(delay) = raw.channel.delay else {
+                return Err(bad(
+                    "channel.delay",
+                    "is missing; give delay = { kind = \"abs-sine\", amplitude = 0.8, angular_rate = 1.0 } (or kind = \"constant\", value = …), or model = \"modem\"".into(),
+                ));
+            };
+            (delay, None)
+        }
+        ChannelModel::Modem => {
+            let Some(m) = &raw.channel.modem else {
+                return Err(bad(
+                    "channel.modem",
+                    "is missing; model = \"modem\" needs [channel.modem] (max_range, bit_rate, frame_bytes, mac; docs/model.md)".into(),
+                ));
+            };
+            if raw.channel.delay.is_some() {
+                return Err(bad(
+                    "channel.delay",
+                    "is set, but the modem channel derives its delay from the MAC (one to two cycles, docs/model.md); remove it".into(),
+                ));
+            }
+            if raw.channel.acceleration_playout_steps.is_some() {
+                return Err(bad(
+                    "channel.acceleration_playout_steps",
+                    "is set, but a modem frame carries one epoch's sample, not the history a playout needs; remove it"
+                        .into(),
+                ));
+            }
+            let spec = modem_spec(file, m, n, r.control_period)?;
+            let cycle = spec.cycle();
+            (DelayModel::Epoch { cycle }, Some(spec))
+        }
+    };
+    let delay_key = match delay {
         DelayModel::AbsSine { amplitude, angular_rate } => {
             non_negative("channel.delay.amplitude", amplitude)?;
             non_negative("channel.delay.angular_rate", angular_rate)?;
@@ -736,19 +964,20 @@ pub fn parse_scenario(file: &str, text: &str, vehicle: VehicleFile) -> Result<Sc
             non_negative("channel.delay.value", value)?;
             "channel.delay.value"
         }
+        DelayModel::Epoch { .. } => "channel.modem.mac",
     };
     // Every vehicle's packets are kept for the largest lag (or the playout) in the
     // channel, and each follower keeps its own: 2N + 1 histories of that length + 2.
     let histories = 2 * n as u64 + 1;
     let longest_history = limits::MAX_HISTORY_PACKETS / histories - 2;
     // As `ChannelTiming::history_len` counts it, in floats: a cast would saturate.
-    let lag = (raw.channel.delay.max() / r.control_period).ceil();
+    let lag = (delay.max() / r.control_period).ceil();
     if lag > longest_history as f64 {
         return Err(bad(
             delay_key,
             format!(
                 "is {} s: a lag of up to {lag:e} steps of {} s, but the {histories} packet histories of {n} followers may hold at most {} packets together, i.e. {longest_history} steps ({} s) of delay; shorten the delay or lengthen run.control_period",
-                raw.channel.delay.max(),
+                delay.max(),
                 r.control_period,
                 limits::MAX_HISTORY_PACKETS,
                 longest_history as f64 * r.control_period
@@ -767,11 +996,8 @@ pub fn parse_scenario(file: &str, text: &str, vehicle: VehicleFile) -> Result<Sc
         }
     }
 
-    let channel = ChannelTiming {
-        period: r.control_period,
-        delay: raw.channel.delay,
-        acceleration_playout: raw.channel.acceleration_playout_steps,
-    };
+    let channel =
+        ChannelTiming { period: r.control_period, delay, acceleration_playout: raw.channel.acceleration_playout_steps };
     if let Some(k) = channel.acceleration_playout {
         let lag = channel.max_lag_steps();
         if k < lag {
@@ -881,7 +1107,24 @@ pub fn parse_scenario(file: &str, text: &str, vehicle: VehicleFile) -> Result<Sc
     }
     let topology = TopologySet::new(modes).map_err(|problem| ScenarioError::Topology { file: file.into(), problem })?;
     let m = topology.modes.len();
+    if modem.is_some() {
+        if let Some(key) = [
+            t.rate.map(|_| "topology.rate"),
+            t.rates.as_ref().map(|_| "topology.rates"),
+            t.switching_ends.map(|_| "topology.switching_ends"),
+        ]
+        .into_iter()
+        .flatten()
+        .next()
+        {
+            return Err(bad(
+                key,
+                "is set, but with model = \"modem\" the MAC and the losses decide which links are up, over the union of the modes; remove it".into(),
+            ));
+        }
+    }
     let rates = match (&t.rate, &t.rates) {
+        _ if modem.is_some() => DMatrix::zeros(m, m),
         (Some(rate), None) => crate::topology::uniform_rates(m, non_negative("topology.rate", *rate)?),
         (None, Some(rows)) => {
             if rows.len() != m || rows.iter().any(|r| r.len() != m) {
@@ -909,15 +1152,24 @@ pub fn parse_scenario(file: &str, text: &str, vehicle: VehicleFile) -> Result<Sc
         }
         _ => return Err(bad("topology", "needs exactly one of `rate` (uniform) or `rates` (matrix Λ)".into())),
     };
-    non_negative("topology.switching_ends", t.switching_ends)?;
+    let switching_ends =
+        match (t.switching_ends, &modem) {
+            (_, Some(_)) => 0.0,
+            (Some(ends), None) => non_negative("topology.switching_ends", ends)?,
+            (None, None) => return Err(bad(
+                "topology.switching_ends",
+                "is missing; give the time (s) from which the union graph is fixed (the run's duration or more: never)"
+                    .into(),
+            )),
+        };
     let fastest_exit = (0..m).map(|i| -rates[(i, i)]).fold(0.0, f64::max);
-    if fastest_exit * t.switching_ends > limits::MAX_EXPECTED_SWITCHES {
+    if fastest_exit * switching_ends > limits::MAX_EXPECTED_SWITCHES {
         return Err(bad(
             "topology.switching_ends",
             format!(
                 "is {} s and the fastest mode is left at {fastest_exit} /s (topology.rate or rates): about {:e} switches, more than the {:e} a switching schedule may hold; lower the rate or end switching earlier",
-                t.switching_ends,
-                fastest_exit * t.switching_ends,
+                switching_ends,
+                fastest_exit * switching_ends,
                 limits::MAX_EXPECTED_SWITCHES
             ),
         ));
@@ -987,9 +1239,10 @@ pub fn parse_scenario(file: &str, text: &str, vehicle: VehicleFile) -> Result<Sc
         },
         offsets,
         channel,
+        modem,
         topology,
         rates,
-        switching_ends: t.switching_ends,
+        switching_ends,
         initial: raw.initial,
         metrics: raw.metrics,
     })

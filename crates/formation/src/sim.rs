@@ -257,6 +257,10 @@ pub struct RunOutput {
     pub diverged: Option<(usize, f64)>,
     /// Formation error of each follower at the recorded steps: errors[follower-1][k].
     pub errors: Vec<Vec<f64>>,
+    /// The modem channel's frames per listening link, by fate (`None`: the paper's channel).
+    pub link_stats: Option<Vec<crate::modem::LinkStats>>,
+    /// The modem channel's frames of every cycle (when recording), for the link figures.
+    pub frames: Vec<crate::modem::Frame>,
 }
 
 /// What [`run_with`] keeps and when it stops early.
@@ -293,7 +297,7 @@ pub fn run_with(
         (0..scenario.vehicles()).map(|id| Agent::new(shared.clone(), id, kind).expect("ids in range")).collect();
     let schedule =
         crate::topology::SwitchingSchedule::sample(&scenario.rates, scenario.switching_ends, scenario.run.seed);
-    let mut channel = AcousticChannel::new(scenario.channel, scenario.vehicles());
+    let mut channel = AcousticChannel::for_scenario(scenario);
     let steps = scenario.run.steps();
     let every = scenario.run.record_every;
     let mut out = RunOutput {
@@ -304,13 +308,23 @@ pub fn run_with(
         metrics: Metrics::default(),
         diverged: None,
         errors: vec![Vec::new(); scenario.followers()],
+        link_stats: None,
+        frames: Vec::new(),
     };
     let mut acc = MetricsAccumulator::new(scenario);
     let mut step_records = Vec::with_capacity(agents.len());
     for n in 0..steps {
         let t = n as f64 * scenario.run.control_period;
         let active = schedule.active_at(t);
-        let topology = scenario.topology.get(active);
+        channel.begin_step(n);
+        if options.record {
+            if let Some(m) =
+                channel.modem().filter(|_| scenario.channel.cycle_steps().is_some_and(|c| n > 0 && n % c == 0))
+            {
+                out.frames.extend_from_slice(m.frames());
+            }
+        }
+        let topology = channel.links_up(scenario.topology.get(active));
         step_records.clear();
         let mut packets = Vec::with_capacity(agents.len());
         for agent in agents.iter_mut() {
@@ -347,5 +361,6 @@ pub fn run_with(
     }
     progress(steps, steps);
     out.metrics = acc.finish();
+    out.link_stats = channel.modem().map(|m| m.stats().to_vec());
     out
 }

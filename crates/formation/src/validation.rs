@@ -223,6 +223,25 @@ pub fn check_deliveries(
     absent: &[usize],
     deliveries: &[Delivery],
 ) -> Result<(), Refusal> {
+    check_deliveries_of(bounds, timing, topology, vehicles, n, receiver, absent, deliveries, false)
+}
+
+/// [`check_deliveries`], and with `lossy` (the modem channel, whose losses depend on
+/// every vehicle's position) any subset of the topology's links may have delivered:
+/// what a receiver can still check is that each delivery is one of its links, of the
+/// delivered step, with the link's weight.
+#[allow(clippy::too_many_arguments)]
+pub fn check_deliveries_of(
+    bounds: &PhysicalBounds,
+    timing: &ChannelTiming,
+    topology: &Topology,
+    vehicles: usize,
+    n: u64,
+    receiver: usize,
+    absent: &[usize],
+    deliveries: &[Delivery],
+    lossy: bool,
+) -> Result<(), Refusal> {
     if receiver >= vehicles || absent.iter().any(|&v| v >= vehicles) {
         return Err(Refusal::UnknownVehicle);
     }
@@ -248,12 +267,19 @@ pub fn check_deliveries(
         Some(_) => topology.links_into(receiver).filter(|l| !absent.contains(&l.from)).collect(),
         None => Vec::new(),
     };
-    if links.len() != deliveries.len() {
+    if links.len() != deliveries.len() && !(lossy && deliveries.len() <= links.len()) {
+        return Err(Refusal::WrongDeliveries);
+    }
+    if lossy && deliveries.iter().any(|d| !links.iter().any(|l| l.from == d.packet.sender)) {
         return Err(Refusal::WrongDeliveries);
     }
     for link in links {
         let mut matching = deliveries.iter().filter(|d| d.packet.sender == link.from);
-        let (Some(d), None) = (matching.next(), matching.next()) else { return Err(Refusal::WrongDeliveries) };
+        let d = match (matching.next(), matching.next()) {
+            (Some(d), None) => d,
+            (None, None) if lossy => continue,
+            _ => return Err(Refusal::WrongDeliveries),
+        };
         if Some(d.packet.step) != expected_step || d.weight != link.weight {
             return Err(Refusal::WrongDeliveries);
         }
@@ -375,7 +401,20 @@ impl DeliveryGate {
             return Err(Refusal::WrongDeliveries);
         }
         let topology = s.topology.get(active);
-        check_deliveries(&self.bounds, &s.channel, topology, s.vehicles(), n, self.receiver, absent, deliveries)?;
+        // The modem channel's lists may lack any link (its losses depend on positions a
+        // receiver does not have): only the links themselves are checked.
+        let lossy = s.modem.is_some();
+        check_deliveries_of(
+            &self.bounds,
+            &s.channel,
+            topology,
+            s.vehicles(),
+            n,
+            self.receiver,
+            absent,
+            deliveries,
+            lossy,
+        )?;
         for &v in absent {
             self.last[v] = None;
         }

@@ -243,9 +243,25 @@ fn report(channel: &ChannelNode, steps: u64, wall: f64) {
         channel.dropouts,
         channel.rejoins,
     );
-    let per_link: Vec<String> =
-        channel.links().iter().map(|l| format!("{}→{}: {}", l.sender, l.receiver, l.delivered)).collect();
-    println!("acoustic-channel: deliveries per link: {}", per_link.join(", "));
+    let per_link: Vec<String> = channel
+        .links()
+        .iter()
+        .map(|l| {
+            let causes = [
+                ("switched off", l.lost_switched_off),
+                ("range", l.lost_range),
+                ("half-duplex", l.lost_half_duplex),
+                ("collision", l.lost_collision),
+                ("late", l.lost_late),
+                ("noise", l.lost_noise),
+                ("burst", l.lost_burst),
+            ];
+            let lost: Vec<String> = causes.iter().filter(|c| c.1 > 0).map(|(k, v)| format!("{k} {v}")).collect();
+            let lost = if lost.is_empty() { String::new() } else { format!(" (lost: {})", lost.join(", ")) };
+            format!("{}→{}: {} of {}{lost}", l.sender, l.receiver, l.delivered, l.sent)
+        })
+        .collect();
+    println!("acoustic-channel: deliveries per link (delivered of sent): {}", per_link.join(", "));
     let fe: Vec<String> =
         channel.final_errors().iter().enumerate().map(|(i, e)| format!("auv{}: {e:.3} m", i + 1)).collect();
     println!("acoustic-channel: final formation error: {}", fe.join(", "));

@@ -60,7 +60,19 @@ ros_message! {
 
 ros_message! {
     /// msgs/msg/LinkCount.msg.
-    pub struct LinkCount("auv_formation_msgs") { pub sender: u32, pub receiver: u32, pub delivered: u64 }
+    pub struct LinkCount("auv_formation_msgs") {
+        pub sender: u32,
+        pub receiver: u32,
+        pub delivered: u64,
+        pub sent: u64,
+        pub lost_switched_off: u64,
+        pub lost_range: u64,
+        pub lost_half_duplex: u64,
+        pub lost_collision: u64,
+        pub lost_late: u64,
+        pub lost_noise: u64,
+        pub lost_burst: u64,
+    }
 }
 
 ros_message! {

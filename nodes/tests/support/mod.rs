@@ -76,6 +76,27 @@ pub fn short_paper(dir: &Path, name: &str, duration: f64, seed: u64) -> PathBuf 
     path
 }
 
+/// A shipped modem scenario (`scenarios/NAME.toml`, docs/model.md) shortened to
+/// `duration` s with `seed`.
+pub fn short_modem(dir: &Path, base: &str, duration: f64, seed: u64) -> PathBuf {
+    let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("..").canonicalize().unwrap();
+    let text = std::fs::read_to_string(root.join(format!("scenarios/{base}.toml"))).unwrap();
+    let vehicle = root.join("scenarios/vehicles/paper-auv.toml");
+    let out: Vec<String> = text
+        .lines()
+        .map(|l| match l.split('=').next().unwrap_or("").trim() {
+            "vehicle" => format!("vehicle = {:?}", vehicle.display().to_string()),
+            "duration" => format!("duration = {duration:?}"),
+            "seed" => format!("seed = {seed}"),
+            "steady_state_window" => format!("steady_state_window = {:?}", (duration / 5.0).round()),
+            _ => l.to_string(),
+        })
+        .collect();
+    let path = dir.join(format!("{base}.toml"));
+    std::fs::write(&path, out.join("\n")).unwrap();
+    path
+}
+
 /// Adds an acceleration playout of `steps` to a scenario file (docs/certification.md §5.1).
 pub fn with_acceleration_playout(scenario: &Path, steps: u64) {
     let text = std::fs::read_to_string(scenario).unwrap();
@@ -139,7 +160,7 @@ impl Formation {
     }
 
     /// As [`Formation::start_some`], with `every_node` added to every node's arguments
-    /// (`--keystore DIR`).
+    /// (`--keystore DIR`); `--allow-uncertified` among them goes to the followers only.
     pub fn start_with(
         dir: &Path,
         scenario: &Path,
@@ -150,6 +171,8 @@ impl Formation {
         every_node: &[&str],
     ) -> Self {
         let s = formation::files::load_scenario(scenario).unwrap();
+        let uncertified = every_node.contains(&"--allow-uncertified");
+        let every_node: Vec<&str> = every_node.iter().copied().filter(|a| *a != "--allow-uncertified").collect();
         let run = dir.join("run");
         let sc = scenario.display().to_string();
         let rd = run.display().to_string();
@@ -170,7 +193,7 @@ impl Formation {
                     .iter()
                     .map(|s| s.to_string())
                     .collect();
-            if LMI.is_none() && id > 0 {
+            if (LMI.is_none() || uncertified) && id > 0 {
                 a.push("--allow-uncertified".into());
             }
             specs.push((format!("auv{id}"), AUV.into(), a));

@@ -479,6 +479,20 @@ fn run(cli: Cli) -> Result<ExitCode> {
     match cli.cmd {
         Cmd::Certify(c) => {
             let (p, o, scenario) = c.problem_and_scenario()?;
+            if let Some(why) = scenario.as_ref().and_then(certify::scenario::channel_refusal) {
+                // The channel itself is beyond the certificate: no LMI is solved.
+                if c.json {
+                    println!(
+                        "{}",
+                        serde_json::to_string_pretty(
+                            &serde_json::json!({ "phases": [], "certified": false, "reason": why })
+                        )?
+                    );
+                } else {
+                    println!("verdict        NOT CERTIFIED: {why}");
+                }
+                return Ok(ExitCode::from(1));
+            }
             if let (Some(s), None) = (&scenario, &c.variant) {
                 return certify_phases(&p, &o, s, c.json);
             }
