@@ -223,6 +223,74 @@ mod tests {
         assert_eq!(phases(&fixed)[0].variant, Variant::FixedUnion);
     }
 
+    fn shipped(name: &str) -> (Scenario, CertifyProblem) {
+        load(&Path::new(env!("CARGO_MANIFEST_DIR")).join(format!("../../scenarios/{name}.toml"))).unwrap()
+    }
+
+    #[test]
+    fn tdma_modem_is_the_fixed_union_with_a_two_cycle_sawtooth_and_is_certified_below_the_exact_margin() {
+        let (s, p) = shipped("paper-tdma-modem");
+        assert_eq!(channel_refusal(&s), None);
+        // One mode (the union), no switching, h_d = 2 cycles of 20 s, the rate unbounded.
+        assert_eq!((p.modes.len(), p.rates.shape()), (1, (1, 1)));
+        assert!((p.h_d - 40.0).abs() < 1e-12, "{}", p.h_d);
+        assert_eq!(p.r, DelayRate::Unbounded);
+        let ph = phases(&s);
+        assert_eq!(ph.len(), 1);
+        assert_eq!(ph[0].variant, Variant::FixedUnion);
+        let cert =
+            crate::certify(&p, &Options { variant: Variant::FixedUnion, ..options(&s, Options::default()) }).unwrap();
+        assert!(cert.is_certified(), "{:?}", cert.verdict);
+        // Sound against the exact constant-delay margin of the same loop: τ* > h_d.
+        let m = crate::margin::delay_margin(&p.modes[0], p.gains, 400);
+        assert!(m.stable_at_zero && m.tau > p.h_d, "{m:?}");
+        // The paper's gains on this channel: far beyond their margin, refused.
+        let paper = CertifyProblem { gains: Gains::PAPER, ..p.clone() };
+        assert!(!crate::certify(&paper, &Options { variant: Variant::FixedUnion, ..Options::default() })
+            .unwrap()
+            .is_certified());
+        assert!(crate::margin::delay_margin(&paper.modes[0], Gains::PAPER, 400).tau < 40.0);
+    }
+
+    #[test]
+    fn lossy_modem_channels_are_refused_with_the_reason() {
+        let (s, _) = shipped("paper-aloha-modem");
+        assert!(channel_refusal(&s).unwrap().contains("ALOHA"));
+        // TDMA with a Gilbert–Elliott chain, or with SNR errors that can strike at d_max.
+        let (t, _) = shipped("paper-tdma-modem");
+        let mut lossy = t.clone();
+        let m = lossy.modem.as_mut().unwrap();
+        m.loss = Some(formation::modem::GilbertElliott {
+            good_to_bad: 0.1,
+            bad_to_good: 0.5,
+            loss_good: 0.0,
+            loss_bad: 1.0,
+        });
+        assert!(channel_refusal(&lossy).unwrap().contains("Gilbert–Elliott"));
+        let mut noisy = t.clone();
+        noisy.modem.as_mut().unwrap().snr = Some(formation::modem::SnrModel {
+            source_level_db: 150.0,
+            frequency_khz: 25.0,
+            noise_level_db: 90.0,
+            bandwidth_hz: 5000.0,
+            spreading: 1.5,
+        });
+        assert!(channel_refusal(&noisy).unwrap().contains("SNR"));
+        // A slot too short for the frame plus propagation over d_max; a range below d_max.
+        let mut far = t.clone();
+        far.modem.as_mut().unwrap().separation_margin = 5000.0;
+        assert!(channel_refusal(&far).unwrap().contains("max_range"));
+        let mut tight = t.clone();
+        tight.modem.as_mut().unwrap().separation_margin = 1500.0;
+        assert!(channel_refusal(&tight).unwrap().contains("slot"), "{:?}", channel_refusal(&tight));
+        // A sender without a slot.
+        let mut silent = t;
+        silent.modem.as_mut().unwrap().order = vec![0, 1, 2, 3];
+        assert!(channel_refusal(&silent).unwrap().contains("vehicle 4 has no TDMA slot"));
+        // The diameter: offsets from −20 to +20 m north.
+        assert!((formation_diameter(&silent) - 40.0).abs() < 1e-12);
+    }
+
     #[test]
     fn missing_file_is_a_one_line_error() {
         let e = load(Path::new("/nonexistent/scenario.toml")).unwrap_err();

@@ -131,6 +131,24 @@ fn sampled_channel_with_constant_acceleration_delay_decays() {
     assert!(ratios.iter().all(|&r| r < 1e-3), "{ratios:?}");
 }
 
+/// The modem channel's epoch delay (docs/certification.md §15): a sawtooth from one
+/// cycle to two, τ(t) = t − 20(⌊t/20⌋ − 1) s, slope 1, on the fixed union. The gains of
+/// `scenarios/paper-tdma-modem.toml` are certified for h_d = 40 s: sample paths decay;
+/// the paper's gains, not certified there, grow (the refusal is not vacuous).
+#[test]
+fn modem_epoch_sawtooth_certified_gains_decay_and_paper_gains_grow() {
+    let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../../scenarios/paper-tdma-modem.toml");
+    let (_, p) = certify::scenario::load(&path).unwrap();
+    let epoch = |t: f64| if t < 20.0 { t + 20.0 } else { t - 20.0 * ((t / 20.0).floor() - 1.0) };
+    let ratios = simulate(&p, epoch, 8000.0, 0.1, 8, 21);
+    println!("tdma modem, certified gains |x(T)|/|x0| = {ratios:?}");
+    assert!(ratios.iter().all(|&r| r < 1e-3), "{ratios:?}");
+    let paper = CertifyProblem { gains: certify::Gains::PAPER, ..p };
+    let ratios = simulate(&paper, epoch, 400.0, 0.01, 2, 21);
+    println!("tdma modem, paper gains |x(T)|/|x0| = {ratios:?}");
+    assert!(ratios.iter().all(|&r| r > 10.0), "{ratios:?}");
+}
+
 /// Links dealt round-robin to 4 modes (link `l` → mode `l mod 4`), as the generated
 /// TDMA scenarios do.
 fn round_robin(n: usize, links: &[(usize, usize)]) -> Vec<certify::TopologyMode> {
