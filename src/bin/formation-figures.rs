@@ -579,6 +579,8 @@ macro_rules! both {
 // formation-figures/ so that cargo does not take them for binaries of their own.
 #[path = "formation-figures/campaign.rs"]
 mod campaign;
+#[path = "formation-figures/modem_links.rs"]
+mod modem_links;
 #[path = "formation-figures/campaign_plots.rs"]
 mod campaign_plots;
 
@@ -702,6 +704,12 @@ fn run(cli: Cli) -> Result<()> {
         both_runs.push(("baseline", b));
     }
     made.push(both!(out, "formation_error", wide, |root| draw_errors(&root, &both_runs)));
+    // The modem channel's links (in-process runs of a modem scenario write frames.csv).
+    let frames_csv = cli.run.join(switches_dir).join("frames.csv");
+    if frames_csv.exists() {
+        let frames = modem_links::read_frames(&frames_csv)?;
+        made.push(both!(out, "modem_links", wide, |root| modem_links::draw(&root, &frames, main, main_name)));
+    }
     if let Some(region) = &cli.region {
         let table = Table::read(region)?;
         made.push(both!(out, "lmi_region", (1000, 800), |root| draw_region(&root, &table)));

@@ -329,18 +329,25 @@ fn write_run(out: &Path, s: &Scenario, o: &RunOutput) -> Result<()> {
     writeln!(w, "{:.6},0", s.switching_ends)?;
     if let Some(stats) = &o.link_stats {
         let mut w = std::io::BufWriter::new(std::fs::File::create(dir.join("frames.csv"))?);
-        writeln!(w, "cycle,from,to,sent_at,arrives_at,distance,fate")?;
+        // received_at: the end of the frame's arrival (+ the frame duration F).
+        // used_from, used_to: when the law uses the cycle's samples (the next cycle).
+        let frame = s.modem.as_ref().map_or(0.0, |m| m.frame_duration());
+        let cycle = s.modem.as_ref().map_or(0.0, |m| m.cycle());
+        writeln!(w, "cycle,from,to,sent_at,arrives_at,received_at,distance,fate,used_from,used_to")?;
         for f in &o.frames {
             writeln!(
                 w,
-                "{},{},{},{},{},{},{}",
+                "{},{},{},{},{},{},{},{},{},{}",
                 f.cycle,
                 f.from,
                 f.to,
                 f.sent_at,
                 f.arrives_at,
+                f.arrives_at + frame,
                 f.distance,
-                f.fate.name()
+                f.fate.name(),
+                (f.cycle + 1) as f64 * cycle,
+                (f.cycle + 2) as f64 * cycle
             )?;
         }
         let mut w = std::io::BufWriter::new(std::fs::File::create(dir.join("link_statistics.csv"))?);
