@@ -129,9 +129,13 @@ fn point_key(c: &Campaign, spec: &RunSpec) -> String {
 }
 
 /// Both phases of a run certified (the switching and the fixed union after it,
-/// `certify::scenario::phases`). A problem the certifier refuses (too large, …) is not
+/// `certify::scenario::phases`). A problem the certifier refuses (too large, …) and a
+/// modem channel beyond the certificate (`certify::scenario::channel_refusal`) are not
 /// certified.
 fn certified(s: &Scenario) -> bool {
+    if certify::scenario::channel_refusal(s).is_some() {
+        return false;
+    }
     let p = certify::scenario::problem(s);
     certify::scenario::phases(s).iter().all(|phase| {
         let o = certify::scenario::options(s, certify::Options { variant: phase.variant, ..Default::default() });

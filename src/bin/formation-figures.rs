@@ -579,10 +579,10 @@ macro_rules! both {
 // formation-figures/ so that cargo does not take them for binaries of their own.
 #[path = "formation-figures/campaign.rs"]
 mod campaign;
-#[path = "formation-figures/modem_links.rs"]
-mod modem_links;
 #[path = "formation-figures/campaign_plots.rs"]
 mod campaign_plots;
+#[path = "formation-figures/modem_links.rs"]
+mod modem_links;
 
 fn load_font() -> Result<()> {
     let path =

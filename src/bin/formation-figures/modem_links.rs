@@ -26,7 +26,13 @@ pub fn read_frames(path: &Path) -> Result<Vec<FrameRow>> {
     let mut out = Vec::new();
     for (k, line) in text.lines().enumerate().skip(1) {
         let c: Vec<&str> = line.split(',').collect();
-        let bad = || anyhow!("{}: line {}: expected cycle,from,to,sent_at,arrives_at,received_at,distance,fate,used_from,used_to", path.display(), k + 1);
+        let bad = || {
+            anyhow!(
+                "{}: line {}: expected cycle,from,to,sent_at,arrives_at,received_at,distance,fate,used_from,used_to",
+                path.display(),
+                k + 1
+            )
+        };
         if c.len() != 10 {
             return Err(bad());
         }
@@ -56,7 +62,12 @@ fn fate_colour(fate: &str) -> RGBColor {
 
 const FATES: [&str; 7] = ["delivered", "collision", "half-duplex", "burst", "noise", "late", "range"];
 
-pub fn draw<DB: DrawingBackend>(root: &DrawingArea<DB, Shift>, frames: &[FrameRow], run: &Run, law: &str) -> Result<()> {
+pub fn draw<DB: DrawingBackend>(
+    root: &DrawingArea<DB, Shift>,
+    frames: &[FrameRow],
+    run: &Run,
+    law: &str,
+) -> Result<()> {
     root.fill(&WHITE).map_err(err)?;
     let (top, bottom) = root.split_vertically(root.dim_in_pixel().1 * 11 / 20);
     let mut links: Vec<(usize, usize)> = Vec::new();
@@ -73,7 +84,8 @@ pub fn draw<DB: DrawingBackend>(root: &DrawingArea<DB, Shift>, frames: &[FrameRo
         Some((Ok(t), Ok(d))) => t.into_iter().zip(d).collect(),
         _ => Vec::new(),
     };
-    let y_max = age.iter().map(|p| p.1).chain(frames.iter().map(|f| f.received_at - f.sent_at)).fold(1.0, f64::max) * 1.08;
+    let y_max =
+        age.iter().map(|p| p.1).chain(frames.iter().map(|f| f.received_at - f.sent_at)).fold(1.0, f64::max) * 1.08;
     let mut chart = ChartBuilder::on(&top)
         .caption(format!("Modem channel, {law}: (a) delay of every link"), ("sans-serif", 22))
         .margin(12)
@@ -140,7 +152,10 @@ pub fn draw<DB: DrawingBackend>(root: &DrawingArea<DB, Shift>, frames: &[FrameRo
             continue;
         }
         chart
-            .draw_series(std::iter::once(Rectangle::new([(start, row - 0.35), (end, row + 0.35)], fate_colour(&f.fate).filled())))
+            .draw_series(std::iter::once(Rectangle::new(
+                [(start, row - 0.35), (end, row + 0.35)],
+                fate_colour(&f.fate).filled(),
+            )))
             .map_err(err)?;
     }
     for fate in FATES {
