@@ -138,6 +138,10 @@ def test_channel_never_received_the_garbage(formation, finished):
     assert last.rejected_unknown_sender == 0, last
     assert last.steps == 20000
     assert any(link.delivered > 0 for link in last.links)
+    # The paper channel's accounting: every due packet is delivered or switched off.
+    for link in last.links:
+        assert link.sent == link.delivered + link.lost_switched_off, link
+        assert link.lost_range == link.lost_collision == link.lost_burst == 0, link
 
 
 def test_run_is_unaffected_by_the_garbage(formation, finished, tmp_path):
