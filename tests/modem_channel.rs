@@ -138,6 +138,19 @@ fn bad_modem_values_are_one_line_errors_naming_the_key() {
         let e = error_of(&format!("modem-bad-aloha-{k}"), &text);
         assert!(e.contains(key), "case {k} ({to}): {e}");
     }
+    // A cycle of one control period (tiny fast frames) over 2·10⁷ steps: 8·10⁷ frames to
+    // record, more than the bound.
+    let fast = [
+        ("duration = 1000.0", "duration = 1000000.0"),
+        ("record_every = 4", "record_every = 100"),
+        ("preamble = 0.30", "preamble = 0.0"),
+        ("bit_rate = 520.6779661016949", "bit_rate = 1e9"),
+        ("slot = 4.0, guard = 0.75", "slot = 0.01, guard = 0.0"),
+    ]
+    .iter()
+    .fold(tdma.clone(), |t, (a, b)| edited(&t, a, b));
+    let e = error_of("modem-too-many-cycles", &fast);
+    assert!(e.contains("channel.modem.mac") && e.contains("lengthen the cycle"), "{e}");
     // The paper's channel without a delay names the key and both ways out.
     let paper = paper_text();
     let start = paper.find("delay = {").unwrap();

@@ -98,6 +98,26 @@ pub fn channel_refusal(s: &Scenario) -> Option<String> {
     None
 }
 
+/// What the certificate takes from a modem channel, in one line (`None`: the paper's
+/// channel): the cycle, the frame and d_max, h_d and the rate (docs/certification.md §15).
+pub fn channel_derivation(s: &Scenario) -> Option<String> {
+    let m = s.modem.as_ref()?;
+    let size = formation_diameter(s);
+    let d_max = size + m.separation_margin;
+    let mac = match &m.mac {
+        formation::modem::Mac::Tdma { slot, .. } => format!("TDMA {} slots × {slot} s", m.order.len()),
+        formation::modem::Mac::Aloha { .. } => "ALOHA".to_string(),
+    };
+    Some(format!(
+        "modem, {mac}: cycle {} s; frame {:.3} s + d_max/c {:.3} s (d_max = {size:.0} m formation + {:.0} m margin = {d_max:.0} m); epoch samples used one cycle later: h_d = 2 cycles = {} s, rate unbounded (sawtooth), topology the union (Λ = 0) if nothing is lost",
+        m.cycle(),
+        m.frame_duration(),
+        d_max / m.sound_speed,
+        m.separation_margin,
+        s.channel.max_effective_delay()
+    ))
+}
+
 /// The largest distance between two vehicles' slots p₀ + dᵢ (m): the formation's size.
 pub fn formation_diameter(s: &Scenario) -> f64 {
     let mut d: f64 = 0.0;

@@ -1206,6 +1206,24 @@ pub fn parse_scenario(file: &str, text: &str, vehicle: VehicleFile) -> Result<Sc
             ),
         ));
     }
+    if let (Some(m), Some(c)) = (&modem, channel.cycle_steps()) {
+        // The modems' work and record per cycle: every pair of vehicles (arrivals and
+        // interference) and one frame per listening link.
+        let cycles = steps / c;
+        let pairs = vehicles * vehicles;
+        let links = topology.union.links.len() as u64;
+        if cycles.saturating_mul(pairs) > limits::MAX_WORK || cycles.saturating_mul(links) > limits::MAX_RECORDED_ROWS {
+            return Err(bad(
+                "channel.modem.mac",
+                format!(
+                    "gives a cycle of {} s: {cycles} cycles × {vehicles}² vehicle pairs and {links} links per cycle exceed the bounds ({:e} pair checks, {} recorded frames; docs/model.md, Scenario limits); lengthen the cycle or shorten the run",
+                    m.cycle(),
+                    limits::MAX_WORK as f64,
+                    limits::MAX_RECORDED_ROWS
+                ),
+            ));
+        }
+    }
     let largest_mode = largest_mode_links(&topology);
     let substeps = ratio.round() as u64;
     let work = run_work(steps, vehicles, substeps, largest_mode as u64);

@@ -479,6 +479,9 @@ fn run(cli: Cli) -> Result<ExitCode> {
     match cli.cmd {
         Cmd::Certify(c) => {
             let (p, o, scenario) = c.problem_and_scenario()?;
+            if let (Some(line), false) = (scenario.as_ref().and_then(certify::scenario::channel_derivation), c.json) {
+                println!("channel        {line}");
+            }
             if let Some(why) = scenario.as_ref().and_then(certify::scenario::channel_refusal) {
                 // The channel itself is beyond the certificate: no LMI is solved.
                 if c.json {
