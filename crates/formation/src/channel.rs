@@ -25,6 +25,11 @@
 //! [t_n, t_{n+1}) *is* η̈(t − K·T): a constant delay, no sawtooth, which is what lets the
 //! delay-rate-free certificate cover the sampled channel with the paper's γ > 0.
 //!
+//! The modem channel (`[channel] model = "modem"`, [`crate::modem`]) keeps these
+//! semantics with its own delay, [`DelayModel::Epoch`] (m(n) = (⌊n/C⌋ − 1)·C, in
+//! integers), and its own links: [`AcousticChannel::begin_step`] lets the modems decide
+//! each cycle's fates, [`AcousticChannel::links_up`] says which links delivered.
+//!
 //! The distributed acoustic-channel node runs this same code.
 
 use crate::Vector5;
