@@ -210,9 +210,49 @@ pub fn resolve_method(problem: &CertifyProblem, opts: &Options) -> Method {
     }
 }
 
+/// Problems whose delay bound exceeds this (s) are solved in time units of h_d
+/// ([`time_unit`]); the paper-scale problems (h_d ≤ 5 s) are solved as given.
+pub const TIME_SCALING_ABOVE: f64 = 5.0;
+
+/// The time unit `s` (s) a problem with delay bound `h_d` is solved in: h_d itself above
+/// [`TIME_SCALING_ABOVE`], else none. Why (docs/certification.md §15): with h_d = 40 s
+/// the certified gains are ~10⁻⁴ and the LMI is so badly scaled that Clarabel's
+/// matrices miss the independent check by ~2·10⁻⁸; in time t/s the same problem is of
+/// order one.
+pub fn time_unit(h_d: f64) -> Option<f64> {
+    (h_d > TIME_SCALING_ABOVE).then_some(h_d)
+}
+
+/// The same problem in time t' = t/s, which has the same (mean-square) stability: with
+/// x'(t') = x(s t'), ẍ = −αLx(t−τ) − βLẋ(t−τ) − γLẍ(t−τ) becomes
+/// x'' = −(αs²)Lx'(t'−τ/s) − (βs)Lx''(t'−τ/s)… with γ unchanged, the delay τ/s
+/// (h_d/s, its rate dτ'/dt' = τ̇ unchanged) and the Markov rates Λ·s.
+pub fn in_time_unit(p: &CertifyProblem, s: f64) -> CertifyProblem {
+    CertifyProblem {
+        modes: p.modes.clone(),
+        rates: &p.rates * s,
+        gains: Gains { alpha: p.gains.alpha * s * s, beta: p.gains.beta * s, gamma: p.gains.gamma },
+        h_d: p.h_d / s,
+        r: p.r,
+    }
+}
+
 /// [`certify`], also returning the decision matrices when the solver ran (what
-/// [`proof::certify_with_proof`] publishes).
+/// [`proof::certify_with_proof`] publishes; in the time unit of [`time_unit`]).
 pub(crate) fn certify_solution(
+    problem: &CertifyProblem,
+    opts: &Options,
+) -> Result<(Certificate, Option<Solution>), CertifyError> {
+    problem.validate()?;
+    if let Some(s) = time_unit(problem.h_d) {
+        // Solved in time t/s; reported in the problem's own units.
+        let (c, sol) = certify_in_given_time(&in_time_unit(problem, s), opts)?;
+        return Ok((Certificate { h_d: problem.h_d, gains: problem.gains, ..c }, sol));
+    }
+    certify_in_given_time(problem, opts)
+}
+
+fn certify_in_given_time(
     problem: &CertifyProblem,
     opts: &Options,
 ) -> Result<(Certificate, Option<Solution>), CertifyError> {

@@ -243,6 +243,12 @@ pub fn verify(problem: &CertifyProblem, opts: &Options, gains: Gains, proof: &Pr
     }
     let p = CertifyProblem { gains, ..problem.clone() };
     p.validate().map_err(ProofError::Problem)?;
+    // The witness is in the time unit the certifier solved in, which follows from h_d
+    // (checked equal above): the verifier scales its own problem the same way.
+    let p = match crate::time_unit(p.h_d) {
+        Some(s) => crate::in_time_unit(&p, s),
+        None => p,
+    };
     let o = Options { variant: proof.variant, form: proof.form, symmetry: false, ..*opts };
     let sys = match proof.cascade_scaling {
         None => variant_system(&p, &o).map_err(ProofError::Problem)?,
@@ -253,7 +259,7 @@ pub fn verify(problem: &CertifyProblem, opts: &Options, gains: Gains, proof: &Pr
             }
             let modes = crate::cascade::variant_modes(&p, proof.variant).map_err(ProofError::Problem)?;
             let levels = crate::cascade::decompose(&modes).follower_levels(p.followers());
-            crate::cascade::scaled_system(&modes, gains, &levels, s).ok_or(ProofError::BadScaling(s))?
+            crate::cascade::scaled_system(&modes, p.gains, &levels, s).ok_or(ProofError::BadScaling(s))?
         }
     };
     let radius = sys.modes.iter().map(|(_, c)| spectral_radius(c)).fold(0.0, f64::max);

@@ -273,6 +273,36 @@ mod tests {
     }
 
     #[test]
+    fn long_delays_are_solved_in_their_own_time_unit_and_stay_below_the_exact_margin() {
+        // At h_d = 40 s these gains failed the independent check by ~2e-8 when solved in
+        // seconds; in time units of h_d they are certified (docs/certification.md §15).
+        let (s, p) = shipped("paper-tdma-modem");
+        let o = Options { variant: Variant::FixedUnion, ..options(&s, Options::default()) };
+        for (alpha, beta) in [(1e-4, 0.01), (1e-4, 0.02), (5e-5, 0.02), (1.4e-4, 0.02)] {
+            let g = Gains { alpha, beta, gamma: 0.0 };
+            let q = CertifyProblem { gains: g, ..p.clone() };
+            let c = crate::certify(&q, &o).unwrap();
+            assert!(c.is_certified(), "({alpha}, {beta}): {:?}", c.verdict);
+            assert_eq!((c.h_d, c.gains), (40.0, g), "reported in the problem's units");
+            // Sound: below the exact constant-delay margin, and refused beyond it.
+            let m = crate::margin::delay_margin(&q.modes[0], g, 400);
+            assert!(m.tau > 40.0, "({alpha}, {beta}): τ* = {}", m.tau);
+            let beyond = CertifyProblem { h_d: 1.05 * m.tau, ..q.clone() };
+            assert!(!crate::certify(&beyond, &o).unwrap().is_certified(), "({alpha}, {beta}) beyond τ*");
+            // The proof verifies for a verifier that scales its own problem.
+            let mo = Options { variant: Variant::Markov, ..o };
+            let (c, proof) = crate::proof::certify_with_proof(&q, &mo).unwrap();
+            assert!(c.is_certified());
+            crate::proof::verify(&q, &mo, g, &proof.unwrap()).unwrap();
+        }
+        // The rescaled problem, by hand: α s², β s, γ, h_d / s, Λ s.
+        let q = crate::in_time_unit(&CertifyProblem { rates: nalgebra::DMatrix::from_element(1, 1, -0.5), ..p.clone() }, 40.0);
+        assert_eq!((q.gains.alpha, q.gains.beta, q.gains.gamma, q.h_d), (1e-4 * 1600.0, 0.015 * 40.0, 0.0, 1.0));
+        assert_eq!(q.rates[(0, 0)], -20.0);
+        assert_eq!(crate::time_unit(0.85), None);
+    }
+
+    #[test]
     fn lossy_modem_channels_are_refused_with_the_reason() {
         let (s, _) = shipped("paper-aloha-modem");
         assert!(channel_refusal(&s).unwrap().contains("ALOHA"));
