@@ -123,7 +123,9 @@ fn bad_modem_values_are_one_line_errors_naming_the_key() {
     }
     let aloha = shipped_text("paper-aloha-modem");
     for (k, (from, to, key)) in [
-        ("bad_to_good = 0.5", "bad_to_good = 1.5", "channel.modem.loss.bad_to_good"),
+        ("mean_burst = 2.0", "bad_to_good = 1.5", "channel.modem.loss.bad_to_good"),
+        ("mean_burst = 2.0", "mean_burst = 0.5", "channel.modem.loss.mean_burst"),
+        ("mean_burst = 2.0", "mean_burst = 2.0\nbad_to_good = 0.5", "exactly one of bad_to_good"),
         ("good_to_bad = 0.0555555555555556", "good_to_bad = 0.0", "channel.modem.loss"),
         ("frequency_khz = 25.0", "frequency_khz = -25.0", "channel.modem.snr.frequency_khz"),
         ("source_level_db = 175.0", "source_level_db = inf", "channel.modem.snr.source_level_db"),
@@ -133,7 +135,7 @@ fn bad_modem_values_are_one_line_errors_naming_the_key() {
     {
         let mut text = edited(&aloha, from, to);
         if *key == "channel.modem.loss" {
-            text = edited(&text, "bad_to_good = 0.5", "bad_to_good = 0.0");
+            text = edited(&text, "mean_burst = 2.0", "bad_to_good = 0.0");
         }
         let e = error_of(&format!("modem-bad-aloha-{k}"), &text);
         assert!(e.contains(key), "case {k} ({to}): {e}");

@@ -296,7 +296,10 @@ mod tests {
             crate::proof::verify(&q, &mo, g, &proof.unwrap()).unwrap();
         }
         // The rescaled problem, by hand: α s², β s, γ, h_d / s, Λ s.
-        let q = crate::in_time_unit(&CertifyProblem { rates: nalgebra::DMatrix::from_element(1, 1, -0.5), ..p.clone() }, 40.0);
+        let q = crate::in_time_unit(
+            &CertifyProblem { rates: nalgebra::DMatrix::from_element(1, 1, -0.5), ..p.clone() },
+            40.0,
+        );
         assert_eq!((q.gains.alpha, q.gains.beta, q.gains.gamma, q.h_d), (1e-4 * 1600.0, 0.015 * 40.0, 0.0, 1.0));
         assert_eq!(q.rates[(0, 0)], -20.0);
         assert_eq!(crate::time_unit(0.85), None);

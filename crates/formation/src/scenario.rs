@@ -140,9 +140,30 @@ struct RawModem {
     separation_margin: f64,
     mac: crate::modem::Mac,
     #[serde(default, skip_serializing_if = "Option::is_none")]
-    loss: Option<crate::modem::GilbertElliott>,
+    loss: Option<RawLoss>,
     #[serde(default, skip_serializing_if = "Option::is_none")]
     snr: Option<crate::modem::SnrModel>,
+}
+
+/// `[channel.modem.loss]`: a Gilbert–Elliott chain, with the bad state's exit given as
+/// `bad_to_good` (q, per frame) or as `mean_burst` (frames spent in the bad state on
+/// average, 1/q): exactly one of the two.
+#[derive(Debug, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct RawLoss {
+    good_to_bad: f64,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    bad_to_good: Option<f64>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    mean_burst: Option<f64>,
+    #[serde(default)]
+    loss_good: f64,
+    #[serde(default = "one")]
+    loss_bad: f64,
+}
+
+fn one() -> f64 {
+    1.0
 }
 
 fn default_sound_speed() -> f64 {
@@ -621,7 +642,34 @@ fn modem_spec(file: &str, m: &RawModem, n: usize, period: f64) -> Result<crate::
             format!("is {}; give the bytes of one frame, 1 to {MAX_FRAME_BYTES}", m.frame_bytes),
         ));
     }
-    if let Some(g) = &m.loss {
+    let loss = match &m.loss {
+        None => None,
+        Some(l) => {
+            let bad_to_good = match (l.bad_to_good, l.mean_burst) {
+                (Some(q), None) => q,
+                (None, Some(b)) if b.is_finite() && b >= 1.0 => 1.0 / b,
+                (None, Some(b)) => {
+                    return Err(bad(
+                        "channel.modem.loss.mean_burst",
+                        format!("is {b}; give the bad state's mean length in frames, ≥ 1"),
+                    ))
+                }
+                _ => {
+                    return Err(bad(
+                        "channel.modem.loss",
+                        "needs exactly one of bad_to_good (per frame) or mean_burst (frames, = 1/bad_to_good)".into(),
+                    ))
+                }
+            };
+            Some(crate::modem::GilbertElliott {
+                good_to_bad: l.good_to_bad,
+                bad_to_good,
+                loss_good: l.loss_good,
+                loss_bad: l.loss_bad,
+            })
+        }
+    };
+    if let Some(g) = &loss {
         probability("channel.modem.loss.good_to_bad", g.good_to_bad)?;
         probability("channel.modem.loss.bad_to_good", g.bad_to_good)?;
         probability("channel.modem.loss.loss_good", g.loss_good)?;
@@ -654,7 +702,7 @@ fn modem_spec(file: &str, m: &RawModem, n: usize, period: f64) -> Result<crate::
         preamble: m.preamble,
         mac: m.mac.clone(),
         order: Vec::new(),
-        loss: m.loss,
+        loss,
         snr: m.snr,
         separation_margin: m.separation_margin,
     };
