@@ -21,6 +21,7 @@ pub mod bag;
 pub mod channel_node;
 pub mod convert;
 pub mod gains;
+pub mod ids;
 pub mod link;
 pub mod lockstep;
 pub mod msg;

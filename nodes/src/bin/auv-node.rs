@@ -3,6 +3,10 @@
 //! through the acoustic channel: it takes step n when the channel's delivery list for n
 //! (its "go") arrives, and answers with its packet n. Followers first wait for certified
 //! gains from the lmi-tool node (docs/distributed.md).
+//!
+//! `--ids LIST` hosts several vehicles in one process (ROS 2 composition): one DDS
+//! participant, one node per vehicle with the names and topics it has alone, each
+//! vehicle its own `VehicleNode`, all polled by one thread.
 
 use anyhow::{Context as _, Result};
 use clap::{Parser, ValueEnum};
@@ -15,7 +19,7 @@ use formation_nodes::ros::links::DdsVehicleLink;
 use formation_nodes::ros::{self, log, RosNode, Waiter};
 use formation_nodes::vehicle_node::{VehicleNode, VehicleOutcome, VehicleTimes};
 use formation_nodes::{convert, exit, names, percentile};
-use ros2_client::ParameterValue;
+use ros2_client::{ParameterValue, Publisher};
 use std::path::PathBuf;
 use std::process::ExitCode;
 use std::sync::Arc;
@@ -37,12 +41,16 @@ enum Controller {
 #[derive(Parser, Debug)]
 #[command(name = "auv-node", version)]
 struct Args {
-    /// leader (id 0) or follower (id 1..N).
+    /// leader (id 0) or follower (id 1..N); with --id.
     #[arg(long, value_enum)]
-    role: Role,
-    /// Vehicle id.
+    role: Option<Role>,
+    /// Vehicle id (one vehicle in this process; needs --role).
     #[arg(long)]
-    id: usize,
+    id: Option<usize>,
+    /// Several vehicles in this process, one ROS node each on one DDS participant:
+    /// ids and ranges like 1-16 or 1,3,5-8 (0 is the leader, the others followers).
+    #[arg(long, value_name = "LIST", value_parser = formation_nodes::ids::parse_list)]
+    ids: Option<formation_nodes::ids::List>,
     /// Scenario file (TOML), the same every node of the formation reads.
     #[arg(long)]
     scenario: PathBuf,
@@ -78,8 +86,11 @@ struct Args {
 
 fn main() -> ExitCode {
     let args = Args::parse();
-    let me = names::vehicle_node(args.id);
-    match run(args) {
+    let me = match (args.id, &args.ids) {
+        (Some(id), None) => names::vehicle_node(id),
+        _ => "auv-node".to_string(),
+    };
+    match run(args, &me) {
         Ok(code) => ExitCode::from(code),
         Err(e) => {
             log(&me, &format!("error: {e:#}"));
@@ -98,22 +109,64 @@ struct Timing {
 /// How long a vehicle keeps its participant after its last step (see its use).
 const EXIT_LINGER: std::time::Duration = std::time::Duration::from_millis(500);
 
-fn run(args: Args) -> Result<u8> {
-    let me = names::vehicle_node(args.id);
-    let mut scenario = match formation_nodes::load_scenario(&args.scenario) {
+/// The vehicles this process hosts, from `--role/--id` or `--ids`; Err(message) for a
+/// combination that names no vehicles or contradicts itself.
+fn hosted_ids(args: &Args, vehicles: usize, followers: usize) -> std::result::Result<Vec<usize>, String> {
+    match (args.id, &args.ids, args.role) {
+        (Some(_), Some(_), _) => Err("error: --id and --ids both given: use --role R --id N for one vehicle or --ids LIST for several in one process, not both".into()),
+        (None, Some(_), Some(_)) => Err("error: --role goes with --id: with --ids each vehicle's role follows from its id (0 leader, the others followers); drop --role".into()),
+        (None, None, _) => Err("error: no vehicle given: use --role leader|follower --id N, or --ids LIST (e.g. 1-4)".into()),
+        (Some(_), None, None) => Err("error: --id needs --role (leader for id 0, follower for the others), or use --ids N".into()),
+        (Some(id), None, Some(role)) => {
+            if id >= vehicles {
+                return Err(format!("--id {id} is not in the scenario: it has vehicles 0 (leader) to {followers}"));
+            }
+            if (role == Role::Leader) != (id == 0) {
+                return Err("the leader is vehicle 0 and every other id a follower: use --role leader --id 0 or --role follower --id 1..N".into());
+            }
+            Ok(vec![id])
+        }
+        (None, Some(list), None) => formation_nodes::ids::expand(&list.0, vehicles).map_err(|e| format!("error: {e}")),
+    }
+}
+
+/// One vehicle of this process: its node (kept alive: it owns the endpoints), links,
+/// telemetry publishers, protocol state machine and records.
+struct Hosted {
+    id: usize,
+    me: String,
+    node: RosNode,
+    link: DdsVehicleLink,
+    odometry: Publisher<msg::Odometry>,
+    wrench: Publisher<msg::WrenchStamped>,
+    actuators: Publisher<msg::ActuatorState>,
+    records: Vec<StepRecord>,
+    channel_states: Vec<ChannelState>,
+    timing: Timing,
+    cycle_start: Option<Instant>,
+    outcome: Option<VehicleOutcome>,
+}
+
+fn run(args: Args, me: &str) -> Result<u8> {
+    let scenario = match formation_nodes::load_scenario(&args.scenario) {
         Ok(s) => s,
         Err(e) => {
-            log(&me, &format!("{e}"));
+            log(me, &format!("{e}"));
             return Ok(exit::BAD_INPUT);
         }
     };
-    let id = args.id;
-    if id >= scenario.vehicles() {
-        log(&me, &format!("--id {id} is not in the scenario: it has vehicles 0 (leader) to {}", scenario.followers()));
-        return Ok(exit::BAD_INPUT);
-    }
-    if (args.role == Role::Leader) != (id == 0) {
-        log(&me, "the leader is vehicle 0 and every other id a follower: use --role leader --id 0 or --role follower --id 1..N");
+    let ids = match hosted_ids(&args, scenario.vehicles(), scenario.followers()) {
+        Ok(ids) => ids,
+        Err(e) => {
+            log(me, &e);
+            return Ok(exit::BAD_INPUT);
+        }
+    };
+    if ids.len() > 1 && args.security.keystore().is_some() {
+        // The keystore (scripts/make-keystore.sh) has one enclave per vehicle node, and
+        // each enclave's permissions let it write only its own vehicle's topics; a DDS
+        // participant authenticates as exactly one enclave.
+        log(me, "error: --keystore with several --ids: DDS Security gives a participant one enclave, and the keystore grants each vehicle node only its own topics, so vehicles cannot share a secured participant; run one vehicle per process (--id) when secured, or pass no --keystore");
         return Ok(exit::BAD_INPUT);
     }
     let (timeout, startup_timeout) = match (
@@ -122,12 +175,12 @@ fn run(args: Args) -> Result<u8> {
     ) {
         (Ok(t), Ok(s)) => (t, s),
         (Err(e), _) | (_, Err(e)) => {
-            log(&me, &format!("error: {e}"));
+            log(me, &format!("error: {e}"));
             return Ok(exit::BAD_INPUT);
         }
     };
     if args.telemetry_every == 0 {
-        log(&me, "error: --telemetry-every must be ≥ 1 (1 = every step)");
+        log(me, "error: --telemetry-every must be ≥ 1 (1 = every step)");
         return Ok(exit::BAD_INPUT);
     }
     let kind = match args.controller {
@@ -137,127 +190,187 @@ fn run(args: Args) -> Result<u8> {
     };
     let domain = ros::domain_id(args.domain)?;
     let steps = scenario.run.steps();
-    let role = if id == 0 { "leader" } else { "follower" };
 
-    let mut node = RosNode::new_secured(
-        args.security.keystore(),
-        domain,
-        &names::vehicle_namespace(id),
-        names::VEHICLE_NODE,
-        &[
-            ("id", ParameterValue::Integer(id as i64)),
-            ("role", ParameterValue::String(role.into())),
-            ("controller", ParameterValue::String(kind.name().into())),
-            ("scenario", ParameterValue::String(args.scenario.display().to_string())),
-            // α, β, γ in use; empty until a follower holds its gains (the leader uses none).
-            ("gains", ParameterValue::DoubleArray(Vec::new())),
-            ("gains_certified", ParameterValue::Boolean(false)),
-        ],
-    )?;
+    // One participant for every hosted vehicle (secured as the one vehicle's enclave).
+    let context = ros::participant(args.security.keystore(), domain, &names::vehicle_node(ids[0]))?;
     let mut waiter = Waiter::new()?;
-    let mut link = DdsVehicleLink::new(&mut node, id, &mut waiter)?;
-    let odometry = node.publisher::<msg::Odometry>(&names::odometry(id), ros::telemetry_qos())?;
-    let wrench = node.publisher::<msg::WrenchStamped>(&names::wrench(id), ros::telemetry_qos())?;
-    let actuators = node.publisher::<msg::ActuatorState>(&names::actuators(id), ros::telemetry_qos())?;
-    log(
-        &me,
-        &format!("domain {domain}, {role}, controller {}, scenario {:?} ({steps} steps)", kind.name(), scenario.name),
-    );
+    let mut hosted = Vec::with_capacity(ids.len());
+    for (k, &id) in ids.iter().enumerate() {
+        let role = if id == 0 { "leader" } else { "follower" };
+        let mut node = RosNode::on_context(
+            &context,
+            k == 0,
+            &names::vehicle_namespace(id),
+            names::VEHICLE_NODE,
+            &[
+                ("id", ParameterValue::Integer(id as i64)),
+                ("role", ParameterValue::String(role.into())),
+                ("controller", ParameterValue::String(kind.name().into())),
+                ("scenario", ParameterValue::String(args.scenario.display().to_string())),
+                // α, β, γ in use; empty until a follower holds its gains (the leader uses none).
+                ("gains", ParameterValue::DoubleArray(Vec::new())),
+                ("gains_certified", ParameterValue::Boolean(false)),
+            ],
+        )?;
+        let link = DdsVehicleLink::new(&mut node, id, &mut waiter)?;
+        let odometry = node.publisher::<msg::Odometry>(&names::odometry(id), ros::telemetry_qos())?;
+        let wrench = node.publisher::<msg::WrenchStamped>(&names::wrench(id), ros::telemetry_qos())?;
+        let actuators = node.publisher::<msg::ActuatorState>(&names::actuators(id), ros::telemetry_qos())?;
+        let me = names::vehicle_node(id);
+        let hosts = if ids.len() > 1 { format!(", one of {} vehicles in this process", ids.len()) } else { String::new() };
+        log(
+            &me,
+            &format!(
+                "domain {domain}, {role}{hosts}, controller {}, scenario {:?} ({steps} steps)",
+                kind.name(),
+                scenario.name
+            ),
+        );
+        hosted.push(Hosted {
+            id,
+            me,
+            node,
+            link,
+            odometry,
+            wrench,
+            actuators,
+            records: Vec::new(),
+            channel_states: Vec::new(),
+            timing: Timing::default(),
+            cycle_start: None,
+            outcome: None,
+        });
+    }
 
-    // Followers move only with certified gains.
-    if id != 0 {
-        match obtain_gains(&mut node, &scenario, &args, &me)? {
+    // Followers move only with certified gains, each checked by its own node (one
+    // after the other: the formation waits at step 0 for all of them anyway).
+    let mut gains = None;
+    for h in hosted.iter_mut().filter(|h| h.id != 0) {
+        match obtain_gains(&mut h.node, &scenario, &args, &h.me)? {
             // Always the scenario's own gains (nodes/src/gains.rs refuses others).
-            Ok(g) => scenario.gains = g,
+            Ok(g) => gains = Some(g),
             Err(code) => return Ok(code),
         }
     }
+    let mut scenario = scenario;
+    if let Some(g) = gains {
+        scenario.gains = g;
+    }
     let scenario = Arc::new(scenario);
-    let agent = Agent::new(scenario.clone(), id, kind).context("vehicle id checked above")?;
-    let actuator_model = agent.vehicle().clone();
 
-    let record_every = scenario.run.record_every;
-    let mut records: Vec<StepRecord> = Vec::new();
-    let mut channel_states: Vec<ChannelState> = Vec::new();
-    let mut timing = Timing::default();
     let clock = WallClock::new();
     let times = VehicleTimes {
         startup_silence: startup_timeout.mul_f64(1.5) + Duration::from_secs(1),
         running_silence: timeout.mul_f64(1.5) + Duration::from_secs(1),
         resend_every: Duration::from_millis(20),
     };
-    let logger = me.clone();
-    let mut vehicle = VehicleNode::new(agent, times, clock.now(), Box::new(move |m| log(&logger, m)));
-    let mut cycle_start: Option<Instant> = None;
-    log(&me, "waiting for the channel's go for step 0");
+    let mut vehicles = Vec::with_capacity(hosted.len());
+    for h in &hosted {
+        let agent = Agent::new(scenario.clone(), h.id, kind).context("vehicle id checked above")?;
+        let actuator_model = agent.vehicle().clone();
+        let logger = h.me.clone();
+        vehicles.push((VehicleNode::new(agent, times, clock.now(), Box::new(move |m| log(&logger, m))), actuator_model));
+        log(&h.me, "waiting for the channel's go for step 0");
+    }
+    let record_every = scenario.run.record_every;
 
-    let outcome = loop {
-        let taken = link.taken;
+    // One loop polls every hosted vehicle; each steps only on its own go, so the
+    // order in which they are polled changes nothing but latency.
+    loop {
         let now = clock.now();
-        let poll = vehicle.poll(&mut link, now, |step| {
-            let t0 = Instant::now();
-            let r = step.record;
-            if r.step % args.telemetry_every == 0 {
-                ros::publish(&odometry, convert::odometry(id, r));
-                let tau = actuator_model.actuator_force(&r.nu, &r.actuators);
-                ros::publish(&wrench, convert::wrench(id, r, &tau));
-                ros::publish(&actuators, convert::actuator_state(id, r));
+        let mut until: Option<Duration> = None;
+        let mut progressed = false;
+        for (h, (vehicle, actuator_model)) in hosted.iter_mut().zip(vehicles.iter_mut()) {
+            if h.outcome.is_some() {
+                continue;
             }
-            if args.run_dir.is_some() && r.step % record_every == 0 {
-                records.push(*r);
-                channel_states.push(ChannelState {
-                    active: convert::active_from_number(step.list.topology),
-                    delay: step.list.delay,
-                });
+            let Hosted { id, link, odometry, wrench, actuators, records, channel_states, timing, cycle_start, .. } = &mut *h;
+            let id = *id;
+            let taken = link.taken;
+            let poll = vehicle.poll(link, now, |step| {
+                let t0 = Instant::now();
+                let r = step.record;
+                if r.step % args.telemetry_every == 0 {
+                    ros::publish(odometry, convert::odometry(id, r));
+                    let tau = actuator_model.actuator_force(&r.nu, &r.actuators);
+                    ros::publish(wrench, convert::wrench(id, r, &tau));
+                    ros::publish(actuators, convert::actuator_state(id, r));
+                }
+                if args.run_dir.is_some() && r.step % record_every == 0 {
+                    records.push(*r);
+                    channel_states.push(ChannelState {
+                        active: convert::active_from_number(step.list.topology),
+                        delay: step.list.delay,
+                    });
+                }
+                timing.telemetry.push(t0.elapsed().as_micros() as u32);
+                if let Some(c) = *cycle_start {
+                    timing.cycle.push(t0.duration_since(c).as_micros() as u32);
+                }
+                *cycle_start = Some(t0);
+            });
+            progressed |= link.taken != taken;
+            match poll {
+                Poll::Ready(o) => h.outcome = Some(o),
+                Poll::Pending { until: u } => until = Some(until.map_or(u, |t| t.min(u))),
             }
-            timing.telemetry.push(t0.elapsed().as_micros() as u32);
-            if let Some(c) = cycle_start {
-                timing.cycle.push(t0.duration_since(c).as_micros() as u32);
-            }
-            cycle_start = Some(t0);
-        });
-        if link.taken != taken {
+        }
+        if progressed {
             waiter.progress();
         }
-        match poll {
-            Poll::Ready(o) => break o,
-            Poll::Pending { until } => waiter.idle(clock.instant(until)),
+        match until {
+            None => break,
+            Some(u) => waiter.idle(clock.instant(u)),
         }
-    };
-    if vehicle.refused.total() > 0 {
-        log(&me, &format!("refused delivery lists: {}", vehicle.refused.summary()));
     }
-    match outcome {
-        VehicleOutcome::Complete => {
-            let wall = vehicle.started_at.map_or(0.0, |t| clock.now().saturating_sub(t).as_secs_f64());
-            if let Some(dir) = &args.run_dir {
-                write_csv(dir, id, &records, &channel_states)?;
+
+    let mut code = 0;
+    let mut complete = false;
+    for (h, (vehicle, _)) in hosted.iter_mut().zip(&vehicles) {
+        let (id, me) = (h.id, h.me.as_str());
+        if vehicle.refused.total() > 0 {
+            log(me, &format!("refused delivery lists: {}", vehicle.refused.summary()));
+        }
+        let this = match h.outcome.take().context("every vehicle ends with an outcome")? {
+            VehicleOutcome::Complete => {
+                let wall = vehicle.started_at.map_or(0.0, |t| clock.now().saturating_sub(t).as_secs_f64());
+                if let Some(dir) = &args.run_dir {
+                    write_csv(dir, id, &h.records, &h.channel_states)?;
+                }
+                report(me, steps, wall, &mut h.timing, vehicle.rejoins);
+                complete = true;
+                0
             }
-            report(&me, steps, wall, &mut timing, vehicle.rejoins);
-            // RustDDS sends from its event-loop thread: samples of the last steps can
-            // still be queued when `write` returns, and exiting at once lost the last
-            // 1.7 s of best-effort telemetry of several vehicles in a recorded run (CI,
-            // session 5). Give the event loop time to send them.
-            std::thread::sleep(EXIT_LINGER);
-            Ok(0)
-        }
-        VehicleOutcome::Aborted { at, reason } => {
-            log(&me, &format!("the channel aborted the run at step {at}: {reason}"));
-            Ok(exit::ABORTED)
-        }
-        VehicleOutcome::Silent { next, waited } => {
-            log(
-                &me,
-                &format!(
-                    "no go for step {next} on {} from /{} within {:.1} s: is the acoustic-channel node running on domain {domain}?",
-                    names::rx(id),
-                    names::CHANNEL_NODE,
-                    waited.as_secs_f64()
-                ),
-            );
-            Ok(exit::TIMEOUT)
+            VehicleOutcome::Aborted { at, reason } => {
+                log(me, &format!("the channel aborted the run at step {at}: {reason}"));
+                exit::ABORTED
+            }
+            VehicleOutcome::Silent { next, waited } => {
+                log(
+                    me,
+                    &format!(
+                        "no go for step {next} on {} from /{} within {:.1} s: is the acoustic-channel node running on domain {domain}?",
+                        names::rx(id),
+                        names::CHANNEL_NODE,
+                        waited.as_secs_f64()
+                    ),
+                );
+                exit::TIMEOUT
+            }
+        };
+        // The process's code: the first hosted vehicle's failure, in --ids order.
+        if code == 0 {
+            code = this;
         }
     }
+    if complete {
+        // RustDDS sends from its event-loop thread: samples of the last steps can
+        // still be queued when `write` returns, and exiting at once lost the last
+        // 1.7 s of best-effort telemetry of several vehicles in a recorded run (CI,
+        // session 5). Give the event loop time to send them.
+        std::thread::sleep(EXIT_LINGER);
+    }
+    Ok(code)
 }
 
 /// A follower's gains: certified ones from the lmi-tool topic whose proof verifies for

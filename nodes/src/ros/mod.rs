@@ -107,16 +107,21 @@ impl RosNode {
         name: &str,
         parameters: &[(&str, ParameterValue)],
     ) -> Result<Self> {
-        if std::env::var_os("ROS_DISTRO").is_none() {
-            // ros2-client compares it with its compiled distribution and logs otherwise.
-            std::env::set_var("ROS_DISTRO", "kilted");
-        }
-        let full = if namespace == "/" { format!("/{name}") } else { format!("{namespace}/{name}") };
-        let context = match keystore {
-            None => Context::with_options(ContextOptions::new().domain_id(domain))
-                .with_context(|| format!("cannot create the DDS participant on domain {domain}"))?,
-            Some(keystore) => secured_context(keystore, &enclave_dir(keystore, &full)?, domain)?,
-        };
+        let context = participant(keystore, domain, &full_name(namespace, name))?;
+        Self::on_context(&context, true, namespace, name, parameters)
+    }
+
+    /// A node on an existing participant: several nodes of one process (composition)
+    /// share one DDS participant. `announce`: this node re-announces the participant's
+    /// nodes and drains its status events (one node per participant should).
+    pub fn on_context(
+        context: &Context,
+        announce: bool,
+        namespace: &str,
+        name: &str,
+        parameters: &[(&str, ParameterValue)],
+    ) -> Result<Self> {
+        let full = full_name(namespace, name);
         let options = NodeOptions::new().enable_rosout(true).start_parameter_services(false);
         let mut node = context
             .new_node(
@@ -128,7 +133,7 @@ impl RosNode {
             parameters.iter().map(|(k, v)| (k.to_string(), v.clone())).collect();
         declared.push(("use_sim_time".into(), ParameterValue::Boolean(false)));
         let store = params::Store::new(declared);
-        let announcer = params::Announcer::new(&context, &mut node);
+        let announcer = announce.then(|| params::Announcer::new(context, &mut node));
         params::serve(&mut node, &full, store.clone(), announcer)?;
         Ok(Self { node, name: full, parameters: store })
     }
@@ -168,6 +173,29 @@ pub struct SecurityArgs {
 impl SecurityArgs {
     pub fn keystore(&self) -> Option<&Path> {
         self.keystore.as_deref()
+    }
+}
+
+/// "/auv3" + "auv_node" → "/auv3/auv_node".
+fn full_name(namespace: &str, name: &str) -> String {
+    if namespace == "/" {
+        format!("/{name}")
+    } else {
+        format!("{namespace}/{name}")
+    }
+}
+
+/// One DDS participant on `domain`; with `keystore`, secured as the enclave of node
+/// `enclave_node` ("/auv1/auv_node"): DDS Security gives a participant one identity.
+pub fn participant(keystore: Option<&Path>, domain: u16, enclave_node: &str) -> Result<Context> {
+    if std::env::var_os("ROS_DISTRO").is_none() {
+        // ros2-client compares it with its compiled distribution and logs otherwise.
+        std::env::set_var("ROS_DISTRO", "kilted");
+    }
+    match keystore {
+        None => Context::with_options(ContextOptions::new().domain_id(domain))
+            .with_context(|| format!("cannot create the DDS participant on domain {domain}")),
+        Some(keystore) => secured_context(keystore, &enclave_dir(keystore, enclave_node)?, domain),
     }
 }
 

@@ -138,8 +138,9 @@ impl Announcer {
     }
 }
 
-/// Creates the six services and answers them on a thread until the process ends.
-pub fn serve(node: &mut Node, full_name: &str, store: Store, mut announcer: Announcer) -> Result<()> {
+/// Creates the six services and answers them on a thread until the process ends;
+/// `announcer`: the participant's re-announcements, if this node makes them.
+pub fn serve(node: &mut Node, full_name: &str, store: Store, mut announcer: Option<Announcer>) -> Result<()> {
     let mut get =
         server::<GetParametersRequest, GetParametersResponse>(node, full_name, "get_parameters", "GetParameters")?;
     let mut types = server::<GetParameterTypesRequest, GetParameterTypesResponse>(
@@ -231,7 +232,9 @@ pub fn serve(node: &mut Node, full_name: &str, store: Store, mut announcer: Anno
                         .collect();
                     let _ = describe.send_response(id, DescribeParametersResponse { values });
                 }
-                announcer.tick();
+                if let Some(a) = announcer.as_mut() {
+                    a.tick();
+                }
                 let _ = poll.poll(&mut events, Some(Duration::from_millis(200)));
             }
         })
