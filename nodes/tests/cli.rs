@@ -1,6 +1,6 @@
 //! The nodes' time flags (issue 10): `--timeout 1e300`, `--startup-timeout 1e300` and
 //! friends panicked in `Duration::from_secs_f64`; now each is one `error:` line and exit 2,
-//! before any DDS participant is made.
+//! before any DDS participant is made. So is a bad `--ids` list (composition, issue 13).
 
 use std::path::Path;
 use std::process::Command;
@@ -49,5 +49,28 @@ fn channel_flags_that_are_not_times_or_paces_are_refused() {
         let mut args = vec!["--scenario", s.as_str()];
         args.extend(extra);
         refused(channel, &args, names);
+    }
+}
+
+#[test]
+fn bad_vehicle_lists_are_refused() {
+    let auv = env!("CARGO_BIN_EXE_auv-node");
+    let s = paper();
+    let keystore = std::env::temp_dir().join("auv-nodes-cli-no-keystore").display().to_string();
+    for (extra, names) in [
+        (&["--ids", ""][..], "empty"),
+        (&["--ids", "1,,3"], "empty"),
+        (&["--ids", "4-1"], "reversed"),
+        (&["--ids", "1-5"], "vehicle 5 is not in the scenario"),
+        (&["--ids", "1-1000000000"], "not in the scenario"),
+        (&["--ids", "1,2,2"], "vehicle 2 is listed twice"),
+        (&["--ids", "1-4", "--id", "1", "--role", "follower"], "--id and --ids both given"),
+        (&["--ids", "1-4", "--role", "follower"], "--role goes with --id"),
+        (&[], "no vehicle given"),
+        (&["--ids", "1-4", "--keystore", keystore.as_str()], "one enclave"),
+    ] {
+        let mut args = vec!["--scenario", s.as_str()];
+        args.extend(extra);
+        refused(auv, &args, names);
     }
 }

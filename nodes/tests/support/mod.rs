@@ -97,6 +97,28 @@ pub fn short_modem(dir: &Path, base: &str, duration: f64, seed: u64) -> PathBuf 
     path
 }
 
+/// A shipped scenario (`scenarios/NAME.toml`) shortened to `duration` s with `seed`:
+/// switching for the first 2/3, the union after (as [`short_paper`]).
+pub fn short_scenario(dir: &Path, base: &str, duration: f64, seed: u64) -> PathBuf {
+    let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("..").canonicalize().unwrap();
+    let text = std::fs::read_to_string(root.join(format!("scenarios/{base}.toml"))).unwrap();
+    let vehicle = root.join("scenarios/vehicles/paper-auv.toml");
+    let out: Vec<String> = text
+        .lines()
+        .map(|l| match l.split('=').next().unwrap_or("").trim() {
+            "vehicle" => format!("vehicle = {:?}", vehicle.display().to_string()),
+            "duration" => format!("duration = {duration:?}"),
+            "seed" => format!("seed = {seed}"),
+            "switching_ends" => format!("switching_ends = {:?}", (duration * 2.0 / 3.0).round()),
+            "steady_state_window" => format!("steady_state_window = {:?}", (duration / 5.0).round()),
+            _ => l.to_string(),
+        })
+        .collect();
+    let path = dir.join(format!("{base}.toml"));
+    std::fs::write(&path, out.join("\n")).unwrap();
+    path
+}
+
 /// Adds an acceleration playout of `steps` to a scenario file (docs/certification.md §5.1).
 pub fn with_acceleration_playout(scenario: &Path, steps: u64) {
     let text = std::fs::read_to_string(scenario).unwrap();
@@ -171,6 +193,24 @@ impl Formation {
         every_node: &[&str],
     ) -> Self {
         let s = formation::files::load_scenario(scenario).unwrap();
+        let one_each: Vec<Vec<usize>> = (0..s.vehicles()).map(|v| vec![v]).collect();
+        Self::start_grouped(dir, scenario, domain, order, channel_extra, skip, every_node, &one_each)
+    }
+
+    /// Composition: the vehicles of each group in one `auv-node --ids …` process, named
+    /// `auvA-B` (its log `auvA-B.log`); a group of one is started as `--role R --id N`
+    /// and named `auvN`, as in [`Formation::start_with`].
+    #[allow(clippy::too_many_arguments)]
+    pub fn start_grouped(
+        dir: &Path,
+        scenario: &Path,
+        domain: u16,
+        order: &Order,
+        channel_extra: &[&str],
+        skip: &[&str],
+        every_node: &[&str],
+        groups: &[Vec<usize>],
+    ) -> Self {
         let uncertified = every_node.contains(&"--allow-uncertified");
         let every_node: Vec<&str> = every_node.iter().copied().filter(|a| *a != "--allow-uncertified").collect();
         let run = dir.join("run");
@@ -186,17 +226,24 @@ impl Formation {
         }
         ch.extend(channel_extra.iter().map(|s| s.to_string()));
         specs.push(("acoustic-channel".into(), CHANNEL.into(), ch));
-        for id in 0..s.vehicles() {
-            let role = if id == 0 { "leader" } else { "follower" };
-            let mut a: Vec<String> =
-                ["--role", role, "--id", &id.to_string(), "--scenario", &sc, "--run-dir", &rd, "--timeout", "10"]
-                    .iter()
-                    .map(|s| s.to_string())
-                    .collect();
-            if (LMI.is_none() || uncertified) && id > 0 {
+        for group in groups {
+            let (name, mut a): (String, Vec<String>) = match group[..] {
+                [id] => {
+                    let role = if id == 0 { "leader" } else { "follower" };
+                    (format!("auv{id}"), vec!["--role".into(), role.into(), "--id".into(), id.to_string()])
+                }
+                _ => {
+                    let list = group.iter().map(|v| v.to_string()).collect::<Vec<_>>().join(",");
+                    (format!("auv{}-{}", group[0], group[group.len() - 1]), vec!["--ids".into(), list])
+                }
+            };
+            a.extend(
+                ["--scenario", &sc, "--run-dir", &rd, "--timeout", "10"].iter().map(|s| s.to_string()),
+            );
+            if (LMI.is_none() || uncertified) && group.iter().any(|&id| id > 0) {
                 a.push("--allow-uncertified".into());
             }
-            specs.push((format!("auv{id}"), AUV.into(), a));
+            specs.push((name, AUV.into(), a));
         }
         specs.retain(|(name, _, _)| !skip.contains(&name.as_str()));
         for (_, _, args) in specs.iter_mut() {
