@@ -217,7 +217,8 @@ fn run(args: Args, me: &str) -> Result<u8> {
         let wrench = node.publisher::<msg::WrenchStamped>(&names::wrench(id), ros::telemetry_qos())?;
         let actuators = node.publisher::<msg::ActuatorState>(&names::actuators(id), ros::telemetry_qos())?;
         let me = names::vehicle_node(id);
-        let hosts = if ids.len() > 1 { format!(", one of {} vehicles in this process", ids.len()) } else { String::new() };
+        let hosts =
+            if ids.len() > 1 { format!(", one of {} vehicles in this process", ids.len()) } else { String::new() };
         log(
             &me,
             &format!(
@@ -269,7 +270,8 @@ fn run(args: Args, me: &str) -> Result<u8> {
         let agent = Agent::new(scenario.clone(), h.id, kind).context("vehicle id checked above")?;
         let actuator_model = agent.vehicle().clone();
         let logger = h.me.clone();
-        vehicles.push((VehicleNode::new(agent, times, clock.now(), Box::new(move |m| log(&logger, m))), actuator_model));
+        vehicles
+            .push((VehicleNode::new(agent, times, clock.now(), Box::new(move |m| log(&logger, m))), actuator_model));
         log(&h.me, "waiting for the channel's go for step 0");
     }
     let record_every = scenario.run.record_every;
@@ -284,7 +286,8 @@ fn run(args: Args, me: &str) -> Result<u8> {
             if h.outcome.is_some() {
                 continue;
             }
-            let Hosted { id, link, odometry, wrench, actuators, records, channel_states, timing, cycle_start, .. } = &mut *h;
+            let Hosted { id, link, odometry, wrench, actuators, records, channel_states, timing, cycle_start, .. } =
+                &mut *h;
             let id = *id;
             let taken = link.taken;
             let poll = vehicle.poll(link, now, |step| {

@@ -237,9 +237,7 @@ impl Formation {
                     (format!("auv{}-{}", group[0], group[group.len() - 1]), vec!["--ids".into(), list])
                 }
             };
-            a.extend(
-                ["--scenario", &sc, "--run-dir", &rd, "--timeout", "10"].iter().map(|s| s.to_string()),
-            );
+            a.extend(["--scenario", &sc, "--run-dir", &rd, "--timeout", "10"].iter().map(|s| s.to_string()));
             if (LMI.is_none() || uncertified) && group.iter().any(|&id| id > 0) {
                 a.push("--allow-uncertified".into());
             }
