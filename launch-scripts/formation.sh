@@ -20,6 +20,10 @@
 #   --insecure             no DDS Security; by default the launcher makes a keystore in
 #                          <run-dir>/keystore (scripts/make-keystore.sh, openssl) and
 #                          every node runs secured with it (docs/security.md)
+#   --followers-per-process K
+#                          host K followers in each auv-node process (auv-node --ids,
+#                          one DDS participant per process; default 1: one process per
+#                          vehicle); K > 1 needs --insecure (one enclave per participant)
 # Seconds are numbers > 0 and ≤ 86400. Exit: 0 run complete, 1 a node failed,
 # 2 bad arguments (nothing started), 130 interrupted.
 # Environment: BIN_DIR (default target/release; nothing is built here).
@@ -42,10 +46,11 @@ seconds_arg() { # flag value
 }
 
 run_dir="" controller=() rate=() timeouts=(--timeout 30) uncertified=0 record=1 insecure=0
-scenario_given="" domain_from=ROS_DOMAIN_ID
+scenario_given="" domain_from=ROS_DOMAIN_ID per_process=1
 declare -A value_of_flag=([--run-dir]="a folder" [--domain]="a DDS domain id 0..232"
     [--controller]="pd or baseline" [--rate]="a number from 0.001 to 1e6"
-    [--timeout]="seconds > 0" [--startup-timeout]="seconds > 0")
+    [--timeout]="seconds > 0" [--startup-timeout]="seconds > 0"
+    [--followers-per-process]="a whole number of followers ≥ 1")
 while [[ $# -gt 0 ]]; do
     [[ $1 == --*=* ]] && set -- "${1%%=*}" "${1#*=}" "${@:2}"
     if [[ -n ${value_of_flag[$1]:-} ]] && [[ $# -lt 2 || $2 == --* ]]; then
@@ -86,6 +91,12 @@ while [[ $# -gt 0 ]]; do
         --allow-uncertified) uncertified=1 && shift ;;
         --no-record) record=0 && shift ;;
         --insecure) insecure=1 && shift ;;
+        --followers-per-process)
+            [[ $2 =~ ^[1-9][0-9]{0,5}$ ]] ||
+                usage_error "--followers-per-process must be a whole number of followers from 1 to 999999, got '$2'"
+            per_process=$2
+            shift 2
+            ;;
         -h | --help)
             awk 'NR > 1 && /^#/ { sub(/^# ?/, ""); print; next } NR > 1 { exit }' "$0"
             exit 0
@@ -102,6 +113,10 @@ done
     usage_error "$domain_from must be a DDS domain id 0..232, got '$ROS_DOMAIN_ID'"
 export ROS_DOMAIN_ID=$((10#$ROS_DOMAIN_ID))
 [[ -f $SCENARIO && -r $SCENARIO ]] || usage_error "scenario $SCENARIO is not a readable file"
+# A secured participant authenticates as one enclave, and the keystore has one per
+# vehicle node, each allowed only its own topics (docs/distributed.md).
+((per_process == 1 || insecure)) ||
+    usage_error "--followers-per-process $per_process needs --insecure: DDS Security gives each process's participant one enclave, and the keystore has one per vehicle node"
 for b in auv-node acoustic-channel; do need_bin "$b"; done
 ((uncertified)) || need_bin lmi-tool-node
 ((!record)) || need_bin formation-recorder
@@ -119,8 +134,12 @@ if ((!insecure)); then
         usage_error "cannot make the DDS Security keystore in $run_dir/keystore (see $run_dir/keystore.log), or pass --insecure"
     security=(--keystore "$run_dir/keystore")
 fi
+# Vehicle keys: auvN for a process of one vehicle, auvA-B for followers A..B together.
 vehicles=(auv0)
-for i in $(seq 1 "$n"); do vehicles+=("auv$i"); done
+for ((i = 1; i <= n; i += per_process)); do
+    last=$((i + per_process - 1 < n ? i + per_process - 1 : n))
+    if ((last == i)); then vehicles+=("auv$i"); else vehicles+=("auv$i-$last"); fi
+done
 
 # ---- the nodes ----------------------------------------------------------------------
 # Every node's command line is built here, and only here; NODE_ARGS (common.sh) go to
@@ -135,6 +154,7 @@ node_command() { # key → the array cmd
             cmd=("$BIN_DIR/acoustic-channel" --scenario "$SCENARIO" --run-dir "$run_dir" "${timeouts[@]}" "${rate[@]}")
             ;;
         auv0) cmd=("$BIN_DIR/auv-node" --role leader --id 0 "${vehicle_args[@]}") ;;
+        auv*-*) cmd=("$BIN_DIR/auv-node" --ids "${1#auv}" "${vehicle_args[@]}") ;;
         auv*) cmd=("$BIN_DIR/auv-node" --role follower --id "${1#auv}" "${vehicle_args[@]}") ;;
     esac
     cmd+=("${security[@]}" "${NODE_ARGS[@]}")
@@ -144,6 +164,10 @@ ros_name() {
         recorder) echo /formation_recorder ;;
         lmi-tool) echo /lmi_tool ;;
         acoustic-channel) echo /acoustic_channel ;;
+        auv*-*) # auvA-B
+            local ids=${1#auv}
+            echo "/auv${ids%-*}/auv_node … /auv${ids#*-}/auv_node (one process)"
+            ;;
         *) echo "/$1/auv_node" ;;
     esac
 }
@@ -312,7 +336,7 @@ recorder_finished() {
 }
 
 # ---- the run ------------------------------------------------------------------------
-echo "formation: scenario $SCENARIO, $n followers, domain $ROS_DOMAIN_ID, $(((insecure)) && echo "INSECURE (no DDS Security)" || echo "secured (DDS Security, $run_dir/keystore)"), logs in $run_dir"
+echo "formation: scenario $SCENARIO, $n followers$(((per_process > 1)) && echo " ($per_process per process)"), domain $ROS_DOMAIN_ID, $(((insecure)) && echo "INSECURE (no DDS Security)" || echo "secured (DDS Security, $run_dir/keystore)"), logs in $run_dir"
 t0=$(date +%s.%N)
 now_ms
 t0_ms=$NOW_MS
