@@ -340,7 +340,7 @@ fn run(args: Args, me: &str) -> Result<u8> {
                 if let Some(dir) = &args.run_dir {
                     write_csv(dir, id, &h.records, &h.channel_states)?;
                 }
-                report(me, steps, wall, &mut h.timing, vehicle.rejoins);
+                report(me, steps, wall, &mut h.timing, vehicle.rejoins, ids.len());
                 complete = true;
                 0
             }
@@ -415,7 +415,8 @@ fn write_csv(dir: &std::path::Path, id: usize, records: &[StepRecord], channel: 
     Ok(())
 }
 
-fn report(me: &str, steps: u64, wall: f64, t: &mut Timing, rejoins: u64) {
+/// `hosted`: vehicles in this process (the CPU time is the process's, for all of them).
+fn report(me: &str, steps: u64, wall: f64, t: &mut Timing, rejoins: u64, hosted: usize) {
     for v in [&mut t.telemetry, &mut t.cycle] {
         v.sort_unstable();
     }
@@ -423,8 +424,9 @@ fn report(me: &str, steps: u64, wall: f64, t: &mut Timing, rejoins: u64) {
     let cycle = med(&t.cycle);
     let rejoined = if rejoins > 0 { format!("; rejoined the run {rejoins} time(s)") } else { String::new() };
     println!(
-        "{me}: done: {steps} steps in {wall:.2} s wall, {:.2} s CPU; per step (median) cycle {cycle} µs (go to go: the step, its checks, the packet, telemetry {} µs, and waiting for the channel){rejoined}",
+        "{me}: done: {steps} steps in {wall:.2} s wall, {:.2} s CPU{}; per step (median) cycle {cycle} µs (go to go: the step, its checks, the packet, telemetry {} µs, and waiting for the channel){rejoined}",
         formation_nodes::cpu_seconds(),
+        if hosted > 1 { format!(" (the process's, {hosted} vehicles)") } else { String::new() },
         med(&t.telemetry),
     );
 }
