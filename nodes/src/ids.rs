@@ -56,8 +56,8 @@ pub fn expand(ranges: &[Range], vehicles: usize) -> Result<Vec<usize>, String> {
                 vehicles.saturating_sub(1)
             ));
         }
-        for v in lo..=hi {
-            if std::mem::replace(&mut seen[v], true) {
+        for (v, listed) in seen.iter_mut().enumerate().take(hi + 1).skip(lo) {
+            if std::mem::replace(listed, true) {
                 return Err(format!("--ids: vehicle {v} is listed twice: list each vehicle once"));
             }
             ids.push(v);
