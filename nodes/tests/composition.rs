@@ -49,3 +49,17 @@ fn tree_16_in_two_processes_of_eight_equals_the_in_process_run() {
     f.expect_success(240.0);
     assert!(assert_equal_to_in_process(&scenario, &dir.path.join("run")), "bit for bit");
 }
+
+#[test]
+fn the_leader_and_every_follower_in_one_process_equal_the_in_process_run() {
+    let _one = serial();
+    let dir = TempDir::new("compose-all");
+    let scenario = short_paper(&dir.path, "s.toml", 30.0, 7);
+    // --ids 0,1,2,3,4: the leader (no gains wait) hosted beside the followers.
+    let groups = vec![vec![0, 1, 2, 3, 4]];
+    let f = Formation::start_grouped(&dir.path, &scenario, domain(2), &Order::Normal, &[], &[], &[], &groups);
+    f.expect_success(150.0);
+    assert!(assert_equal_to_in_process(&scenario, &dir.path.join("run")), "bit for bit");
+    let log = std::fs::read_to_string(dir.path.join("auv0-4.log")).unwrap();
+    assert!(log.contains("/auv0/auv_node: done:"), "{log}");
+}
