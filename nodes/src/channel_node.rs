@@ -253,10 +253,10 @@ impl ChannelNode {
             None if m.is_some() => self.links.count_step(&delivered),
             None => {}
         }
-        // What the topology message says: the links up now (modems: per cycle).
-        let up: Vec<_> = topology.links.clone();
-        if self.last_links.as_ref() != Some(&up) {
-            self.last_links = Some(up);
+        // What the topology message says: the links up now (modems: per cycle). Copied
+        // only when they change.
+        if self.last_links.as_deref() != Some(topology.links.as_slice()) {
+            self.last_links = Some(topology.links.clone());
             self.topology_changed = true;
         }
         active
