@@ -34,13 +34,13 @@ fn distributed_modem_runs_equal_in_process_runs() {
     // 20 s cycles of fates decided from the vehicles' own packets.
     let _one = serial();
     let dir = TempDir::new("modem-tdma");
-    let tdma = short_modem(&dir.path, "paper-tdma-modem", 100.0, 2022);
+    let tdma = short_scenario(&dir.path, "paper-tdma-modem", 100.0, 2022);
     let f = Formation::start(&dir.path, &tdma, domain(6), &Order::Normal, &[]);
     let log = f.expect_success(120.0);
     assert!(log.contains("delivered of sent"), "{log}");
     assert_equal_to_in_process(&tdma, &dir.path.join("run"));
     let dir = TempDir::new("modem-aloha");
-    let aloha = short_modem(&dir.path, "paper-aloha-modem", 100.0, 7);
+    let aloha = short_scenario(&dir.path, "paper-aloha-modem", 100.0, 7);
     let f = Formation::start_with(
         &dir.path,
         &aloha,

@@ -602,6 +602,24 @@ fn mode_split(file: &str, m: &RawModeSplit, links: usize) -> Result<ModeSplit, S
     }
 }
 
+/// `v` if it is finite and > 0, else the one-line error naming `key`.
+fn positive(file: &str, key: &str, v: f64) -> Result<f64, ScenarioError> {
+    if v.is_finite() && v > 0.0 {
+        Ok(v)
+    } else {
+        Err(invalid(file, key, format!("is {v}; it must be finite and > 0")))
+    }
+}
+
+/// `v` if it is finite and ≥ 0, else the one-line error naming `key`.
+fn non_negative(file: &str, key: &str, v: f64) -> Result<f64, ScenarioError> {
+    if v.is_finite() && v >= 0.0 {
+        Ok(v)
+    } else {
+        Err(invalid(file, key, format!("is {v}; it must be finite and ≥ 0")))
+    }
+}
+
 /// Most bytes a modem frame may have (a frame's duration is bounded by it).
 const MAX_FRAME_BYTES: i64 = 65_536;
 
@@ -610,20 +628,8 @@ const MAX_FRAME_BYTES: i64 = 65_536;
 fn modem_spec(file: &str, m: &RawModem, n: usize, period: f64) -> Result<crate::modem::ModemSpec, ScenarioError> {
     use crate::modem::Mac;
     let bad = |key: &str, problem: String| invalid(file, key, problem);
-    let positive = |key: &str, v: f64| {
-        if v.is_finite() && v > 0.0 {
-            Ok(v)
-        } else {
-            Err(bad(key, format!("is {v}; it must be finite and > 0")))
-        }
-    };
-    let non_negative = |key: &str, v: f64| {
-        if v.is_finite() && v >= 0.0 {
-            Ok(v)
-        } else {
-            Err(bad(key, format!("is {v}; it must be finite and ≥ 0")))
-        }
-    };
+    let positive = |key: &str, v: f64| positive(file, key, v);
+    let non_negative = |key: &str, v: f64| non_negative(file, key, v);
     let probability = |key: &str, v: f64| {
         if (0.0..=1.0).contains(&v) {
             Ok(v)
@@ -775,20 +781,8 @@ pub fn parse_scenario(file: &str, text: &str, vehicle: VehicleFile) -> Result<Sc
     let raw: RawScenario = toml::from_str(text).map_err(|e| syntax(file, text, e))?;
     check_lengths(file, text, &raw)?;
     let bad = |key: &str, problem: String| invalid(file, key, problem);
-    let positive = |key: &str, v: f64| {
-        if v.is_finite() && v > 0.0 {
-            Ok(v)
-        } else {
-            Err(bad(key, format!("is {v}; it must be finite and > 0")))
-        }
-    };
-    let non_negative = |key: &str, v: f64| {
-        if v.is_finite() && v >= 0.0 {
-            Ok(v)
-        } else {
-            Err(bad(key, format!("is {v}; it must be finite and ≥ 0")))
-        }
-    };
+    let positive = |key: &str, v: f64| positive(file, key, v);
+    let non_negative = |key: &str, v: f64| non_negative(file, key, v);
 
     let r = &raw.run;
     positive("run.duration", r.duration)?;

@@ -54,52 +54,17 @@ impl Drop for TempDir {
 /// scenarios/paper.toml shortened to `duration` s (switching for the first 2/3, the
 /// union after), with `seed`, written to `dir/name` with an absolute vehicle path.
 pub fn short_paper(dir: &Path, name: &str, duration: f64, seed: u64) -> PathBuf {
-    let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("..").canonicalize().unwrap();
-    let text = std::fs::read_to_string(root.join("scenarios/paper.toml")).unwrap();
-    let vehicle = root.join("scenarios/vehicles/paper-auv.toml");
-    let out: Vec<String> = text
-        .lines()
-        .map(|l| {
-            let key = l.split('=').next().unwrap_or("").trim();
-            match key {
-                "vehicle" => format!("vehicle = {:?}", vehicle.display().to_string()),
-                "duration" => format!("duration = {duration:?}"),
-                "seed" => format!("seed = {seed}"),
-                "switching_ends" => format!("switching_ends = {:?}", (duration * 2.0 / 3.0).round()),
-                "steady_state_window" => format!("steady_state_window = {:?}", (duration / 5.0).round()),
-                _ => l.to_string(),
-            }
-        })
-        .collect();
-    let path = dir.join(name);
-    std::fs::write(&path, out.join("\n")).unwrap();
-    path
+    shortened(dir, "paper", name, duration, seed)
 }
 
-/// A shipped modem scenario (`scenarios/NAME.toml`, docs/model.md) shortened to
-/// `duration` s with `seed`.
-pub fn short_modem(dir: &Path, base: &str, duration: f64, seed: u64) -> PathBuf {
-    let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("..").canonicalize().unwrap();
-    let text = std::fs::read_to_string(root.join(format!("scenarios/{base}.toml"))).unwrap();
-    let vehicle = root.join("scenarios/vehicles/paper-auv.toml");
-    let out: Vec<String> = text
-        .lines()
-        .map(|l| match l.split('=').next().unwrap_or("").trim() {
-            "vehicle" => format!("vehicle = {:?}", vehicle.display().to_string()),
-            "duration" => format!("duration = {duration:?}"),
-            "seed" => format!("seed = {seed}"),
-            "steady_state_window" => format!("steady_state_window = {:?}", (duration / 5.0).round()),
-            _ => l.to_string(),
-        })
-        .collect();
-    let path = dir.join(format!("{base}.toml"));
-    std::fs::write(&path, out.join("\n")).unwrap();
-    path
-}
-
-/// A shipped scenario (`scenarios/NAME.toml`) shortened to `duration` s with `seed`:
-/// switching for the first 2/3, the union after (as [`short_paper`]).
+/// A shipped scenario (`scenarios/NAME.toml`, the paper's channel or a modem one)
+/// shortened to `duration` s with `seed`: switching (where it has any) for the first
+/// 2/3, the union after (as [`short_paper`]).
 pub fn short_scenario(dir: &Path, base: &str, duration: f64, seed: u64) -> PathBuf {
+    shortened(dir, base, &format!("{base}.toml"), duration, seed)
+}
+
+fn shortened(dir: &Path, base: &str, name: &str, duration: f64, seed: u64) -> PathBuf {
     let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("..").canonicalize().unwrap();
     let text = std::fs::read_to_string(root.join(format!("scenarios/{base}.toml"))).unwrap();
     let vehicle = root.join("scenarios/vehicles/paper-auv.toml");
@@ -114,7 +79,7 @@ pub fn short_scenario(dir: &Path, base: &str, duration: f64, seed: u64) -> PathB
             _ => l.to_string(),
         })
         .collect();
-    let path = dir.join(format!("{base}.toml"));
+    let path = dir.join(name);
     std::fs::write(&path, out.join("\n")).unwrap();
     path
 }

@@ -4,7 +4,7 @@
 //! sawtooth, one to two cycles) — and (b) a timeline of each link, cycle by cycle,
 //! coloured by what became of its frame.
 
-use super::{err, Run, COLOURS};
+use super::{err, legend, Run, COLOURS};
 use anyhow::{anyhow, Context, Result};
 use plotters::coord::Shift;
 use plotters::prelude::*;
@@ -118,14 +118,7 @@ pub fn draw<DB: DrawingBackend>(
             .label(format!("{from}→{to}: frame travel d/c + F"))
             .legend(move |(x, y)| Circle::new((x + 9, y), 3, c.filled()));
     }
-    chart
-        .configure_series_labels()
-        .background_style(WHITE.mix(0.85))
-        .border_style(BLACK)
-        .label_font(("sans-serif", 13))
-        .position(SeriesLabelPosition::UpperRight)
-        .draw()
-        .map_err(err)?;
+    legend(&mut chart, 13)?;
     // (b) Timeline: one row per link, one bar per cycle, coloured by the frame's fate.
     let rows = links.len().max(1) as f64;
     let mut chart = ChartBuilder::on(&bottom)
@@ -168,14 +161,7 @@ pub fn draw<DB: DrawingBackend>(
                 .legend(move |(x, y)| Rectangle::new([(x, y - 5), (x + 14, y + 5)], c.filled()));
         }
     }
-    chart
-        .configure_series_labels()
-        .background_style(WHITE.mix(0.85))
-        .border_style(BLACK)
-        .label_font(("sans-serif", 13))
-        .position(SeriesLabelPosition::UpperRight)
-        .draw()
-        .map_err(err)?;
+    legend(&mut chart, 13)?;
     root.present().map_err(err)?;
     Ok(())
 }
