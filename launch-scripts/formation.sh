@@ -24,6 +24,9 @@
 #                          host K followers in each auv-node process (auv-node --ids,
 #                          one DDS participant per process; default 1: one process per
 #                          vehicle); K > 1 needs --insecure (one enclave per participant)
+#   --batch                batched lockstep: the channel sends every go of a step in one
+#                          message and each vehicle process its packets in one
+#                          (docs/distributed.md "Fleet scale"); needs --insecure
 # Seconds are numbers > 0 and ≤ 86400. Exit: 0 run complete, 1 a node failed,
 # 2 bad arguments (nothing started), 130 interrupted.
 # Environment: BIN_DIR (default target/release; nothing is built here).
@@ -46,7 +49,7 @@ seconds_arg() { # flag value
 }
 
 run_dir="" controller=() rate=() timeouts=(--timeout 30) uncertified=0 record=1 insecure=0
-scenario_given="" domain_from=ROS_DOMAIN_ID per_process=1
+scenario_given="" domain_from=ROS_DOMAIN_ID per_process=1 batch=()
 declare -A value_of_flag=([--run-dir]="a folder" [--domain]="a DDS domain id 0..232"
     [--controller]="pd or baseline" [--rate]="a number from 0.001 to 1e6"
     [--timeout]="seconds > 0" [--startup-timeout]="seconds > 0"
@@ -91,6 +94,7 @@ while [[ $# -gt 0 ]]; do
         --allow-uncertified) uncertified=1 && shift ;;
         --no-record) record=0 && shift ;;
         --insecure) insecure=1 && shift ;;
+        --batch) batch=(--batch) && shift ;;
         --followers-per-process)
             [[ $2 =~ ^[1-9][0-9]{0,5}$ ]] ||
                 usage_error "--followers-per-process must be a whole number of followers from 1 to 999999, got '$2'"
@@ -117,6 +121,8 @@ export ROS_DOMAIN_ID=$((10#$ROS_DOMAIN_ID))
 # vehicle node, each allowed only its own topics (docs/distributed.md).
 ((per_process == 1 || insecure)) ||
     usage_error "--followers-per-process $per_process needs --insecure: DDS Security gives each process's participant one enclave, and the keystore has one per vehicle node"
+((${#batch[@]} == 0 || insecure)) ||
+    usage_error "--batch needs --insecure: the batch topics are shared by every vehicle, so DDS Security's per-topic permissions cannot tell the vehicles apart"
 for b in auv-node acoustic-channel; do need_bin "$b"; done
 ((uncertified)) || need_bin lmi-tool-node
 ((!record)) || need_bin formation-recorder
@@ -144,14 +150,14 @@ done
 # ---- the nodes ----------------------------------------------------------------------
 # Every node's command line is built here, and only here; NODE_ARGS (common.sh) go to
 # every node.
-vehicle_args=(--scenario "$SCENARIO" --run-dir "$run_dir" "${timeouts[@]}" "${controller[@]}")
+vehicle_args=(--scenario "$SCENARIO" --run-dir "$run_dir" "${timeouts[@]}" "${controller[@]}" "${batch[@]}")
 ((uncertified)) && vehicle_args+=(--allow-uncertified)
 node_command() { # key → the array cmd
     case $1 in
         recorder) cmd=("$BIN_DIR/formation-recorder" --scenario "$SCENARIO" --out "$run_dir/bag") ;;
         lmi-tool) cmd=("$BIN_DIR/lmi-tool-node" --scenario "$SCENARIO") ;;
         acoustic-channel)
-            cmd=("$BIN_DIR/acoustic-channel" --scenario "$SCENARIO" --run-dir "$run_dir" "${timeouts[@]}" "${rate[@]}")
+            cmd=("$BIN_DIR/acoustic-channel" --scenario "$SCENARIO" --run-dir "$run_dir" "${timeouts[@]}" "${rate[@]}" "${batch[@]}")
             ;;
         auv0) cmd=("$BIN_DIR/auv-node" --role leader --id 0 "${vehicle_args[@]}") ;;
         auv*-*) cmd=("$BIN_DIR/auv-node" --ids "${1#auv}" "${vehicle_args[@]}") ;;

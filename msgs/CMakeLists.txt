@@ -16,6 +16,8 @@ rosidl_generate_interfaces(${PROJECT_NAME}
   "msg/LinkStatistics.msg"
   "msg/ActuatorState.msg"
   "msg/CertifiedGains.msg"
+  "msg/DeliveryBatch.msg"
+  "msg/PacketBatch.msg"
   DEPENDENCIES std_msgs
 )
 

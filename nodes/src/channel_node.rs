@@ -276,6 +276,7 @@ impl ChannelNode {
         for (v, m) in self.lists.iter().enumerate() {
             link.send(v, m);
         }
+        link.flush();
         if n > 0 && n % self.stats_every == 0 {
             link.statistics(&self.statistics(n));
         }
@@ -358,7 +359,7 @@ impl ChannelNode {
                 Err(r) if self.hub.rejected.get(r) == 1 => (self.log)(&format!(
                     "rejected a {} on {} (sender {}, step {}); further ones are only counted",
                     r.describe(),
-                    crate::names::tx(v),
+                    link.source(v),
                     m.sender,
                     m.step
                 )),
@@ -424,6 +425,7 @@ impl ChannelNode {
                 link.send(v, &self.lists[v]);
                 self.resends += 1;
             }
+            link.flush();
             self.sent_at = now;
         }
         let limit = if n == 0 { self.times.startup_timeout } else { self.times.timeout };
@@ -457,6 +459,7 @@ impl ChannelNode {
         for (v, m) in self.final_lists.iter().enumerate() {
             link.send(v, m);
         }
+        link.flush();
     }
 
     fn abort(&mut self, link: &mut impl ChannelLink, reason: String) -> Poll<ChannelOutcome> {

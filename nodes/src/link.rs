@@ -37,6 +37,13 @@ pub trait ChannelLink {
     fn topology(&mut self, state: &TopologyState);
     fn statistics(&mut self, stats: &LinkStatistics);
     fn clock(&mut self, clock: &Clock);
+    /// The goes `send` queued are complete for now: a batching link publishes them as
+    /// one message here; a link of one topic per vehicle has already sent them.
+    fn flush(&mut self) {}
+    /// Where a packet of vehicle `v` came from (for log lines).
+    fn source(&self, v: usize) -> String {
+        crate::names::tx(v)
+    }
 }
 
 /// The monotonic wall clock of a process, from the moment it is made.
@@ -60,6 +67,64 @@ impl WallClock {
 impl Default for WallClock {
     fn default() -> Self {
         Self::new()
+    }
+}
+
+/// Time spent in the middleware by a [`ChannelLink`]: every call timed, summed.
+/// Wraps the DDS link in the channel binary, so its summary can say where a step goes
+/// (publishing = serialising + the DDS write, in `send` or, batched, in `flush`;
+/// taking = the DDS read + deserialising).
+pub struct TimedChannelLink<L> {
+    pub inner: L,
+    /// Summed time in `send`, `flush`, `topology`, `statistics` and `clock`.
+    pub publishing: Duration,
+    /// Summed time in `take` (empty takes included: polling an empty reader is a cost
+    /// of the design too), and the packets it returned.
+    pub taking: Duration,
+    pub taken: u64,
+}
+
+impl<L> TimedChannelLink<L> {
+    pub fn new(inner: L) -> Self {
+        Self { inner, publishing: Duration::ZERO, taking: Duration::ZERO, taken: 0 }
+    }
+    /// Forgets what was summed (the start-up's traffic is not the lockstep's).
+    pub fn reset(&mut self) {
+        (self.publishing, self.taking, self.taken) = (Duration::ZERO, Duration::ZERO, 0);
+    }
+    fn publish(&mut self, f: impl FnOnce(&mut L)) {
+        let t = std::time::Instant::now();
+        f(&mut self.inner);
+        self.publishing += t.elapsed();
+    }
+}
+
+impl<L: ChannelLink> ChannelLink for TimedChannelLink<L> {
+    fn take(&mut self) -> Option<(usize, AcousticPacket)> {
+        let t = std::time::Instant::now();
+        let m = self.inner.take();
+        self.taking += t.elapsed();
+        self.taken += m.is_some() as u64;
+        m
+    }
+    fn send(&mut self, to: usize, list: &DeliveryList) {
+        self.publish(|l| l.send(to, list))
+    }
+    fn topology(&mut self, state: &TopologyState) {
+        self.publish(|l| l.topology(state))
+    }
+    fn statistics(&mut self, stats: &LinkStatistics) {
+        self.publish(|l| l.statistics(stats))
+    }
+    fn clock(&mut self, clock: &Clock) {
+        self.publish(|l| l.clock(clock))
+    }
+    fn flush(&mut self) {
+        // A batching link publishes here; its sends only queued.
+        self.publish(|l| l.flush())
+    }
+    fn source(&self, v: usize) -> String {
+        self.inner.source(v)
     }
 }
 

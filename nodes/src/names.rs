@@ -32,3 +32,7 @@ pub const CERTIFIED_GAINS: &str = "/formation/certified_gains";
 pub const TOPOLOGY: &str = "/formation/topology";
 pub const LINK_STATISTICS: &str = "/formation/link_statistics";
 pub const CLOCK: &str = "/clock";
+/// Batched lockstep (`--batch`): every go of a step in one message, and each vehicle
+/// process's packets in one.
+pub const RX_BATCH: &str = "/formation/acoustic/rx_batch";
+pub const TX_BATCH: &str = "/formation/acoustic/tx_batch";

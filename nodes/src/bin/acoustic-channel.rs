@@ -10,7 +10,7 @@
 use anyhow::{Context as _, Result};
 use clap::Parser;
 use formation_nodes::channel_node::{ChannelNode, ChannelOutcome, ChannelTimes};
-use formation_nodes::link::{Poll, WallClock};
+use formation_nodes::link::{Poll, TimedChannelLink, WallClock};
 use formation_nodes::lockstep::Reject;
 use formation_nodes::ros::links::DdsChannelLink;
 use formation_nodes::ros::{self, log, RosNode, Waiter};
@@ -60,6 +60,11 @@ struct Args {
     /// Paced runs: never drop a vehicle; a missing one aborts the run, as in lockstep.
     #[arg(long, conflicts_with = "dropout")]
     no_rejoin: bool,
+    /// Batched lockstep: every go of a step in one message on /formation/acoustic/rx_batch,
+    /// packets taken from /formation/acoustic/tx_batch (every auv-node must run with
+    /// --batch too); not with --keystore (docs/distributed.md, "Fleet scale").
+    #[arg(long)]
+    batch: bool,
     #[command(flatten)]
     security: formation_nodes::ros::SecurityArgs,
 }
@@ -95,6 +100,10 @@ fn run(args: Args) -> Result<u8> {
         log(&me, "error: --stats-every must be ≥ 1");
         return Ok(exit::BAD_INPUT);
     }
+    if args.batch && args.security.keystore().is_some() {
+        log(&me, "error: --batch with --keystore: the batch topics are shared by every vehicle, so DDS Security's per-topic permissions cannot tell the vehicles apart; run secured without --batch, or batched without --keystore");
+        return Ok(exit::BAD_INPUT);
+    }
     let domain = ros::domain_id(args.domain)?;
     let vehicles = scenario.vehicles();
     let steps = scenario.run.steps();
@@ -113,12 +122,13 @@ fn run(args: Args) -> Result<u8> {
         ],
     )?;
     let mut waiter = Waiter::new()?;
-    let mut link = DdsChannelLink::new(&mut node, vehicles, &mut waiter)?;
+    let mut link = TimedChannelLink::new(DdsChannelLink::new(&mut node, vehicles, args.batch, &mut waiter)?);
     log(
         &me,
         &format!(
-            "domain {domain}, scenario {:?}: {vehicles} vehicles, {steps} steps; waiting for every vehicle's packet 0{}",
+            "domain {domain}, scenario {:?}: {vehicles} vehicles, {steps} steps{}; waiting for every vehicle's packet 0{}",
             scenario.name,
+            if args.batch { ", batched lockstep (--batch)" } else { "" },
             match times.dropout {
                 Some(d) => format!(" (paced: a vehicle silent for {:.1} s drops out and may rejoin)", d.as_secs_f64()),
                 None => String::new(),
@@ -132,9 +142,20 @@ fn run(args: Args) -> Result<u8> {
     let mut channel =
         ChannelNode::new(scenario.clone(), times, args.stats_every, clock.now(), Box::new(move |m| log(&logger, m)));
     channel.start(&mut link, clock.now());
+    // Where the lockstep's time goes: in `poll` (of which the link's publishing and
+    // taking are the middleware's share), and waiting. Summed from step 0's start.
+    let (mut polling, mut waiting, mut timing) = (Duration::ZERO, Duration::ZERO, false);
+    let mut published_before = 0;
     let outcome = loop {
         let taken = link.taken;
+        let t0 = std::time::Instant::now();
         let poll = channel.poll(&mut link, clock.now());
+        polling += t0.elapsed();
+        if !timing && channel.started_at.is_some() {
+            (timing, polling, waiting) = (true, Duration::ZERO, Duration::ZERO);
+            published_before = link.inner.published;
+            link.reset();
+        }
         if link.taken != taken {
             waiter.progress();
         }
@@ -143,12 +164,14 @@ fn run(args: Args) -> Result<u8> {
             Poll::Pending { until } => {
                 // A pacing hold is slept through exactly (a mio poll timeout has 1 ms
                 // resolution); waits for messages block on the topics.
+                let t1 = std::time::Instant::now();
                 let left = until.saturating_sub(clock.now());
                 if channel.is_holding() && left <= Duration::from_millis(2) {
                     std::thread::sleep(left);
                 } else {
                     waiter.idle(clock.instant(until));
                 }
+                waiting += t1.elapsed();
             }
         }
     };
@@ -164,6 +187,17 @@ fn run(args: Args) -> Result<u8> {
         ChannelOutcome::Complete => {
             let wall = channel.started_at.map_or(0.0, |t| clock.now().saturating_sub(t).as_secs_f64());
             report(&channel, steps, wall);
+            let per_step = |d: Duration| d.as_secs_f64() * 1e6 / steps as f64;
+            let middleware = link.publishing + link.taking;
+            println!(
+                "acoustic-channel: per step (mean): channel work {:.1} µs (library, checks, building messages), publishing {:.1} µs ({:.1} messages: serialise + DDS write), taking {:.1} µs ({:.1} packets: DDS read + deserialise, empty reads included), waiting {:.1} µs",
+                per_step(polling.saturating_sub(middleware)),
+                per_step(link.publishing),
+                (link.inner.published - published_before) as f64 / steps as f64,
+                per_step(link.taking),
+                link.taken as f64 / steps as f64,
+                per_step(waiting),
+            );
             // Linger: a reliable reader that is behind (the recorder under load) still
             // needs the last statistics repaired from this participant. A fixed sleep
             // because ros2-client 0.12's Publisher does not expose RustDDS's

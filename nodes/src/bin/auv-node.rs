@@ -15,13 +15,15 @@ use formation::record::ChannelState;
 use formation::sim::{Agent, StepRecord};
 use formation_nodes::link::{Poll, WallClock};
 use formation_nodes::msg;
-use formation_nodes::ros::links::DdsVehicleLink;
+use formation_nodes::ros::links::{DdsVehicleLink, VehicleBatch};
 use formation_nodes::ros::{self, log, RosNode, Waiter};
 use formation_nodes::vehicle_node::{VehicleNode, VehicleOutcome, VehicleTimes};
 use formation_nodes::{convert, exit, names, percentile};
 use ros2_client::{ParameterValue, Publisher};
+use std::cell::RefCell;
 use std::path::PathBuf;
 use std::process::ExitCode;
+use std::rc::Rc;
 use std::sync::Arc;
 use std::time::{Duration, Instant};
 
@@ -80,6 +82,12 @@ struct Args {
     /// Publish odometry, wrench and actuator state every this many steps (1 = every step).
     #[arg(long, default_value_t = 1)]
     telemetry_every: u64,
+    /// Batched lockstep: every go of a step in one message on /formation/acoustic/rx_batch,
+    /// this process's packets in one on /formation/acoustic/tx_batch (the channel must
+    /// run with --batch too). Fewer DDS messages a step for large formations; not with
+    /// --keystore (docs/distributed.md, "Fleet scale").
+    #[arg(long)]
+    batch: bool,
     #[command(flatten)]
     security: formation_nodes::ros::SecurityArgs,
 }
@@ -169,6 +177,10 @@ fn run(args: Args, me: &str) -> Result<u8> {
         log(me, "error: --keystore with several --ids: DDS Security gives a participant one enclave, and the keystore grants each vehicle node only its own topics, so vehicles cannot share a secured participant; run one vehicle per process (--id) when secured, or pass no --keystore");
         return Ok(exit::BAD_INPUT);
     }
+    if args.batch && args.security.keystore().is_some() {
+        log(me, "error: --batch with --keystore: the batch topics are shared by every vehicle, so DDS Security's per-topic permissions cannot tell the vehicles apart; run secured without --batch, or batched without --keystore");
+        return Ok(exit::BAD_INPUT);
+    }
     let (timeout, startup_timeout) = match (
         formation_nodes::seconds("--timeout", args.timeout),
         formation_nodes::seconds("--startup-timeout", args.startup_timeout),
@@ -195,6 +207,8 @@ fn run(args: Args, me: &str) -> Result<u8> {
     let context = ros::participant(args.security.keystore(), domain, &names::vehicle_node(ids[0]))?;
     let mut waiter = Waiter::new()?;
     let mut hosted = Vec::with_capacity(ids.len());
+    // With --batch, the first vehicle's node owns the process's batch topics.
+    let mut batch: Option<Rc<RefCell<VehicleBatch>>> = None;
     for (k, &id) in ids.iter().enumerate() {
         let role = if id == 0 { "leader" } else { "follower" };
         let mut node = RosNode::on_context(
@@ -212,7 +226,15 @@ fn run(args: Args, me: &str) -> Result<u8> {
                 ("gains_certified", ParameterValue::Boolean(false)),
             ],
         )?;
-        let link = DdsVehicleLink::new(&mut node, id, &mut waiter)?;
+        let link = if args.batch {
+            if batch.is_none() {
+                let b = VehicleBatch::new(&mut node, &ids, scenario.vehicles(), &mut waiter)?;
+                batch = Some(Rc::new(RefCell::new(b)));
+            }
+            DdsVehicleLink::batched(batch.as_ref().context("made above")?, id).context("a hosted id")?
+        } else {
+            DdsVehicleLink::new(&mut node, id, &mut waiter)?
+        };
         let odometry = node.publisher::<msg::Odometry>(&names::odometry(id), ros::telemetry_qos())?;
         let wrench = node.publisher::<msg::WrenchStamped>(&names::wrench(id), ros::telemetry_qos())?;
         let actuators = node.publisher::<msg::ActuatorState>(&names::actuators(id), ros::telemetry_qos())?;
@@ -276,12 +298,22 @@ fn run(args: Args, me: &str) -> Result<u8> {
     }
     let record_every = scenario.run.record_every;
 
+    // Where the process's time goes once every hosted vehicle has started: polling
+    // (taking, checks, Agent::step, the packet, telemetry) and waiting.
+    let (mut polling, mut waiting, mut timing) = (Duration::ZERO, Duration::ZERO, false);
     // One loop polls every hosted vehicle; each steps only on its own go, so the
     // order in which they are polled changes nothing but latency.
     loop {
+        if !timing && vehicles.iter().all(|(v, _)| v.started_at.is_some()) {
+            (timing, polling, waiting) = (true, Duration::ZERO, Duration::ZERO);
+        }
+        let t0 = Instant::now();
         let now = clock.now();
         let mut until: Option<Duration> = None;
         let mut progressed = false;
+        if let Some(b) = &batch {
+            progressed |= b.borrow_mut().pump(me) > 0;
+        }
         for (h, (vehicle, actuator_model)) in hosted.iter_mut().zip(vehicles.iter_mut()) {
             if h.outcome.is_some() {
                 continue;
@@ -318,13 +350,33 @@ fn run(args: Args, me: &str) -> Result<u8> {
                 Poll::Pending { until: u } => until = Some(until.map_or(u, |t| t.min(u))),
             }
         }
+        if let Some(b) = &batch {
+            b.borrow_mut().flush();
+        }
         if progressed {
             waiter.progress();
         }
+        polling += t0.elapsed();
         match until {
             None => break,
-            Some(u) => waiter.idle(clock.instant(u)),
+            Some(u) => {
+                let t1 = Instant::now();
+                waiter.idle(clock.instant(u));
+                waiting += t1.elapsed();
+            }
         }
+    }
+    if hosted.iter().all(|h| matches!(h.outcome, Some(VehicleOutcome::Complete))) {
+        let per_step = |d: Duration| d.as_secs_f64() * 1e6 / steps as f64;
+        let telemetry: u64 = hosted.iter().flat_map(|h| h.timing.telemetry.iter()).map(|&us| us as u64).sum();
+        let telemetry = Duration::from_micros(telemetry);
+        println!(
+            "{me}: per step (mean, this process's {} vehicle(s)): vehicle work {:.1} µs (taking, checks, Agent::step, the packet), telemetry {:.1} µs (odometry, wrench, actuators), waiting {:.1} µs",
+            hosted.len(),
+            per_step(polling.saturating_sub(telemetry)),
+            per_step(telemetry),
+            per_step(waiting),
+        );
     }
 
     let mut code = 0;
@@ -353,7 +405,7 @@ fn run(args: Args, me: &str) -> Result<u8> {
                     me,
                     &format!(
                         "no go for step {next} on {} from /{} within {:.1} s: is the acoustic-channel node running on domain {domain}?",
-                        names::rx(id),
+                        h.link.rx_topic(),
                         names::CHANNEL_NODE,
                         waited.as_secs_f64()
                     ),

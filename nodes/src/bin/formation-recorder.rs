@@ -296,6 +296,31 @@ fn run(args: Args, me: &str) -> Result<u8> {
             r.add::<msg::WrenchStamped>(&names::wrench(id), telemetry, |m| ns(&m.header.stamp), ignore, high)?;
             r.add::<msg::ActuatorState>(&names::actuators(id), telemetry, |m| ns(&m.header.stamp), ignore, high)?;
         }
+        // Batched lockstep (`--batch`): the same lists and packets, grouped per step.
+        r.add::<msg::PacketBatch>(
+            names::TX_BATCH,
+            lockstep,
+            |m| m.packets.first().and_then(|p| ns(&p.header.stamp)),
+            ignore,
+            Awaited::No,
+        )?;
+        r.add::<msg::DeliveryBatch>(
+            names::RX_BATCH,
+            lockstep,
+            |m| m.lists.first().and_then(|l| ns(&l.header.stamp)),
+            |m, run| {
+                for l in &m.lists {
+                    if l.status == msg::DeliveryList::STATUS_END && run.ended.is_none() {
+                        run.ended = Some(Instant::now());
+                    }
+                    if l.status == msg::DeliveryList::STATUS_ABORT && run.aborted.is_none() {
+                        run.aborted = Some(l.reason.clone());
+                        run.ended = Some(Instant::now());
+                    }
+                }
+            },
+            Awaited::No,
+        )?;
         // Gains are stamped with wall time (certified before the run): log them at the
         // simulation time they arrive.
         r.add::<msg::CertifiedGains>(names::CERTIFIED_GAINS, latched, |_| None, ignore, Awaited::No)?;

@@ -146,6 +146,18 @@ ros_message! {
     }
 }
 
+ros_message! {
+    /// msgs/msg/DeliveryBatch.msg: every receiver's list of one step in one message
+    /// (/formation/acoustic/rx_batch, batched lockstep: `--batch`).
+    pub struct DeliveryBatch("auv_formation_msgs") { pub step: u64, pub lists: Vec<DeliveryList> }
+}
+
+ros_message! {
+    /// msgs/msg/PacketBatch.msg: the packets of the vehicles one process hosts, in one
+    /// message (/formation/acoustic/tx_batch, batched lockstep: `--batch`).
+    pub struct PacketBatch("auv_formation_msgs") { pub packets: Vec<AcousticPacket> }
+}
+
 /// Every message of the package, by name, with its fields: what `tests/msgs.rs` checks
 /// against msgs/msg/*.msg.
 pub fn package_messages() -> Vec<(&'static str, Vec<(&'static str, String)>, Vec<(&'static str, String, String)>)> {
@@ -164,5 +176,7 @@ pub fn package_messages() -> Vec<(&'static str, Vec<(&'static str, String)>, Vec
         entry::<LinkStatistics>(),
         entry::<ActuatorState>(),
         entry::<CertifiedGains>(),
+        entry::<DeliveryBatch>(),
+        entry::<PacketBatch>(),
     ]
 }

@@ -138,6 +138,8 @@ pub fn definitions() -> Vec<Definition> {
         Definition::of::<LinkStatistics>(),
         Definition::of::<ActuatorState>(),
         Definition::of::<CertifiedGains>(),
+        Definition::of::<DeliveryBatch>(),
+        Definition::of::<PacketBatch>(),
     ]
 }
 

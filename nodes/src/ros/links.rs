@@ -1,111 +1,293 @@
 //! The protocol's links over DDS: the topics of docs/distributed.md behind
 //! [`crate::link::VehicleLink`] and [`crate::link::ChannelLink`].
+//!
+//! Two routes carry the same messages. Per vehicle (the default): each vehicle's goes
+//! on /auvN/acoustic/rx and packets on /auvN/acoustic/tx, 2 (N + 1) DDS messages a
+//! step, each topic its own DDS Security permission. Batched (`--batch`): the channel
+//! puts every go of a step in one `DeliveryBatch` on /formation/acoustic/rx_batch and
+//! each vehicle process its vehicles' packets in one `PacketBatch` on
+//! /formation/acoustic/tx_batch, so a step is 1 + (vehicle processes) messages. The
+//! protocol above the links is the same (the lists and packets are the same values),
+//! so a batched run equals the in-process run bit for bit as well. With a shared tx
+//! topic, the sender a packet claims is the only identity it has (the hub checks it is
+//! a vehicle of the formation); batching is therefore refused with DDS Security, whose
+//! per-topic permissions are what makes a topic an identity.
 
 use super::{log, publish, RosNode, Waiter};
 use crate::link::{ChannelLink, VehicleLink};
-use crate::msg::{self, AcousticPacket, DeliveryList};
+use crate::msg::{self, AcousticPacket, DeliveryBatch, DeliveryList, PacketBatch};
 use crate::names;
 use anyhow::Result;
 use ros2_client::{Publisher, Subscription};
+use std::cell::RefCell;
+use std::collections::VecDeque;
+use std::rc::Rc;
 
-/// A vehicle's rx subscription and tx publisher.
+/// Goes held per hosted vehicle before the oldest is dropped (the protocol has one step
+/// outstanding; a few resends fit; a flood cannot grow it).
+const INBOX_DEPTH: usize = 8;
+
+/// A vehicle's rx and tx: its own topics, or its share of its process's batch topics.
 pub struct DdsVehicleLink {
-    rx: Subscription<DeliveryList>,
-    tx: Publisher<AcousticPacket>,
+    route: VehicleRoute,
     me: String,
-    rx_topic: String,
     /// Messages taken so far (the driver's waiter restarts its yield phase on progress).
     pub taken: u64,
 }
 
+enum VehicleRoute {
+    Own { rx: Subscription<DeliveryList>, tx: Publisher<AcousticPacket>, rx_topic: String },
+    Batched { batch: Rc<RefCell<VehicleBatch>>, slot: usize },
+}
+
 impl DdsVehicleLink {
+    /// Vehicle `id` on its own topics /auvN/acoustic/{rx,tx}.
     pub fn new(node: &mut RosNode, id: usize, waiter: &mut Waiter) -> Result<Self> {
         let mut rx = node.subscription::<DeliveryList>(&names::rx(id), super::lockstep_qos())?;
         waiter.register(&mut rx, 0)?;
         let tx = node.publisher::<AcousticPacket>(&names::tx(id), super::lockstep_qos())?;
-        Ok(Self { rx, tx, me: names::vehicle_node(id), rx_topic: names::rx(id), taken: 0 })
+        Ok(Self { route: VehicleRoute::Own { rx, tx, rx_topic: names::rx(id) }, me: names::vehicle_node(id), taken: 0 })
+    }
+
+    /// Vehicle `id` of a process's [`VehicleBatch`].
+    pub fn batched(batch: &Rc<RefCell<VehicleBatch>>, id: usize) -> Option<Self> {
+        let slot = batch.borrow().slot_of(id)?;
+        Some(Self {
+            route: VehicleRoute::Batched { batch: batch.clone(), slot },
+            me: names::vehicle_node(id),
+            taken: 0,
+        })
+    }
+
+    /// The topic its goes come on (for log lines).
+    pub fn rx_topic(&self) -> &str {
+        match &self.route {
+            VehicleRoute::Own { rx_topic, .. } => rx_topic,
+            VehicleRoute::Batched { .. } => names::RX_BATCH,
+        }
     }
 }
 
 impl VehicleLink for DdsVehicleLink {
     fn take(&mut self) -> Option<DeliveryList> {
-        match self.rx.take() {
-            Ok(Some((m, _))) => {
-                self.taken += 1;
-                Some(m)
+        let m = match &mut self.route {
+            VehicleRoute::Own { rx, rx_topic, .. } => match rx.take() {
+                Ok(Some((m, _))) => Some(m),
+                Ok(None) => None,
+                Err(e) => {
+                    log(&self.me, &format!("read error on {rx_topic}: {e:?}"));
+                    None
+                }
+            },
+            // The process's loop pumps the batch topic once per pass (VehicleBatch::pump).
+            VehicleRoute::Batched { batch, slot } => batch.borrow_mut().inbox[*slot].pop_front(),
+        };
+        self.taken += m.is_some() as u64;
+        m
+    }
+    fn send(&mut self, packet: &AcousticPacket) {
+        match &mut self.route {
+            VehicleRoute::Own { tx, .. } => {
+                publish(tx, packet.clone());
             }
-            Ok(None) => None,
-            Err(e) => {
-                log(&self.me, &format!("read error on {}: {e:?}", self.rx_topic));
-                None
+            VehicleRoute::Batched { batch, .. } => batch.borrow_mut().outbox.push(packet.clone()),
+        }
+    }
+}
+
+/// The batch topics of one vehicle process: every go of the formation comes in one
+/// `DeliveryBatch` and is routed to the hosted vehicle it is for; the packets the
+/// hosted vehicles send during one pass of the process's loop go out as one
+/// `PacketBatch` at [`VehicleBatch::flush`].
+pub struct VehicleBatch {
+    rx: Subscription<DeliveryBatch>,
+    tx: Publisher<PacketBatch>,
+    /// Hosted slot of each vehicle id of the formation (None: not hosted here).
+    slot: Vec<Option<usize>>,
+    inbox: Vec<VecDeque<DeliveryList>>,
+    outbox: Vec<AcousticPacket>,
+}
+
+impl VehicleBatch {
+    /// For the vehicles `hosted` (ids < `vehicles`, checked by the caller) of a
+    /// formation of `vehicles`, on `node` (one node of the process owns the topics).
+    pub fn new(node: &mut RosNode, hosted: &[usize], vehicles: usize, waiter: &mut Waiter) -> Result<Self> {
+        let mut rx = node.subscription::<DeliveryBatch>(names::RX_BATCH, super::lockstep_qos())?;
+        waiter.register(&mut rx, 0)?;
+        let tx = node.publisher::<PacketBatch>(names::TX_BATCH, super::lockstep_qos())?;
+        let mut slot = vec![None; vehicles];
+        for (k, &id) in hosted.iter().enumerate() {
+            slot[id] = Some(k);
+        }
+        Ok(Self { rx, tx, slot, inbox: vec![VecDeque::new(); hosted.len()], outbox: Vec::new() })
+    }
+
+    fn slot_of(&self, id: usize) -> Option<usize> {
+        self.slot.get(id).copied().flatten()
+    }
+
+    /// Routes every batch waiting (the reader's history bounds how many) to the hosted
+    /// vehicles' inboxes; lists for vehicles hosted elsewhere, or for none, are ignored.
+    /// Call once per pass of the process's loop, before polling the vehicles (one DDS
+    /// read for all of them). Returns how many batches it took.
+    pub fn pump(&mut self, me: &str) -> usize {
+        let mut batches = 0;
+        loop {
+            match self.rx.take() {
+                Ok(Some((batch, _))) => {
+                    batches += 1;
+                    for list in batch.lists {
+                        if let Some(k) = self.slot_of(list.receiver as usize) {
+                            let inbox = &mut self.inbox[k];
+                            if inbox.len() == INBOX_DEPTH {
+                                inbox.pop_front();
+                            }
+                            inbox.push_back(list);
+                        }
+                    }
+                }
+                Ok(None) => return batches,
+                Err(e) => {
+                    log(me, &format!("read error on {}: {e:?}", names::RX_BATCH));
+                    return batches;
+                }
             }
         }
     }
-    fn send(&mut self, packet: &AcousticPacket) {
-        publish(&self.tx, packet.clone());
+
+    /// Publishes the packets queued since the last flush, as one message.
+    pub fn flush(&mut self) {
+        if !self.outbox.is_empty() {
+            publish(&self.tx, PacketBatch { packets: std::mem::take(&mut self.outbox) });
+        }
     }
 }
 
 /// The channel's subscriptions and publishers.
 pub struct DdsChannelLink {
-    tx: Vec<Subscription<AcousticPacket>>,
-    rx: Vec<Publisher<DeliveryList>>,
+    route: ChannelRoute,
     topology: Publisher<msg::TopologyState>,
     statistics: Publisher<msg::LinkStatistics>,
     clock: Publisher<msg::Clock>,
-    /// Next tx topic to read (round robin, so one flooded topic cannot starve the others).
-    cursor: usize,
     /// Packets taken so far.
     pub taken: u64,
+    /// DDS messages published so far (a batch counts once).
+    pub published: u64,
+}
+
+enum ChannelRoute {
+    PerVehicle {
+        tx: Vec<Subscription<AcousticPacket>>,
+        rx: Vec<Publisher<DeliveryList>>,
+        /// Next tx topic to read (round robin, so one flooded topic cannot starve the others).
+        cursor: usize,
+    },
+    Batched {
+        tx: Subscription<PacketBatch>,
+        rx: Publisher<DeliveryBatch>,
+        vehicles: usize,
+        /// Packets of the batch being taken (at most `vehicles`: a batch holds a
+        /// process's vehicles; the rest of a longer one is dropped).
+        inbox: VecDeque<AcousticPacket>,
+        /// Goes queued by `send` until `flush`.
+        outbox: Vec<DeliveryList>,
+    },
 }
 
 impl DdsChannelLink {
-    pub fn new(node: &mut RosNode, vehicles: usize, waiter: &mut Waiter) -> Result<Self> {
-        let mut tx = Vec::new();
-        for v in 0..vehicles {
-            let mut s = node.subscription::<AcousticPacket>(&names::tx(v), super::lockstep_qos())?;
-            waiter.register(&mut s, v)?;
-            tx.push(s);
-        }
-        let rx = (0..vehicles)
-            .map(|v| node.publisher::<DeliveryList>(&names::rx(v), super::lockstep_qos()))
-            .collect::<Result<_>>()?;
+    /// `batch`: the batch topics instead of one pair per vehicle (`--batch`).
+    pub fn new(node: &mut RosNode, vehicles: usize, batch: bool, waiter: &mut Waiter) -> Result<Self> {
+        let route = if batch {
+            let mut tx = node.subscription::<PacketBatch>(names::TX_BATCH, super::lockstep_qos())?;
+            waiter.register(&mut tx, 0)?;
+            ChannelRoute::Batched {
+                tx,
+                rx: node.publisher::<DeliveryBatch>(names::RX_BATCH, super::lockstep_qos())?,
+                vehicles,
+                inbox: VecDeque::with_capacity(vehicles),
+                outbox: Vec::with_capacity(vehicles),
+            }
+        } else {
+            let mut tx = Vec::new();
+            for v in 0..vehicles {
+                let mut s = node.subscription::<AcousticPacket>(&names::tx(v), super::lockstep_qos())?;
+                waiter.register(&mut s, v)?;
+                tx.push(s);
+            }
+            let rx = (0..vehicles)
+                .map(|v| node.publisher::<DeliveryList>(&names::rx(v), super::lockstep_qos()))
+                .collect::<Result<_>>()?;
+            ChannelRoute::PerVehicle { tx, rx, cursor: 0 }
+        };
         Ok(Self {
-            tx,
-            rx,
+            route,
             topology: node.publisher(names::TOPOLOGY, super::latched_qos())?,
             statistics: node.publisher(names::LINK_STATISTICS, super::telemetry_qos())?,
             clock: node.publisher(names::CLOCK, super::clock_qos())?,
-            cursor: 0,
             taken: 0,
+            published: 0,
         })
     }
 }
 
 impl ChannelLink for DdsChannelLink {
     fn take(&mut self) -> Option<(usize, AcousticPacket)> {
-        for k in 0..self.tx.len() {
-            let v = (self.cursor + k) % self.tx.len();
-            if let Ok(Some((m, _))) = self.tx[v].take() {
-                self.cursor = (v + 1) % self.tx.len();
-                self.taken += 1;
-                return Some((v, m));
+        let m = match &mut self.route {
+            ChannelRoute::PerVehicle { tx, cursor, .. } => (0..tx.len()).find_map(|k| {
+                let v = (*cursor + k) % tx.len();
+                let m = tx[v].take().ok().flatten()?.0;
+                *cursor = (v + 1) % tx.len();
+                Some((v, m))
+            }),
+            ChannelRoute::Batched { tx, vehicles, inbox, .. } => {
+                if inbox.is_empty() {
+                    if let Ok(Some((batch, _))) = tx.take() {
+                        inbox.extend(batch.packets.into_iter().take(*vehicles));
+                    }
+                }
+                // The sender it claims (the hub refuses one outside the formation).
+                inbox.pop_front().map(|m| (m.sender as usize, m))
             }
-        }
-        None
+        };
+        self.taken += m.is_some() as u64;
+        m
     }
     fn send(&mut self, to: usize, list: &DeliveryList) {
-        if let Some(p) = self.rx.get(to) {
-            publish(p, list.clone());
+        match &mut self.route {
+            ChannelRoute::PerVehicle { rx, .. } => {
+                if let Some(p) = rx.get(to) {
+                    publish(p, list.clone());
+                    self.published += 1;
+                }
+            }
+            ChannelRoute::Batched { outbox, .. } => outbox.push(list.clone()),
+        }
+    }
+    fn flush(&mut self) {
+        if let ChannelRoute::Batched { rx, outbox, .. } = &mut self.route {
+            if let Some(first) = outbox.first() {
+                let step = first.step;
+                publish(rx, DeliveryBatch { step, lists: std::mem::take(outbox) });
+                self.published += 1;
+            }
+        }
+    }
+    fn source(&self, v: usize) -> String {
+        match self.route {
+            ChannelRoute::PerVehicle { .. } => names::tx(v),
+            ChannelRoute::Batched { .. } => format!("{} (claiming vehicle {v})", names::TX_BATCH),
         }
     }
     fn topology(&mut self, state: &msg::TopologyState) {
         publish(&self.topology, state.clone());
+        self.published += 1;
     }
     fn statistics(&mut self, stats: &msg::LinkStatistics) {
         publish(&self.statistics, stats.clone());
+        self.published += 1;
     }
     fn clock(&mut self, clock: &msg::Clock) {
         publish(&self.clock, clock.clone());
+        self.published += 1;
     }
 }

@@ -1,0 +1,377 @@
+//! `lockstep-floor`: the DDS floor under the lockstep — the same messages, topics' QoS,
+//! waiting and resend as the formation's step protocol, with no simulation, no
+//! checks and no telemetry. A `hub` sends each of V "vehicles" a `DeliveryList` go
+//! for step n on its own topic and waits for every vehicle's `AcousticPacket` of step
+//! n before it sends n + 1; `echo` processes host the vehicles (`--ids`, one DDS
+//! participant per process, as `auv-node --ids`) and answer each go at once.
+//!
+//! What it is for: the formation's lockstep cannot be faster than this on the same
+//! machines and the same process layout, so `(formation step time) / (floor step
+//! time)` is the protocol's and the simulation's overhead, and the floor itself is
+//! what DDS costs (nodes/benches/fleet.rs; docs/distributed.md "Fleet scale"). On
+//! real machines it measures the network before a formation is put on it.
+//!
+//! Topics live under /lockstep_floor/ so a floor can run beside a formation.
+
+use anyhow::Result;
+use clap::{Parser, Subcommand};
+use formation_nodes::convert;
+use formation_nodes::ids;
+use formation_nodes::msg::{AcousticPacket, DeliveryBatch, DeliveryList, PacketBatch};
+use formation_nodes::ros::{self, log, RosNode, Waiter};
+use formation_nodes::{exit, percentile};
+use ros2_client::{Publisher, Subscription};
+use std::process::ExitCode;
+use std::time::{Duration, Instant};
+
+/// The largest formation a floor is run for (the nodes' own scenario bound is larger;
+/// this keeps a typo from opening thousands of topics).
+const MAX_VEHICLES: usize = 1024;
+/// The most steps one floor run may take (bounds its memory: 4 bytes a step).
+const MAX_STEPS: u64 = 10_000_000;
+
+#[derive(Parser, Debug)]
+#[command(name = "lockstep-floor", version)]
+struct Args {
+    #[command(subcommand)]
+    role: Role,
+    /// DDS domain (default: ROS_DOMAIN_ID, else 0).
+    #[arg(long, global = true)]
+    domain: Option<u16>,
+    /// Seconds to wait for every vehicle's first answer (discovery).
+    #[arg(long, global = true, default_value_t = 120.0)]
+    startup_timeout: f64,
+    /// Batched, as the formation's --batch: one message with every go of a step, and
+    /// one with each echo process's answers (every process of a floor alike).
+    #[arg(long, global = true)]
+    batch: bool,
+}
+
+#[derive(Subcommand, Debug)]
+enum Role {
+    /// The channel's side: sends the goes, waits for every answer, reports the step time.
+    Hub {
+        /// How many vehicles answer (ids 0 … V − 1).
+        #[arg(long)]
+        vehicles: usize,
+        /// Lockstep steps to time (after step 0, which waits for discovery).
+        #[arg(long)]
+        steps: u64,
+    },
+    /// The vehicles' side: answers every go of the vehicles it hosts.
+    Echo {
+        /// Vehicle ids hosted by this process, like 0-16 or 1,3,5-8.
+        #[arg(long, value_parser = ids::parse_list)]
+        ids: ids::List,
+    },
+}
+
+fn main() -> ExitCode {
+    let args = Args::parse();
+    let me = "/lockstep_floor";
+    let r = match args.role {
+        Role::Hub { vehicles, steps } => hub(args.domain, args.startup_timeout, args.batch, vehicles, steps),
+        Role::Echo { ref ids } => echo(args.domain, args.startup_timeout, args.batch, ids),
+    };
+    match r {
+        Ok(code) => ExitCode::from(code),
+        Err(e) => {
+            log(me, &format!("error: {e:#}"));
+            ExitCode::from(exit::FAILURE)
+        }
+    }
+}
+
+const RX_BATCH: &str = "/lockstep_floor/rx_batch";
+const TX_BATCH: &str = "/lockstep_floor/tx_batch";
+
+/// The hub's side: the goes out, the answers in (per vehicle, or batched).
+enum HubRoute {
+    PerVehicle { answers: Vec<Subscription<AcousticPacket>>, goes: Vec<Publisher<DeliveryList>> },
+    Batched { answers: Subscription<PacketBatch>, goes: Publisher<DeliveryBatch> },
+}
+
+impl HubRoute {
+    /// Sends the go of step n (or END/ABORT) to the vehicles `to`.
+    fn send(&self, to: impl Iterator<Item = usize>, step: u64, status: u8) {
+        match self {
+            HubRoute::PerVehicle { goes, .. } => {
+                for v in to {
+                    ros::publish(&goes[v], go(v, step, status));
+                }
+            }
+            HubRoute::Batched { goes, .. } => {
+                ros::publish(goes, DeliveryBatch { step, lists: to.map(|v| go(v, step, status)).collect() });
+            }
+        }
+    }
+    /// Every answer waiting, as (vehicle of its topic or claimed, step).
+    fn take(&self, mut f: impl FnMut(usize, u64)) {
+        match self {
+            HubRoute::PerVehicle { answers, .. } => {
+                for (v, s) in answers.iter().enumerate() {
+                    while let Ok(Some((a, _))) = s.take() {
+                        if a.sender as usize == v {
+                            f(v, a.step);
+                        }
+                    }
+                }
+            }
+            HubRoute::Batched { answers, .. } => {
+                while let Ok(Some((b, _))) = answers.take() {
+                    for a in b.packets {
+                        f(a.sender as usize, a.step);
+                    }
+                }
+            }
+        }
+    }
+}
+
+fn tx(v: usize) -> String {
+    format!("/lockstep_floor/auv{v}/tx")
+}
+fn rx(v: usize) -> String {
+    format!("/lockstep_floor/auv{v}/rx")
+}
+
+fn go(v: usize, step: u64, status: u8) -> DeliveryList {
+    DeliveryList {
+        header: convert::header(step as f64, convert::WORLD_FRAME),
+        status,
+        receiver: v as u32,
+        step,
+        topology: 0,
+        delay: 0.0,
+        deliveries: Vec::new(),
+        reason: String::new(),
+        absent: Vec::new(),
+        resume: Vec::new(),
+    }
+}
+
+fn hub(domain: Option<u16>, startup_timeout: f64, batch: bool, vehicles: usize, steps: u64) -> Result<u8> {
+    let me = "/lockstep_floor/hub";
+    if vehicles == 0 || vehicles > MAX_VEHICLES {
+        log(me, &format!("error: --vehicles {vehicles}: give 1 to {MAX_VEHICLES}"));
+        return Ok(exit::BAD_INPUT);
+    }
+    if steps == 0 || steps > MAX_STEPS {
+        log(me, &format!("error: --steps {steps}: give 1 to {MAX_STEPS}"));
+        return Ok(exit::BAD_INPUT);
+    }
+    let startup = match formation_nodes::seconds("--startup-timeout", startup_timeout) {
+        Ok(s) => s,
+        Err(e) => {
+            log(me, &format!("error: {e}"));
+            return Ok(exit::BAD_INPUT);
+        }
+    };
+    let domain = ros::domain_id(domain)?;
+    let mut node = RosNode::new(domain, "/lockstep_floor", "hub", &[])?;
+    let mut waiter = Waiter::new()?;
+    let route = if batch {
+        let mut answers = node.subscription::<PacketBatch>(TX_BATCH, ros::lockstep_qos())?;
+        waiter.register(&mut answers, 0)?;
+        HubRoute::Batched { answers, goes: node.publisher::<DeliveryBatch>(RX_BATCH, ros::lockstep_qos())? }
+    } else {
+        let mut answers: Vec<Subscription<AcousticPacket>> = Vec::with_capacity(vehicles);
+        for v in 0..vehicles {
+            let mut s = node.subscription::<AcousticPacket>(&tx(v), ros::lockstep_qos())?;
+            waiter.register(&mut s, v)?;
+            answers.push(s);
+        }
+        let goes = (0..vehicles)
+            .map(|v| node.publisher::<DeliveryList>(&rx(v), ros::lockstep_qos()))
+            .collect::<Result<_>>()?;
+        HubRoute::PerVehicle { answers, goes }
+    };
+    log(
+        me,
+        &format!(
+            "domain {domain}: {vehicles} vehicles, {steps} steps{}; waiting for every answer to step 0",
+            if batch { ", batched" } else { "" }
+        ),
+    );
+
+    let mut answered = vec![false; vehicles];
+    let mut step_us: Vec<u32> = Vec::with_capacity(steps as usize);
+    let mut resends = 0u64;
+    let mut started = None;
+    let (mut n, mut missing) = (0u64, vehicles);
+    let began = Instant::now();
+    // The first go of the step in flight (its time), and its last (re)send.
+    let (mut go_at, mut sent_at) = (Instant::now(), Instant::now());
+    route.send(0..vehicles, 0, DeliveryList::STATUS_GO);
+    loop {
+        let mut progressed = false;
+        route.take(|v, step| {
+            progressed = true;
+            if v < vehicles && step == n && !std::mem::replace(&mut answered[v], true) {
+                missing -= 1;
+            }
+        });
+        if progressed {
+            waiter.progress();
+        }
+        let now = Instant::now();
+        if missing == 0 {
+            match started {
+                None => {
+                    log(me, "every vehicle answered step 0: timing starts");
+                    started = Some(now);
+                }
+                Some(_) => step_us.push(now.duration_since(go_at).as_micros().min(u32::MAX as u128) as u32),
+            }
+            if n == steps {
+                break;
+            }
+            n += 1;
+            answered.iter_mut().for_each(|a| *a = false);
+            missing = vehicles;
+            route.send(0..vehicles, n, DeliveryList::STATUS_GO);
+            (go_at, sent_at) = (now, now);
+            continue;
+        }
+        // The protocol's resend (the lockstep's 20 ms; 200 ms while nodes start).
+        let interval = Duration::from_millis(if n == 0 { 200 } else { 20 });
+        if now.duration_since(sent_at) >= interval {
+            let late: Vec<usize> = (0..vehicles).filter(|&v| !answered[v]).collect();
+            resends += late.len() as u64;
+            route.send(late.into_iter(), n, DeliveryList::STATUS_GO);
+            sent_at = now;
+        }
+        if n == 0 && now.duration_since(began) > startup {
+            let who: Vec<String> = (0..vehicles).filter(|&v| !answered[v]).map(|v| v.to_string()).collect();
+            log(
+                me,
+                &format!(
+                    "error: vehicles {} did not answer within {startup_timeout} s; start their echo processes on domain {domain}{}",
+                    who.join(","),
+                    if batch { " with --batch" } else { "" }
+                ),
+            );
+            end(&route, vehicles, n, DeliveryList::STATUS_ABORT);
+            return Ok(exit::TIMEOUT);
+        }
+        waiter.idle(sent_at + interval);
+    }
+    let wall = started.map_or(0.0, |t| t.elapsed().as_secs_f64());
+    end(&route, vehicles, n, DeliveryList::STATUS_END);
+    step_us.sort_unstable();
+    println!(
+        "lockstep-floor: {steps} steps in {wall:.3} s wall, {:.2} s CPU ({:.0} µs/step; median {} µs, p99 {} µs); {vehicles} vehicles{}; resends {resends}",
+        formation_nodes::cpu_seconds(),
+        wall * 1e6 / steps as f64,
+        percentile(&step_us, 50.0),
+        percentile(&step_us, 99.0),
+        if batch { ", batched" } else { "" },
+    );
+    Ok(0)
+}
+
+/// END (or ABORT) a few times over 0.15 s, so an echo whose copy got lost hears it.
+fn end(route: &HubRoute, vehicles: usize, n: u64, status: u8) {
+    for _ in 0..3 {
+        route.send(0..vehicles, n, status);
+        std::thread::sleep(Duration::from_millis(50));
+    }
+}
+
+fn echo(domain: Option<u16>, startup_timeout: f64, batch: bool, list: &ids::List) -> Result<u8> {
+    let me = "/lockstep_floor/echo";
+    let vehicles = match ids::expand(&list.0, MAX_VEHICLES) {
+        Ok(v) => v,
+        Err(e) => {
+            log(me, &format!("error: {e}"));
+            return Ok(exit::BAD_INPUT);
+        }
+    };
+    let startup = match formation_nodes::seconds("--startup-timeout", startup_timeout) {
+        Ok(s) => s,
+        Err(e) => {
+            log(me, &format!("error: {e}"));
+            return Ok(exit::BAD_INPUT);
+        }
+    };
+    let domain = ros::domain_id(domain)?;
+    let context = ros::participant(None, domain, me)?;
+    let mut waiter = Waiter::new()?;
+    // Per vehicle: its node (kept alive), and its own topics unless batched.
+    let mut hosted = Vec::with_capacity(vehicles.len());
+    let mut slot = vec![None; MAX_VEHICLES];
+    let mut batch_topics = None;
+    for (k, &v) in vehicles.iter().enumerate() {
+        let mut node = RosNode::on_context(&context, k == 0, &format!("/lockstep_floor/auv{v}"), "echo", &[])?;
+        slot[v] = Some(k);
+        let own = if batch {
+            if batch_topics.is_none() {
+                let mut goes = node.subscription::<DeliveryBatch>(RX_BATCH, ros::lockstep_qos())?;
+                waiter.register(&mut goes, 0)?;
+                batch_topics = Some((goes, node.publisher::<PacketBatch>(TX_BATCH, ros::lockstep_qos())?));
+            }
+            None
+        } else {
+            let mut goes = node.subscription::<DeliveryList>(&rx(v), ros::lockstep_qos())?;
+            waiter.register(&mut goes, k)?;
+            Some((goes, node.publisher::<AcousticPacket>(&tx(v), ros::lockstep_qos())?))
+        };
+        hosted.push((v, node, own));
+    }
+    log(me, &format!("domain {domain}: answering for vehicles {:?}{}", list.0, if batch { ", batched" } else { "" }));
+    let answer = |g: &DeliveryList, v: usize| AcousticPacket {
+        header: g.header.clone(),
+        sender: v as u32,
+        step: g.step,
+        eta: [0.0; 5],
+        eta_dot: [0.0; 5],
+        eta_ddot: [0.0; 5],
+    };
+    let mut done = vec![false; hosted.len()];
+    let mut last = Instant::now();
+    let silence = startup.max(Duration::from_secs(10));
+    while done.iter().any(|d| !d) {
+        let mut progressed = false;
+        if let Some((goes, answers)) = &batch_topics {
+            let mut out = Vec::new();
+            while let Ok(Some((b, _))) = goes.take() {
+                progressed = true;
+                for g in &b.lists {
+                    let Some(k) = slot.get(g.receiver as usize).copied().flatten() else { continue };
+                    if g.status != DeliveryList::STATUS_GO {
+                        done[k] = true;
+                    } else {
+                        out.push(answer(g, hosted[k].0));
+                    }
+                }
+            }
+            if !out.is_empty() {
+                ros::publish(answers, PacketBatch { packets: out });
+            }
+        }
+        for (k, (v, _, own)) in hosted.iter().enumerate() {
+            let Some((goes, answers)) = own else { continue };
+            while let Ok(Some((g, _))) = goes.take() {
+                progressed = true;
+                if g.status != DeliveryList::STATUS_GO {
+                    done[k] = true;
+                    continue;
+                }
+                ros::publish(answers, answer(&g, *v));
+            }
+        }
+        let now = Instant::now();
+        if progressed {
+            waiter.progress();
+            last = now;
+        } else if now.duration_since(last) > silence {
+            log(
+                me,
+                &format!("error: no go for {:.0} s; is the hub running on domain {domain}?", silence.as_secs_f64()),
+            );
+            return Ok(exit::TIMEOUT);
+        }
+        waiter.idle(now + Duration::from_millis(20));
+    }
+    Ok(0)
+}
