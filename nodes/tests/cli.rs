@@ -74,3 +74,31 @@ fn bad_vehicle_lists_are_refused() {
         refused(auv, &args, names);
     }
 }
+
+#[test]
+fn batching_with_dds_security_and_bad_floor_flags_are_refused() {
+    let s = paper();
+    let keystore = std::env::temp_dir().join("auv-nodes-cli-no-keystore").display().to_string();
+    let k = keystore.as_str();
+    refused(
+        env!("CARGO_BIN_EXE_auv-node"),
+        &["--scenario", s.as_str(), "--ids", "1-4", "--batch", "--keystore", k],
+        "one enclave",
+    );
+    refused(
+        env!("CARGO_BIN_EXE_auv-node"),
+        &["--scenario", s.as_str(), "--id", "1", "--role", "follower", "--batch", "--keystore", k],
+        "--batch with --keystore",
+    );
+    refused(
+        env!("CARGO_BIN_EXE_acoustic-channel"),
+        &["--scenario", s.as_str(), "--batch", "--keystore", k],
+        "--batch with --keystore",
+    );
+    let floor = env!("CARGO_BIN_EXE_lockstep-floor");
+    refused(floor, &["hub", "--vehicles", "0", "--steps", "10"], "--vehicles");
+    refused(floor, &["hub", "--vehicles", "100000", "--steps", "10"], "--vehicles");
+    refused(floor, &["hub", "--vehicles", "5", "--steps", "0"], "--steps");
+    refused(floor, &["echo", "--ids", "0-5000"], "not in the scenario");
+    refused(floor, &["--startup-timeout", "inf", "hub", "--vehicles", "5", "--steps", "10"], "--startup-timeout");
+}

@@ -283,7 +283,7 @@ fn echo(domain: Option<u16>, startup_timeout: f64, batch: bool, list: &ids::List
     let vehicles = match ids::expand(&list.0, MAX_VEHICLES) {
         Ok(v) => v,
         Err(e) => {
-            log(me, &format!("error: {e}"));
+            log(me, &format!("error: {e} (a floor has at most {MAX_VEHICLES} vehicles)"));
             return Ok(exit::BAD_INPUT);
         }
     };
