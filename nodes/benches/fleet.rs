@@ -81,6 +81,7 @@ fn cases() -> Vec<Case> {
             scenario: "tree-64",
             duration: 100.0,
             layouts: vec![
+                l("one process per vehicle", one_each(65), false),
                 l("followers 16 to a process", sixteen_to_a_process.clone(), false),
                 l("followers 16 to a process, batched", sixteen_to_a_process, true),
                 l("followers in one process", leader_and_followers(65), false),
