@@ -24,6 +24,13 @@
 #                          host K followers in each auv-node process (auv-node --ids,
 #                          one DDS participant per process; default 1: one process per
 #                          vehicle); K > 1 needs --insecure (one enclave per participant)
+#   --only PARTS           start only these parts here, comma-separated from recorder,
+#                          lmi-tool, channel, vehicles (default: all); for one host of a
+#                          formation spread over several (docs/distributed.md, Across hosts)
+#   --vehicles LIST        start only these vehicles here (ids and ranges: 0-2,4; with
+#                          --only, in addition to its parts); the run ends here when they end
+#   --keystore DIR         use this keystore (made once with scripts/make-keystore.sh and
+#                          copied to every host) instead of making one per run
 # Seconds are numbers > 0 and ≤ 86400. Exit: 0 run complete, 1 a node failed,
 # 2 bad arguments (nothing started), 130 interrupted.
 # Environment: BIN_DIR (default target/release; nothing is built here).
@@ -46,11 +53,13 @@ seconds_arg() { # flag value
 }
 
 run_dir="" controller=() rate=() timeouts=(--timeout 30) uncertified=0 record=1 insecure=0
-scenario_given="" domain_from=ROS_DOMAIN_ID per_process=1
+scenario_given="" domain_from=ROS_DOMAIN_ID per_process=1 only="" only_vehicles="" keystore=""
 declare -A value_of_flag=([--run-dir]="a folder" [--domain]="a DDS domain id 0..232"
     [--controller]="pd or baseline" [--rate]="a number from 0.001 to 1e6"
     [--timeout]="seconds > 0" [--startup-timeout]="seconds > 0"
-    [--followers-per-process]="a whole number of followers ≥ 1")
+    [--followers-per-process]="a whole number of followers ≥ 1"
+    [--only]="parts from recorder,lmi-tool,channel,vehicles" [--vehicles]="vehicle ids and ranges, e.g. 0-2,4"
+    [--keystore]="a keystore folder")
 while [[ $# -gt 0 ]]; do
     [[ $1 == --*=* ]] && set -- "${1%%=*}" "${1#*=}" "${@:2}"
     if [[ -n ${value_of_flag[$1]:-} ]] && [[ $# -lt 2 || $2 == --* ]]; then
@@ -97,6 +106,24 @@ while [[ $# -gt 0 ]]; do
             per_process=$2
             shift 2
             ;;
+        --only)
+            [[ $2 =~ ^(recorder|lmi-tool|channel|vehicles)(,(recorder|lmi-tool|channel|vehicles))*$ ]] ||
+                usage_error "--only takes parts from recorder,lmi-tool,channel,vehicles (comma-separated), got '$2'"
+            only=$2
+            shift 2
+            ;;
+        --vehicles)
+            [[ $2 =~ ^[0-9]{1,6}(-[0-9]{1,6})?(,[0-9]{1,6}(-[0-9]{1,6})?)*$ ]] ||
+                usage_error "--vehicles takes vehicle ids and ranges like 0-2,4, got '$2'"
+            only_vehicles=$2
+            shift 2
+            ;;
+        --keystore)
+            [[ -f $2/public/ca.cert.pem ]] ||
+                usage_error "--keystore $2 is not a keystore (no public/ca.cert.pem): make one with scripts/make-keystore.sh DIR --followers N"
+            keystore=$2
+            shift 2
+            ;;
         -h | --help)
             awk 'NR > 1 && /^#/ { sub(/^# ?/, ""); print; next } NR > 1 { exit }' "$0"
             exit 0
@@ -117,29 +144,66 @@ export ROS_DOMAIN_ID=$((10#$ROS_DOMAIN_ID))
 # vehicle node, each allowed only its own topics (docs/distributed.md).
 ((per_process == 1 || insecure)) ||
     usage_error "--followers-per-process $per_process needs --insecure: DDS Security gives each process's participant one enclave, and the keystore has one per vehicle node"
-for b in auv-node acoustic-channel; do need_bin "$b"; done
-((uncertified)) || need_bin lmi-tool-node
+n=$(followers_of "$SCENARIO")
+# The parts this launcher starts (--only, --vehicles); by default the whole formation.
+declare -A part=() vehicle_here=()
+if [[ -z $only && -z $only_vehicles ]]; then
+    part=([recorder]=1 [lmi-tool]=1 [channel]=1 [vehicles]=1)
+else
+    for p in ${only//,/ }; do part[$p]=1; done
+fi
+if [[ -n $only_vehicles ]]; then
+    [[ -z ${part[vehicles]:-} ]] || usage_error "--only vehicles starts every vehicle: give either it or --vehicles $only_vehicles"
+    for r in ${only_vehicles//,/ }; do
+        a=$((10#${r%-*})) b=$((10#${r#*-}))
+        ((a <= b)) || usage_error "--vehicles range $r runs backwards (write $b-$a)"
+        ((b <= n)) || usage_error "--vehicles $r: the scenario has vehicles 0..$n"
+        for ((v = a; v <= b; v++)); do
+            [[ -z ${vehicle_here[$v]:-} ]] || usage_error "--vehicles names vehicle $v twice"
+            vehicle_here[$v]=1
+        done
+    done
+elif [[ -n ${part[vehicles]:-} ]]; then
+    for ((v = 0; v <= n; v++)); do vehicle_here[$v]=1; done
+fi
+[[ -n ${part[channel]:-} || ${#vehicle_here[@]} -gt 0 ]] ||
+    usage_error "--only $only: the run here ends when its channel or vehicles end; add channel or vehicles, or start the recorder (record.sh) or the lmi-tool (lmi-tool.sh) by hand"
+[[ -n ${part[recorder]:-} ]] || record=0
+lmi_here=1
+[[ -n ${part[lmi-tool]:-} ]] || lmi_here=0
+((${#vehicle_here[@]} == 0)) || need_bin auv-node
+[[ -z ${part[channel]:-} ]] || need_bin acoustic-channel
+((uncertified || !lmi_here)) || need_bin lmi-tool-node
 ((!record)) || need_bin formation-recorder
 run_dir=${run_dir:-$ROOT/runs/distributed-$(date +%Y%m%d-%H%M%S)}
 if ((record)) && [[ -e $run_dir/bag ]]; then
     usage_error "$run_dir/bag exists already (use another --run-dir)"
 fi
 mkdir -p "$run_dir" || usage_error "cannot create the run folder --run-dir $run_dir"
-n=$(followers_of "$SCENARIO")
 # DDS Security (docs/security.md): one keystore per run, every node gets its enclave.
 security=()
-if ((!insecure)); then
+if ((!insecure)) && [[ -n $keystore ]]; then
+    security=(--keystore "$keystore")
+elif ((!insecure)); then
     command -v openssl >/dev/null || usage_error "DDS Security needs the openssl command (apt-get install openssl), or pass --insecure"
     "$ROOT/scripts/make-keystore.sh" "$run_dir/keystore" --followers "$n" >"$run_dir/keystore.log" 2>&1 ||
         usage_error "cannot make the DDS Security keystore in $run_dir/keystore (see $run_dir/keystore.log), or pass --insecure"
     security=(--keystore "$run_dir/keystore")
 fi
 # Vehicle keys: auvN for a process of one vehicle, auvA-B for followers A..B together.
-vehicles=(auv0)
-for ((i = 1; i <= n; i += per_process)); do
-    last=$((i + per_process - 1 < n ? i + per_process - 1 : n))
+# Only the vehicles started here; a process hosts up to K consecutive followers.
+vehicles=()
+[[ -z ${vehicle_here[0]:-} ]] || vehicles+=(auv0)
+for ((i = 1; i <= n; i++)); do
+    [[ -n ${vehicle_here[$i]:-} ]] || continue
+    last=$i
+    while ((last + 1 <= n && last + 1 - i < per_process)) && [[ -n ${vehicle_here[$((last + 1))]:-} ]]; do ((last++)); done
     if ((last == i)); then vehicles+=("auv$i"); else vehicles+=("auv$i-$last"); fi
+    i=$last
 done
+# The nodes whose exit 0 ends the run here.
+here=("${vehicles[@]}")
+[[ -z ${part[channel]:-} ]] || here=(acoustic-channel "${here[@]}")
 
 # ---- the nodes ----------------------------------------------------------------------
 # Every node's command line is built here, and only here; NODE_ARGS (common.sh) go to
@@ -326,7 +390,7 @@ recorder_ready() {
 }
 run_finished() {
     local v
-    for v in acoustic-channel "${vehicles[@]}"; do [[ ${rc_of[$v]:-} == 0 ]] || return 1; done
+    for v in "${here[@]}"; do [[ ${rc_of[$v]:-} == 0 ]] || return 1; done
 }
 recorder_finished() {
     ! running recorder || {
@@ -336,7 +400,8 @@ recorder_finished() {
 }
 
 # ---- the run ------------------------------------------------------------------------
-echo "formation: scenario $SCENARIO, $n followers$(((per_process > 1)) && echo " ($per_process per process)"), domain $ROS_DOMAIN_ID, $(((insecure)) && echo "INSECURE (no DDS Security)" || echo "secured (DDS Security, $run_dir/keystore)"), logs in $run_dir"
+echo "formation: scenario $SCENARIO, $n followers$(((per_process > 1)) && echo " ($per_process per process)"), domain $ROS_DOMAIN_ID, $(((insecure)) && echo "INSECURE (no DDS Security)" || echo "secured (DDS Security, ${keystore:-$run_dir/keystore})"), logs in $run_dir"
+[[ -z $only && -z $only_vehicles ]] || echo "formation: starting here only: ${only:+$only }${vehicles[*]}"
 t0=$(date +%s.%N)
 now_ms
 t0_ms=$NOW_MS
@@ -347,8 +412,8 @@ if ((record)); then
     supervise_until recorder_ready 2>/dev/null || ok=0
 fi
 if ((ok)); then
-    ((uncertified)) || start lmi-tool
-    start acoustic-channel
+    ((uncertified || !lmi_here)) || start lmi-tool
+    [[ -z ${part[channel]:-} ]] || start acoustic-channel
     for v in "${vehicles[@]}"; do start "$v"; done
     supervise_until run_finished 2>/dev/null || ok=0
 fi

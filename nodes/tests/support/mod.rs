@@ -176,6 +176,24 @@ impl Formation {
         every_node: &[&str],
         groups: &[Vec<usize>],
     ) -> Self {
+        Self::start_placed(dir, scenario, domain, order, channel_extra, skip, every_node, groups, |_| Vec::new())
+    }
+
+    /// As [`Formation::start_grouped`], each node started through the command prefix
+    /// `place(name)` (e.g. `ip netns exec HOST`, which execs the node, so the child is
+    /// the node itself); an empty prefix starts it directly.
+    #[allow(clippy::too_many_arguments)]
+    pub fn start_placed(
+        dir: &Path,
+        scenario: &Path,
+        domain: u16,
+        order: &Order,
+        channel_extra: &[&str],
+        skip: &[&str],
+        every_node: &[&str],
+        groups: &[Vec<usize>],
+        place: impl Fn(&str) -> Vec<String>,
+    ) -> Self {
         let uncertified = every_node.contains(&"--allow-uncertified");
         let every_node: Vec<&str> = every_node.iter().copied().filter(|a| *a != "--allow-uncertified").collect();
         let run = dir.join("run");
@@ -209,8 +227,15 @@ impl Formation {
             specs.push((name, AUV.into(), a));
         }
         specs.retain(|(name, _, _)| !skip.contains(&name.as_str()));
-        for (_, _, args) in specs.iter_mut() {
+        for (name, bin, args) in specs.iter_mut() {
             args.extend(every_node.iter().map(|s| s.to_string()));
+            let mut prefix = place(name);
+            if !prefix.is_empty() {
+                prefix.push(std::mem::take(bin));
+                *bin = prefix.remove(0);
+                prefix.append(args);
+                *args = prefix;
+            }
         }
         let pause = match order {
             Order::Normal => 0,
