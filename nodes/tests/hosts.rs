@@ -240,3 +240,71 @@ fn faults_on_the_wire_still_finish_bit_for_bit() {
         if netem { " and netem delay 1 ms ± 0.5 ms" } else { " (no netem)" }
     );
 }
+
+/// `netns-hosts.sh down` for a prefix of this test process, even on panic.
+struct ScriptHosts {
+    prefix: String,
+}
+
+impl ScriptHosts {
+    fn script(&self, args: &[&str]) -> Command {
+        let root = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("..");
+        let mut c = Command::new(root.join("launch-scripts/netns-hosts.sh"));
+        c.args(args).env("NETNS_PREFIX", &self.prefix).env_remove("ROS_DOMAIN_ID").stdin(Stdio::null());
+        c
+    }
+}
+
+impl Drop for ScriptHosts {
+    fn drop(&mut self) {
+        let _ = self.script(&["down"]).output();
+    }
+}
+
+#[test]
+fn netns_hosts_script_runs_one_launcher_per_host() {
+    let _one = serial();
+    drop(hosts_or_skip!(0));
+    let hosts = ScriptHosts { prefix: format!("t{}", std::process::id() % 1_000_000) };
+    let up = hosts.script(&["up", "4"]).output().unwrap();
+    assert!(up.status.success(), "up 4: {}", String::from_utf8_lossy(&up.stderr));
+    let dir = TempDir::new("hosts-script");
+    let scenario = short_paper(&dir.path, "s.toml", 30.0, 5);
+    let run_dir = dir.path.join("run");
+    let bin_dir = std::path::Path::new(env!("CARGO_BIN_EXE_auv-node")).parent().unwrap().to_path_buf();
+    // The launcher's defaults: secured (one keystore shared by the hosts), certified when
+    // the lmi-tool is built, recorded on host 0.
+    let mut args = vec!["run".to_string(), "--domain".into(), domain(2).to_string()];
+    args.extend(["--run-dir".into(), run_dir.display().to_string()]);
+    if !has_lmi_tool() {
+        args.push("--allow-uncertified".into());
+    }
+    args.push(scenario.display().to_string());
+    let args: Vec<&str> = args.iter().map(|s| s.as_str()).collect();
+    let out = std::fs::File::create(dir.path.join("script.out")).unwrap();
+    let mut child =
+        hosts.script(&args).env("BIN_DIR", &bin_dir).stdout(out.try_clone().unwrap()).stderr(out).spawn().unwrap();
+    let deadline = Instant::now() + Duration::from_secs(170);
+    let status = loop {
+        if let Some(s) = child.try_wait().unwrap() {
+            break Some(s);
+        }
+        if Instant::now() > deadline {
+            let _ = child.kill();
+            let _ = child.wait();
+            break None;
+        }
+        std::thread::sleep(Duration::from_millis(50));
+    };
+    let text = std::fs::read_to_string(dir.path.join("script.out")).unwrap_or_default();
+    assert_eq!(status.and_then(|s| s.code()), Some(0), "netns-hosts.sh run:\n{text}");
+    for (host, part) in
+        [(0, "--only recorder,lmi-tool,channel"), (1, "--vehicles 0-1"), (2, "--vehicles 2-3"), (3, "--vehicles 4-4")]
+    {
+        assert!(text.contains(&format!("{}-{host}: formation.sh {part}", hosts.prefix)), "host {host} {part}:\n{text}");
+    }
+    assert!(text.contains("secured (DDS Security"), "{text}");
+    assert!(text.contains("done: the run ended"), "the recorder on host 0 saw the END:\n{text}");
+    assert!(run_dir.join("bag/metadata.yaml").exists(), "the bag is finished");
+    assert!(assert_equal_to_in_process(&scenario, &run_dir), "bit for bit");
+}

@@ -159,6 +159,14 @@ fn bad_arguments_are_refused_at_once_with_one_error_line() {
         (&["--startup-timeout", "1e300"], "--startup-timeout"),
         (&["--domain", "233"], "--domain"),
         (&["--no-such-flag"], "--no-such-flag"),
+        // One host's part of a formation spread over several (docs/distributed.md).
+        (&["--only", "channel,lmi"], "--only"),
+        (&["--only", "lmi-tool"], "--only"),
+        (&["--vehicles", "0-9"], "--vehicles"),
+        (&["--vehicles", "3-1"], "--vehicles"),
+        (&["--vehicles", "1,1"], "--vehicles"),
+        (&["--only", "vehicles", "--vehicles", "1"], "--vehicles"),
+        (&["--keystore", "/nonexistent"], "--keystore"),
         // Without a value, last on the line.
         (&["--domain"], "--domain"),
         (&["--rate"], "--rate"),
