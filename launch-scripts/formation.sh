@@ -448,11 +448,12 @@ for key in acoustic-channel "${vehicles[@]}" recorder lmi-tool; do
         printf '  %-17s %s\n' "$key" "$(describe "${rc_of[$key]}")"
     fi
 done
-grep -h '^acoustic-channel:' "$run_dir/acoustic-channel.log" 2>/dev/null | sed 's/^/  /'
+# Only this launcher's logs (hosts sharing one run folder write the others).
+[[ -z ${part[channel]:-} ]] || grep -h '^acoustic-channel:' "$run_dir/acoustic-channel.log" 2>/dev/null | sed 's/^/  /'
 ((record)) && grep -h 'done:\|error:' "$run_dir/recorder.log" 2>/dev/null | sed 's/^/  /'
-grep -h ': done:' "$run_dir"/auv*.log 2>/dev/null | sed 's/^/  /'
+for v in "${vehicles[@]}"; do grep -h ': done:' "$run_dir/$v.log"; done 2>/dev/null | sed 's/^/  /'
 if ((!ok)); then
-    said=$(grep -h -i -E 'error|abort|no go|no packet|not certified|within' "$run_dir"/*.log)
+    said=$(for key in "${started[@]}"; do grep -h -i -E 'error|abort|no go|no packet|not certified|within' "$run_dir/$key.log"; done)
     [[ -z $said ]] || printf 'formation: FAILED; the nodes said:\n%s\n' "$(sed 's/^/  /' <<<"$said")" >&2
     exit 1
 fi
