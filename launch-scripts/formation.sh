@@ -20,10 +20,6 @@
 #   --insecure             no DDS Security; by default the launcher makes a keystore in
 #                          <run-dir>/keystore (scripts/make-keystore.sh, openssl) and
 #                          every node runs secured with it (docs/security.md)
-#   --followers-per-process K
-#                          host K followers in each auv-node process (auv-node --ids,
-#                          one DDS participant per process; default 1: one process per
-#                          vehicle); K > 1 needs --insecure (one enclave per participant)
 #   --only PARTS           start only these parts here, comma-separated from recorder,
 #                          lmi-tool, channel, vehicles (default: all); for one host of a
 #                          formation spread over several (docs/distributed.md, Across hosts)
@@ -31,6 +27,10 @@
 #                          --only, in addition to its parts); the run ends here when they end
 #   --keystore DIR         use this keystore (made once with scripts/make-keystore.sh and
 #                          copied to every host) instead of making one per run
+#   --followers-per-process K
+#                          host K followers in each auv-node process (auv-node --ids,
+#                          one DDS participant per process; default 1: one process per
+#                          vehicle); K > 1 needs --insecure (one enclave per participant)
 # Seconds are numbers > 0 and ≤ 86400. Exit: 0 run complete, 1 a node failed,
 # 2 bad arguments (nothing started), 130 interrupted.
 # Environment: BIN_DIR (default target/release; nothing is built here).
@@ -52,8 +52,9 @@ seconds_arg() { # flag value
     number_where "$2" 'x > 0 && x <= 86400' || usage_error "$1 must be a number of seconds > 0 and ≤ 86400, got '$2'"
 }
 
+only="" only_vehicles="" keystore=""
 run_dir="" controller=() rate=() timeouts=(--timeout 30) uncertified=0 record=1 insecure=0
-scenario_given="" domain_from=ROS_DOMAIN_ID per_process=1 only="" only_vehicles="" keystore=""
+scenario_given="" domain_from=ROS_DOMAIN_ID per_process=1
 declare -A value_of_flag=([--run-dir]="a folder" [--domain]="a DDS domain id 0..232"
     [--controller]="pd or baseline" [--rate]="a number from 0.001 to 1e6"
     [--timeout]="seconds > 0" [--startup-timeout]="seconds > 0"
