@@ -201,9 +201,11 @@ fn faults_on_the_wire_still_finish_bit_for_bit() {
         match run("tc", &["-n", ns, "qdisc", "add", "dev", "eth0", "root", "netem", "delay", "1ms", "500us"]) {
             Ok(o) if o.status.success() => netem = true,
             Ok(o) if i == 0 => {
+                let said = String::from_utf8_lossy(&o.stderr);
+                let why = if said.contains("qdisc kind is unknown") { " (this kernel has no sch_netem)" } else { "" };
                 eprintln!(
-                    "SKIPPED netem delay/jitter only (loss and flap still run): `tc qdisc add … netem` failed: {} (this kernel has no sch_netem)",
-                    String::from_utf8_lossy(&o.stderr).trim()
+                    "SKIPPED netem delay/jitter only (loss and flap still run): `tc qdisc add … netem` failed: {}{why}",
+                    said.trim()
                 );
                 break;
             }
