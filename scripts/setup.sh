@@ -1,12 +1,15 @@
 #!/usr/bin/env bash
 # Installs what a fresh machine (Rust toolchain, gcc, Python only) lacks, once:
 # the system OpenBLAS and gfortran runtime that Clarabel's SDP support links against,
-# OpenSSL (headers for DDS Security in the nodes, the CLI for scripts/make-keystore.sh),
-# iproute2 and nftables (the namespace hosts and their packet loss, nodes/tests/hosts.rs).
+# OpenSSL (headers for DDS Security in the nodes, the CLI for scripts/make-keystore.sh).
 # Idempotent and quiet when everything is there.
 set -euo pipefail
 need=()
-for pkg in libopenblas-dev libgfortran-12-dev fonts-dejavu-core libssl-dev pkg-config openssl iproute2 nftables; do
+for pkg in libopenblas-dev libgfortran-12-dev fonts-dejavu-core libssl-dev pkg-config openssl; do
+  dpkg-query -W -f='${Status}' "$pkg" 2>/dev/null | grep -q "install ok installed" || need+=("$pkg")
+done
+# iproute2 and nftables: the namespace hosts and their packet loss (nodes/tests/hosts.rs).
+for pkg in iproute2 nftables; do
   dpkg-query -W -f='${Status}' "$pkg" 2>/dev/null | grep -q "install ok installed" || need+=("$pkg")
 done
 if [ ${#need[@]} -gt 0 ]; then
