@@ -38,7 +38,7 @@ command -v ip >/dev/null || error "the ip command (iproute2) is missing: apt-get
 hosts() { # the host namespaces, in order
     ip netns list | awk '{ print $1 }' | grep -E "^$prefix-[0-9]+$" | sort -t- -k2 -n
 }
-must() { "$@" || error "'$*' failed"; }
+must() { "$@" || error "'$*' failed; '$0 down' removes what was made"; }
 
 case $1 in
     up)
