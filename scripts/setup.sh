@@ -8,6 +8,10 @@ need=()
 for pkg in libopenblas-dev libgfortran-12-dev fonts-dejavu-core libssl-dev pkg-config openssl; do
   dpkg-query -W -f='${Status}' "$pkg" 2>/dev/null | grep -q "install ok installed" || need+=("$pkg")
 done
+# iproute2 and nftables: the namespace hosts and their packet loss (nodes/tests/hosts.rs).
+for pkg in iproute2 nftables; do
+  dpkg-query -W -f='${Status}' "$pkg" 2>/dev/null | grep -q "install ok installed" || need+=("$pkg")
+done
 if [ ${#need[@]} -gt 0 ]; then
   echo "setup: installing ${need[*]}" >&2
   SUDO=""; [ "$(id -u)" -eq 0 ] || SUDO="sudo"
