@@ -23,6 +23,7 @@ pub mod convert;
 pub mod gains;
 pub mod ids;
 pub mod link;
+pub mod live;
 pub mod lockstep;
 pub mod msg;
 pub mod names;

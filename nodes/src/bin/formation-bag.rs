@@ -11,6 +11,10 @@
 //! `reindex BAG` rebuilds a bag cut short (recorder killed, disk full, file-size limit):
 //! every complete message record is kept, the MCAP file is rewritten with its summary and
 //! index (the original moves aside to `<file>.broken`) and `metadata.yaml` is rewritten.
+//! `foxglove BAG --scenario FILE --out FILE.mcap` writes a companion MCAP with the live
+//! view's channels (`/live/scene`, `/live/tf`, `/live/metrics`, composed by the same
+//! `live::scene` as `formation-live`), so Foxglove shows the 3-D view of a recording;
+//! open it together with the bag (docs/live.md).
 
 use anyhow::{anyhow, bail, Context as _, Result};
 use clap::{Parser, Subcommand};
@@ -50,6 +54,20 @@ enum Command {
         /// Controller the recorded followers ran (names the sub-folder).
         #[arg(long, default_value = "pd", value_parser = ["pd", "baseline"])]
         controller: String,
+    },
+    /// Write the live view's Foxglove channels (scene, transforms, metrics) of a recorded
+    /// run into a companion MCAP file.
+    Foxglove {
+        bag: PathBuf,
+        /// Scenario the recorded run used (offsets, topologies, delay, hull).
+        #[arg(long)]
+        scenario: PathBuf,
+        /// MCAP file to write (must not exist).
+        #[arg(long)]
+        out: PathBuf,
+        /// Frames per second of simulation time (0.1..=100).
+        #[arg(long, default_value_t = 20.0)]
+        frame_rate: f64,
     },
 }
 
@@ -106,6 +124,7 @@ fn run(cli: Cli) -> Result<()> {
         Command::Info { bag } => info(&bag),
         Command::Reindex { bag } => reindex(&bag),
         Command::Export { bag, scenario, out, controller } => export(&bag, &scenario, &out, &controller),
+        Command::Foxglove { bag, scenario, out, frame_rate } => foxglove(&bag, &scenario, &out, frame_rate),
     }
 }
 
@@ -295,5 +314,95 @@ fn export(bag: &Path, scenario_path: &Path, out: &Path, controller: &str) -> Res
         s.run.record_every,
         if out.join("certificate.txt").exists() { ", certificate.txt" } else { "" }
     );
+    Ok(())
+}
+
+/// The live view of a recording: odometry and topology in log-time order through
+/// `live::scene` (the checks and the composition of `formation-live`), one frame per
+/// 1/`frame_rate` s of simulation time, at a step every vehicle has reported.
+fn foxglove(bag: &Path, scenario_path: &Path, out: &Path, frame_rate: f64) -> Result<()> {
+    use formation_nodes::live::{self, scene};
+    if !(frame_rate.is_finite() && (0.1..=100.0).contains(&frame_rate)) {
+        bail!(
+            "--frame-rate {frame_rate} is not a frame rate: give frames per second of simulation time from 0.1 to 100"
+        );
+    }
+    if out.exists() {
+        bail!("{} exists; give a new file to --out", out.display());
+    }
+    let s = formation_nodes::load_scenario(scenario_path)?;
+    let vehicles = s.vehicles();
+    let period = s.run.control_period;
+    let bounds = formation::validation::PhysicalBounds::for_scenario(&s);
+    let (file, bytes) = read_bag(bag)?;
+    enum Input {
+        Pose(usize, Box<msg::Odometry>),
+        Topology(msg::TopologyState),
+    }
+    let odometry_topics: Vec<String> = (0..vehicles).map(names::odometry).collect();
+    let mut inputs: Vec<(u64, Input)> = Vec::new();
+    for m in mcap::MessageStream::new(&bytes).with_context(|| format!("{} is not an MCAP file", file.display()))? {
+        let m = m.with_context(|| format!("{} is damaged", file.display()))?;
+        let topic = m.channel.topic.as_str();
+        let schema = m.channel.schema.as_ref().map(|s| s.name.as_str()).unwrap_or("");
+        if let Some(id) = odometry_topics.iter().position(|t| t == topic) {
+            inputs.push((m.log_time, Input::Pose(id, Box::new(decode(topic, schema, &m.data)?))));
+        } else if topic == names::TOPOLOGY {
+            inputs.push((m.log_time, Input::Topology(decode(topic, schema, &m.data)?)));
+        }
+    }
+    inputs.sort_by_key(|(t, _)| *t);
+    let mut state = scene::LiveState::for_scenario(&s, scene::Style::default());
+    let writer_file = std::fs::File::create_new(out).with_context(|| format!("cannot create {}", out.display()))?;
+    let mut w = mcap::WriteOptions::new()
+        .profile("")
+        .library(concat!("auv-formation ", env!("CARGO_PKG_VERSION")))
+        .compression(None)
+        .create(std::io::BufWriter::new(writer_file))
+        .with_context(|| format!("cannot write {}", out.display()))?;
+    let mut ids = BTreeMap::new();
+    for c in live::channels() {
+        let schema = w.add_schema(&c.schema_name, "jsonschema", c.schema.as_bytes())?;
+        ids.insert(c.id, w.add_channel(schema, &c.topic, "json", &BTreeMap::new())?);
+    }
+    let step = 1.0 / frame_rate;
+    let mut next = 0.0;
+    let (mut frames, mut sequence) = (0u64, 0u32);
+    for (_, input) in &inputs {
+        match input {
+            Input::Pose(id, o) => match scene::pose_from_odometry(*id, o, vehicles, &bounds, period) {
+                Ok(p) => state.pose(*id, p),
+                Err(why) => state.refuse(why),
+            },
+            Input::Topology(t) => {
+                if let Some(t) = scene::TopologyView::from_msg(t, vehicles, s.topology.modes.len() as u32) {
+                    state.topology(t);
+                }
+            }
+        }
+        let Some(snap) = state.snapshot() else { continue };
+        // A frame once every vehicle has reported the step (all vehicles seen).
+        if !snap.same_step || snap.poses.iter().any(|p| p.is_none()) || snap.time + 1e-9 < next {
+            continue;
+        }
+        for (channel, t, payload) in live::frame(&state) {
+            sequence += 1;
+            let header =
+                mcap::records::MessageHeader { channel_id: ids[&channel], sequence, log_time: t, publish_time: t };
+            w.write_to_known_channel(&header, &payload)?;
+        }
+        frames += 1;
+        next = (snap.time / step).floor() * step + step;
+    }
+    w.finish().with_context(|| format!("cannot finish {}", out.display()))?;
+    let refused: u64 = state.refused.iter().sum();
+    println!(
+        "formation-bag: {frames} frames of the live view ({} channels) in {}; {refused} odometry samples refused",
+        ids.len(),
+        out.display()
+    );
+    if frames == 0 {
+        bail!("{} has no odometry of all {vehicles} vehicles at one step: nothing to draw", bag.display());
+    }
     Ok(())
 }

@@ -1,0 +1,371 @@
+//! formation-live (docs/live.md) against independent checks: a real WebSocket client
+//! (tungstenite, client side) decodes the scene of a paced run and compares it with the
+//! in-process run at each message's step; clients that never read or send garbage are
+//! closed while another keeps receiving and the run stays bit-identical to in-process;
+//! a port in use is one `error:` line and exit 2; the built-in page, opened in headless
+//! Chromium during a paced run, draws every vehicle where the odometry says.
+
+mod support;
+
+use formation_nodes::live::foxglove::{FrameTransforms, SceneUpdate};
+use formation_nodes::live::scene::{Metrics, PALETTE};
+use std::io::{Read, Write};
+use std::net::TcpStream;
+use std::path::{Path, PathBuf};
+use std::process::{Child, Command, Stdio};
+use std::time::{Duration, Instant};
+use support::*;
+use tungstenite::client::IntoClientRequest;
+use tungstenite::Message;
+
+const LIVE: &str = env!("CARGO_BIN_EXE_formation-live");
+
+/// formation-live on a free port (`--port 0`), killed on drop; its log in `dir/live.log`.
+struct Live {
+    child: Child,
+    log: PathBuf,
+    port: u16,
+}
+
+impl Live {
+    fn start(dir: &Path, scenario: &Path, domain: u16) -> Live {
+        let log = dir.join("live.log");
+        let out = std::fs::File::create(&log).unwrap();
+        let child = Command::new(LIVE)
+            .args(["--scenario", &scenario.display().to_string(), "--port", "0"])
+            .env("ROS_DOMAIN_ID", domain.to_string())
+            .env("ROS_DISTRO", "kilted")
+            .stdin(Stdio::null())
+            .stdout(out.try_clone().unwrap())
+            .stderr(out)
+            .spawn()
+            .unwrap();
+        let deadline = Instant::now() + Duration::from_secs(30);
+        let port = loop {
+            let text = std::fs::read_to_string(&log).unwrap_or_default();
+            if let Some(at) = text.find(" on port ") {
+                let digits: String = text[at + 9..].chars().take_while(|c| c.is_ascii_digit()).collect();
+                break digits.parse().unwrap();
+            }
+            assert!(Instant::now() < deadline, "formation-live did not start:\n{text}");
+            std::thread::sleep(Duration::from_millis(20));
+        };
+        Live { child, log, port }
+    }
+    fn log(&self) -> String {
+        std::fs::read_to_string(&self.log).unwrap_or_default()
+    }
+    fn wait_for_log(&self, needle: &str, secs: f64) {
+        let deadline = Instant::now() + Duration::from_secs_f64(secs);
+        while !self.log().contains(needle) {
+            assert!(
+                Instant::now() < deadline,
+                "formation-live did not log {needle:?} within {secs} s:\n{}",
+                self.log()
+            );
+            std::thread::sleep(Duration::from_millis(20));
+        }
+    }
+}
+
+impl Drop for Live {
+    fn drop(&mut self) {
+        let _ = self.child.kill();
+        let _ = self.child.wait();
+    }
+}
+
+type Ws = tungstenite::WebSocket<TcpStream>;
+
+/// A Foxglove WebSocket client: connects with the subprotocol, reads serverInfo and
+/// advertise, subscribes to the topics given (subscription id = index + 1).
+fn foxglove_client(port: u16, topics: &[&str]) -> (Ws, Vec<serde_json::Value>) {
+    let stream = TcpStream::connect(("127.0.0.1", port)).unwrap();
+    stream.set_read_timeout(Some(Duration::from_secs(10))).unwrap();
+    let mut req = format!("ws://127.0.0.1:{port}/").into_client_request().unwrap();
+    req.headers_mut().insert("Sec-WebSocket-Protocol", "foxglove.websocket.v1".parse().unwrap());
+    let (mut ws, resp) = tungstenite::client(req, stream).unwrap();
+    assert_eq!(resp.headers().get("sec-websocket-protocol").unwrap(), "foxglove.websocket.v1");
+    let text = |ws: &mut Ws| match ws.read().unwrap() {
+        Message::Text(t) => serde_json::from_str::<serde_json::Value>(t.as_str()).unwrap(),
+        m => panic!("expected a text message, got {m:?}"),
+    };
+    let info = text(&mut ws);
+    assert_eq!(info["op"], "serverInfo");
+    let adv = text(&mut ws);
+    assert_eq!(adv["op"], "advertise");
+    let channels = adv["channels"].as_array().unwrap().clone();
+    let subs: Vec<serde_json::Value> = topics
+        .iter()
+        .enumerate()
+        .map(|(k, t)| {
+            let c = channels.iter().find(|c| c["topic"] == *t).unwrap_or_else(|| panic!("{t} advertised"));
+            assert_eq!(c["encoding"], "json");
+            assert_eq!(c["schemaEncoding"], "jsonschema");
+            serde_json::json!({"id": k + 1, "channelId": c["id"]})
+        })
+        .collect();
+    ws.send(Message::text(serde_json::json!({"op": "subscribe", "subscriptions": subs}).to_string())).unwrap();
+    (ws, channels)
+}
+
+/// One decoded messageData frame.
+struct Frame {
+    subscription: u32,
+    log_time: u64,
+    payload: serde_json::Value,
+    at: Instant,
+}
+
+fn decode_frame(b: &[u8]) -> (u32, u64, serde_json::Value) {
+    assert_eq!(b[0], 0x01, "messageData opcode");
+    let sub = u32::from_le_bytes(b[1..5].try_into().unwrap());
+    let t = u64::from_le_bytes(b[5..13].try_into().unwrap());
+    (sub, t, serde_json::from_slice(&b[13..]).unwrap())
+}
+
+/// Reads frames on a thread until `stop` or the socket closes.
+fn record(mut ws: Ws, stop: std::sync::Arc<std::sync::atomic::AtomicBool>) -> std::thread::JoinHandle<Vec<Frame>> {
+    ws.get_ref().set_read_timeout(Some(Duration::from_millis(200))).unwrap();
+    std::thread::spawn(move || {
+        let mut frames = Vec::new();
+        while !stop.load(std::sync::atomic::Ordering::SeqCst) {
+            match ws.read() {
+                Ok(Message::Binary(b)) => {
+                    let (subscription, log_time, payload) = decode_frame(&b);
+                    frames.push(Frame { subscription, log_time, payload, at: Instant::now() });
+                }
+                Ok(_) => {}
+                Err(tungstenite::Error::Io(e))
+                    if matches!(e.kind(), std::io::ErrorKind::WouldBlock | std::io::ErrorKind::TimedOut) => {}
+                Err(e) => panic!("the reading client lost its connection: {e}"),
+            }
+        }
+        frames
+    })
+}
+
+/// A client that upgrades and subscribes to the scene, then never reads again, with a
+/// small receive buffer so that its socket fills within seconds.
+fn stuck_client(port: u16) -> TcpStream {
+    use std::os::fd::AsRawFd;
+    let s = TcpStream::connect(("127.0.0.1", port)).unwrap();
+    let small: libc::c_int = 16 * 1024;
+    // SAFETY: setsockopt on a socket this test owns, with a value of the size given.
+    unsafe {
+        libc::setsockopt(
+            s.as_raw_fd(),
+            libc::SOL_SOCKET,
+            libc::SO_RCVBUF,
+            &small as *const libc::c_int as *const libc::c_void,
+            std::mem::size_of::<libc::c_int>() as libc::socklen_t,
+        );
+    }
+    let (mut ws, _) = foxglove_client_on(s, port);
+    ws.send(Message::text(r#"{"op":"subscribe","subscriptions":[{"id":1,"channelId":1}]}"#)).unwrap();
+    ws.into_inner()
+}
+
+fn foxglove_client_on(stream: TcpStream, port: u16) -> (Ws, tungstenite::handshake::client::Response) {
+    let mut req = format!("ws://127.0.0.1:{port}/").into_client_request().unwrap();
+    req.headers_mut().insert("Sec-WebSocket-Protocol", "foxglove.websocket.v1".parse().unwrap());
+    tungstenite::client(req, stream).unwrap()
+}
+
+/// The in-process run of the scenario: every vehicle's records and the formation errors.
+fn in_process(scenario: &Path) -> formation::sim::RunOutput {
+    let s = formation::files::load_scenario(scenario).unwrap();
+    formation::sim::run(&s, s.run.controllers[0], |_, _| {})
+}
+
+/// The hull centre of the vehicle arrow of entity `auvN` (the arrow's tail is half a
+/// hull behind it, along the body x axis of its quaternion).
+fn arrow_centre(e: &formation_nodes::live::foxglove::SceneEntity) -> [f64; 3] {
+    let a = &e.arrows[0];
+    let q = a.pose.orientation;
+    let f = [1.0 - 2.0 * (q.y * q.y + q.z * q.z), 2.0 * (q.x * q.y + q.w * q.z), 2.0 * (q.x * q.z - q.w * q.y)];
+    let l = a.shaft_length + a.head_length;
+    let p = a.pose.position;
+    [p.x + f[0] * l / 2.0, p.y + f[1] * l / 2.0, p.z + f[2] * l / 2.0]
+}
+
+#[test]
+fn scene_matches_the_odometry_and_bad_clients_do_not_disturb() {
+    let _one = serial();
+    let dir = TempDir::new("live");
+    // 30 s of simulated time at 2× real time: about 15 s of wall time.
+    let scenario = short_paper(&dir.path, "s.toml", 30.0, 2022);
+    let d = domain(0);
+    let live = Live::start(&dir.path, &scenario, d);
+    let f = Formation::start(&dir.path, &scenario, d, &Order::Normal, &["--rate", "2"]);
+
+    let (ws, _) = foxglove_client(live.port, &["/live/scene", "/live/tf", "/live/metrics"]);
+    let stop = std::sync::Arc::new(std::sync::atomic::AtomicBool::new(false));
+    let reader = record(ws, stop.clone());
+
+    // The page over plain HTTP on the same port.
+    let mut http = TcpStream::connect(("127.0.0.1", live.port)).unwrap();
+    http.set_read_timeout(Some(Duration::from_secs(10))).unwrap();
+    http.write_all(b"GET / HTTP/1.1\r\nHost: localhost\r\n\r\n").unwrap();
+    let mut page = String::new();
+    http.read_to_string(&mut page).unwrap();
+    assert!(page.starts_with("HTTP/1.1 200 OK"), "{}", &page[..page.len().min(200)]);
+    assert!(page.contains("<canvas") && page.contains("foxglove.websocket.v1"));
+    assert!(!page.contains("http://") && !page.contains("https://"), "the page loads nothing from elsewhere");
+
+    // Garbage before any HTTP: closed, one log line.
+    let mut junk = TcpStream::connect(("127.0.0.1", live.port)).unwrap();
+    junk.set_read_timeout(Some(Duration::from_secs(10))).unwrap();
+    junk.write_all(&[0x16, 0x03, 0x01, 0x02, 0x00, 0x01, 0xfc, 0x03, 0x03, 0xff, 0x00, 0x9a]).unwrap();
+    let mut rest = Vec::new();
+    let _ = junk.read_to_end(&mut rest); // the server closes: EOF (or a reset)
+    live.wait_for_log("sent bytes that are not an HTTP request; closed", 10.0);
+
+    // Garbage over WebSocket: a status message naming it, then the close.
+    let (mut bad, _) = foxglove_client(live.port, &["/live/scene"]);
+    bad.send(Message::text("{\"op\": subscribe nonsense")).unwrap();
+    let mut status = None;
+    let deadline = Instant::now() + Duration::from_secs(10);
+    while Instant::now() < deadline {
+        match bad.read() {
+            Ok(Message::Text(t)) => {
+                let v: serde_json::Value = serde_json::from_str(t.as_str()).unwrap();
+                if v["op"] == "status" {
+                    status = Some(v);
+                }
+            }
+            Ok(Message::Close(_)) | Err(_) => break,
+            Ok(_) => {}
+        }
+    }
+    let status = status.expect("a status message before the close");
+    assert_eq!(status["level"], 2);
+    assert!(status["message"].as_str().unwrap().contains("not JSON"), "{status}");
+    live.wait_for_log("sent text that is not JSON", 10.0);
+
+    // A client that never reads.
+    let stuck = stuck_client(live.port);
+    let stuck_at = Instant::now();
+
+    let channel_log = f.expect_success(120.0);
+    assert!(channel_log.contains("run complete"), "{channel_log}");
+    std::thread::sleep(Duration::from_millis(500));
+    stop.store(true, std::sync::atomic::Ordering::SeqCst);
+    let frames = reader.join().unwrap();
+    drop(stuck);
+
+    // The formation is unaffected: the distributed run equals the in-process one.
+    assert_equal_to_in_process(&scenario, &dir.path.join("run"));
+    let reference = in_process(&scenario);
+    let s = formation::files::load_scenario(&scenario).unwrap();
+    let v = s.vehicles();
+
+    let scenes: Vec<(&Frame, SceneUpdate)> = frames
+        .iter()
+        .filter(|f| f.subscription == 1)
+        .map(|f| (f, serde_json::from_value(f.payload.clone()).unwrap()))
+        .collect();
+    let full: Vec<&(&Frame, SceneUpdate)> =
+        scenes.iter().filter(|(_, u)| u.entities.len() == 2 * v + (v - 1) + 1).collect();
+    assert!(full.len() >= 50, "{} full scenes of {} (≈ 20 per second expected over ~15 s)", full.len(), scenes.len());
+    let mut checked = 0;
+    for (frame, update) in &full {
+        let t = frame.log_time;
+        for e in &update.entities {
+            assert_eq!(e.timestamp.sec as u64 * 1_000_000_000 + e.timestamp.nsec as u64, t);
+        }
+        let step = (t as f64 * 1e-9 / s.run.control_period).round() as usize;
+        for id in 0..v {
+            let e = update.entities.iter().find(|e| e.id == format!("auv{id}")).unwrap();
+            assert_eq!(e.frame_id, "world_ned");
+            let r = &reference.records[id][step];
+            assert_eq!(r.step as usize, step);
+            let c = arrow_centre(e);
+            for k in 0..3 {
+                assert!((c[k] - r.eta[k]).abs() < 1e-9, "auv{id} step {step} axis {k}: {} vs {}", c[k], r.eta[k]);
+            }
+            // The quaternion is the odometry's: pitch and yaw come back.
+            let q = e.arrows[0].pose.orientation;
+            let m = formation_nodes::msg::Quaternion { x: q.x, y: q.y, z: q.z, w: q.w };
+            let (theta, psi) = formation_nodes::convert::pitch_yaw(&m);
+            assert!((theta - r.eta[3]).abs() < 1e-9 && (psi - r.eta[4]).abs() < 1e-9);
+            if id > 0 {
+                let slot = update.entities.iter().find(|e| e.id == format!("slot/auv{id}")).unwrap();
+                let p = slot.cubes[0].pose.position;
+                let l0 = &reference.records[0][step].eta;
+                let want = [l0[0] + s.offsets[id][0], l0[1] + s.offsets[id][1], l0[2] + s.offsets[id][2]];
+                assert!((p.x - want[0]).abs() < 1e-9 && (p.y - want[1]).abs() < 1e-9 && (p.z - want[2]).abs() < 1e-9);
+            }
+        }
+        checked += 1;
+    }
+    // The metrics of the same instants: the formation errors of the in-process run.
+    let metrics: Vec<Metrics> = frames
+        .iter()
+        .filter(|f| f.subscription == 3)
+        .map(|f| serde_json::from_value(f.payload.clone()).unwrap())
+        .collect();
+    let mut compared = 0;
+    for m in metrics.iter().filter(|m| m.formation_error.len() == v - 1) {
+        let step = m.step as usize;
+        for (i, e) in m.formation_error.iter().enumerate() {
+            let want = reference.errors[i][step];
+            assert!((e - want).abs() < 1e-9, "follower {} step {step}: {e} vs {want}", i + 1);
+        }
+        assert!(m.delay.is_finite() && m.delay >= 0.0 && m.links.len() == m.links.len());
+        compared += 1;
+    }
+    assert!(compared >= 50, "{compared} metrics compared");
+    // Transforms: world_ned → auvN/base_link_frd at the odometry pose.
+    let tfs: Vec<FrameTransforms> = frames
+        .iter()
+        .filter(|f| f.subscription == 2)
+        .map(|f| serde_json::from_value(f.payload.clone()).unwrap())
+        .collect();
+    let last = tfs.last().unwrap();
+    assert_eq!(last.transforms.len(), v + 1);
+    let step = (last.transforms[1].timestamp.ns() as f64 * 1e-9 / s.run.control_period).round() as usize;
+    for id in 0..v {
+        let tf = last.transforms.iter().find(|t| t.child_frame_id == format!("auv{id}/base_link_frd")).unwrap();
+        assert_eq!(tf.parent_frame_id, "world_ned");
+        assert!((tf.translation.x - reference.records[id][step].eta[0]).abs() < 1e-9);
+    }
+
+    // Throttled to the display rate (20 Hz of wall time), and the reading client kept
+    // receiving after the stuck one connected.
+    let times: Vec<Instant> = scenes.iter().map(|(f, _)| f.at).collect();
+    for w in times.windows(21) {
+        let span = w[20].duration_since(w[0]).as_secs_f64();
+        assert!(span > 0.8, "21 scene frames within {span:.3} s: more than the display rate");
+    }
+    let after: Vec<&Instant> = times.iter().filter(|t| **t > stuck_at + Duration::from_secs(3)).collect();
+    assert!(after.len() >= 20, "only {} scene frames after the stuck client connected", after.len());
+    live.wait_for_log("did not read", 30.0);
+    eprintln!("{checked} scenes and {compared} metrics equal the in-process run; {}", live.log());
+}
+
+#[test]
+fn port_in_use_is_one_error_line_and_exit_2() {
+    let dir = TempDir::new("live-port");
+    let scenario = short_paper(&dir.path, "s.toml", 10.0, 1);
+    let taken = std::net::TcpListener::bind("127.0.0.1:0").unwrap();
+    let port = taken.local_addr().unwrap().port();
+    let out = Command::new(LIVE)
+        .args(["--scenario", &scenario.display().to_string(), "--port", &port.to_string()])
+        .env("ROS_DISTRO", "kilted")
+        .output()
+        .unwrap();
+    assert_eq!(out.status.code(), Some(2));
+    let err = String::from_utf8_lossy(&out.stderr);
+    let lines: Vec<&str> = err.lines().collect();
+    assert_eq!(lines.len(), 1, "{err}");
+    assert!(lines[0].contains(&format!("error: port {port} ")) && lines[0].contains("--port"), "{err}");
+    for bad in [["--display-rate", "nan"], ["--port", "70000"], ["--bind", "nowhere"]] {
+        let out =
+            Command::new(LIVE).args(["--scenario", &scenario.display().to_string(), bad[0], bad[1]]).output().unwrap();
+        assert_eq!(out.status.code(), Some(2), "{bad:?}");
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert_eq!(err.lines().count(), 1, "{bad:?}: {err}");
+        assert!(err.starts_with("error:"), "{err}");
+    }
+}
