@@ -24,6 +24,10 @@
 #                          host K followers in each auv-node process (auv-node --ids,
 #                          one DDS participant per process; default 1: one process per
 #                          vehicle); K > 1 needs --insecure (one enclave per participant)
+#   --live                 also start formation-live: the run in Foxglove (open connection
+#                          ws://localhost:8765) and in a browser (http://localhost:8765/);
+#                          it only reads telemetry, without DDS Security (docs/live.md)
+#   --live-port P          its port, 1..65535 (implies --live; default 8765)
 # Seconds are numbers > 0 and ≤ 86400. Exit: 0 run complete, 1 a node failed,
 # 2 bad arguments (nothing started), 130 interrupted.
 # Environment: BIN_DIR (default target/release; nothing is built here).
@@ -46,11 +50,11 @@ seconds_arg() { # flag value
 }
 
 run_dir="" controller=() rate=() timeouts=(--timeout 30) uncertified=0 record=1 insecure=0
-scenario_given="" domain_from=ROS_DOMAIN_ID per_process=1
+scenario_given="" domain_from=ROS_DOMAIN_ID per_process=1 live=0 live_port=8765
 declare -A value_of_flag=([--run-dir]="a folder" [--domain]="a DDS domain id 0..232"
     [--controller]="pd or baseline" [--rate]="a number from 0.001 to 1e6"
     [--timeout]="seconds > 0" [--startup-timeout]="seconds > 0"
-    [--followers-per-process]="a whole number of followers ≥ 1")
+    [--followers-per-process]="a whole number of followers ≥ 1" [--live-port]="a TCP port 1..65535")
 while [[ $# -gt 0 ]]; do
     [[ $1 == --*=* ]] && set -- "${1%%=*}" "${1#*=}" "${@:2}"
     if [[ -n ${value_of_flag[$1]:-} ]] && [[ $# -lt 2 || $2 == --* ]]; then
@@ -91,6 +95,12 @@ while [[ $# -gt 0 ]]; do
         --allow-uncertified) uncertified=1 && shift ;;
         --no-record) record=0 && shift ;;
         --insecure) insecure=1 && shift ;;
+        --live) live=1 && shift ;;
+        --live-port)
+            [[ $2 =~ ^[1-9][0-9]{0,4}$ ]] && (($2 <= 65535)) || usage_error "--live-port must be a TCP port 1..65535, got '$2'"
+            live=1 live_port=$2
+            shift 2
+            ;;
         --followers-per-process)
             [[ $2 =~ ^[1-9][0-9]{0,5}$ ]] ||
                 usage_error "--followers-per-process must be a whole number of followers from 1 to 999999, got '$2'"
@@ -120,6 +130,7 @@ export ROS_DOMAIN_ID=$((10#$ROS_DOMAIN_ID))
 for b in auv-node acoustic-channel; do need_bin "$b"; done
 ((uncertified)) || need_bin lmi-tool-node
 ((!record)) || need_bin formation-recorder
+((!live)) || need_bin formation-live
 run_dir=${run_dir:-$ROOT/runs/distributed-$(date +%Y%m%d-%H%M%S)}
 if ((record)) && [[ -e $run_dir/bag ]]; then
     usage_error "$run_dir/bag exists already (use another --run-dir)"
@@ -150,6 +161,11 @@ node_command() { # key → the array cmd
     case $1 in
         recorder) cmd=("$BIN_DIR/formation-recorder" --scenario "$SCENARIO" --out "$run_dir/bag") ;;
         lmi-tool) cmd=("$BIN_DIR/lmi-tool-node" --scenario "$SCENARIO") ;;
+        # Reads plain-text telemetry only: no enclave needed (docs/security.md, docs/live.md).
+        live)
+            cmd=("$BIN_DIR/formation-live" --scenario "$SCENARIO" --port "$live_port" "${NODE_ARGS[@]}")
+            return
+            ;;
         acoustic-channel)
             cmd=("$BIN_DIR/acoustic-channel" --scenario "$SCENARIO" --run-dir "$run_dir" "${timeouts[@]}" "${rate[@]}")
             ;;
@@ -163,6 +179,7 @@ ros_name() {
     case $1 in
         recorder) echo /formation_recorder ;;
         lmi-tool) echo /lmi_tool ;;
+        live) echo /formation_live ;;
         acoustic-channel) echo /acoustic_channel ;;
         auv*-*) # auvA-B
             local ids=${1#auv}
@@ -208,7 +225,7 @@ judge() { # key rc
                 failed+=("$1") && early[$1]=1
             fi
             ;;
-        lmi-tool)
+        lmi-tool | live)
             if ((!complete)); then
                 failed+=("$1")
                 (($2 != 0)) || early[$1]=1
@@ -328,6 +345,12 @@ run_finished() {
     local v
     for v in acoustic-channel "${vehicles[@]}"; do [[ ${rc_of[$v]:-} == 0 ]] || return 1; done
 }
+live_ready() {
+    ! running live || grep -q 'serving' "$run_dir/live.log" || {
+        now_ms
+        ((NOW_MS - t0_ms > 10000))
+    }
+}
 recorder_finished() {
     ! running recorder || {
         now_ms
@@ -345,6 +368,12 @@ if ((record)); then
     # First, so that its subscriptions are matched before the run's step 0.
     start recorder
     supervise_until recorder_ready 2>/dev/null || ok=0
+fi
+if ((ok && live)); then
+    # Before the run, so that a port in use stops the launch before anything moves.
+    start live
+    supervise_until live_ready 2>/dev/null || ok=0
+    ((ok)) && echo "formation: live view: Foxglove → open connection ws://localhost:$live_port; page → http://localhost:$live_port/"
 fi
 if ((ok)); then
     ((uncertified)) || start lmi-tool
@@ -373,10 +402,12 @@ if ((ok)); then
 else
     echo "formation: stopped after $(awk -v a="$t0" -v b="$(date +%s.%N)" 'BEGIN { printf "%.2f", b - a }') s wall"
 fi
-for key in acoustic-channel "${vehicles[@]}" recorder lmi-tool; do
+for key in acoustic-channel "${vehicles[@]}" recorder lmi-tool live; do
     [[ -n ${pid_of[$key]:-} ]] || continue
     if [[ $key == lmi-tool && -n ${stopped[$key]:-} ]] && ((ok)); then
         printf '  %-17s served the gains until the end\n' "$key"
+    elif [[ $key == live && -n ${stopped[$key]:-} ]] && ((ok)); then
+        printf '  %-17s served the live view until the end\n' "$key"
     elif [[ -n ${stopped[$key]:-} ]]; then
         printf '  %-17s stopped by formation.sh: %s\n' "$key" "$(describe "${rc_of[$key]}")"
     else

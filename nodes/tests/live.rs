@@ -124,8 +124,12 @@ fn decode_frame(b: &[u8]) -> (u32, u64, serde_json::Value) {
     (sub, t, serde_json::from_slice(&b[13..]).unwrap())
 }
 
-/// Reads frames on a thread until `stop` or the socket closes.
-fn record(mut ws: Ws, stop: std::sync::Arc<std::sync::atomic::AtomicBool>) -> std::thread::JoinHandle<Vec<Frame>> {
+/// Reads frames on a thread until `stop`; `latest` holds the newest log time (ns).
+fn record(
+    mut ws: Ws,
+    stop: std::sync::Arc<std::sync::atomic::AtomicBool>,
+    latest: std::sync::Arc<std::sync::atomic::AtomicU64>,
+) -> std::thread::JoinHandle<Vec<Frame>> {
     ws.get_ref().set_read_timeout(Some(Duration::from_millis(200))).unwrap();
     std::thread::spawn(move || {
         let mut frames = Vec::new();
@@ -133,6 +137,7 @@ fn record(mut ws: Ws, stop: std::sync::Arc<std::sync::atomic::AtomicBool>) -> st
             match ws.read() {
                 Ok(Message::Binary(b)) => {
                     let (subscription, log_time, payload) = decode_frame(&b);
+                    latest.fetch_max(log_time, std::sync::atomic::Ordering::SeqCst);
                     frames.push(Frame { subscription, log_time, payload, at: Instant::now() });
                 }
                 Ok(_) => {}
@@ -178,6 +183,12 @@ fn in_process(scenario: &Path) -> formation::sim::RunOutput {
     formation::sim::run(&s, s.run.controllers[0], |_, _| {})
 }
 
+/// Index of step `n` in the in-process run's records (it keeps every
+/// `record_every`-th step), if it is recorded.
+fn recorded(reference: &formation::sim::RunOutput, n: usize) -> Option<usize> {
+    reference.records[0].binary_search_by_key(&(n as u64), |r| r.step).ok()
+}
+
 /// The hull centre of the vehicle arrow of entity `auvN` (the arrow's tail is half a
 /// hull behind it, along the body x axis of its quaternion).
 fn arrow_centre(e: &formation_nodes::live::foxglove::SceneEntity) -> [f64; 3] {
@@ -201,7 +212,7 @@ fn scene_matches_the_odometry_and_bad_clients_do_not_disturb() {
 
     let (ws, _) = foxglove_client(live.port, &["/live/scene", "/live/tf", "/live/metrics"]);
     let stop = std::sync::Arc::new(std::sync::atomic::AtomicBool::new(false));
-    let reader = record(ws, stop.clone());
+    let reader = record(ws, stop.clone(), Default::default());
 
     // The page over plain HTTP on the same port.
     let mut http = TcpStream::connect(("127.0.0.1", live.port)).unwrap();
@@ -275,10 +286,11 @@ fn scene_matches_the_odometry_and_bad_clients_do_not_disturb() {
             assert_eq!(e.timestamp.sec as u64 * 1_000_000_000 + e.timestamp.nsec as u64, t);
         }
         let step = (t as f64 * 1e-9 / s.run.control_period).round() as usize;
+        let Some(k) = recorded(&reference, step) else { continue };
         for id in 0..v {
             let e = update.entities.iter().find(|e| e.id == format!("auv{id}")).unwrap();
             assert_eq!(e.frame_id, "world_ned");
-            let r = &reference.records[id][step];
+            let r = &reference.records[id][k];
             assert_eq!(r.step as usize, step);
             let c = arrow_centre(e);
             for k in 0..3 {
@@ -292,13 +304,14 @@ fn scene_matches_the_odometry_and_bad_clients_do_not_disturb() {
             if id > 0 {
                 let slot = update.entities.iter().find(|e| e.id == format!("slot/auv{id}")).unwrap();
                 let p = slot.cubes[0].pose.position;
-                let l0 = &reference.records[0][step].eta;
+                let l0 = &reference.records[0][k].eta;
                 let want = [l0[0] + s.offsets[id][0], l0[1] + s.offsets[id][1], l0[2] + s.offsets[id][2]];
                 assert!((p.x - want[0]).abs() < 1e-9 && (p.y - want[1]).abs() < 1e-9 && (p.z - want[2]).abs() < 1e-9);
             }
         }
         checked += 1;
     }
+    assert!(checked >= 12, "{checked} scenes at recorded steps compared");
     // The metrics of the same instants: the formation errors of the in-process run.
     let metrics: Vec<Metrics> = frames
         .iter()
@@ -307,29 +320,36 @@ fn scene_matches_the_odometry_and_bad_clients_do_not_disturb() {
         .collect();
     let mut compared = 0;
     for m in metrics.iter().filter(|m| m.formation_error.len() == v - 1) {
-        let step = m.step as usize;
+        let Some(k) = recorded(&reference, m.step as usize) else { continue };
+        let step = m.step;
         for (i, e) in m.formation_error.iter().enumerate() {
-            let want = reference.errors[i][step];
+            let want = reference.errors[i][k];
             assert!((e - want).abs() < 1e-9, "follower {} step {step}: {e} vs {want}", i + 1);
         }
         assert!(m.delay.is_finite() && m.delay >= 0.0 && m.links.len() == m.links.len());
         compared += 1;
     }
-    assert!(compared >= 50, "{compared} metrics compared");
+    assert!(compared >= 12, "{compared} metrics compared");
     // Transforms: world_ned → auvN/base_link_frd at the odometry pose.
     let tfs: Vec<FrameTransforms> = frames
         .iter()
         .filter(|f| f.subscription == 2)
         .map(|f| serde_json::from_value(f.payload.clone()).unwrap())
         .collect();
-    let last = tfs.last().unwrap();
-    assert_eq!(last.transforms.len(), v + 1);
-    let step = (last.transforms[1].timestamp.ns() as f64 * 1e-9 / s.run.control_period).round() as usize;
-    for id in 0..v {
-        let tf = last.transforms.iter().find(|t| t.child_frame_id == format!("auv{id}/base_link_frd")).unwrap();
-        assert_eq!(tf.parent_frame_id, "world_ned");
-        assert!((tf.translation.x - reference.records[id][step].eta[0]).abs() < 1e-9);
+    let mut tf_checked = 0;
+    for tf in tfs.iter().filter(|tf| tf.transforms.len() == v + 1) {
+        let step = (tf.transforms[1].timestamp.ns() as f64 * 1e-9 / s.run.control_period).round() as usize;
+        let Some(k) = recorded(&reference, step) else { continue };
+        for id in 0..v {
+            let t = tf.transforms.iter().find(|t| t.child_frame_id == format!("auv{id}/base_link_frd")).unwrap();
+            assert_eq!(t.parent_frame_id, "world_ned");
+            let eta = reference.records[id][k].eta;
+            let tr = [t.translation.x, t.translation.y, t.translation.z];
+            assert!((0..3).all(|a| (tr[a] - eta[a]).abs() < 1e-9), "auv{id} transform at step {step}");
+        }
+        tf_checked += 1;
     }
+    assert!(tf_checked >= 12, "{tf_checked} transforms compared");
 
     // Throttled to the display rate (20 Hz of wall time), and the reading client kept
     // receiving after the stuck one connected.
@@ -368,4 +388,174 @@ fn port_in_use_is_one_error_line_and_exit_2() {
         assert_eq!(err.lines().count(), 1, "{bad:?}: {err}");
         assert!(err.starts_with("error:"), "{err}");
     }
+}
+
+/// Debian's Chromium (scripts/setup.sh installs it), if it is on the PATH.
+fn chromium() -> Option<String> {
+    ["chromium", "chromium-browser"].iter().find_map(|name| {
+        let ok = Command::new(name).arg("--version").stdout(Stdio::null()).stderr(Stdio::null()).status();
+        ok.ok().filter(|s| s.success()).map(|_| name.to_string())
+    })
+}
+
+#[test]
+fn page_in_headless_chromium_draws_the_vehicles_where_the_odometry_says() {
+    let Some(browser) = chromium() else {
+        eprintln!("SKIPPED: no chromium on the PATH (scripts/setup.sh installs Debian's chromium package)");
+        return;
+    };
+    let _one = serial();
+    let dir = TempDir::new("live-page");
+    let scenario = short_paper(&dir.path, "s.toml", 30.0, 2022);
+    let d = domain(1);
+    let live = Live::start(&dir.path, &scenario, d);
+    // Chromium's start-up takes both cores for a moment: with the paced default (a vehicle
+    // silent for 1 s drops out) every vehicle once went silent together and the run
+    // aborted. Here no vehicle drops out and a stall of up to 10 s is waited out.
+    let paced = ["--rate", "2", "--no-rejoin", "--timeout", "10"];
+    let f = Formation::start(&dir.path, &scenario, d, &Order::Normal, &paced);
+    let (ws, _) = foxglove_client(live.port, &["/live/scene"]);
+    let stop = std::sync::Arc::new(std::sync::atomic::AtomicBool::new(false));
+    // This client sees the frames the page can get, and when.
+    let latest = std::sync::Arc::new(std::sync::atomic::AtomicU64::new(0));
+    let reader = record(ws, stop.clone(), latest.clone());
+    let s = formation::files::load_scenario(&scenario).unwrap();
+    let reference = in_process(&scenario);
+    let v = s.vehicles();
+    // A still at t ≥ 12 s of the 30-s run: the view maps the in-process positions at 12 s
+    // into the middle of an 800 × 600 page (scale and centre as query parameters).
+    let (w, h) = (800usize, 600usize);
+    let until = 12.0;
+    let k = recorded(&reference, (until / s.run.control_period).round() as usize).expect("a recorded step");
+    let (mut n0, mut n1, mut e0, mut e1) = (f64::MAX, f64::MIN, f64::MAX, f64::MIN);
+    for id in 0..v {
+        let eta = reference.records[id][k].eta;
+        n0 = n0.min(eta[0]);
+        n1 = n1.max(eta[0]);
+        e0 = e0.min(eta[1]);
+        e1 = e1.max(eta[1]);
+    }
+    let (north, east) = ((n0 + n1) / 2.0, (e0 + e1) / 2.0);
+    let scale = (0.5 * h as f64 / (n1 - n0).max(e1 - e0).max(20.0)).floor().max(1.0);
+    // Chromium opens the page once the run is past the still's time, during the run: the
+    // page freezes on the first frame it gets.
+    let deadline = Instant::now() + Duration::from_secs(120);
+    while (latest.load(std::sync::atomic::Ordering::SeqCst) as f64) * 1e-9 < until + 1.0 {
+        assert!(Instant::now() < deadline, "the run did not reach {until} s");
+        std::thread::sleep(Duration::from_millis(50));
+    }
+    let launched = Instant::now();
+    let shot = dir.path.join("live-page.png");
+    let profile = dir.path.join("chromium-profile");
+    let url = format!("http://127.0.0.1:{}/?scale={scale}&north={north}&east={east}&until={until}", live.port);
+    let mut child = Command::new(&browser)
+        .args([
+            "--headless",
+            "--no-sandbox",
+            "--disable-gpu",
+            "--disable-quic",
+            "--no-first-run",
+            "--disable-background-networking",
+            "--disable-component-update",
+            "--disable-sync",
+            "--hide-scrollbars",
+            "--force-color-profile=srgb",
+            &format!("--user-data-dir={}", profile.display()),
+            &format!("--window-size={w},{h}"),
+            "--virtual-time-budget=3000",
+            &format!("--screenshot={}", shot.display()),
+            &url,
+        ])
+        .stdin(Stdio::null())
+        .stdout(Stdio::null())
+        .stderr(std::fs::File::create(dir.path.join("chromium.log")).unwrap())
+        .spawn()
+        .unwrap();
+    let deadline = Instant::now() + Duration::from_secs(60);
+    let status = loop {
+        if let Some(st) = child.try_wait().unwrap() {
+            break st;
+        }
+        if Instant::now() > deadline {
+            let _ = child.kill();
+            let _ = child.wait();
+            panic!("chromium did not finish its screenshot within 60 s");
+        }
+        std::thread::sleep(Duration::from_millis(50));
+    };
+    let log = std::fs::read_to_string(dir.path.join("chromium.log")).unwrap_or_default();
+    if !status.success() || !shot.exists() {
+        eprintln!("SKIPPED: chromium could not start or take a screenshot ({status}):\n{log}");
+        return;
+    }
+    f.expect_success(120.0);
+    stop.store(true, std::sync::atomic::Ordering::SeqCst);
+    let frames = reader.join().unwrap();
+
+    let decoder = png::Decoder::new(std::fs::File::open(&shot).unwrap());
+    let mut png = decoder.read_info().unwrap();
+    let mut buf = vec![0; png.output_buffer_size()];
+    let info = png.next_frame(&mut buf).unwrap();
+    assert_eq!((info.width as usize, info.height as usize), (w, h));
+    let channels = info.line_size / info.width as usize;
+    let pixel = |x: usize, y: usize| {
+        let at = y * info.line_size + x * channels;
+        [buf[at], buf[at + 1], buf[at + 2]]
+    };
+    // Where each vehicle's colour is drawn: the centroid of its exact colour (the disc
+    // and its heading tick; trails and slots are translucent, labels grey).
+    let centroid = |c: [u8; 3]| {
+        let (mut sx, mut sy, mut n) = (0.0, 0.0, 0usize);
+        for y in 0..h {
+            for x in 0..w {
+                let p = pixel(x, y);
+                if (0..3).all(|k| (p[k] as i32 - c[k] as i32).abs() <= 6) {
+                    sx += x as f64;
+                    sy += y as f64;
+                    n += 1;
+                }
+            }
+        }
+        (n > 0).then(|| (sx / n as f64, sy / n as f64, n))
+    };
+    let drawn: Vec<(f64, f64, usize)> = (0..v)
+        .map(|id| centroid(PALETTE[id]).unwrap_or_else(|| panic!("auv{id}'s colour is nowhere in {}", shot.display())))
+        .collect();
+    for (id, d) in drawn.iter().enumerate() {
+        assert!(d.2 >= 100, "auv{id}: only {} pixels of its colour (a disc of radius 7 has ~150)", d.2);
+    }
+    // The scene the page shows: one sent after chromium started, with every vehicle at
+    // its drawn place (x = W/2 + (east − E)·scale, y = H/2 − (north − N)·scale) within
+    // 3 px; its positions are the in-process run's at its step.
+    let mut best: Option<(f64, u64)> = None;
+    for fr in frames.iter().filter(|fr| fr.at >= launched) {
+        let u: SceneUpdate = serde_json::from_value(fr.payload.clone()).unwrap();
+        if u.entities.len() != 2 * v + (v - 1) + 1 {
+            continue;
+        }
+        let mut worst: f64 = 0.0;
+        for id in 0..v {
+            let e = u.entities.iter().find(|e| e.id == format!("auv{id}")).unwrap();
+            let c = arrow_centre(e);
+            // The scene's pose is the odometry's (compared with the in-process run in
+            // the test above).
+            let r = [c[0], c[1]];
+            let x = w as f64 / 2.0 + (r[1] - east) * scale;
+            let y = h as f64 / 2.0 - (r[0] - north) * scale;
+            worst = worst.max(((x - drawn[id].0).powi(2) + (y - drawn[id].1).powi(2)).sqrt());
+        }
+        if best.is_none_or(|(b, _)| worst < b) {
+            best = Some((worst, fr.log_time));
+        }
+    }
+    let (worst, t) = best.expect("scenes after chromium started");
+    assert!(worst <= 3.0, "no scene matches the screenshot: best is {worst:.1} px off (t = {} s)", t as f64 * 1e-9);
+    assert!(t as f64 * 1e-9 >= until, "the page froze at {} s, before ?until={until}", t as f64 * 1e-9);
+    let keep = Path::new(env!("CARGO_TARGET_TMPDIR")).join("live-page.png");
+    std::fs::copy(&shot, &keep).unwrap();
+    eprintln!(
+        "page screenshot: every vehicle within {worst:.2} px of its odometry at t = {:.2} s (scale {scale} px/m); kept in {}",
+        t as f64 * 1e-9,
+        keep.display()
+    );
 }

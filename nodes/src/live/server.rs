@@ -254,7 +254,7 @@ fn peek_head(stream: &TcpStream) -> Result<Vec<u8>, String> {
             return Err("a request head over 8 KiB".into());
         }
         if n >= 4 && !buf[..n].iter().all(|b| b.is_ascii_graphic() || b.is_ascii_whitespace()) {
-            return Err("bytes that are not an HTTP request".into());
+            return Err("sent bytes that are not an HTTP request".into());
         }
         if Instant::now() > deadline {
             return Err(format!("no complete request within {} s", REQUEST_TIMEOUT.as_secs()));
