@@ -502,8 +502,8 @@ fn page_in_headless_chromium_draws_the_vehicles_where_the_odometry_says() {
         let at = y * info.line_size + x * channels;
         [buf[at], buf[at + 1], buf[at + 2]]
     };
-    // Where each vehicle's colour is drawn: the centroid of its exact colour (the disc
-    // and its heading tick; trails and slots are translucent, labels grey).
+    // Where each vehicle is drawn: the centroid of its exact colour (only its disc has
+    // it; tick, trail and slot are translucent, labels grey).
     let centroid = |c: [u8; 3]| {
         let (mut sx, mut sy, mut n) = (0.0, 0.0, 0usize);
         for y in 0..h {
@@ -526,7 +526,7 @@ fn page_in_headless_chromium_draws_the_vehicles_where_the_odometry_says() {
     }
     // The scene the page shows: one sent after chromium started, with every vehicle at
     // its drawn place (x = W/2 + (east − E)·scale, y = H/2 − (north − N)·scale) within
-    // 3 px; its positions are the in-process run's at its step.
+    // 1.5 px; its positions are the in-process run's at its step.
     let mut best: Option<(f64, u64)> = None;
     for fr in frames.iter().filter(|fr| fr.at >= launched) {
         let u: SceneUpdate = serde_json::from_value(fr.payload.clone()).unwrap();
@@ -549,7 +549,7 @@ fn page_in_headless_chromium_draws_the_vehicles_where_the_odometry_says() {
         }
     }
     let (worst, t) = best.expect("scenes after chromium started");
-    assert!(worst <= 3.0, "no scene matches the screenshot: best is {worst:.1} px off (t = {} s)", t as f64 * 1e-9);
+    assert!(worst <= 1.5, "no scene matches the screenshot: best is {worst:.1} px off (t = {} s)", t as f64 * 1e-9);
     assert!(t as f64 * 1e-9 >= until, "the page froze at {} s, before ?until={until}", t as f64 * 1e-9);
     let keep = Path::new(env!("CARGO_TARGET_TMPDIR")).join("live-page.png");
     std::fs::copy(&shot, &keep).unwrap();
@@ -558,4 +558,101 @@ fn page_in_headless_chromium_draws_the_vehicles_where_the_odometry_says() {
         t as f64 * 1e-9,
         keep.display()
     );
+}
+
+#[test]
+fn formation_bag_foxglove_writes_the_live_scene_of_a_recording() {
+    use formation_nodes::bag::{BagWriter, OfferedQos};
+    use formation_nodes::{convert, msg, names};
+    let dir = TempDir::new("live-bag");
+    let scenario = short_paper(&dir.path, "s.toml", 20.0, 7);
+    let s = formation::files::load_scenario(&scenario).unwrap();
+    let reference = in_process(&scenario);
+    let v = s.vehicles();
+    // A bag as the recorder writes it: every recorded step's odometry of every vehicle
+    // (as auv-node publishes it) and the topology in force from t = 0.
+    let bag = dir.path.join("bag");
+    let mut w = BagWriter::create(&bag).unwrap();
+    let qos = OfferedQos { reliable: true, transient_local: false, depth: 2000 };
+    let topics: Vec<_> = (0..v).map(|id| w.add_topic::<msg::Odometry>(&names::odometry(id), qos).unwrap()).collect();
+    let latched = OfferedQos { reliable: true, transient_local: true, depth: 1 };
+    let topo = w.add_topic::<msg::TopologyState>(names::TOPOLOGY, latched).unwrap();
+    let first = &s.topology.modes[0];
+    let state = msg::TopologyState {
+        header: convert::header(0.0, convert::WORLD_FRAME),
+        step: 0,
+        mode: 1,
+        modes: s.topology.modes.len() as u32,
+        topology_set: s.name.clone(),
+        links: first.links.iter().map(convert::link_to_msg).collect(),
+    };
+    w.write(topo, 0, &state).unwrap();
+    for k in 0..reference.records[0].len() {
+        for id in 0..v {
+            let r = &reference.records[id][k];
+            w.write(topics[id], (r.time * 1e9).round() as u64, &convert::odometry(id, r)).unwrap();
+        }
+    }
+    // A forged sample (NaN) among them: refused, never drawn.
+    let mut nan = convert::odometry(2, &reference.records[2][5]);
+    nan.pose.pose.position.x = f64::NAN;
+    w.write(topics[2], (reference.records[2][5].time * 1e9) as u64 + 1, &nan).unwrap();
+    w.finish().unwrap();
+
+    let out = dir.path.join("live.mcap");
+    let run = Command::new(env!("CARGO_BIN_EXE_formation-bag"))
+        .args(["foxglove", &bag.display().to_string(), "--scenario", &scenario.display().to_string()])
+        .args(["--out", &out.display().to_string(), "--frame-rate", "2"])
+        .output()
+        .unwrap();
+    let said = String::from_utf8_lossy(&run.stdout);
+    assert!(run.status.success(), "{said}{}", String::from_utf8_lossy(&run.stderr));
+    assert!(said.contains("1 odometry samples refused"), "{said}");
+    // Refuses to overwrite.
+    let again = Command::new(env!("CARGO_BIN_EXE_formation-bag"))
+        .args(["foxglove", &bag.display().to_string(), "--scenario", &scenario.display().to_string()])
+        .args(["--out", &out.display().to_string()])
+        .output()
+        .unwrap();
+    assert_eq!(again.status.code(), Some(2));
+
+    let bytes = std::fs::read(&out).unwrap();
+    let mut scenes = 0;
+    let mut by_topic = std::collections::BTreeMap::<String, u64>::new();
+    for m in mcap::MessageStream::new(&bytes).unwrap() {
+        let m = m.unwrap();
+        let schema = m.channel.schema.as_ref().unwrap();
+        assert_eq!(schema.encoding, "jsonschema");
+        assert_eq!(m.channel.message_encoding, "json");
+        *by_topic.entry(m.channel.topic.clone()).or_default() += 1;
+        if m.channel.topic != "/live/scene" {
+            continue;
+        }
+        assert_eq!(schema.name, "foxglove.SceneUpdate");
+        let u: SceneUpdate = serde_json::from_slice(&m.data).unwrap();
+        assert_eq!(u.entities.len(), 2 * v + (v - 1) + 1);
+        let step = (m.log_time as f64 * 1e-9 / s.run.control_period).round() as usize;
+        let k = recorded(&reference, step).expect("frames at recorded steps");
+        for id in 0..v {
+            let e = u.entities.iter().find(|e| e.id == format!("auv{id}")).unwrap();
+            let c = arrow_centre(e);
+            let eta = reference.records[id][k].eta;
+            assert!((0..3).all(|a| (c[a] - eta[a]).abs() < 1e-9), "auv{id} at step {step}");
+        }
+        let links = u.entities.iter().find(|e| e.id == "links").unwrap();
+        assert_eq!(links.lines.len(), {
+            let mut u: Vec<_> = s.topology.union.links.iter().map(|l| (l.from, l.to)).collect();
+            u.sort_unstable();
+            u.dedup();
+            u.len()
+        });
+        scenes += 1;
+    }
+    // 2 frames per simulated second from t = 0 to 20 s, each at the first recorded step
+    // (every 0.2 s) at or after its time: 41.
+    let period = s.run.control_period * s.run.record_every as f64;
+    assert!((period - 0.2).abs() < 1e-12, "the paper scenario records every 0.2 s");
+    assert_eq!(scenes, 41, "{by_topic:?}");
+    assert_eq!(by_topic["/live/tf"], scenes);
+    assert_eq!(by_topic["/live/metrics"], scenes);
 }

@@ -367,6 +367,7 @@ fn foxglove(bag: &Path, scenario_path: &Path, out: &Path, frame_rate: f64) -> Re
     }
     let step = 1.0 / frame_rate;
     let mut next = 0.0;
+    let mut last_step: Option<u64> = None;
     let (mut frames, mut sequence) = (0u64, 0u32);
     for (_, input) in &inputs {
         match input {
@@ -381,10 +382,13 @@ fn foxglove(bag: &Path, scenario_path: &Path, out: &Path, frame_rate: f64) -> Re
             }
         }
         let Some(snap) = state.snapshot() else { continue };
-        // A frame once every vehicle has reported the step (all vehicles seen).
-        if !snap.same_step || snap.poses.iter().any(|p| p.is_none()) || snap.time + 1e-9 < next {
+        // A frame once every vehicle has reported the step (all vehicles seen), one per step
+        // at most.
+        let new = last_step.is_none_or(|l| snap.step > l);
+        if !new || !snap.same_step || snap.poses.iter().any(|p| p.is_none()) || snap.time + 1e-9 < next {
             continue;
         }
+        last_step = Some(snap.step);
         for (channel, t, payload) in live::frame(&state) {
             sequence += 1;
             let header =
@@ -392,7 +396,7 @@ fn foxglove(bag: &Path, scenario_path: &Path, out: &Path, frame_rate: f64) -> Re
             w.write_to_known_channel(&header, &payload)?;
         }
         frames += 1;
-        next = (snap.time / step).floor() * step + step;
+        next = (snap.time / step + 1e-9).floor() * step + step;
     }
     w.finish().with_context(|| format!("cannot finish {}", out.display()))?;
     let refused: u64 = state.refused.iter().sum();
