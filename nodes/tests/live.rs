@@ -143,6 +143,8 @@ fn record(
                 Ok(_) => {}
                 Err(tungstenite::Error::Io(e))
                     if matches!(e.kind(), std::io::ErrorKind::WouldBlock | std::io::ErrorKind::TimedOut) => {}
+                // The server's orderly close (formation-live stopped).
+                Err(tungstenite::Error::ConnectionClosed) => break,
                 Err(e) => panic!("the reading client lost its connection: {e}"),
             }
         }
@@ -648,11 +650,109 @@ fn formation_bag_foxglove_writes_the_live_scene_of_a_recording() {
         });
         scenes += 1;
     }
-    // 2 frames per simulated second from t = 0 to 20 s, each at the first recorded step
-    // (every 0.2 s) at or after its time: 41.
-    let period = s.run.control_period * s.run.record_every as f64;
-    assert!((period - 0.2).abs() < 1e-12, "the paper scenario records every 0.2 s");
-    assert_eq!(scenes, 41, "{by_topic:?}");
+    // 2 frames per simulated second: one in each half second that holds a recorded step
+    // (the first of them).
+    let mut slots: Vec<i64> = reference.records[0].iter().map(|r| (r.time / 0.5 + 1e-9).floor() as i64).collect();
+    slots.dedup();
+    assert_eq!(scenes, slots.len() as u64, "{by_topic:?}");
     assert_eq!(by_topic["/live/tf"], scenes);
     assert_eq!(by_topic["/live/metrics"], scenes);
+}
+
+/// Runs `cmd` to its end, killed after `secs`; returns (exit code, stdout + stderr).
+fn run_bounded(cmd: &mut Command, secs: f64) -> (Option<i32>, String) {
+    let dir = std::env::temp_dir().join(format!("live-out-{}-{}", std::process::id(), line!()));
+    let out = std::fs::File::create(&dir).unwrap();
+    let mut child = cmd.stdin(Stdio::null()).stdout(out.try_clone().unwrap()).stderr(out).spawn().unwrap();
+    let deadline = Instant::now() + Duration::from_secs_f64(secs);
+    let status = loop {
+        if let Some(s) = child.try_wait().unwrap() {
+            break s;
+        }
+        if Instant::now() > deadline {
+            // SIGTERM: the launcher's trap stops its nodes.
+            support::send_signal(child.id() as i32, libc::SIGTERM);
+            let _ = child.wait();
+            panic!("{cmd:?} still running after {secs} s:\n{}", std::fs::read_to_string(&dir).unwrap_or_default());
+        }
+        std::thread::sleep(Duration::from_millis(50));
+    };
+    let text = std::fs::read_to_string(&dir).unwrap_or_default();
+    let _ = std::fs::remove_file(&dir);
+    (status.code(), text)
+}
+
+#[test]
+fn formation_sh_live_serves_the_run_and_a_port_in_use_stops_the_launch() {
+    let _one = serial();
+    let dir = TempDir::new("live-launch");
+    let scenario = short_paper(&dir.path, "s.toml", 20.0, 3);
+    let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("..");
+    let bin = Path::new(LIVE).parent().unwrap().to_path_buf();
+    let d = domain(2).to_string();
+    let launch = |port: u16, run: &str| {
+        let mut c = Command::new(root.join("launch-scripts/formation.sh"));
+        c.args(["--live-port", &port.to_string(), "--insecure", "--no-record", "--allow-uncertified", "--rate", "4"])
+            .args(["--domain", &d, "--run-dir", &dir.path.join(run).display().to_string()])
+            .arg(&scenario)
+            .env("BIN_DIR", &bin);
+        c
+    };
+
+    // A port in use: the launch stops before any vehicle starts, naming the node and why.
+    let taken = std::net::TcpListener::bind("127.0.0.1:0").unwrap();
+    let port = taken.local_addr().unwrap().port();
+    let (code, said) = run_bounded(&mut launch(port, "busy"), 60.0);
+    assert_eq!(code, Some(1), "{said}");
+    assert!(said.contains("FAILED: /formation_live exit 2"), "{said}");
+    assert!(said.contains(&format!("error: port {port} on 127.0.0.1 is in use")), "{said}");
+    assert!(!dir.path.join("busy/auv0.log").exists(), "a vehicle started:\n{said}");
+    drop(taken);
+
+    // A free port: a viewer sees the run's scene while the launcher runs it to the end.
+    let port = std::net::TcpListener::bind("127.0.0.1:0").unwrap().local_addr().unwrap().port();
+    let mut c = launch(port, "run");
+    let out = std::fs::File::create(dir.path.join("launch.out")).unwrap();
+    let mut child = c.stdin(Stdio::null()).stdout(out.try_clone().unwrap()).stderr(out).spawn().unwrap();
+    let deadline = Instant::now() + Duration::from_secs(30);
+    let stream = loop {
+        if let Ok(s) = TcpStream::connect(("127.0.0.1", port)) {
+            break s;
+        }
+        assert!(Instant::now() < deadline, "formation-live did not listen on {port} within 30 s");
+        std::thread::sleep(Duration::from_millis(50));
+    };
+    stream.set_read_timeout(Some(Duration::from_secs(10))).unwrap();
+    let (mut ws, _) = foxglove_client_on(stream, port);
+    let _info = ws.read().unwrap();
+    let _adv = ws.read().unwrap();
+    ws.send(Message::text(r#"{"op":"subscribe","subscriptions":[{"id":9,"channelId":1}]}"#)).unwrap();
+    let stop = std::sync::Arc::new(std::sync::atomic::AtomicBool::new(false));
+    let reader = record(ws, stop.clone(), Default::default());
+    let deadline = Instant::now() + Duration::from_secs(120);
+    let status = loop {
+        if let Some(s) = child.try_wait().unwrap() {
+            break s;
+        }
+        if Instant::now() > deadline {
+            support::send_signal(child.id() as i32, libc::SIGTERM);
+            let _ = child.wait();
+            panic!("formation.sh --live still running after 120 s");
+        }
+        std::thread::sleep(Duration::from_millis(50));
+    };
+    stop.store(true, std::sync::atomic::Ordering::SeqCst);
+    let said = std::fs::read_to_string(dir.path.join("launch.out")).unwrap();
+    assert!(status.success(), "{said}");
+    assert!(said.contains(&format!("live view: Foxglove → open connection ws://localhost:{port}")), "{said}");
+    assert!(said.contains("served the live view until the end"), "{said}");
+    let frames = reader.join().unwrap();
+    let v = formation::files::load_scenario(&scenario).unwrap().vehicles();
+    let full = frames
+        .iter()
+        .filter(|f| f.subscription == 9)
+        .filter(|f| serde_json::from_value::<SceneUpdate>(f.payload.clone()).unwrap().entities.len() == 2 * v + v)
+        .count();
+    assert!(full >= 20, "{full} full scenes of {} frames\n{said}", frames.len());
+    assert!(support::processes_mentioning(&dir.path).is_empty(), "processes left behind");
 }

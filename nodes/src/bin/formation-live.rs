@@ -234,6 +234,7 @@ fn run(args: Args, me: &str) -> Result<u8> {
         let wait = if changed { throttle.wait(now) } else { 1.0 / args.display_rate };
         std::thread::sleep(Duration::from_secs_f64(wait.clamp(0.001, 0.05)));
     }
+    server.shutdown(Duration::from_millis(500));
     let refused: Vec<String> = scene::Refused::ALL
         .iter()
         .filter(|r| state.refused[r.index()] > 0)
@@ -242,7 +243,9 @@ fn run(args: Args, me: &str) -> Result<u8> {
     log(
         me,
         &format!(
-            "stopped: {frames} frames sent; odometry refused: {}; undecodable samples: {undecodable}",
+            "stopped: {frames} frames sent in {:.1} s, {:.2} s of CPU; odometry refused: {}; undecodable samples: {undecodable}",
+            start.elapsed().as_secs_f64(),
+            formation_nodes::cpu_seconds(),
             if refused.is_empty() { "none".into() } else { refused.join(", ") }
         ),
     );

@@ -201,9 +201,8 @@ pub struct Metrics {
     pub timestamp: fg::Time,
     pub step: u64,
     pub time: f64,
-    /// ‖p_i − (p_0 + d_i)‖ by follower i = 1…N (index i − 1); NaN is never sent: a
-    /// follower not yet seen is absent from the end of the list… so the list holds the
-    /// followers 1..=k with poses.
+    /// ‖p_i − (p_0 + d_i)‖ of followers 1, 2, … (index i − 1), up to the first one
+    /// without a pose yet (no NaN placeholder: JSON has none).
     pub formation_error: Vec<f64>,
     pub max_formation_error: f64,
     /// τ(t) of the channel (s), as in the delivery lists.
@@ -620,8 +619,8 @@ mod tests {
                     assert!((a[i][j] - b[i][j]).abs() < 1e-12, "θ {theta} ψ {psi} R[{i}][{j}]");
                 }
             }
-            // The body x axis (forward) in NED: cos θ cos ψ, cos θ sin ψ, −sin θ (nose down
-            // for θ < 0 is z decreasing… i.e. pitch up climbs: z down decreases).
+            // The body x axis (forward) in NED has down-component −sin θ: nose up (θ > 0)
+            // points towards decreasing depth.
             assert!((a[2][0] + theta.sin()).abs() < 1e-12);
         }
     }

@@ -123,6 +123,18 @@ impl Server {
     }
 }
 
+impl Server {
+    /// Stops: every viewer is sent a WebSocket close (within its 20-ms poll), waiting up
+    /// to `grace` for them to go, so viewers see an orderly end rather than a reset.
+    pub fn shutdown(self, grace: Duration) {
+        self.shared.stop.store(true, Ordering::SeqCst);
+        let until = Instant::now() + grace;
+        while self.clients() > 0 && Instant::now() < until {
+            std::thread::sleep(Duration::from_millis(10));
+        }
+    }
+}
+
 impl Drop for Server {
     fn drop(&mut self) {
         self.shared.stop.store(true, Ordering::SeqCst);
@@ -378,6 +390,7 @@ fn websocket(stream: TcpStream, client: &Client, shared: &Shared) -> Option<Stri
         }
         if shared.stop.load(Ordering::SeqCst) {
             let _ = ws.close(None);
+            let _ = ws.flush();
             return None;
         }
         // Incoming: the client's requests (a read timeout of 20 ms bounds the latency of
