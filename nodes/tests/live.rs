@@ -256,6 +256,24 @@ fn scene_matches_the_odometry_and_bad_clients_do_not_disturb() {
     assert!(status["message"].as_str().unwrap().contains("not JSON"), "{status}");
     live.wait_for_log("sent text that is not JSON", 10.0);
 
+    // A well-formed op the server does not offer: a warning, and the client stays served.
+    let (mut polite, _) = foxglove_client(live.port, &["/live/scene"]);
+    polite.send(Message::text(r#"{"op":"getParameters","parameterNames":[],"id":"x"}"#)).unwrap();
+    let (mut warned, mut served) = (false, false);
+    let deadline = Instant::now() + Duration::from_secs(20);
+    while !(warned && served) && Instant::now() < deadline {
+        match polite.read().unwrap() {
+            Message::Text(t) => {
+                let v: serde_json::Value = serde_json::from_str(t.as_str()).unwrap();
+                warned |= v["op"] == "status" && v["level"] == 1;
+            }
+            Message::Binary(b) => served |= warned && decode_frame(&b).0 == 1,
+            _ => {}
+        }
+    }
+    assert!(warned && served, "warned {warned}, then served {served}");
+    drop(polite);
+
     // A client that never reads.
     let stuck = stuck_client(live.port);
     let stuck_at = Instant::now();

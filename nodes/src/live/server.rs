@@ -5,9 +5,10 @@
 //! Publishing never blocks: a frame is put on every subscribed client's bounded queue
 //! (the oldest dropped when full), so a slow or stuck client costs only itself. A client
 //! that does not read for [`WRITE_TIMEOUT`] is closed; one that sends something that is
-//! not the protocol (not HTTP, not a WebSocket upgrade, not JSON, an unknown op, a
+//! not the protocol (not HTTP, not a WebSocket upgrade, not JSON, JSON without an op, a
 //! binary message, more than [`MAX_MESSAGE`] bytes) is told why (a `status` message
-//! when it speaks WebSocket) and closed, with one log line. The others go on.
+//! when it speaks WebSocket) and closed, with one log line. The others go on. An op this
+//! server does not offer gets a warning `status` and the client stays.
 //!
 //! Protocol subset (server side): `serverInfo` and `advertise` on connect; the client's
 //! `subscribe` / `unsubscribe`; binary `messageData` frames: opcode 0x01, subscription
@@ -420,6 +421,10 @@ fn websocket(stream: TcpStream, client: &Client, shared: &Shared) -> Option<Stri
             Err(tungstenite::Error::Io(e))
                 if matches!(e.kind(), io::ErrorKind::WouldBlock | io::ErrorKind::TimedOut) => {}
             Err(tungstenite::Error::ConnectionClosed) | Err(tungstenite::Error::AlreadyClosed) => return None,
+            // A viewer that just went away (a tab closed, a killed client): a normal end.
+            Err(tungstenite::Error::Protocol(tungstenite::error::ProtocolError::ResetWithoutClosingHandshake)) => {
+                return None
+            }
             Err(tungstenite::Error::Capacity(e)) => return Some(format!("sent a message over the limit: {e}")),
             Err(tungstenite::Error::Protocol(e)) => return Some(format!("broke the WebSocket protocol: {e}")),
             Err(e) => return Some(format!("read failed: {e}")),
@@ -475,7 +480,13 @@ fn request(ws: &mut WebSocket<TcpStream>, client: &Client, shared: &Shared, text
             lock(&client.subscriptions).retain(|_, sub| !ids.contains(&(*sub as u64)));
             Ok(())
         }
-        Some(op) => Err(format!("sent op {op:.32} (this server takes subscribe and unsubscribe)")),
+        // A well-formed request this server does not offer (it advertises no
+        // capabilities): the client is told, and stays connected.
+        Some(op) => {
+            let msg = format!("op {op:.32} is not supported (this server takes subscribe and unsubscribe)");
+            let status = serde_json::json!({"op": "status", "level": 1, "message": msg}).to_string();
+            ws.send(Message::text(status)).map_err(write_failure)
+        }
         None => Err("sent JSON without an op".into()),
     }
 }
