@@ -225,11 +225,12 @@ fn run(args: Args, me: &str) -> Result<u8> {
         }
         let now = start.elapsed().as_secs_f64();
         if changed && throttle.due(now) {
-            for (channel, t, payload) in live::frame(&state) {
+            let frame = live::frame(&state);
+            frames += !frame.is_empty() as u64;
+            for (channel, t, payload) in frame {
                 server.publish(channel, t, payload);
             }
             changed = false;
-            frames += 1;
         }
         let wait = if changed { throttle.wait(now) } else { 1.0 / args.display_rate };
         std::thread::sleep(Duration::from_secs_f64(wait.clamp(0.001, 0.05)));
