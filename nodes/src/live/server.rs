@@ -51,6 +51,7 @@ pub struct Channel {
 }
 
 type Log = Arc<dyn Fn(&str) + Send + Sync>;
+type Latest = (u64, Arc<Vec<u8>>);
 
 struct Out {
     channel: u32,
@@ -72,7 +73,8 @@ struct Shared {
     channels: Vec<Channel>,
     page: String,
     clients: Mutex<Vec<Arc<Client>>>,
-    latest: Mutex<HashMap<u32, (u64, Arc<Vec<u8>>)>>,
+    /// channel → its latest frame (log time, payload), for new subscribers.
+    latest: Mutex<HashMap<u32, Latest>>,
     log: Log,
     stop: AtomicBool,
 }
