@@ -26,7 +26,9 @@
 #                          vehicle); K > 1 needs --insecure (one enclave per participant)
 #   --live                 also start formation-live: the run in Foxglove (open connection
 #                          ws://localhost:8765) and in a browser (http://localhost:8765/);
-#                          it only reads telemetry, without DDS Security (docs/live.md)
+#                          it only reads telemetry, without DDS Security; started first
+#                          (a port in use stops the launch), if it dies during the run
+#                          the run goes on (docs/live.md)
 #   --live-port P          its port, 1..65535 (implies --live; default 8765)
 # Seconds are numbers > 0 and ≤ 86400. Exit: 0 run complete, 1 a node failed,
 # 2 bad arguments (nothing started), 130 interrupted.
@@ -225,10 +227,19 @@ judge() { # key rc
                 failed+=("$1") && early[$1]=1
             fi
             ;;
-        lmi-tool | live)
+        lmi-tool)
             if ((!complete)); then
                 failed+=("$1")
                 (($2 != 0)) || early[$1]=1
+            fi
+            ;;
+        live)
+            # Before the run (port in use): the launch stops. During it: a viewer of the
+            # run is gone, the run goes on.
+            if [[ -z ${pid_of[acoustic-channel]:-} ]]; then
+                failed+=("$1")
+            elif ((!complete)); then
+                echo "formation: warning: /formation_live ended during the run ($(describe "$2")); the run goes on without the live view" >&3
             fi
             ;;
     esac

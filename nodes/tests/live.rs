@@ -126,9 +126,19 @@ fn decode_frame(b: &[u8]) -> (u32, u64, serde_json::Value) {
 
 /// Reads frames on a thread until `stop`; `latest` holds the newest log time (ns).
 fn record(
+    ws: Ws,
+    stop: std::sync::Arc<std::sync::atomic::AtomicBool>,
+    latest: std::sync::Arc<std::sync::atomic::AtomicU64>,
+) -> std::thread::JoinHandle<Vec<Frame>> {
+    record_until(ws, stop, latest, true)
+}
+
+/// As [`record`]; with `panic_on_reset` false a server that vanishes ends the recording.
+fn record_until(
     mut ws: Ws,
     stop: std::sync::Arc<std::sync::atomic::AtomicBool>,
     latest: std::sync::Arc<std::sync::atomic::AtomicU64>,
+    panic_on_reset: bool,
 ) -> std::thread::JoinHandle<Vec<Frame>> {
     ws.get_ref().set_read_timeout(Some(Duration::from_millis(200))).unwrap();
     std::thread::spawn(move || {
@@ -143,8 +153,13 @@ fn record(
                 Ok(_) => {}
                 Err(tungstenite::Error::Io(e))
                     if matches!(e.kind(), std::io::ErrorKind::WouldBlock | std::io::ErrorKind::TimedOut) => {}
-                // The server's orderly close (formation-live stopped).
+                // The server's orderly close (formation-live stopped), or its end (killed).
                 Err(tungstenite::Error::ConnectionClosed) => break,
+                Err(tungstenite::Error::Protocol(tungstenite::error::ProtocolError::ResetWithoutClosingHandshake))
+                    if !panic_on_reset =>
+                {
+                    break
+                }
                 Err(e) => panic!("the reading client lost its connection: {e}"),
             }
         }
@@ -701,7 +716,7 @@ fn run_bounded(cmd: &mut Command, secs: f64) -> (Option<i32>, String) {
 }
 
 #[test]
-fn formation_sh_live_serves_the_run_and_a_port_in_use_stops_the_launch() {
+fn formation_sh_live_serves_the_run_a_port_in_use_stops_the_launch_a_dead_viewer_does_not() {
     let _one = serial();
     let dir = TempDir::new("live-launch");
     let scenario = short_paper(&dir.path, "s.toml", 20.0, 3);
@@ -746,7 +761,18 @@ fn formation_sh_live_serves_the_run_and_a_port_in_use_stops_the_launch() {
     let _adv = ws.read().unwrap();
     ws.send(Message::text(r#"{"op":"subscribe","subscriptions":[{"id":9,"channelId":1}]}"#)).unwrap();
     let stop = std::sync::Arc::new(std::sync::atomic::AtomicBool::new(false));
-    let reader = record(ws, stop.clone(), Default::default());
+    let latest = std::sync::Arc::new(std::sync::atomic::AtomicU64::new(0));
+    let reader = record_until(ws, stop.clone(), latest.clone(), false);
+    // Once the viewer has seen 10 s of the 20-s run, the live node is killed: the run
+    // goes on without it.
+    let deadline = Instant::now() + Duration::from_secs(60);
+    while (latest.load(std::sync::atomic::Ordering::SeqCst) as f64) * 1e-9 < 10.0 {
+        assert!(Instant::now() < deadline, "the viewer saw no 10 s of the run within 60 s");
+        std::thread::sleep(Duration::from_millis(20));
+    }
+    let pids = support::pids_of("formation-live", &scenario);
+    assert_eq!(pids.len(), 1, "one formation-live of this run");
+    support::send_signal(pids[0], libc::SIGKILL);
     let deadline = Instant::now() + Duration::from_secs(120);
     let status = loop {
         if let Some(s) = child.try_wait().unwrap() {
@@ -763,7 +789,8 @@ fn formation_sh_live_serves_the_run_and_a_port_in_use_stops_the_launch() {
     let said = std::fs::read_to_string(dir.path.join("launch.out")).unwrap();
     assert!(status.success(), "{said}");
     assert!(said.contains(&format!("live view: Foxglove → open connection ws://localhost:{port}")), "{said}");
-    assert!(said.contains("served the live view until the end"), "{said}");
+    assert!(said.contains("warning: /formation_live ended during the run (killed by signal SIGKILL"), "{said}");
+    assert!(said.contains("run complete"), "{said}");
     let frames = reader.join().unwrap();
     let v = formation::files::load_scenario(&scenario).unwrap().vehicles();
     let full = frames
@@ -772,5 +799,7 @@ fn formation_sh_live_serves_the_run_and_a_port_in_use_stops_the_launch() {
         .filter(|f| serde_json::from_value::<SceneUpdate>(f.payload.clone()).unwrap().entities.len() == 2 * v + v)
         .count();
     assert!(full >= 20, "{full} full scenes of {} frames\n{said}", frames.len());
+    // The run without its viewer still equals the in-process run.
+    assert_equal_to_in_process(&scenario, &dir.path.join("run"));
     assert!(support::processes_mentioning(&dir.path).is_empty(), "processes left behind");
 }
