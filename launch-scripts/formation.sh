@@ -34,6 +34,12 @@
 #   --batch                batched lockstep: the channel sends every go of a step in one
 #                          message and each vehicle process its packets in one
 #                          (docs/distributed.md "Fleet scale"); needs --insecure
+#   --live                 also start formation-live: the run in Foxglove (open connection
+#                          ws://localhost:8765) and in a browser (http://localhost:8765/);
+#                          it only reads telemetry, without DDS Security; started first
+#                          (a port in use stops the launch), if it dies during the run
+#                          the run goes on (docs/live.md)
+#   --live-port P          its port, 1..65535 (implies --live; default 8765)
 # Seconds are numbers > 0 and ≤ 86400. Exit: 0 run complete, 1 a node failed,
 # 2 bad arguments (nothing started), 130 interrupted.
 # Environment: BIN_DIR (default target/release; nothing is built here).
@@ -57,13 +63,13 @@ seconds_arg() { # flag value
 
 only="" only_vehicles="" keystore=""
 run_dir="" controller=() rate=() timeouts=(--timeout 30) uncertified=0 record=1 insecure=0
-scenario_given="" domain_from=ROS_DOMAIN_ID per_process=1 batch=()
+scenario_given="" domain_from=ROS_DOMAIN_ID per_process=1 batch=() live=0 live_port=8765
 declare -A value_of_flag=([--run-dir]="a folder" [--domain]="a DDS domain id 0..232"
     [--controller]="pd or baseline" [--rate]="a number from 0.001 to 1e6"
     [--timeout]="seconds > 0" [--startup-timeout]="seconds > 0"
     [--followers-per-process]="a whole number of followers ≥ 1"
     [--only]="parts from recorder,lmi-tool,channel,vehicles" [--vehicles]="vehicle ids and ranges, e.g. 0-2,4"
-    [--keystore]="a keystore folder")
+    [--keystore]="a keystore folder" [--live-port]="a TCP port 1..65535")
 while [[ $# -gt 0 ]]; do
     [[ $1 == --*=* ]] && set -- "${1%%=*}" "${1#*=}" "${@:2}"
     if [[ -n ${value_of_flag[$1]:-} ]] && [[ $# -lt 2 || $2 == --* ]]; then
@@ -105,6 +111,12 @@ while [[ $# -gt 0 ]]; do
         --no-record) record=0 && shift ;;
         --insecure) insecure=1 && shift ;;
         --batch) batch=(--batch) && shift ;;
+        --live) live=1 && shift ;;
+        --live-port)
+            [[ $2 =~ ^[1-9][0-9]{0,4}$ ]] && (($2 <= 65535)) || usage_error "--live-port must be a TCP port 1..65535, got '$2'"
+            live=1 live_port=$2
+            shift 2
+            ;;
         --followers-per-process)
             [[ $2 =~ ^[1-9][0-9]{0,5}$ ]] ||
                 usage_error "--followers-per-process must be a whole number of followers from 1 to 999999, got '$2'"
@@ -182,6 +194,7 @@ lmi_here=1
 [[ -z ${part[channel]:-} ]] || need_bin acoustic-channel
 ((uncertified || !lmi_here)) || need_bin lmi-tool-node
 ((!record)) || need_bin formation-recorder
+((!live)) || need_bin formation-live
 run_dir=${run_dir:-$ROOT/runs/distributed-$(date +%Y%m%d-%H%M%S)}
 if ((record)) && [[ -e $run_dir/bag ]]; then
     usage_error "$run_dir/bag exists already (use another --run-dir)"
@@ -221,6 +234,11 @@ node_command() { # key → the array cmd
     case $1 in
         recorder) cmd=("$BIN_DIR/formation-recorder" --scenario "$SCENARIO" --out "$run_dir/bag") ;;
         lmi-tool) cmd=("$BIN_DIR/lmi-tool-node" --scenario "$SCENARIO") ;;
+        # Reads plain-text telemetry only: no enclave needed (docs/security.md, docs/live.md).
+        live)
+            cmd=("$BIN_DIR/formation-live" --scenario "$SCENARIO" --port "$live_port" "${NODE_ARGS[@]}")
+            return
+            ;;
         acoustic-channel)
             cmd=("$BIN_DIR/acoustic-channel" --scenario "$SCENARIO" --run-dir "$run_dir" "${timeouts[@]}" "${rate[@]}" "${batch[@]}")
             ;;
@@ -234,6 +252,7 @@ ros_name() {
     case $1 in
         recorder) echo /formation_recorder ;;
         lmi-tool) echo /lmi_tool ;;
+        live) echo /formation_live ;;
         acoustic-channel) echo /acoustic_channel ;;
         auv*-*) # auvA-B
             local ids=${1#auv}
@@ -283,6 +302,15 @@ judge() { # key rc
             if ((!complete)); then
                 failed+=("$1")
                 (($2 != 0)) || early[$1]=1
+            fi
+            ;;
+        live)
+            # Before the run (port in use): the launch stops. During it: a viewer of the
+            # run is gone, the run goes on.
+            if [[ -z ${pid_of[acoustic-channel]:-} ]]; then
+                failed+=("$1")
+            elif ((!complete)); then
+                echo "formation: warning: /formation_live ended during the run ($(describe "$2")); the run goes on without the live view" >&3
             fi
             ;;
     esac
@@ -399,6 +427,12 @@ run_finished() {
     local v
     for v in "${here[@]}"; do [[ ${rc_of[$v]:-} == 0 ]] || return 1; done
 }
+live_ready() {
+    ! running live || grep -q 'serving' "$run_dir/live.log" || {
+        now_ms
+        ((NOW_MS - t0_ms > 10000))
+    }
+}
 recorder_finished() {
     ! running recorder || {
         now_ms
@@ -417,6 +451,12 @@ if ((record)); then
     # First, so that its subscriptions are matched before the run's step 0.
     start recorder
     supervise_until recorder_ready 2>/dev/null || ok=0
+fi
+if ((ok && live)); then
+    # Before the run, so that a port in use stops the launch before anything moves.
+    start live
+    supervise_until live_ready 2>/dev/null || ok=0
+    ((ok)) && echo "formation: live view: Foxglove → open connection ws://localhost:$live_port; page → http://localhost:$live_port/"
 fi
 if ((ok)); then
     ((uncertified || !lmi_here)) || start lmi-tool
@@ -445,10 +485,12 @@ if ((ok)); then
 else
     echo "formation: stopped after $(awk -v a="$t0" -v b="$(date +%s.%N)" 'BEGIN { printf "%.2f", b - a }') s wall"
 fi
-for key in acoustic-channel "${vehicles[@]}" recorder lmi-tool; do
+for key in acoustic-channel "${vehicles[@]}" recorder lmi-tool live; do
     [[ -n ${pid_of[$key]:-} ]] || continue
     if [[ $key == lmi-tool && -n ${stopped[$key]:-} ]] && ((ok)); then
         printf '  %-17s served the gains until the end\n' "$key"
+    elif [[ $key == live && -n ${stopped[$key]:-} ]] && ((ok)); then
+        printf '  %-17s served the live view until the end\n' "$key"
     elif [[ -n ${stopped[$key]:-} ]]; then
         printf '  %-17s stopped by formation.sh: %s\n' "$key" "$(describe "${rc_of[$key]}")"
     else

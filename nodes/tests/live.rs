@@ -1,0 +1,805 @@
+//! formation-live (docs/live.md) against independent checks: a real WebSocket client
+//! (tungstenite, client side) decodes the scene of a paced run and compares it with the
+//! in-process run at each message's step; clients that never read or send garbage are
+//! closed while another keeps receiving and the run stays bit-identical to in-process;
+//! a port in use is one `error:` line and exit 2; the built-in page, opened in headless
+//! Chromium during a paced run, draws every vehicle where the odometry says.
+
+mod support;
+
+use formation_nodes::live::foxglove::{FrameTransforms, SceneUpdate};
+use formation_nodes::live::scene::{Metrics, PALETTE};
+use std::io::{Read, Write};
+use std::net::TcpStream;
+use std::path::{Path, PathBuf};
+use std::process::{Child, Command, Stdio};
+use std::time::{Duration, Instant};
+use support::*;
+use tungstenite::client::IntoClientRequest;
+use tungstenite::Message;
+
+const LIVE: &str = env!("CARGO_BIN_EXE_formation-live");
+
+/// formation-live on a free port (`--port 0`), killed on drop; its log in `dir/live.log`.
+struct Live {
+    child: Child,
+    log: PathBuf,
+    port: u16,
+}
+
+impl Live {
+    fn start(dir: &Path, scenario: &Path, domain: u16) -> Live {
+        let log = dir.join("live.log");
+        let out = std::fs::File::create(&log).unwrap();
+        let child = Command::new(LIVE)
+            .args(["--scenario", &scenario.display().to_string(), "--port", "0"])
+            .env("ROS_DOMAIN_ID", domain.to_string())
+            .env("ROS_DISTRO", "kilted")
+            .stdin(Stdio::null())
+            .stdout(out.try_clone().unwrap())
+            .stderr(out)
+            .spawn()
+            .unwrap();
+        let deadline = Instant::now() + Duration::from_secs(30);
+        let port = loop {
+            let text = std::fs::read_to_string(&log).unwrap_or_default();
+            if let Some(at) = text.find(" on port ") {
+                let digits: String = text[at + 9..].chars().take_while(|c| c.is_ascii_digit()).collect();
+                break digits.parse().unwrap();
+            }
+            assert!(Instant::now() < deadline, "formation-live did not start:\n{text}");
+            std::thread::sleep(Duration::from_millis(20));
+        };
+        Live { child, log, port }
+    }
+    fn log(&self) -> String {
+        std::fs::read_to_string(&self.log).unwrap_or_default()
+    }
+    fn wait_for_log(&self, needle: &str, secs: f64) {
+        let deadline = Instant::now() + Duration::from_secs_f64(secs);
+        while !self.log().contains(needle) {
+            assert!(
+                Instant::now() < deadline,
+                "formation-live did not log {needle:?} within {secs} s:\n{}",
+                self.log()
+            );
+            std::thread::sleep(Duration::from_millis(20));
+        }
+    }
+}
+
+impl Drop for Live {
+    fn drop(&mut self) {
+        let _ = self.child.kill();
+        let _ = self.child.wait();
+    }
+}
+
+type Ws = tungstenite::WebSocket<TcpStream>;
+
+/// A Foxglove WebSocket client: connects with the subprotocol, reads serverInfo and
+/// advertise, subscribes to the topics given (subscription id = index + 1).
+fn foxglove_client(port: u16, topics: &[&str]) -> (Ws, Vec<serde_json::Value>) {
+    let stream = TcpStream::connect(("127.0.0.1", port)).unwrap();
+    stream.set_read_timeout(Some(Duration::from_secs(10))).unwrap();
+    let mut req = format!("ws://127.0.0.1:{port}/").into_client_request().unwrap();
+    req.headers_mut().insert("Sec-WebSocket-Protocol", "foxglove.websocket.v1".parse().unwrap());
+    let (mut ws, resp) = tungstenite::client(req, stream).unwrap();
+    assert_eq!(resp.headers().get("sec-websocket-protocol").unwrap(), "foxglove.websocket.v1");
+    let text = |ws: &mut Ws| match ws.read().unwrap() {
+        Message::Text(t) => serde_json::from_str::<serde_json::Value>(t.as_str()).unwrap(),
+        m => panic!("expected a text message, got {m:?}"),
+    };
+    let info = text(&mut ws);
+    assert_eq!(info["op"], "serverInfo");
+    let adv = text(&mut ws);
+    assert_eq!(adv["op"], "advertise");
+    let channels = adv["channels"].as_array().unwrap().clone();
+    let subs: Vec<serde_json::Value> = topics
+        .iter()
+        .enumerate()
+        .map(|(k, t)| {
+            let c = channels.iter().find(|c| c["topic"] == *t).unwrap_or_else(|| panic!("{t} advertised"));
+            assert_eq!(c["encoding"], "json");
+            assert_eq!(c["schemaEncoding"], "jsonschema");
+            serde_json::json!({"id": k + 1, "channelId": c["id"]})
+        })
+        .collect();
+    ws.send(Message::text(serde_json::json!({"op": "subscribe", "subscriptions": subs}).to_string())).unwrap();
+    (ws, channels)
+}
+
+/// One decoded messageData frame.
+struct Frame {
+    subscription: u32,
+    log_time: u64,
+    payload: serde_json::Value,
+    at: Instant,
+}
+
+fn decode_frame(b: &[u8]) -> (u32, u64, serde_json::Value) {
+    assert_eq!(b[0], 0x01, "messageData opcode");
+    let sub = u32::from_le_bytes(b[1..5].try_into().unwrap());
+    let t = u64::from_le_bytes(b[5..13].try_into().unwrap());
+    (sub, t, serde_json::from_slice(&b[13..]).unwrap())
+}
+
+/// Reads frames on a thread until `stop`; `latest` holds the newest log time (ns).
+fn record(
+    ws: Ws,
+    stop: std::sync::Arc<std::sync::atomic::AtomicBool>,
+    latest: std::sync::Arc<std::sync::atomic::AtomicU64>,
+) -> std::thread::JoinHandle<Vec<Frame>> {
+    record_until(ws, stop, latest, true)
+}
+
+/// As [`record`]; with `panic_on_reset` false a server that vanishes ends the recording.
+fn record_until(
+    mut ws: Ws,
+    stop: std::sync::Arc<std::sync::atomic::AtomicBool>,
+    latest: std::sync::Arc<std::sync::atomic::AtomicU64>,
+    panic_on_reset: bool,
+) -> std::thread::JoinHandle<Vec<Frame>> {
+    ws.get_ref().set_read_timeout(Some(Duration::from_millis(200))).unwrap();
+    std::thread::spawn(move || {
+        let mut frames = Vec::new();
+        while !stop.load(std::sync::atomic::Ordering::SeqCst) {
+            match ws.read() {
+                Ok(Message::Binary(b)) => {
+                    let (subscription, log_time, payload) = decode_frame(&b);
+                    latest.fetch_max(log_time, std::sync::atomic::Ordering::SeqCst);
+                    frames.push(Frame { subscription, log_time, payload, at: Instant::now() });
+                }
+                Ok(_) => {}
+                Err(tungstenite::Error::Io(e))
+                    if matches!(e.kind(), std::io::ErrorKind::WouldBlock | std::io::ErrorKind::TimedOut) => {}
+                // The server's orderly close (formation-live stopped), or its end (killed).
+                Err(tungstenite::Error::ConnectionClosed) => break,
+                Err(tungstenite::Error::Protocol(tungstenite::error::ProtocolError::ResetWithoutClosingHandshake))
+                    if !panic_on_reset =>
+                {
+                    break
+                }
+                Err(e) => panic!("the reading client lost its connection: {e}"),
+            }
+        }
+        frames
+    })
+}
+
+/// A client that upgrades and subscribes to the scene, then never reads again, with a
+/// small receive buffer so that its socket fills within seconds.
+fn stuck_client(port: u16) -> TcpStream {
+    use std::os::fd::AsRawFd;
+    let s = TcpStream::connect(("127.0.0.1", port)).unwrap();
+    let small: libc::c_int = 16 * 1024;
+    // SAFETY: setsockopt on a socket this test owns, with a value of the size given.
+    unsafe {
+        libc::setsockopt(
+            s.as_raw_fd(),
+            libc::SOL_SOCKET,
+            libc::SO_RCVBUF,
+            &small as *const libc::c_int as *const libc::c_void,
+            std::mem::size_of::<libc::c_int>() as libc::socklen_t,
+        );
+    }
+    let (mut ws, _) = foxglove_client_on(s, port);
+    ws.send(Message::text(r#"{"op":"subscribe","subscriptions":[{"id":1,"channelId":1}]}"#)).unwrap();
+    ws.into_inner()
+}
+
+fn foxglove_client_on(stream: TcpStream, port: u16) -> (Ws, tungstenite::handshake::client::Response) {
+    let mut req = format!("ws://127.0.0.1:{port}/").into_client_request().unwrap();
+    req.headers_mut().insert("Sec-WebSocket-Protocol", "foxglove.websocket.v1".parse().unwrap());
+    tungstenite::client(req, stream).unwrap()
+}
+
+/// The in-process run of the scenario: every vehicle's records and the formation errors.
+fn in_process(scenario: &Path) -> formation::sim::RunOutput {
+    let s = formation::files::load_scenario(scenario).unwrap();
+    formation::sim::run(&s, s.run.controllers[0], |_, _| {})
+}
+
+/// Index of step `n` in the in-process run's records (it keeps every
+/// `record_every`-th step), if it is recorded.
+fn recorded(reference: &formation::sim::RunOutput, n: usize) -> Option<usize> {
+    reference.records[0].binary_search_by_key(&(n as u64), |r| r.step).ok()
+}
+
+/// The hull centre of the vehicle arrow of entity `auvN` (the arrow's tail is half a
+/// hull behind it, along the body x axis of its quaternion).
+fn arrow_centre(e: &formation_nodes::live::foxglove::SceneEntity) -> [f64; 3] {
+    let a = &e.arrows[0];
+    let q = a.pose.orientation;
+    let f = [1.0 - 2.0 * (q.y * q.y + q.z * q.z), 2.0 * (q.x * q.y + q.w * q.z), 2.0 * (q.x * q.z - q.w * q.y)];
+    let l = a.shaft_length + a.head_length;
+    let p = a.pose.position;
+    [p.x + f[0] * l / 2.0, p.y + f[1] * l / 2.0, p.z + f[2] * l / 2.0]
+}
+
+#[test]
+fn scene_matches_the_odometry_and_bad_clients_do_not_disturb() {
+    let _one = serial();
+    let dir = TempDir::new("live");
+    // 30 s of simulated time at 2× real time: about 15 s of wall time.
+    let scenario = short_paper(&dir.path, "s.toml", 30.0, 2022);
+    let d = domain(0);
+    let live = Live::start(&dir.path, &scenario, d);
+    let f = Formation::start(&dir.path, &scenario, d, &Order::Normal, &["--rate", "2"]);
+
+    let (ws, _) = foxglove_client(live.port, &["/live/scene", "/live/tf", "/live/metrics"]);
+    let stop = std::sync::Arc::new(std::sync::atomic::AtomicBool::new(false));
+    let reader = record(ws, stop.clone(), Default::default());
+
+    // The page over plain HTTP on the same port.
+    let mut http = TcpStream::connect(("127.0.0.1", live.port)).unwrap();
+    http.set_read_timeout(Some(Duration::from_secs(10))).unwrap();
+    http.write_all(b"GET / HTTP/1.1\r\nHost: localhost\r\n\r\n").unwrap();
+    let mut page = String::new();
+    http.read_to_string(&mut page).unwrap();
+    assert!(page.starts_with("HTTP/1.1 200 OK"), "{}", &page[..page.len().min(200)]);
+    assert!(page.contains("<canvas") && page.contains("foxglove.websocket.v1"));
+    assert!(!page.contains("http://") && !page.contains("https://"), "the page loads nothing from elsewhere");
+
+    // Garbage before any HTTP: closed, one log line.
+    let mut junk = TcpStream::connect(("127.0.0.1", live.port)).unwrap();
+    junk.set_read_timeout(Some(Duration::from_secs(10))).unwrap();
+    junk.write_all(&[0x16, 0x03, 0x01, 0x02, 0x00, 0x01, 0xfc, 0x03, 0x03, 0xff, 0x00, 0x9a]).unwrap();
+    let mut rest = Vec::new();
+    let _ = junk.read_to_end(&mut rest); // the server closes: EOF (or a reset)
+    live.wait_for_log("sent bytes that are not an HTTP request; closed", 10.0);
+
+    // Garbage over WebSocket: a status message naming it, then the close.
+    let (mut bad, _) = foxglove_client(live.port, &["/live/scene"]);
+    bad.send(Message::text("{\"op\": subscribe nonsense")).unwrap();
+    let mut status = None;
+    let deadline = Instant::now() + Duration::from_secs(10);
+    while Instant::now() < deadline {
+        match bad.read() {
+            Ok(Message::Text(t)) => {
+                let v: serde_json::Value = serde_json::from_str(t.as_str()).unwrap();
+                if v["op"] == "status" {
+                    status = Some(v);
+                }
+            }
+            Ok(Message::Close(_)) | Err(_) => break,
+            Ok(_) => {}
+        }
+    }
+    let status = status.expect("a status message before the close");
+    assert_eq!(status["level"], 2);
+    assert!(status["message"].as_str().unwrap().contains("not JSON"), "{status}");
+    live.wait_for_log("sent text that is not JSON", 10.0);
+
+    // A well-formed op the server does not offer: a warning, and the client stays served.
+    let (mut polite, _) = foxglove_client(live.port, &["/live/scene"]);
+    polite.send(Message::text(r#"{"op":"getParameters","parameterNames":[],"id":"x"}"#)).unwrap();
+    let (mut warned, mut served) = (false, false);
+    let deadline = Instant::now() + Duration::from_secs(20);
+    while !(warned && served) && Instant::now() < deadline {
+        match polite.read().unwrap() {
+            Message::Text(t) => {
+                let v: serde_json::Value = serde_json::from_str(t.as_str()).unwrap();
+                warned |= v["op"] == "status" && v["level"] == 1;
+            }
+            Message::Binary(b) => served |= warned && decode_frame(&b).0 == 1,
+            _ => {}
+        }
+    }
+    assert!(warned && served, "warned {warned}, then served {served}");
+    drop(polite);
+
+    // A client that never reads.
+    let stuck = stuck_client(live.port);
+    let stuck_at = Instant::now();
+
+    let channel_log = f.expect_success(120.0);
+    assert!(channel_log.contains("run complete"), "{channel_log}");
+    std::thread::sleep(Duration::from_millis(500));
+    stop.store(true, std::sync::atomic::Ordering::SeqCst);
+    let frames = reader.join().unwrap();
+    drop(stuck);
+
+    // The formation is unaffected: the distributed run equals the in-process one.
+    assert_equal_to_in_process(&scenario, &dir.path.join("run"));
+    let reference = in_process(&scenario);
+    let s = formation::files::load_scenario(&scenario).unwrap();
+    let v = s.vehicles();
+
+    let scenes: Vec<(&Frame, SceneUpdate)> = frames
+        .iter()
+        .filter(|f| f.subscription == 1)
+        .map(|f| (f, serde_json::from_value(f.payload.clone()).unwrap()))
+        .collect();
+    let full: Vec<&(&Frame, SceneUpdate)> =
+        scenes.iter().filter(|(_, u)| u.entities.len() == 2 * v + (v - 1) + 1).collect();
+    assert!(full.len() >= 50, "{} full scenes of {} (≈ 20 per second expected over ~15 s)", full.len(), scenes.len());
+    let mut checked = 0;
+    for (frame, update) in &full {
+        let t = frame.log_time;
+        for e in &update.entities {
+            assert_eq!(e.timestamp.sec as u64 * 1_000_000_000 + e.timestamp.nsec as u64, t);
+        }
+        let step = (t as f64 * 1e-9 / s.run.control_period).round() as usize;
+        let Some(k) = recorded(&reference, step) else { continue };
+        for id in 0..v {
+            let e = update.entities.iter().find(|e| e.id == format!("auv{id}")).unwrap();
+            assert_eq!(e.frame_id, "world_ned");
+            let r = &reference.records[id][k];
+            assert_eq!(r.step as usize, step);
+            let c = arrow_centre(e);
+            for k in 0..3 {
+                assert!((c[k] - r.eta[k]).abs() < 1e-9, "auv{id} step {step} axis {k}: {} vs {}", c[k], r.eta[k]);
+            }
+            // The quaternion is the odometry's: pitch and yaw come back.
+            let q = e.arrows[0].pose.orientation;
+            let m = formation_nodes::msg::Quaternion { x: q.x, y: q.y, z: q.z, w: q.w };
+            let (theta, psi) = formation_nodes::convert::pitch_yaw(&m);
+            assert!((theta - r.eta[3]).abs() < 1e-9 && (psi - r.eta[4]).abs() < 1e-9);
+            if id > 0 {
+                let slot = update.entities.iter().find(|e| e.id == format!("slot/auv{id}")).unwrap();
+                let p = slot.cubes[0].pose.position;
+                let l0 = &reference.records[0][k].eta;
+                let want = [l0[0] + s.offsets[id][0], l0[1] + s.offsets[id][1], l0[2] + s.offsets[id][2]];
+                assert!((p.x - want[0]).abs() < 1e-9 && (p.y - want[1]).abs() < 1e-9 && (p.z - want[2]).abs() < 1e-9);
+            }
+        }
+        checked += 1;
+    }
+    assert!(checked >= 12, "{checked} scenes at recorded steps compared");
+    // The metrics of the same instants: the formation errors of the in-process run.
+    let metrics: Vec<Metrics> = frames
+        .iter()
+        .filter(|f| f.subscription == 3)
+        .map(|f| serde_json::from_value(f.payload.clone()).unwrap())
+        .collect();
+    let mut compared = 0;
+    for m in metrics.iter().filter(|m| m.formation_error.len() == v - 1) {
+        let Some(k) = recorded(&reference, m.step as usize) else { continue };
+        let step = m.step;
+        for (i, e) in m.formation_error.iter().enumerate() {
+            let want = reference.errors[i][k];
+            assert!((e - want).abs() < 1e-9, "follower {} step {step}: {e} vs {want}", i + 1);
+        }
+        assert!(m.delay.is_finite() && m.delay >= 0.0 && m.links.len() == m.links.len());
+        compared += 1;
+    }
+    assert!(compared >= 12, "{compared} metrics compared");
+    // Transforms: world_ned → auvN/base_link_frd at the odometry pose.
+    let tfs: Vec<FrameTransforms> = frames
+        .iter()
+        .filter(|f| f.subscription == 2)
+        .map(|f| serde_json::from_value(f.payload.clone()).unwrap())
+        .collect();
+    let mut tf_checked = 0;
+    for tf in tfs.iter().filter(|tf| tf.transforms.len() == v + 1) {
+        let step = (tf.transforms[1].timestamp.ns() as f64 * 1e-9 / s.run.control_period).round() as usize;
+        let Some(k) = recorded(&reference, step) else { continue };
+        for id in 0..v {
+            let t = tf.transforms.iter().find(|t| t.child_frame_id == format!("auv{id}/base_link_frd")).unwrap();
+            assert_eq!(t.parent_frame_id, "world_ned");
+            let eta = reference.records[id][k].eta;
+            let tr = [t.translation.x, t.translation.y, t.translation.z];
+            assert!((0..3).all(|a| (tr[a] - eta[a]).abs() < 1e-9), "auv{id} transform at step {step}");
+        }
+        tf_checked += 1;
+    }
+    assert!(tf_checked >= 12, "{tf_checked} transforms compared");
+
+    // Throttled to the display rate (20 Hz of wall time), and the reading client kept
+    // receiving after the stuck one connected.
+    let times: Vec<Instant> = scenes.iter().map(|(f, _)| f.at).collect();
+    for w in times.windows(21) {
+        let span = w[20].duration_since(w[0]).as_secs_f64();
+        assert!(span > 0.8, "21 scene frames within {span:.3} s: more than the display rate");
+    }
+    let after: Vec<&Instant> = times.iter().filter(|t| **t > stuck_at + Duration::from_secs(3)).collect();
+    assert!(after.len() >= 20, "only {} scene frames after the stuck client connected", after.len());
+    live.wait_for_log("did not read", 30.0);
+    eprintln!("{checked} scenes and {compared} metrics equal the in-process run; {}", live.log());
+}
+
+#[test]
+fn port_in_use_is_one_error_line_and_exit_2() {
+    let dir = TempDir::new("live-port");
+    let scenario = short_paper(&dir.path, "s.toml", 10.0, 1);
+    let taken = std::net::TcpListener::bind("127.0.0.1:0").unwrap();
+    let port = taken.local_addr().unwrap().port();
+    let out = Command::new(LIVE)
+        .args(["--scenario", &scenario.display().to_string(), "--port", &port.to_string()])
+        .env("ROS_DISTRO", "kilted")
+        .output()
+        .unwrap();
+    assert_eq!(out.status.code(), Some(2));
+    let err = String::from_utf8_lossy(&out.stderr);
+    let lines: Vec<&str> = err.lines().collect();
+    assert_eq!(lines.len(), 1, "{err}");
+    assert!(lines[0].contains(&format!("error: port {port} ")) && lines[0].contains("--port"), "{err}");
+    for bad in [["--display-rate", "nan"], ["--port", "70000"], ["--bind", "nowhere"]] {
+        let out =
+            Command::new(LIVE).args(["--scenario", &scenario.display().to_string(), bad[0], bad[1]]).output().unwrap();
+        assert_eq!(out.status.code(), Some(2), "{bad:?}");
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert_eq!(err.lines().count(), 1, "{bad:?}: {err}");
+        assert!(err.starts_with("error:"), "{err}");
+    }
+}
+
+/// Debian's Chromium (scripts/setup.sh installs it), if it is on the PATH.
+fn chromium() -> Option<String> {
+    ["chromium", "chromium-browser"].iter().find_map(|name| {
+        let ok = Command::new(name).arg("--version").stdout(Stdio::null()).stderr(Stdio::null()).status();
+        ok.ok().filter(|s| s.success()).map(|_| name.to_string())
+    })
+}
+
+#[test]
+fn page_in_headless_chromium_draws_the_vehicles_where_the_odometry_says() {
+    let Some(browser) = chromium() else {
+        eprintln!("SKIPPED: no chromium on the PATH (scripts/setup.sh installs Debian's chromium package)");
+        return;
+    };
+    let _one = serial();
+    let dir = TempDir::new("live-page");
+    let scenario = short_paper(&dir.path, "s.toml", 30.0, 2022);
+    let d = domain(1);
+    let live = Live::start(&dir.path, &scenario, d);
+    // Chromium's start-up takes both cores for a moment: with the paced default (a vehicle
+    // silent for 1 s drops out) every vehicle once went silent together and the run
+    // aborted. Here no vehicle drops out and a stall of up to 10 s is waited out.
+    let paced = ["--rate", "2", "--no-rejoin", "--timeout", "10"];
+    let f = Formation::start(&dir.path, &scenario, d, &Order::Normal, &paced);
+    let (ws, _) = foxglove_client(live.port, &["/live/scene"]);
+    let stop = std::sync::Arc::new(std::sync::atomic::AtomicBool::new(false));
+    // This client sees the frames the page can get, and when.
+    let latest = std::sync::Arc::new(std::sync::atomic::AtomicU64::new(0));
+    let reader = record(ws, stop.clone(), latest.clone());
+    let s = formation::files::load_scenario(&scenario).unwrap();
+    let reference = in_process(&scenario);
+    let v = s.vehicles();
+    // A still at t ≥ 12 s of the 30-s run: the view maps the in-process positions at 12 s
+    // into the middle of an 800 × 600 page (scale and centre as query parameters).
+    let (w, h) = (800usize, 600usize);
+    let until = 12.0;
+    let k = recorded(&reference, (until / s.run.control_period).round() as usize).expect("a recorded step");
+    let (mut n0, mut n1, mut e0, mut e1) = (f64::MAX, f64::MIN, f64::MAX, f64::MIN);
+    for id in 0..v {
+        let eta = reference.records[id][k].eta;
+        n0 = n0.min(eta[0]);
+        n1 = n1.max(eta[0]);
+        e0 = e0.min(eta[1]);
+        e1 = e1.max(eta[1]);
+    }
+    let (north, east) = ((n0 + n1) / 2.0, (e0 + e1) / 2.0);
+    let scale = (0.5 * h as f64 / (n1 - n0).max(e1 - e0).max(20.0)).floor().max(1.0);
+    // Chromium opens the page once the run is past the still's time, during the run: the
+    // page freezes on the first frame it gets.
+    let deadline = Instant::now() + Duration::from_secs(120);
+    while (latest.load(std::sync::atomic::Ordering::SeqCst) as f64) * 1e-9 < until + 1.0 {
+        assert!(Instant::now() < deadline, "the run did not reach {until} s");
+        std::thread::sleep(Duration::from_millis(50));
+    }
+    let launched = Instant::now();
+    let shot = dir.path.join("live-page.png");
+    let profile = dir.path.join("chromium-profile");
+    let url = format!("http://127.0.0.1:{}/?scale={scale}&north={north}&east={east}&until={until}", live.port);
+    let mut child = Command::new(&browser)
+        .args([
+            "--headless",
+            "--no-sandbox",
+            "--disable-gpu",
+            "--disable-quic",
+            "--no-first-run",
+            "--disable-background-networking",
+            "--disable-component-update",
+            "--disable-sync",
+            "--hide-scrollbars",
+            "--force-color-profile=srgb",
+            &format!("--user-data-dir={}", profile.display()),
+            &format!("--window-size={w},{h}"),
+            "--virtual-time-budget=3000",
+            &format!("--screenshot={}", shot.display()),
+            &url,
+        ])
+        .stdin(Stdio::null())
+        .stdout(Stdio::null())
+        .stderr(std::fs::File::create(dir.path.join("chromium.log")).unwrap())
+        .spawn()
+        .unwrap();
+    let deadline = Instant::now() + Duration::from_secs(60);
+    let status = loop {
+        if let Some(st) = child.try_wait().unwrap() {
+            break st;
+        }
+        if Instant::now() > deadline {
+            let _ = child.kill();
+            let _ = child.wait();
+            panic!("chromium did not finish its screenshot within 60 s");
+        }
+        std::thread::sleep(Duration::from_millis(50));
+    };
+    let log = std::fs::read_to_string(dir.path.join("chromium.log")).unwrap_or_default();
+    if !status.success() || !shot.exists() {
+        eprintln!("SKIPPED: chromium could not start or take a screenshot ({status}):\n{log}");
+        return;
+    }
+    f.expect_success(120.0);
+    stop.store(true, std::sync::atomic::Ordering::SeqCst);
+    let frames = reader.join().unwrap();
+
+    let decoder = png::Decoder::new(std::fs::File::open(&shot).unwrap());
+    let mut png = decoder.read_info().unwrap();
+    let mut buf = vec![0; png.output_buffer_size()];
+    let info = png.next_frame(&mut buf).unwrap();
+    assert_eq!((info.width as usize, info.height as usize), (w, h));
+    let channels = info.line_size / info.width as usize;
+    let pixel = |x: usize, y: usize| {
+        let at = y * info.line_size + x * channels;
+        [buf[at], buf[at + 1], buf[at + 2]]
+    };
+    // Where each vehicle is drawn: the centroid of its exact colour (only its disc has
+    // it; tick, trail and slot are translucent, labels grey).
+    let centroid = |c: [u8; 3]| {
+        let (mut sx, mut sy, mut n) = (0.0, 0.0, 0usize);
+        for y in 0..h {
+            for x in 0..w {
+                let p = pixel(x, y);
+                if (0..3).all(|k| (p[k] as i32 - c[k] as i32).abs() <= 6) {
+                    sx += x as f64;
+                    sy += y as f64;
+                    n += 1;
+                }
+            }
+        }
+        (n > 0).then(|| (sx / n as f64, sy / n as f64, n))
+    };
+    let drawn: Vec<(f64, f64, usize)> = (0..v)
+        .map(|id| centroid(PALETTE[id]).unwrap_or_else(|| panic!("auv{id}'s colour is nowhere in {}", shot.display())))
+        .collect();
+    for (id, d) in drawn.iter().enumerate() {
+        assert!(d.2 >= 100, "auv{id}: only {} pixels of its colour (a disc of radius 7 has ~150)", d.2);
+    }
+    // The scene the page shows: one sent after chromium started, with every vehicle at
+    // its drawn place (x = W/2 + (east − E)·scale, y = H/2 − (north − N)·scale) within
+    // 1.5 px; its positions are the in-process run's at its step.
+    let mut best: Option<(f64, u64)> = None;
+    for fr in frames.iter().filter(|fr| fr.at >= launched) {
+        let u: SceneUpdate = serde_json::from_value(fr.payload.clone()).unwrap();
+        if u.entities.len() != 2 * v + (v - 1) + 1 {
+            continue;
+        }
+        let mut worst: f64 = 0.0;
+        for id in 0..v {
+            let e = u.entities.iter().find(|e| e.id == format!("auv{id}")).unwrap();
+            let c = arrow_centre(e);
+            // The scene's pose is the odometry's (compared with the in-process run in
+            // the test above).
+            let r = [c[0], c[1]];
+            let x = w as f64 / 2.0 + (r[1] - east) * scale;
+            let y = h as f64 / 2.0 - (r[0] - north) * scale;
+            worst = worst.max(((x - drawn[id].0).powi(2) + (y - drawn[id].1).powi(2)).sqrt());
+        }
+        if best.is_none_or(|(b, _)| worst < b) {
+            best = Some((worst, fr.log_time));
+        }
+    }
+    let (worst, t) = best.expect("scenes after chromium started");
+    assert!(worst <= 1.5, "no scene matches the screenshot: best is {worst:.1} px off (t = {} s)", t as f64 * 1e-9);
+    assert!(t as f64 * 1e-9 >= until, "the page froze at {} s, before ?until={until}", t as f64 * 1e-9);
+    let keep = Path::new(env!("CARGO_TARGET_TMPDIR")).join("live-page.png");
+    std::fs::copy(&shot, &keep).unwrap();
+    eprintln!(
+        "page screenshot: every vehicle within {worst:.2} px of its odometry at t = {:.2} s (scale {scale} px/m); kept in {}",
+        t as f64 * 1e-9,
+        keep.display()
+    );
+}
+
+#[test]
+fn formation_bag_foxglove_writes_the_live_scene_of_a_recording() {
+    use formation_nodes::bag::{BagWriter, OfferedQos};
+    use formation_nodes::{convert, msg, names};
+    let dir = TempDir::new("live-bag");
+    let scenario = short_paper(&dir.path, "s.toml", 20.0, 7);
+    let s = formation::files::load_scenario(&scenario).unwrap();
+    let reference = in_process(&scenario);
+    let v = s.vehicles();
+    // A bag as the recorder writes it: every recorded step's odometry of every vehicle
+    // (as auv-node publishes it) and the topology in force from t = 0.
+    let bag = dir.path.join("bag");
+    let mut w = BagWriter::create(&bag).unwrap();
+    let qos = OfferedQos { reliable: true, transient_local: false, depth: 2000 };
+    let topics: Vec<_> = (0..v).map(|id| w.add_topic::<msg::Odometry>(&names::odometry(id), qos).unwrap()).collect();
+    let latched = OfferedQos { reliable: true, transient_local: true, depth: 1 };
+    let topo = w.add_topic::<msg::TopologyState>(names::TOPOLOGY, latched).unwrap();
+    let first = &s.topology.modes[0];
+    let state = msg::TopologyState {
+        header: convert::header(0.0, convert::WORLD_FRAME),
+        step: 0,
+        mode: 1,
+        modes: s.topology.modes.len() as u32,
+        topology_set: s.name.clone(),
+        links: first.links.iter().map(convert::link_to_msg).collect(),
+    };
+    w.write(topo, 0, &state).unwrap();
+    for k in 0..reference.records[0].len() {
+        for id in 0..v {
+            let r = &reference.records[id][k];
+            w.write(topics[id], (r.time * 1e9).round() as u64, &convert::odometry(id, r)).unwrap();
+        }
+    }
+    // A forged sample (NaN) among them: refused, never drawn.
+    let mut nan = convert::odometry(2, &reference.records[2][5]);
+    nan.pose.pose.position.x = f64::NAN;
+    w.write(topics[2], (reference.records[2][5].time * 1e9) as u64 + 1, &nan).unwrap();
+    w.finish().unwrap();
+
+    let out = dir.path.join("live.mcap");
+    let run = Command::new(env!("CARGO_BIN_EXE_formation-bag"))
+        .args(["foxglove", &bag.display().to_string(), "--scenario", &scenario.display().to_string()])
+        .args(["--out", &out.display().to_string(), "--frame-rate", "2"])
+        .output()
+        .unwrap();
+    let said = String::from_utf8_lossy(&run.stdout);
+    assert!(run.status.success(), "{said}{}", String::from_utf8_lossy(&run.stderr));
+    assert!(said.contains("1 odometry samples refused"), "{said}");
+    // Refuses to overwrite.
+    let again = Command::new(env!("CARGO_BIN_EXE_formation-bag"))
+        .args(["foxglove", &bag.display().to_string(), "--scenario", &scenario.display().to_string()])
+        .args(["--out", &out.display().to_string()])
+        .output()
+        .unwrap();
+    assert_eq!(again.status.code(), Some(2));
+
+    let bytes = std::fs::read(&out).unwrap();
+    let mut scenes = 0;
+    let mut by_topic = std::collections::BTreeMap::<String, u64>::new();
+    for m in mcap::MessageStream::new(&bytes).unwrap() {
+        let m = m.unwrap();
+        let schema = m.channel.schema.as_ref().unwrap();
+        assert_eq!(schema.encoding, "jsonschema");
+        assert_eq!(m.channel.message_encoding, "json");
+        *by_topic.entry(m.channel.topic.clone()).or_default() += 1;
+        if m.channel.topic != "/live/scene" {
+            continue;
+        }
+        assert_eq!(schema.name, "foxglove.SceneUpdate");
+        let u: SceneUpdate = serde_json::from_slice(&m.data).unwrap();
+        assert_eq!(u.entities.len(), 2 * v + (v - 1) + 1);
+        let step = (m.log_time as f64 * 1e-9 / s.run.control_period).round() as usize;
+        let k = recorded(&reference, step).expect("frames at recorded steps");
+        for id in 0..v {
+            let e = u.entities.iter().find(|e| e.id == format!("auv{id}")).unwrap();
+            let c = arrow_centre(e);
+            let eta = reference.records[id][k].eta;
+            assert!((0..3).all(|a| (c[a] - eta[a]).abs() < 1e-9), "auv{id} at step {step}");
+        }
+        let links = u.entities.iter().find(|e| e.id == "links").unwrap();
+        assert_eq!(links.lines.len(), {
+            let mut u: Vec<_> = s.topology.union.links.iter().map(|l| (l.from, l.to)).collect();
+            u.sort_unstable();
+            u.dedup();
+            u.len()
+        });
+        scenes += 1;
+    }
+    // 2 frames per simulated second: one in each half second that holds a recorded step
+    // (the first of them).
+    let mut slots: Vec<i64> = reference.records[0].iter().map(|r| (r.time / 0.5 + 1e-9).floor() as i64).collect();
+    slots.dedup();
+    assert_eq!(scenes, slots.len() as u64, "{by_topic:?}");
+    assert_eq!(by_topic["/live/tf"], scenes);
+    assert_eq!(by_topic["/live/metrics"], scenes);
+}
+
+/// Runs `cmd` to its end, killed after `secs`; returns (exit code, stdout + stderr).
+fn run_bounded(cmd: &mut Command, secs: f64) -> (Option<i32>, String) {
+    let dir = std::env::temp_dir().join(format!("live-out-{}-{}", std::process::id(), line!()));
+    let out = std::fs::File::create(&dir).unwrap();
+    let mut child = cmd.stdin(Stdio::null()).stdout(out.try_clone().unwrap()).stderr(out).spawn().unwrap();
+    let deadline = Instant::now() + Duration::from_secs_f64(secs);
+    let status = loop {
+        if let Some(s) = child.try_wait().unwrap() {
+            break s;
+        }
+        if Instant::now() > deadline {
+            // SIGTERM: the launcher's trap stops its nodes.
+            support::send_signal(child.id() as i32, libc::SIGTERM);
+            let _ = child.wait();
+            panic!("{cmd:?} still running after {secs} s:\n{}", std::fs::read_to_string(&dir).unwrap_or_default());
+        }
+        std::thread::sleep(Duration::from_millis(50));
+    };
+    let text = std::fs::read_to_string(&dir).unwrap_or_default();
+    let _ = std::fs::remove_file(&dir);
+    (status.code(), text)
+}
+
+#[test]
+fn formation_sh_live_serves_the_run_a_port_in_use_stops_the_launch_a_dead_viewer_does_not() {
+    let _one = serial();
+    let dir = TempDir::new("live-launch");
+    let scenario = short_paper(&dir.path, "s.toml", 20.0, 3);
+    let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("..");
+    let bin = Path::new(LIVE).parent().unwrap().to_path_buf();
+    let d = domain(2).to_string();
+    let launch = |port: u16, run: &str| {
+        let mut c = Command::new(root.join("launch-scripts/formation.sh"));
+        c.args(["--live-port", &port.to_string(), "--insecure", "--no-record", "--allow-uncertified", "--rate", "4"])
+            .args(["--domain", &d, "--run-dir", &dir.path.join(run).display().to_string()])
+            .arg(&scenario)
+            .env("BIN_DIR", &bin);
+        c
+    };
+
+    // A port in use: the launch stops before any vehicle starts, naming the node and why.
+    let taken = std::net::TcpListener::bind("127.0.0.1:0").unwrap();
+    let port = taken.local_addr().unwrap().port();
+    let (code, said) = run_bounded(&mut launch(port, "busy"), 60.0);
+    assert_eq!(code, Some(1), "{said}");
+    assert!(said.contains("FAILED: /formation_live exit 2"), "{said}");
+    assert!(said.contains(&format!("error: port {port} on 127.0.0.1 is in use")), "{said}");
+    assert!(!dir.path.join("busy/auv0.log").exists(), "a vehicle started:\n{said}");
+    drop(taken);
+
+    // A free port: a viewer sees the run's scene while the launcher runs it to the end.
+    let port = std::net::TcpListener::bind("127.0.0.1:0").unwrap().local_addr().unwrap().port();
+    let mut c = launch(port, "run");
+    let out = std::fs::File::create(dir.path.join("launch.out")).unwrap();
+    let mut child = c.stdin(Stdio::null()).stdout(out.try_clone().unwrap()).stderr(out).spawn().unwrap();
+    let deadline = Instant::now() + Duration::from_secs(30);
+    let stream = loop {
+        if let Ok(s) = TcpStream::connect(("127.0.0.1", port)) {
+            break s;
+        }
+        assert!(Instant::now() < deadline, "formation-live did not listen on {port} within 30 s");
+        std::thread::sleep(Duration::from_millis(50));
+    };
+    stream.set_read_timeout(Some(Duration::from_secs(10))).unwrap();
+    let (mut ws, _) = foxglove_client_on(stream, port);
+    let _info = ws.read().unwrap();
+    let _adv = ws.read().unwrap();
+    ws.send(Message::text(r#"{"op":"subscribe","subscriptions":[{"id":9,"channelId":1}]}"#)).unwrap();
+    let stop = std::sync::Arc::new(std::sync::atomic::AtomicBool::new(false));
+    let latest = std::sync::Arc::new(std::sync::atomic::AtomicU64::new(0));
+    let reader = record_until(ws, stop.clone(), latest.clone(), false);
+    // Once the viewer has seen 10 s of the 20-s run, the live node is killed: the run
+    // goes on without it.
+    let deadline = Instant::now() + Duration::from_secs(60);
+    while (latest.load(std::sync::atomic::Ordering::SeqCst) as f64) * 1e-9 < 10.0 {
+        assert!(Instant::now() < deadline, "the viewer saw no 10 s of the run within 60 s");
+        std::thread::sleep(Duration::from_millis(20));
+    }
+    let pids = support::pids_of("formation-live", &scenario);
+    assert_eq!(pids.len(), 1, "one formation-live of this run");
+    support::send_signal(pids[0], libc::SIGKILL);
+    let deadline = Instant::now() + Duration::from_secs(120);
+    let status = loop {
+        if let Some(s) = child.try_wait().unwrap() {
+            break s;
+        }
+        if Instant::now() > deadline {
+            support::send_signal(child.id() as i32, libc::SIGTERM);
+            let _ = child.wait();
+            panic!("formation.sh --live still running after 120 s");
+        }
+        std::thread::sleep(Duration::from_millis(50));
+    };
+    stop.store(true, std::sync::atomic::Ordering::SeqCst);
+    let said = std::fs::read_to_string(dir.path.join("launch.out")).unwrap();
+    assert!(status.success(), "{said}");
+    assert!(said.contains(&format!("live view: Foxglove → open connection ws://localhost:{port}")), "{said}");
+    assert!(said.contains("warning: /formation_live ended during the run (killed by signal SIGKILL"), "{said}");
+    assert!(said.contains("run complete"), "{said}");
+    let frames = reader.join().unwrap();
+    let v = formation::files::load_scenario(&scenario).unwrap().vehicles();
+    let full = frames
+        .iter()
+        .filter(|f| f.subscription == 9)
+        .filter(|f| serde_json::from_value::<SceneUpdate>(f.payload.clone()).unwrap().entities.len() == 2 * v + v)
+        .count();
+    assert!(full >= 20, "{full} full scenes of {} frames\n{said}", frames.len());
+    // The run without its viewer still equals the in-process run.
+    assert_equal_to_in_process(&scenario, &dir.path.join("run"));
+    assert!(support::processes_mentioning(&dir.path).is_empty(), "processes left behind");
+}
