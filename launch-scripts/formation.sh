@@ -307,7 +307,7 @@ judge() { # key rc
         live)
             # Before the run (port in use): the launch stops. During it: a viewer of the
             # run is gone, the run goes on.
-            if [[ -z ${pid_of[acoustic-channel]:-} ]]; then
+            if ((!run_started)); then
                 failed+=("$1")
             elif ((!complete)); then
                 echo "formation: warning: /formation_live ended during the run ($(describe "$2")); the run goes on without the live view" >&3
@@ -430,7 +430,8 @@ run_finished() {
 live_ready() {
     ! running live || grep -q 'serving' "$run_dir/live.log" || {
         now_ms
-        ((NOW_MS - t0_ms > 10000))
+        ((NOW_MS - tl_ms > 10000)) &&
+            echo "formation: warning: /formation_live is not serving after 10 s (see $run_dir/live.log); starting the run anyway" >&3
     }
 }
 recorder_finished() {
@@ -446,7 +447,7 @@ echo "formation: scenario $SCENARIO, $n followers$(((per_process > 1)) && echo "
 t0=$(date +%s.%N)
 now_ms
 t0_ms=$NOW_MS
-ok=1
+ok=1 run_started=0
 if ((record)); then
     # First, so that its subscriptions are matched before the run's step 0.
     start recorder
@@ -455,10 +456,13 @@ fi
 if ((ok && live)); then
     # Before the run, so that a port in use stops the launch before anything moves.
     start live
+    now_ms
+    tl_ms=$NOW_MS
     supervise_until live_ready 2>/dev/null || ok=0
     ((ok)) && echo "formation: live view: Foxglove → open connection ws://localhost:$live_port; page → http://localhost:$live_port/"
 fi
 if ((ok)); then
+    run_started=1
     ((uncertified || !lmi_here)) || start lmi-tool
     [[ -z ${part[channel]:-} ]] || start acoustic-channel
     for v in "${vehicles[@]}"; do start "$v"; done

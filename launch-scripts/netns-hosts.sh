@@ -106,7 +106,7 @@ case $1 in
                     keystore=$2 && shift 2
                     ;;
                 --insecure) insecure=1 && args+=("$1") && shift ;;
-                --domain | --controller | --rate | --timeout | --startup-timeout | --followers-per-process)
+                --domain | --controller | --rate | --timeout | --startup-timeout | --followers-per-process | --live-port)
                     [[ $# -ge 2 ]] || error "$1 needs a value (see formation.sh --help)"
                     args+=("$1" "$2") && shift 2
                     ;;

@@ -186,15 +186,7 @@ fn faults_on_the_wire_still_finish_bit_for_bit() {
     let dir = TempDir::new("hosts-faults");
     let scenario = short_paper(&dir.path, "s.toml", 120.0, 7);
     let d = domain(1);
-    // 2 % of the domain's RTPS datagrams lost on every bridge port (a datagram crosses the
-    // bridge once, so each cross-host message is lost with 2 %).
-    let (lo, hi) = (7400 + 250 * d as u32, 7400 + 250 * d as u32 + 249);
-    let rules = format!(
-        "table bridge loss {{\n chain lossy {{\n  type filter hook forward priority 0; policy accept;\n  udp dport {lo}-{hi} numgen random mod 100 < 2 counter drop\n }}\n}}\n"
-    );
-    let path = dir.path.join("loss.nft");
-    std::fs::write(&path, rules).unwrap();
-    must("ip", &["netns", "exec", &hosts.bridge, "nft", "-f", &path.display().to_string()]);
+    lose_two_percent(&hosts, &dir, d);
     // Delay and jitter on every host's eth0, where the kernel has netem.
     let mut netem = false;
     for (i, ns) in hosts.hosts.iter().enumerate() {
@@ -228,6 +220,33 @@ fn faults_on_the_wire_still_finish_bit_for_bit() {
     let log = f.expect_success(170.0);
     assert!(assert_equal_to_in_process(&scenario, &dir.path.join("run")), "bit for bit");
     let line = run_complete(&log);
+    let dropped = dropped_by_the_bridge(&hosts);
+    assert!(resends(line) > 0, "losses and the flap cost no resend? {line}");
+    eprintln!(
+        "under 2 % loss on the bridge, a 1-s link flap{}: {line}; the bridge dropped {dropped} datagrams",
+        if netem { " and netem delay 1 ms ± 0.5 ms" } else { " (no netem)" }
+    );
+}
+
+/// 2 % of domain `d`'s RTPS datagrams lost on every bridge port (a datagram crosses the
+/// bridge once, so each cross-host message is lost with 2 %).
+fn lose_two_percent(hosts: &Hosts, dir: &TempDir, d: u16) {
+    let nft = run("nft", &["--version"]);
+    assert!(
+        nft.as_ref().is_ok_and(|o| o.status.success()),
+        "nft (nftables) is needed for the loss rules: run scripts/setup.sh (apt-get install nftables)"
+    );
+    let (lo, hi) = (7400 + 250 * d as u32, 7400 + 250 * d as u32 + 249);
+    let rules = format!(
+        "table bridge loss {{\n chain lossy {{\n  type filter hook forward priority 0; policy accept;\n  udp dport {lo}-{hi} numgen random mod 100 < 2 counter drop\n }}\n}}\n"
+    );
+    let path = dir.path.join("loss.nft");
+    std::fs::write(&path, rules).unwrap();
+    must("ip", &["netns", "exec", &hosts.bridge, "nft", "-f", &path.display().to_string()]);
+}
+
+/// What the loss rule dropped (asserted > 0: the faults really happened).
+fn dropped_by_the_bridge(hosts: &Hosts) -> u64 {
     let counters = run("ip", &["netns", "exec", &hosts.bridge, "nft", "list", "ruleset"]).unwrap();
     let counters = String::from_utf8_lossy(&counters.stdout);
     let dropped: u64 = counters
@@ -237,11 +256,44 @@ fn faults_on_the_wire_still_finish_bit_for_bit() {
         .and_then(|s| s.parse().ok())
         .expect("the loss rule's counter");
     assert!(dropped > 0, "the loss rule dropped nothing:\n{counters}");
-    assert!(resends(line) > 0, "losses and the flap cost no resend? {line}");
-    eprintln!(
-        "under 2 % loss on the bridge, a 1-s link flap{}: {line}; the bridge dropped {dropped} datagrams",
-        if netem { " and netem delay 1 ms ± 0.5 ms" } else { " (no netem)" }
+    dropped
+}
+
+/// The batched lockstep (`--batch`) across hosts under 2 % loss: a lost batch is every
+/// vehicle's go of a step, so the resends of batches (only the lists still awaited), the
+/// vehicle processes' routing and the END repeats all run. Followers 2 and 3 share a
+/// process on host 2.
+#[test]
+fn batched_lockstep_under_loss_finishes_bit_for_bit() {
+    let _one = serial();
+    let hosts = hosts_or_skip!(4);
+    let dir = TempDir::new("hosts-batch");
+    let scenario = short_paper(&dir.path, "s.toml", 60.0, 11);
+    let d = domain(3);
+    lose_two_percent(&hosts, &dir, d);
+    let groups = vec![vec![0], vec![1], vec![2, 3], vec![4]];
+    let place = |name: &str| match name {
+        "auv2-3" => 2,
+        other => host_of(other),
+    };
+    let f = Formation::start_placed(
+        &dir.path,
+        &scenario,
+        d,
+        &Order::Normal,
+        &[],
+        &["lmi-tool"],
+        &["--allow-uncertified", "--batch"],
+        &groups,
+        |name| hosts.exec(place(name)),
     );
+    let log = f.expect_success(170.0);
+    assert!(assert_equal_to_in_process(&scenario, &dir.path.join("run")), "bit for bit");
+    assert!(log.contains("batched lockstep (--batch)"), "{log}");
+    let line = run_complete(&log);
+    let dropped = dropped_by_the_bridge(&hosts);
+    assert!(resends(line) > 0, "2 % loss cost no resend? {line}");
+    eprintln!("batched, under 2 % loss on the bridge: {line}; the bridge dropped {dropped} datagrams");
 }
 
 /// `netns-hosts.sh down` for a prefix of this test process, even on panic.

@@ -301,7 +301,7 @@ fn scene_matches_the_odometry_and_bad_clients_do_not_disturb() {
     drop(stuck);
 
     // The formation is unaffected: the distributed run equals the in-process one.
-    assert_equal_to_in_process(&scenario, &dir.path.join("run"));
+    assert!(assert_equal_to_in_process(&scenario, &dir.path.join("run")), "bit for bit");
     let reference = in_process(&scenario);
     let s = formation::files::load_scenario(&scenario).unwrap();
     let v = s.vehicles();
@@ -800,6 +800,6 @@ fn formation_sh_live_serves_the_run_a_port_in_use_stops_the_launch_a_dead_viewer
         .count();
     assert!(full >= 20, "{full} full scenes of {} frames\n{said}", frames.len());
     // The run without its viewer still equals the in-process run.
-    assert_equal_to_in_process(&scenario, &dir.path.join("run"));
+    assert!(assert_equal_to_in_process(&scenario, &dir.path.join("run")), "bit for bit");
     assert!(support::processes_mentioning(&dir.path).is_empty(), "processes left behind");
 }

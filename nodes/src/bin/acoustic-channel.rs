@@ -187,6 +187,13 @@ fn run(args: Args) -> Result<u8> {
         ChannelOutcome::Complete => {
             let wall = channel.started_at.map_or(0.0, |t| clock.now().saturating_sub(t).as_secs_f64());
             report(&channel, steps, wall);
+            if link.inner.refused_batches() > 0 {
+                println!(
+                    "acoustic-channel: refused {} batches on {} holding more packets than a vehicle process sends",
+                    link.inner.refused_batches(),
+                    names::TX_BATCH
+                );
+            }
             let per_step = |d: Duration| d.as_secs_f64() * 1e6 / steps as f64;
             let middleware = link.publishing + link.taking;
             println!(

@@ -406,6 +406,8 @@ fn foxglove(bag: &Path, scenario_path: &Path, out: &Path, frame_rate: f64) -> Re
         out.display()
     );
     if frames == 0 {
+        // An empty companion would block the rerun ("exists"): take it away.
+        let _ = std::fs::remove_file(out);
         bail!("{} has no odometry of all {vehicles} vehicles at one step: nothing to draw", bag.display());
     }
     Ok(())

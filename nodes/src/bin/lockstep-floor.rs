@@ -29,6 +29,8 @@ use std::time::{Duration, Instant};
 const MAX_VEHICLES: usize = 1024;
 /// The most steps one floor run may take (bounds its memory: 4 bytes a step).
 const MAX_STEPS: u64 = 10_000_000;
+/// How long the hub waits for a step's answers once running (the channel's default).
+const RUNNING_TIMEOUT: Duration = Duration::from_secs(30);
 
 #[derive(Parser, Debug)]
 #[command(name = "lockstep-floor", version)]
@@ -241,6 +243,20 @@ fn hub(domain: Option<u16>, startup_timeout: f64, batch: bool, vehicles: usize, 
             route.send(late.into_iter(), n, DeliveryList::STATUS_GO);
             sent_at = now;
         }
+        // Running: an echo gone for the lockstep's default timeout ends the floor.
+        if n > 0 && now.duration_since(go_at) > RUNNING_TIMEOUT {
+            let who: Vec<String> = (0..vehicles).filter(|&v| !answered[v]).map(|v| v.to_string()).collect();
+            log(
+                me,
+                &format!(
+                    "error: vehicles {} did not answer step {n} within {} s; aborting",
+                    who.join(","),
+                    RUNNING_TIMEOUT.as_secs()
+                ),
+            );
+            end(&route, vehicles, n, DeliveryList::STATUS_ABORT);
+            return Ok(exit::TIMEOUT);
+        }
         if n == 0 && now.duration_since(began) > startup {
             let who: Vec<String> = (0..vehicles).filter(|&v| !answered[v]).map(|v| v.to_string()).collect();
             log(
@@ -328,6 +344,7 @@ fn echo(domain: Option<u16>, startup_timeout: f64, batch: bool, list: &ids::List
         eta_ddot: [0.0; 5],
     };
     let mut done = vec![false; hosted.len()];
+    let mut aborted = false;
     let mut last = Instant::now();
     let silence = startup.max(Duration::from_secs(10));
     while done.iter().any(|d| !d) {
@@ -338,6 +355,9 @@ fn echo(domain: Option<u16>, startup_timeout: f64, batch: bool, list: &ids::List
                 progressed = true;
                 for g in &b.lists {
                     let Some(k) = slot.get(g.receiver as usize).copied().flatten() else { continue };
+                    if g.status == DeliveryList::STATUS_ABORT {
+                        aborted = true;
+                    }
                     if g.status != DeliveryList::STATUS_GO {
                         done[k] = true;
                     } else {
@@ -353,6 +373,9 @@ fn echo(domain: Option<u16>, startup_timeout: f64, batch: bool, list: &ids::List
             let Some((goes, answers)) = own else { continue };
             while let Ok(Some((g, _))) = goes.take() {
                 progressed = true;
+                if g.status == DeliveryList::STATUS_ABORT {
+                    aborted = true;
+                }
                 if g.status != DeliveryList::STATUS_GO {
                     done[k] = true;
                     continue;
@@ -372,6 +395,10 @@ fn echo(domain: Option<u16>, startup_timeout: f64, batch: bool, list: &ids::List
             return Ok(exit::TIMEOUT);
         }
         waiter.idle(now + Duration::from_millis(20));
+    }
+    if aborted {
+        log(me, "the hub aborted the floor");
+        return Ok(exit::ABORTED);
     }
     Ok(0)
 }

@@ -146,6 +146,12 @@ impl TopologyView {
             }
             links.push((s, r));
         }
+        // A link listed twice is not a topology (and would cost the drawing twice).
+        let mut sorted = links.clone();
+        sorted.sort_unstable();
+        if sorted.windows(2).any(|w| w[0] == w[1]) {
+            return None;
+        }
         Some(TopologyView { step: m.step, mode: m.mode, links })
     }
 }
@@ -320,11 +326,15 @@ impl LiveState {
     /// Every link of the union graph, up when the topology in force has it. Before the
     /// first topology message every link is shown dropped (nothing is known to be up).
     pub fn links(&self) -> Vec<LinkView> {
-        let up = |l: &(usize, usize)| self.topology.as_ref().is_some_and(|t| t.links.contains(l));
+        // Sets: a formation of many vehicles has many links, drawn 20 times a second.
+        let in_force: std::collections::HashSet<&(usize, usize)> =
+            self.topology.iter().flat_map(|t| t.links.iter()).collect();
+        let union: std::collections::HashSet<&(usize, usize)> = self.union.iter().collect();
+        let up = |l: &(usize, usize)| in_force.contains(l);
         let mut all: Vec<(usize, usize)> = self.union.clone();
         // A topology link outside the union (the channel's, e.g. a modem) is shown too.
         if let Some(t) = &self.topology {
-            all.extend(t.links.iter().filter(|l| !self.union.contains(l)));
+            all.extend(t.links.iter().filter(|l| !union.contains(l)));
         }
         all.iter().map(|l| LinkView { sender: l.0, receiver: l.1, up: up(l) }).collect()
     }

@@ -26,6 +26,8 @@ use std::rc::Rc;
 /// Goes held per hosted vehicle before the oldest is dropped (the protocol has one step
 /// outstanding; a few resends fit; a flood cannot grow it).
 const INBOX_DEPTH: usize = 8;
+/// Batches a vehicle process takes per pass of its loop.
+const PUMP_BUDGET: usize = 8;
 
 /// A vehicle's rx and tx: its own topics, or its share of its process's batch topics.
 pub struct DdsVehicleLink {
@@ -106,6 +108,8 @@ pub struct VehicleBatch {
     slot: Vec<Option<usize>>,
     inbox: Vec<VecDeque<DeliveryList>>,
     outbox: Vec<AcousticPacket>,
+    /// Batches refused for holding more lists than the formation has vehicles.
+    pub refused: u64,
 }
 
 impl VehicleBatch {
@@ -119,7 +123,7 @@ impl VehicleBatch {
         for (k, &id) in hosted.iter().enumerate() {
             slot[id] = Some(k);
         }
-        Ok(Self { rx, tx, slot, inbox: vec![VecDeque::new(); hosted.len()], outbox: Vec::new() })
+        Ok(Self { rx, tx, slot, inbox: vec![VecDeque::new(); hosted.len()], outbox: Vec::new(), refused: 0 })
     }
 
     fn slot_of(&self, id: usize) -> Option<usize> {
@@ -132,10 +136,20 @@ impl VehicleBatch {
     /// read for all of them). Returns how many batches it took.
     pub fn pump(&mut self, me: &str) -> usize {
         let mut batches = 0;
-        loop {
+        // A bounded batch per pass (a flood cannot keep the process from its
+        // deadlines); what is left is taken in the next pass.
+        while batches < PUMP_BUDGET {
             match self.rx.take() {
                 Ok(Some((batch, _))) => {
                     batches += 1;
+                    if batch.lists.len() > self.slot.len() {
+                        // More lists than the formation has vehicles: not the channel's.
+                        self.refused += 1;
+                        if self.refused == 1 {
+                            log(me, &format!("refused a batch of {} lists on {} (the formation has {} vehicles); further ones are only counted", batch.lists.len(), names::RX_BATCH, self.slot.len()));
+                        }
+                        continue;
+                    }
                     for list in batch.lists {
                         if let Some(k) = self.slot_of(list.receiver as usize) {
                             let inbox = &mut self.inbox[k];
@@ -153,6 +167,7 @@ impl VehicleBatch {
                 }
             }
         }
+        batches
     }
 
     /// Publishes the packets queued since the last flush, as one message.
@@ -186,9 +201,10 @@ enum ChannelRoute {
         tx: Subscription<PacketBatch>,
         rx: Publisher<DeliveryBatch>,
         vehicles: usize,
-        /// Packets of the batch being taken (at most `vehicles`: a batch holds a
-        /// process's vehicles; the rest of a longer one is dropped).
+        /// Packets of the batch being taken (at most 2 × vehicles; a longer batch is
+        /// refused whole and counted in `refused`).
         inbox: VecDeque<AcousticPacket>,
+        refused: u64,
         /// Goes queued by `send` until `flush`.
         outbox: Vec<DeliveryList>,
     },
@@ -198,13 +214,14 @@ impl DdsChannelLink {
     /// `batch`: the batch topics instead of one pair per vehicle (`--batch`).
     pub fn new(node: &mut RosNode, vehicles: usize, batch: bool, waiter: &mut Waiter) -> Result<Self> {
         let route = if batch {
-            let mut tx = node.subscription::<PacketBatch>(names::TX_BATCH, super::lockstep_qos())?;
+            let mut tx = node.subscription::<PacketBatch>(names::TX_BATCH, super::batch_reader_qos(vehicles))?;
             waiter.register(&mut tx, 0)?;
             ChannelRoute::Batched {
                 tx,
                 rx: node.publisher::<DeliveryBatch>(names::RX_BATCH, super::lockstep_qos())?,
                 vehicles,
-                inbox: VecDeque::with_capacity(vehicles),
+                inbox: VecDeque::with_capacity(2 * vehicles),
+                refused: 0,
                 outbox: Vec::with_capacity(vehicles),
             }
         } else {
@@ -230,6 +247,16 @@ impl DdsChannelLink {
     }
 }
 
+impl DdsChannelLink {
+    /// Batches refused for holding more packets than a vehicle process sends (batched only).
+    pub fn refused_batches(&self) -> u64 {
+        match self.route {
+            ChannelRoute::Batched { refused, .. } => refused,
+            ChannelRoute::PerVehicle { .. } => 0,
+        }
+    }
+}
+
 impl ChannelLink for DdsChannelLink {
     fn take(&mut self) -> Option<(usize, AcousticPacket)> {
         let m = match &mut self.route {
@@ -239,11 +266,21 @@ impl ChannelLink for DdsChannelLink {
                 *cursor = (v + 1) % tx.len();
                 Some((v, m))
             }),
-            ChannelRoute::Batched { tx, vehicles, inbox, .. } => {
-                if inbox.is_empty() {
-                    if let Ok(Some((batch, _))) = tx.take() {
-                        inbox.extend(batch.packets.into_iter().take(*vehicles));
+            ChannelRoute::Batched { tx, vehicles, inbox, refused, .. } => {
+                // Empty or refused batches are skipped, a bounded number per take.
+                for _ in 0..PUMP_BUDGET {
+                    if !inbox.is_empty() {
+                        break;
                     }
+                    let Ok(Some((batch, _))) = tx.take() else { break };
+                    // A process sends at most one packet per hosted vehicle per pass (a
+                    // resend and a new step's packet can share one): more than twice the
+                    // formation is not a vehicle process's.
+                    if batch.packets.len() > 2 * *vehicles {
+                        *refused += 1;
+                        continue;
+                    }
+                    inbox.extend(batch.packets);
                 }
                 // The sender it claims (the hub refuses one outside the formation).
                 inbox.pop_front().map(|m| (m.sender as usize, m))

@@ -49,6 +49,14 @@ pub fn lockstep_qos() -> QosProfile {
     }
 }
 
+/// The lockstep QoS for a reader of /formation/acoustic/tx_batch: every vehicle process
+/// writes there, and a keyless topic's keep-last depth is shared by all its writers, so
+/// the depth grows with the formation (at least two samples per vehicle, as if each had
+/// its own topic's resends in flight).
+pub fn batch_reader_qos(vehicles: usize) -> QosProfile {
+    lockstep_qos().history(History::KeepLast { depth: (2 * vehicles).max(32) })
+}
+
 /// "Latched": reliable, transient-local, depth 1 — late joiners get the last sample.
 pub fn latched_qos() -> QosProfile {
     QosProfile::subscription_default()
