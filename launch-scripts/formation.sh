@@ -232,7 +232,7 @@ vehicle_args=(--scenario "$SCENARIO" --run-dir "$run_dir" "${timeouts[@]}" "${co
 ((uncertified)) && vehicle_args+=(--allow-uncertified)
 node_command() { # key → the array cmd
     case $1 in
-        recorder) cmd=("$BIN_DIR/formation-recorder" --scenario "$SCENARIO" --out "$run_dir/bag") ;;
+        recorder) cmd=("$BIN_DIR/formation-recorder" --scenario "$SCENARIO" --out "$run_dir/bag" "${batch[@]}") ;;
         lmi-tool) cmd=("$BIN_DIR/lmi-tool-node" --scenario "$SCENARIO") ;;
         # Reads plain-text telemetry only: no enclave needed (docs/security.md, docs/live.md).
         live)

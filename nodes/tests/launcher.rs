@@ -345,3 +345,26 @@ fn sigterm_to_the_launcher_stops_every_node_and_finishes_the_bag() {
     launch.assert_nothing_left();
     assert!(dir.path.join("run/bag/metadata.yaml").exists(), "the recorder finished the bag");
 }
+
+/// `formation.sh --batch --followers-per-process 4 --insecure`: the batched lockstep
+/// launched and recorded; the bag holds the batch topics (and not the silent per-vehicle
+/// lockstep topics), and its recorder saw the END in a batch.
+#[test]
+fn a_batched_composed_run_is_launched_and_recorded() {
+    let _one = serial();
+    let dir = TempDir::new("launch-batch");
+    let scenario = short_paper(&dir.path, "s.toml", 10.0, 2022);
+    let extra = ["--batch", "--followers-per-process", "4", "--insecure"];
+    let mut launch = Launch::formation(&dir.path, &bin_dir(), &scenario, 212, &extra);
+    let status = launch.wait(180.0);
+    let stdout = launch.stdout();
+    assert_eq!(status.and_then(|s| s.code()), Some(0), "{}", launch.everything());
+    assert!(stdout.contains("acoustic-channel: run complete: 200 steps"), "{stdout}");
+    assert!(stdout.contains("done: the run ended"), "the recorder saw the END:\n{stdout}");
+    let bag = dir.path.join("run/bag/metadata.yaml");
+    let meta = std::fs::read_to_string(&bag).unwrap_or_else(|e| panic!("{}: {e}", bag.display()));
+    assert!(meta.contains("/formation/acoustic/rx_batch") && meta.contains("/formation/acoustic/tx_batch"), "{meta}");
+    assert!(!meta.contains("/auv1/acoustic/rx"), "{meta}");
+    assert!(support::assert_equal_to_in_process(&scenario, &dir.path.join("run")), "bit for bit");
+    launch.assert_nothing_left();
+}

@@ -55,6 +55,10 @@ struct Args {
     /// After the channel's END: stop after this many seconds at most.
     #[arg(long, default_value_t = 60.0, value_parser = seconds)]
     end_timeout: f64,
+    /// The run is batched (`--batch`): record /formation/acoustic/{rx,tx}_batch instead
+    /// of every /auvN/acoustic/{rx,tx} (the topics the run uses, and no others).
+    #[arg(long)]
+    batch: bool,
     #[command(flatten)]
     security: formation_nodes::ros::SecurityArgs,
 }
@@ -275,52 +279,56 @@ fn run(args: Args, me: &str) -> Result<u8> {
         let latched = OfferedQos { reliable: true, transient_local: true, depth: 1 };
         let clock = OfferedQos { reliable: false, transient_local: false, depth: 1 };
         for id in 0..vehicles {
-            r.add::<msg::AcousticPacket>(&names::tx(id), lockstep, |m| ns(&m.header.stamp), ignore, Awaited::No)?;
-            r.add::<msg::DeliveryList>(
-                &names::rx(id),
-                lockstep,
-                |m| ns(&m.header.stamp),
-                |m, run| {
-                    if m.status == msg::DeliveryList::STATUS_END && run.ended.is_none() {
-                        run.ended = Some(Instant::now());
-                    }
-                    if m.status == msg::DeliveryList::STATUS_ABORT && run.aborted.is_none() {
-                        run.aborted = Some(m.reason.clone());
-                        run.ended = Some(Instant::now());
-                    }
-                },
-                Awaited::No,
-            )?;
+            if !args.batch {
+                r.add::<msg::AcousticPacket>(&names::tx(id), lockstep, |m| ns(&m.header.stamp), ignore, Awaited::No)?;
+                r.add::<msg::DeliveryList>(
+                    &names::rx(id),
+                    lockstep,
+                    |m| ns(&m.header.stamp),
+                    |m, run| {
+                        if m.status == msg::DeliveryList::STATUS_END && run.ended.is_none() {
+                            run.ended = Some(Instant::now());
+                        }
+                        if m.status == msg::DeliveryList::STATUS_ABORT && run.aborted.is_none() {
+                            run.aborted = Some(m.reason.clone());
+                            run.ended = Some(Instant::now());
+                        }
+                    },
+                    Awaited::No,
+                )?;
+            }
             let high = Awaited::PerStepHighRate;
             r.add::<msg::Odometry>(&names::odometry(id), telemetry, |m| ns(&m.header.stamp), ignore, high)?;
             r.add::<msg::WrenchStamped>(&names::wrench(id), telemetry, |m| ns(&m.header.stamp), ignore, high)?;
             r.add::<msg::ActuatorState>(&names::actuators(id), telemetry, |m| ns(&m.header.stamp), ignore, high)?;
         }
         // Batched lockstep (`--batch`): the same lists and packets, grouped per step.
-        r.add::<msg::PacketBatch>(
-            names::TX_BATCH,
-            lockstep,
-            |m| m.packets.first().and_then(|p| ns(&p.header.stamp)),
-            ignore,
-            Awaited::No,
-        )?;
-        r.add::<msg::DeliveryBatch>(
-            names::RX_BATCH,
-            lockstep,
-            |m| m.lists.first().and_then(|l| ns(&l.header.stamp)),
-            |m, run| {
-                for l in &m.lists {
-                    if l.status == msg::DeliveryList::STATUS_END && run.ended.is_none() {
-                        run.ended = Some(Instant::now());
+        if args.batch {
+            r.add::<msg::PacketBatch>(
+                names::TX_BATCH,
+                lockstep,
+                |m| m.packets.first().and_then(|p| ns(&p.header.stamp)),
+                ignore,
+                Awaited::No,
+            )?;
+            r.add::<msg::DeliveryBatch>(
+                names::RX_BATCH,
+                lockstep,
+                |m| m.lists.first().and_then(|l| ns(&l.header.stamp)),
+                |m, run| {
+                    for l in &m.lists {
+                        if l.status == msg::DeliveryList::STATUS_END && run.ended.is_none() {
+                            run.ended = Some(Instant::now());
+                        }
+                        if l.status == msg::DeliveryList::STATUS_ABORT && run.aborted.is_none() {
+                            run.aborted = Some(l.reason.clone());
+                            run.ended = Some(Instant::now());
+                        }
                     }
-                    if l.status == msg::DeliveryList::STATUS_ABORT && run.aborted.is_none() {
-                        run.aborted = Some(l.reason.clone());
-                        run.ended = Some(Instant::now());
-                    }
-                }
-            },
-            Awaited::No,
-        )?;
+                },
+                Awaited::No,
+            )?;
+        }
         // Gains are stamped with wall time (certified before the run): log them at the
         // simulation time they arrive.
         r.add::<msg::CertifiedGains>(names::CERTIFIED_GAINS, latched, |_| None, ignore, Awaited::No)?;

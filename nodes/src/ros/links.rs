@@ -245,9 +245,7 @@ impl DdsChannelLink {
             published: 0,
         })
     }
-}
 
-impl DdsChannelLink {
     /// Batches refused for holding more packets than a vehicle process sends (batched only).
     pub fn refused_batches(&self) -> u64 {
         match self.route {
