@@ -4,7 +4,8 @@
 //! step; echo processes host the vehicles. The messages have the formation's field
 //! layout (`DeliveryList` with no deliveries, `AcousticPacket`), so their CDR sizes are
 //! the DDS floor's. Zenoh peers on loopback TCP: the hub listens on `--port`, each echo
-//! connects to it (multicast scouting off, so nothing depends on the network).
+//! connects to it (multicast scouting off, so nothing depends on the network);
+//! `ZENOH_FLOOR_HUB=ADDR` puts the hub on another address (namespace hosts).
 //!
 //! usage: zenoh-floor hub VEHICLES STEPS PORT | zenoh-floor echo FIRST LAST PORT
 //! Prints `zenoh-floor: S steps in W s wall (X µs/step; median M µs); resends R`.
@@ -54,11 +55,14 @@ fn config(port: u16, listen: bool) -> zenoh::Config {
     let mut c = zenoh::Config::default();
     c.insert_json5("mode", "\"peer\"").unwrap();
     c.insert_json5("scouting/multicast/enabled", "false").unwrap();
+    // ZENOH_FLOOR_HUB: the hub's address (default loopback; a namespace host's address
+    // when the floor is spread over hosts).
+    let hub = std::env::var("ZENOH_FLOOR_HUB").unwrap_or_else(|_| "127.0.0.1".into());
     if listen {
-        c.insert_json5("listen/endpoints", &format!("[\"tcp/127.0.0.1:{port}\"]")).unwrap();
+        c.insert_json5("listen/endpoints", &format!("[\"tcp/{hub}:{port}\"]")).unwrap();
     } else {
         c.insert_json5("listen/endpoints", "[]").unwrap();
-        c.insert_json5("connect/endpoints", &format!("[\"tcp/127.0.0.1:{port}\"]")).unwrap();
+        c.insert_json5("connect/endpoints", &format!("[\"tcp/{hub}:{port}\"]")).unwrap();
     }
     c
 }
