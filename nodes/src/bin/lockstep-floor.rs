@@ -71,9 +71,17 @@ enum Role {
 fn main() -> ExitCode {
     let args = Args::parse();
     let me = "/lockstep_floor";
+    // Checked once for both roles: a flag that is not a time is one line, exit 2.
+    let startup = match formation_nodes::seconds("--startup-timeout", args.startup_timeout) {
+        Ok(s) => s,
+        Err(e) => {
+            log(me, &format!("error: {e}"));
+            return ExitCode::from(exit::BAD_INPUT);
+        }
+    };
     let r = match args.role {
-        Role::Hub { vehicles, steps } => hub(args.domain, args.startup_timeout, args.batch, vehicles, steps),
-        Role::Echo { ref ids } => echo(args.domain, args.startup_timeout, args.batch, ids),
+        Role::Hub { vehicles, steps } => hub(args.domain, startup, args.batch, vehicles, steps),
+        Role::Echo { ref ids } => echo(args.domain, startup, args.batch, ids),
     };
     match r {
         Ok(code) => ExitCode::from(code),
@@ -152,7 +160,7 @@ fn go(v: usize, step: u64, status: u8) -> DeliveryList {
     }
 }
 
-fn hub(domain: Option<u16>, startup_timeout: f64, batch: bool, vehicles: usize, steps: u64) -> Result<u8> {
+fn hub(domain: Option<u16>, startup: Duration, batch: bool, vehicles: usize, steps: u64) -> Result<u8> {
     let me = "/lockstep_floor/hub";
     if vehicles == 0 || vehicles > MAX_VEHICLES {
         log(me, &format!("error: --vehicles {vehicles}: give 1 to {MAX_VEHICLES}"));
@@ -162,13 +170,6 @@ fn hub(domain: Option<u16>, startup_timeout: f64, batch: bool, vehicles: usize, 
         log(me, &format!("error: --steps {steps}: give 1 to {MAX_STEPS}"));
         return Ok(exit::BAD_INPUT);
     }
-    let startup = match formation_nodes::seconds("--startup-timeout", startup_timeout) {
-        Ok(s) => s,
-        Err(e) => {
-            log(me, &format!("error: {e}"));
-            return Ok(exit::BAD_INPUT);
-        }
-    };
     let domain = ros::domain_id(domain)?;
     let mut node = RosNode::new(domain, "/lockstep_floor", "hub", &[])?;
     let mut waiter = Waiter::new()?;
@@ -262,8 +263,9 @@ fn hub(domain: Option<u16>, startup_timeout: f64, batch: bool, vehicles: usize, 
             log(
                 me,
                 &format!(
-                    "error: vehicles {} did not answer within {startup_timeout} s; start their echo processes on domain {domain}{}",
+                    "error: vehicles {} did not answer within {} s; start their echo processes on domain {domain}{}",
                     who.join(","),
+                    startup.as_secs_f64(),
                     if batch { " with --batch" } else { "" }
                 ),
             );
@@ -294,19 +296,12 @@ fn end(route: &HubRoute, vehicles: usize, n: u64, status: u8) {
     }
 }
 
-fn echo(domain: Option<u16>, startup_timeout: f64, batch: bool, list: &ids::List) -> Result<u8> {
+fn echo(domain: Option<u16>, startup: Duration, batch: bool, list: &ids::List) -> Result<u8> {
     let me = "/lockstep_floor/echo";
     let vehicles = match ids::expand(&list.0, MAX_VEHICLES) {
         Ok(v) => v,
         Err(e) => {
             log(me, &format!("error: {e} (a floor has at most {MAX_VEHICLES} vehicles)"));
-            return Ok(exit::BAD_INPUT);
-        }
-    };
-    let startup = match formation_nodes::seconds("--startup-timeout", startup_timeout) {
-        Ok(s) => s,
-        Err(e) => {
-            log(me, &format!("error: {e}"));
             return Ok(exit::BAD_INPUT);
         }
     };
