@@ -9,7 +9,7 @@ need=()
 for pkg in libopenblas-dev libgfortran-12-dev fonts-dejavu-core libssl-dev pkg-config openssl chromium; do
   dpkg-query -W -f='${Status}' "$pkg" 2>/dev/null | grep -q "install ok installed" || need+=("$pkg")
 done
-# iproute2 and nftables: the namespace hosts and their packet loss (nodes/tests/hosts.rs).
+# iproute2 and nftables: the namespace hosts and their packet loss (nodes/tests/it/hosts.rs).
 for pkg in iproute2 nftables; do
   dpkg-query -W -f='${Status}' "$pkg" 2>/dev/null | grep -q "install ok installed" || need+=("$pkg")
 done

@@ -131,7 +131,7 @@ def test_run_completes(finished):
 def test_channel_never_received_the_garbage(formation, finished):
     # Secured (DDS Security): only /auv1/auv_node may write /auv1/acoustic/tx, so the
     # unauthenticated writes never reach the channel, not even as counted rejects. (Without
-    # security the channel's validation rejects and counts them: nodes/tests/distributed.rs.)
+    # security the channel's validation rejects and counts them: nodes/tests/it/distributed.rs.)
     assert formation.statistics, "no LinkStatistics heard: telemetry must stay readable without security"
     last = formation.statistics[-1]
     assert last.rejected_not_finite == 0, last

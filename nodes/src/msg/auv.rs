@@ -158,7 +158,7 @@ ros_message! {
     pub struct PacketBatch("auv_formation_msgs") { pub packets: Vec<AcousticPacket> }
 }
 
-/// Every message of the package, by name, with its fields: what `tests/msgs.rs` checks
+/// Every message of the package, by name, with its fields: what `nodes/tests/it/msgs.rs` checks
 /// against msgs/msg/*.msg.
 pub fn package_messages() -> Vec<(&'static str, Vec<(&'static str, String)>, Vec<(&'static str, String, String)>)> {
     use super::RosMessage;

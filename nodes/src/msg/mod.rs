@@ -3,7 +3,7 @@
 //! CDR is positional: every struct lists its fields in exactly the order of its `.msg`
 //! file. Each struct is declared through [`ros_message!`], which also records the
 //! field names and ROS types in declaration order ([`RosMessage::fields`]), so
-//! `tests/msgs.rs` can check the Rust side against `msgs/msg/*.msg` (and against the
+//! `nodes/tests/it/msgs.rs` can check the Rust side against `msgs/msg/*.msg` (and against the
 //! standard definitions it quotes): the struct itself is the one Rust-side source.
 
 pub mod auv;
@@ -157,7 +157,7 @@ pub fn schema_text<M: RosMessage>() -> String {
         if seen.contains(&t) {
             continue;
         }
-        // Every nested type is one of `definitions()` (tests/msgs.rs checks the set).
+        // Every nested type is one of `definitions()` (nodes/tests/it/msgs.rs checks the set).
         let Some(d) = find(&t) else { continue };
         text.push_str(&"=".repeat(80));
         text.push_str(&format!("\nMSG: {t}\n"));

@@ -1,7 +1,7 @@
 //! Standard ROS 2 messages used as they are: `builtin_interfaces/Time`,
 //! `std_msgs/Header`, the `geometry_msgs` the odometry and wrench need,
 //! `nav_msgs/Odometry`, `geometry_msgs/WrenchStamped` and `rosgraph_msgs/Clock`.
-//! (Their definitions are quoted in `tests/msgs.rs`.)
+//! (Their definitions are quoted in `nodes/tests/it/msgs.rs`.)
 
 use super::ros_message;
 use serde_big_array::BigArray;

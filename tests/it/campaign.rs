@@ -3,8 +3,7 @@
 //! unsharded run, the certificate is per parameter point, divergence stops a run early,
 //! and bad input is one line.
 
-mod common;
-use common::*;
+use crate::common::*;
 use std::path::{Path, PathBuf};
 use std::process::Command;
 

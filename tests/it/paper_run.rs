@@ -1,7 +1,6 @@
 //! The paper scenario in one process: physics checks, not picture matching.
 
-mod common;
-use common::*;
+use crate::common::*;
 use formation::control::ControllerKind;
 use formation::sim::run;
 

@@ -5,7 +5,6 @@
 //! a port in use is one `error:` line and exit 2; the built-in page, opened in headless
 //! Chromium during a paced run, draws every vehicle where the odometry says.
 
-mod support;
 
 use formation_nodes::live::foxglove::{FrameTransforms, SceneUpdate};
 use formation_nodes::live::scene::{Metrics, PALETTE};
@@ -14,7 +13,7 @@ use std::net::TcpStream;
 use std::path::{Path, PathBuf};
 use std::process::{Child, Command, Stdio};
 use std::time::{Duration, Instant};
-use support::*;
+use crate::support::*;
 use tungstenite::client::IntoClientRequest;
 use tungstenite::Message;
 
@@ -704,7 +703,7 @@ fn run_bounded(cmd: &mut Command, secs: f64) -> (Option<i32>, String) {
         }
         if Instant::now() > deadline {
             // SIGTERM: the launcher's trap stops its nodes.
-            support::send_signal(child.id() as i32, libc::SIGTERM);
+            crate::support::send_signal(child.id() as i32, libc::SIGTERM);
             let _ = child.wait();
             panic!("{cmd:?} still running after {secs} s:\n{}", std::fs::read_to_string(&dir).unwrap_or_default());
         }
@@ -770,16 +769,16 @@ fn formation_sh_live_serves_the_run_a_port_in_use_stops_the_launch_a_dead_viewer
         assert!(Instant::now() < deadline, "the viewer saw no 10 s of the run within 60 s");
         std::thread::sleep(Duration::from_millis(20));
     }
-    let pids = support::pids_of("formation-live", &scenario);
+    let pids = crate::support::pids_of("formation-live", &scenario);
     assert_eq!(pids.len(), 1, "one formation-live of this run");
-    support::send_signal(pids[0], libc::SIGKILL);
+    crate::support::send_signal(pids[0], libc::SIGKILL);
     let deadline = Instant::now() + Duration::from_secs(120);
     let status = loop {
         if let Some(s) = child.try_wait().unwrap() {
             break s;
         }
         if Instant::now() > deadline {
-            support::send_signal(child.id() as i32, libc::SIGTERM);
+            crate::support::send_signal(child.id() as i32, libc::SIGTERM);
             let _ = child.wait();
             panic!("formation.sh --live still running after 120 s");
         }
@@ -801,5 +800,5 @@ fn formation_sh_live_serves_the_run_a_port_in_use_stops_the_launch_a_dead_viewer
     assert!(full >= 20, "{full} full scenes of {} frames\n{said}", frames.len());
     // The run without its viewer still equals the in-process run.
     assert!(assert_equal_to_in_process(&scenario, &dir.path.join("run")), "bit for bit");
-    assert!(support::processes_mentioning(&dir.path).is_empty(), "processes left behind");
+    assert!(crate::support::processes_mentioning(&dir.path).is_empty(), "processes left behind");
 }

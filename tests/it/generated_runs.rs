@@ -2,8 +2,7 @@
 //! no divergence, every follower from tens of metres off its slot to below the
 //! convergence band, and the steady-state lag each link adds on the leader's circle.
 
-mod common;
-use common::*;
+use crate::common::*;
 use formation::control::ControllerKind;
 use formation::scenario::Scenario;
 use formation::sim::run;

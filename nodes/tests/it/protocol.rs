@@ -4,7 +4,6 @@
 //! are scripted, so each case is exact and fast (issue 10), beside the multi-process
 //! tests in distributed.rs.
 
-mod support;
 
 use formation::control::ControllerKind;
 use formation::sim::{Agent, StepRecord};
@@ -23,8 +22,8 @@ fn ms(x: u64) -> Duration {
 }
 
 fn scenario(duration: f64) -> Arc<formation::scenario::Scenario> {
-    let dir = support::TempDir::new("protocol");
-    let path = support::short_paper(&dir.path, "s.toml", duration, 7);
+    let dir = crate::support::TempDir::new("protocol");
+    let path = crate::support::short_paper(&dir.path, "s.toml", duration, 7);
     Arc::new(formation::files::load_scenario(&path).unwrap())
 }
 

@@ -2,8 +2,7 @@
 //! the program quietly, by the Unix convention (death by SIGPIPE), not with a panic.
 #![cfg(unix)]
 
-mod common;
-use common::*;
+use crate::common::*;
 use std::os::unix::process::ExitStatusExt;
 use std::process::{Command, Stdio};
 

@@ -9,9 +9,8 @@
 //!   participant without security still reads /auv1/odometry and /clock;
 //! - a missing or broken keystore is one `error:` line naming it and the fix, exit 1.
 //!
-//! `AUV_TEST_DOMAIN_BASE` overrides the DDS domains (default: support::domain).
+//! `AUV_TEST_DOMAIN_BASE` overrides the DDS domains (default: crate::support::domain).
 
-mod support;
 
 use formation_nodes::{msg, names, ros};
 use std::path::{Path, PathBuf};
@@ -19,7 +18,7 @@ use std::process::Command;
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::Arc;
 use std::time::{Duration, Instant};
-use support::*;
+use crate::support::*;
 
 fn test_domain(k: u16) -> u16 {
     match std::env::var("AUV_TEST_DOMAIN_BASE").ok().and_then(|s| s.parse::<u16>().ok()) {

@@ -13,12 +13,11 @@
 //!
 //! Tests that start nodes run one at a time (a formation is seven processes on 2 cores).
 
-mod support;
 
 use std::path::{Path, PathBuf};
 use std::process::{Child, Command, ExitStatus, Stdio};
 use std::time::{Duration, Instant};
-use support::*;
+use crate::support::*;
 
 fn root() -> PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR")).join("..").canonicalize().unwrap()
@@ -365,6 +364,6 @@ fn a_batched_composed_run_is_launched_and_recorded() {
     let meta = std::fs::read_to_string(&bag).unwrap_or_else(|e| panic!("{}: {e}", bag.display()));
     assert!(meta.contains("/formation/acoustic/rx_batch") && meta.contains("/formation/acoustic/tx_batch"), "{meta}");
     assert!(!meta.contains("/auv1/acoustic/rx"), "{meta}");
-    assert!(support::assert_equal_to_in_process(&scenario, &dir.path.join("run")), "bit for bit");
+    assert!(crate::support::assert_equal_to_in_process(&scenario, &dir.path.join("run")), "bit for bit");
     launch.assert_nothing_left();
 }

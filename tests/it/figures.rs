@@ -1,7 +1,6 @@
 //! The figure program draws every figure of a run, as PNG and SVG, and a report.
 
-mod common;
-use common::*;
+use crate::common::*;
 use std::process::Command;
 
 /// The paper scenario shortened to `duration` s (switching for two thirds of it), run

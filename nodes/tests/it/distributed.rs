@@ -12,9 +12,8 @@
 //!
 //! Tests run one at a time (each starts seven processes on a 2-core machine).
 
-mod support;
 
-use support::*;
+use crate::support::*;
 
 #[test]
 fn distributed_paper_run_equals_in_process_run() {

@@ -1,11 +1,10 @@
 //! Composition (issue 13): many vehicles in one `auv-node --ids …` process, one DDS
 //! participant, one ROS node per vehicle. The runs must equal the in-process run bit for
-//! bit, as the one-process-per-vehicle runs do (tests/distributed.rs). Each test on its
+//! bit, as the one-process-per-vehicle runs do (nodes/tests/it/distributed.rs). Each test on its
 //! own private ROS_DOMAIN_ID, every process killed when the test ends, every wait bounded.
 
-mod support;
 
-use support::*;
+use crate::support::*;
 
 #[test]
 fn paper_followers_in_one_process_equal_the_in_process_run() {

@@ -8,12 +8,11 @@
 //! --only/--vehicles` per host). Skipped, with a message, only where namespaces cannot be
 //! made (not root, no CAP_NET_ADMIN/CAP_SYS_ADMIN, no `ip`).
 
-mod support;
 
 use std::process::{Command, Output, Stdio};
 use std::sync::atomic::{AtomicUsize, Ordering};
 use std::time::{Duration, Instant};
-use support::*;
+use crate::support::*;
 
 /// Runs a command; Err only when it cannot be started (not installed).
 fn run(cmd: &str, args: &[&str]) -> std::io::Result<Output> {

@@ -4,7 +4,6 @@
 //! changed to 1e6, NaN gains, and a forged refusal — and the run still ends with the true
 //! gains, equal to the in-process run. Also: `lmi-tool-node --exit-after` is validated.
 
-mod support;
 
 use formation_nodes::msg::{self, CertifiedGains};
 use formation_nodes::{names, ros};
@@ -12,7 +11,7 @@ use std::process::Command;
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::Arc;
 use std::time::Duration;
-use support::*;
+use crate::support::*;
 
 const LMI: Option<&str> = option_env!("CARGO_BIN_EXE_lmi-tool-node");
 

@@ -1,7 +1,6 @@
 //! Bad scenario input gives one clear line naming the key and the fix, never a panic.
 
-mod common;
-use common::*;
+use crate::common::*;
 
 /// Loads the paper scenario with `from` replaced by `to` and returns the error line.
 fn error_for(name: &str, from: &str, to: &str) -> String {

@@ -1,8 +1,7 @@
 //! `formation-figures campaign`: the figures and the agreement table of a campaign's
 //! result CSV (the contract of `formation-sim campaign`), and its refusal of bad files.
 
-mod common;
-use common::temp_dir;
+use crate::common::temp_dir;
 use std::path::{Path, PathBuf};
 use std::process::{Command, Output};
 

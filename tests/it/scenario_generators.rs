@@ -2,8 +2,7 @@
 //! to, that the explicit forms are unchanged, and one `error:` line naming the key for
 //! every bad generator input.
 
-mod common;
-use common::*;
+use crate::common::*;
 use formation::scenario::Scenario;
 use formation::topology::Link;
 

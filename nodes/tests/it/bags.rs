@@ -3,9 +3,8 @@
 //! under a file-size limit and on a real write error (EFBIG); `formation-bag info` ends
 //! quietly on a closed pipe; the recorder's float flags give one-line errors. No DDS
 //! except the one recorder-process test (domain 220).
-#![cfg(unix)]
 
-mod support;
+
 
 use formation_nodes::bag::{self, BagError, BagWriter, OfferedQos, TopicId};
 use formation_nodes::msg;
@@ -13,7 +12,7 @@ use std::os::unix::process::{CommandExt as _, ExitStatusExt as _};
 use std::path::{Path, PathBuf};
 use std::process::{Command, Stdio};
 use std::time::{Duration, Instant};
-use support::TempDir;
+use crate::support::TempDir;
 
 const BAG_TOOL: &str = env!("CARGO_BIN_EXE_formation-bag");
 const RECORDER: &str = env!("CARGO_BIN_EXE_formation-recorder");
@@ -451,7 +450,7 @@ fn formation_bag_info_ends_quietly_on_a_closed_pipe() {
 #[test]
 fn recorder_float_flags_out_of_range_are_one_line_errors() {
     let tmp = TempDir::new("bag-flags");
-    let scenario = support::short_paper(&tmp.path, "s.toml", 10.0, 1);
+    let scenario = crate::support::short_paper(&tmp.path, "s.toml", 10.0, 1);
     for (flag, value) in [
         ("--idle-timeout", "nan"),
         ("--idle-timeout", "0"),
@@ -484,7 +483,7 @@ fn recorder_float_flags_out_of_range_are_one_line_errors() {
 fn the_recorder_under_a_file_size_limit_exits_6_with_a_finished_bag() {
     use formation_nodes::ros::{self, RosNode};
     let tmp = TempDir::new("bag-recorder-limit");
-    let scenario = support::short_paper(&tmp.path, "s.toml", 10.0, 1);
+    let scenario = crate::support::short_paper(&tmp.path, "s.toml", 10.0, 1);
     let out = tmp.path.join("bag");
     const LIMIT: libc::rlim_t = 120_000;
     let domain = 220;
@@ -549,7 +548,7 @@ fn the_recorder_under_a_file_size_limit_exits_6_with_a_finished_bag() {
 fn the_recorder_meeting_efbig_exits_6_and_the_bag_is_reindexed() {
     use formation_nodes::ros::{self, RosNode};
     let tmp = TempDir::new("bag-recorder-efbig");
-    let scenario = support::short_paper(&tmp.path, "s.toml", 10.0, 1);
+    let scenario = crate::support::short_paper(&tmp.path, "s.toml", 10.0, 1);
     let out = tmp.path.join("bag");
     let log = tmp.path.join("recorder.log");
     const LIMIT: libc::rlim_t = 150_000;
@@ -619,7 +618,7 @@ fn the_recorder_meeting_efbig_exits_6_and_the_bag_is_reindexed() {
 fn a_recorder_killed_with_sigkill_leaves_a_bag_reindex_rebuilds() {
     use formation_nodes::ros::{self, RosNode};
     let tmp = TempDir::new("bag-recorder-kill");
-    let scenario = support::short_paper(&tmp.path, "s.toml", 10.0, 1);
+    let scenario = crate::support::short_paper(&tmp.path, "s.toml", 10.0, 1);
     let out = tmp.path.join("bag");
     let log = tmp.path.join("recorder.log");
     let domain = 222;

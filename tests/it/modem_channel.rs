@@ -6,8 +6,7 @@
 //! throughput, Gilbert–Elliott, TDMA discipline, Thorp — are unit tests of
 //! `formation::modem`.)
 
-mod common;
-use common::*;
+use crate::common::*;
 use formation::control::ControllerKind;
 use formation::sim::run;
 
