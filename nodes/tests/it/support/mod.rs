@@ -23,9 +23,12 @@ pub fn serial() -> MutexGuard<'static, ()> {
     ONE.lock().unwrap_or_else(|e| e.into_inner())
 }
 
-/// A private DDS domain for test `k` (0..8) of this test process.
+/// A private DDS domain for test `k` (0..8) of this test process: 100–179, below the fixed
+/// domains some tests use (193, 199, 200, 220–222, 231), which run in the same process now
+/// that the node tests are one binary.
 pub fn domain(k: u16) -> u16 {
-    100 + (std::process::id() % 16) as u16 * 8 + k
+    assert!(k < 8, "domain({k}): a test process has eight private domains");
+    100 + (std::process::id() % 10) as u16 * 8 + k
 }
 
 pub struct TempDir {
