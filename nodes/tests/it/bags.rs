@@ -376,7 +376,7 @@ fn a_real_efbig_stops_the_writer_and_salvage_writes_metadata() {
     const LIMIT: libc::rlim_t = 700_000;
     let mut child = Command::new(std::env::current_exe().unwrap());
     child
-        .args(["--exact", "efbig_child", "--ignored", "--nocapture", "--test-threads", "1"])
+        .args(["--exact", "bags::efbig_child", "--ignored", "--nocapture", "--test-threads", "1"])
         .env("BAG_EFBIG_DIR", &dir);
     // SAFETY: only async-signal-safe calls between fork and exec.
     unsafe {
