@@ -1,5 +1,13 @@
 # A campaign as a Kubernetes Indexed Job of 16 shards, then a merge Job
-# (docs/campaigns.md, "Clusters"). Kubernetes has no dependency between Jobs, so the
+# (docs/campaigns.md, "Clusters").
+#
+# NEVER RUN: this file has not been applied to a Kubernetes cluster, nor has the image of
+# docs/jobs/Containerfile been built by any check of this repository. It is written from
+# the Kubernetes documentation and parses as the three objects below (PyYAML); the same
+# shards and merge were run on a real Slurm (scripts/slurm-campaign.sh). Expect to fix it
+# on first use, and say what you fixed.
+#
+# Kubernetes has no dependency between Jobs, so the
 # objects carry a label `step` and are applied in two steps:
 #
 #   kubectl apply -f docs/jobs/campaign-job.yaml -l step=run

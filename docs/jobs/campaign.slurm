@@ -12,7 +12,10 @@
 #   cargo build --release --locked --bin formation-sim --bin formation-figures
 #
 # Site settings: add --partition / --account, and fit the time and cores per task to
-# the campaign (a task runs 1/16 of the runs, on --cpus-per-task threads).
+# the campaign (a task runs 1/16 of the runs, on --cpus-per-task threads). The cores
+# per task can also be set at submission, FORMATION_CPUS_PER_TASK=2 bash ... (sbatch
+# has no environment variable for them); a task asking more CPUs than a node has pends
+# for ever. Run with bash, the tasks' logs go to DIR/formation-campaign-<job>_<task>.out.
 #SBATCH --job-name=formation-campaign
 #SBATCH --array=0-15
 #SBATCH --cpus-per-task=4
@@ -35,6 +38,7 @@ fi
 FILE=$1
 DIR=$2
 SIM=${FORMATION_SIM:-target/release/formation-sim}
+CPUS_PER_TASK=${FORMATION_CPUS_PER_TASK:-}
 FIGURES=${FORMATION_FIGURES:-target/release/formation-figures}
 
 if [ -z "${SLURM_ARRAY_TASK_ID:-}" ]; then
@@ -53,8 +57,17 @@ if [ -z "${SLURM_ARRAY_TASK_ID:-}" ]; then
         echo "error: no campaign file $FILE" >&2
         exit 2
     fi
+    cpus=()
+    if [ -n "$CPUS_PER_TASK" ]; then
+        if ! [[ $CPUS_PER_TASK =~ ^[1-9][0-9]*$ ]]; then
+            echo "error: FORMATION_CPUS_PER_TASK=$CPUS_PER_TASK is not a positive whole number of cores" >&2
+            exit 2
+        fi
+        cpus=(--cpus-per-task="$CPUS_PER_TASK")
+    fi
     mkdir -p "$DIR"
-    array=$(sbatch --parsable --array="0-$((SHARDS - 1))" "$0" "$FILE" "$DIR")
+    array=$(sbatch --parsable --array="0-$((SHARDS - 1))" "${cpus[@]}" \
+        --output="$DIR/formation-campaign-%A_%a.out" "$0" "$FILE" "$DIR")
     array=${array%%;*} # --parsable prints "id" or "id;cluster"
     # The merge, then the figures of the whole campaign (the glob is expanded by the job).
     printf -v merge_cmd 'set -e; %q campaign-merge %q/results-*-of-%d.csv --out %q; %q campaign %q > %q' \
