@@ -7,6 +7,7 @@
 #
 #   bash scripts/slurm-campaign.sh [CAMPAIGN]
 #       default scenarios/campaigns/paper-seeds-short.toml (32 seeds of the paper study)
+#   FORMATION_SIM=... FORMATION_FIGURES=... bash scripts/slurm-campaign.sh   # built binaries
 #
 # Runs as root (it installs packages and starts daemons). Everything it writes is under
 # target/slurm-campaign/ (slurm.conf, state, logs, the Slurm run and the local run);
@@ -144,8 +145,19 @@ done
 echo "node $host idle: $node_cpus CPUs, ${cpus_per_task} per task"
 
 # --- The campaign on Slurm ----------------------------------------------------------
-cargo build --locked --quiet --bin formation-sim --bin formation-figures
-export FORMATION_SIM=$repo/target/debug/formation-sim FORMATION_FIGURES=$repo/target/debug/formation-figures
+# A debug build (the runs are short); FORMATION_SIM and FORMATION_FIGURES, both set, name
+# binaries already built instead, as for the job file.
+if [ -n "${FORMATION_SIM:-}" ] && [ -n "${FORMATION_FIGURES:-}" ]; then
+    for bin in "$FORMATION_SIM" "$FORMATION_FIGURES"; do
+        [ -x "$bin" ] || fail "$bin (FORMATION_SIM / FORMATION_FIGURES) is not an executable"
+    done
+    FORMATION_SIM=$(realpath "$FORMATION_SIM") FORMATION_FIGURES=$(realpath "$FORMATION_FIGURES")
+    echo "using $FORMATION_SIM and $FORMATION_FIGURES"
+else
+    cargo build --locked --quiet --bin formation-sim --bin formation-figures
+    FORMATION_SIM=$repo/target/debug/formation-sim FORMATION_FIGURES=$repo/target/debug/formation-figures
+fi
+export FORMATION_SIM FORMATION_FIGURES
 start=$(date +%s)
 submitted=$(FORMATION_CPUS_PER_TASK=$cpus_per_task bash docs/jobs/campaign.slurm "$campaign" "$work/run")
 echo "$submitted"

@@ -79,7 +79,9 @@ if [ -z "${SLURM_ARRAY_TASK_ID:-}" ]; then
     job=$("${merge[@]}" --dependency="afterok:$array" --kill-on-invalid-dep=yes)
     echo "submitted the array job $array (tasks 0-$((SHARDS - 1))) and the merge job ${job%%;*}; results in $DIR/merged.csv"
     echo "if a task fails, rerun it alone (it resumes its shard), then merge:"
-    printf '  sbatch --array=<i> %q %q %q\n  ' "$0" "$FILE" "$DIR"
+    printf '  sbatch --array=<i>'
+    printf ' %q' "${cpus[@]}" --output="$DIR/formation-campaign-%A_%a.out" "$0" "$FILE" "$DIR"
+    printf '\n  '
     printf '%q ' "${merge[@]}"
     echo
     exit 0
