@@ -4,7 +4,8 @@
 # RustDDS builds standalone here (it is not a workspace member), with its `security`
 # feature and the release's own Cargo.lock, in target/vendor-rustdds: it shares nothing
 # with the workspace's build, hence a named script and not part of scripts/test.sh.
-# Cost measured on the 2-core shared machine: see vendor/README.md.
+# Cost: the first run about 5 min on 2 shared cores (builds RustDDS and its dependencies),
+# then under a second (vendor/README.md).
 # Patch 0001 (secure discovery) has no unit test; nodes/tests/it/security.rs covers it.
 set -euo pipefail
 cd "$(dirname "$0")/.."
