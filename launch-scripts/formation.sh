@@ -1,7 +1,8 @@
 #!/usr/bin/env bash
 # Runs a whole distributed formation: recorder, lmi-tool, acoustic channel, leader and
 # every follower, each its own process, one log per node in the run folder; waits for
-# the run, prints a summary, and stops every node it started on exit or Ctrl-C.
+# the run, prints a summary, and stops every node it started on exit or Ctrl-C; killed
+# with SIGKILL (no trap runs), its nodes end by themselves (--launcher-pid).
 # It watches every node: when one exits with an error, or before the run is complete,
 # it names it (ROS name, exit code or signal, last log line) and stops the others at
 # once (the recorder with SIGINT so that it finishes the bag, the rest with SIGTERM,
@@ -228,6 +229,8 @@ here=("${vehicles[@]}")
 # ---- the nodes ----------------------------------------------------------------------
 # Every node's command line is built here, and only here; NODE_ARGS (common.sh) go to
 # every node.
+# Every node ends with this launcher, kill -9 of it included (nodes/src/supervision.rs).
+supervised=(--launcher-pid $$)
 vehicle_args=(--scenario "$SCENARIO" --run-dir "$run_dir" "${timeouts[@]}" "${controller[@]}" "${batch[@]}")
 ((uncertified)) && vehicle_args+=(--allow-uncertified)
 node_command() { # key → the array cmd
@@ -236,7 +239,7 @@ node_command() { # key → the array cmd
         lmi-tool) cmd=("$BIN_DIR/lmi-tool-node" --scenario "$SCENARIO") ;;
         # Reads plain-text telemetry only: no enclave needed (docs/security.md, docs/live.md).
         live)
-            cmd=("$BIN_DIR/formation-live" --scenario "$SCENARIO" --port "$live_port" "${NODE_ARGS[@]}")
+            cmd=("$BIN_DIR/formation-live" --scenario "$SCENARIO" --port "$live_port" "${supervised[@]}" "${NODE_ARGS[@]}")
             return
             ;;
         acoustic-channel)
@@ -246,7 +249,7 @@ node_command() { # key → the array cmd
         auv*-*) cmd=("$BIN_DIR/auv-node" --ids "${1#auv}" "${vehicle_args[@]}") ;;
         auv*) cmd=("$BIN_DIR/auv-node" --role follower --id "${1#auv}" "${vehicle_args[@]}") ;;
     esac
-    cmd+=("${security[@]}" "${NODE_ARGS[@]}")
+    cmd+=("${security[@]}" "${supervised[@]}" "${NODE_ARGS[@]}")
 }
 ros_name() {
     case $1 in

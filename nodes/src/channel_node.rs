@@ -115,6 +115,8 @@ pub struct ChannelNode {
     pub errors: Vec<(f64, Vec<f64>)>,
     pub started_at: Option<Duration>,
     stats_every: u64,
+    /// While waiting for every vehicle's packet 0: when to name the missing ones.
+    stall: crate::stall::StallReport,
     log: Box<dyn FnMut(&str)>,
 }
 
@@ -170,6 +172,7 @@ impl ChannelNode {
             errors: Vec::new(),
             started_at: None,
             stats_every,
+            stall: crate::stall::StallReport::new(now),
             scenario,
             log,
         }
@@ -429,6 +432,12 @@ impl ChannelNode {
             self.sent_at = now;
         }
         let limit = if n == 0 { self.times.startup_timeout } else { self.times.timeout };
+        if n == 0 {
+            if let Some(waiting) = self.stall.due(now) {
+                let line = self.startup_wait(waiting, limit);
+                (self.log)(&line);
+            }
+        }
         if now.saturating_sub(self.progress_at) >= limit {
             let who: Vec<String> = self
                 .hub
@@ -444,6 +453,9 @@ impl ChannelNode {
             return self.abort(link, reason);
         }
         let mut until = (self.sent_at + interval).min(self.progress_at + limit);
+        if n == 0 {
+            until = until.min(self.stall.next_due());
+        }
         if let (Some(d), true) = (self.times.dropout, n > 0) {
             until = until.min(self.go_at + d);
         }
@@ -451,6 +463,22 @@ impl ChannelNode {
             until = now;
         }
         Poll::Pending { until }
+    }
+
+    /// What the channel says while it waits for packet 0: who sent it, who not, and what
+    /// each missing one may wait for itself.
+    fn startup_wait(&self, waiting: Duration, limit: Duration) -> String {
+        let missing = self.hub.missing();
+        let names: Vec<String> =
+            missing.iter().map(|&v| format!("vehicle {v} ({})", crate::names::vehicle_node(v))).collect();
+        format!(
+            "still waiting for packet 0 after {:.0} s: {} of {} vehicles sent it; missing {} (a node not started or not yet discovered, DDS Security authentication in a secured run, or a follower still waiting for its certified gains); the run is aborted after {:.0} s",
+            waiting.as_secs_f64(),
+            self.vehicles() - missing.len(),
+            self.vehicles(),
+            names.join(", "),
+            limit.as_secs_f64()
+        )
     }
 
     /// Sends the END or ABORT lists again (the driver repeats them a few times over

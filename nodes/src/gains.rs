@@ -427,7 +427,9 @@ pub fn await_certified_gains(
     // Clamped (a year) so that no timeout value can overflow the clock; callers check > 0.
     let wait =
         Duration::try_from_secs_f64(startup_timeout).unwrap_or(Duration::MAX).min(Duration::from_secs(365 * 86_400));
-    let deadline = Instant::now() + wait;
+    let started = Instant::now();
+    let deadline = started + wait;
+    let mut stall = crate::stall::StallReport::new(Duration::ZERO);
     loop {
         loop {
             let m = match sub.take() {
@@ -475,6 +477,19 @@ pub fn await_certified_gains(
                     return Ok(Err(exit::NOT_CERTIFIED));
                 }
             }
+        }
+        if let Some(waiting) = stall.due(started.elapsed()) {
+            let rejected = gate.summary();
+            let heard = if rejected.is_empty() { "nothing received yet".to_string() } else { format!("nothing usable yet ({rejected})") };
+            log(
+                me,
+                &format!(
+                    "still waiting for certified gains on {} after {:.0} s: {heard}; is /{} running on this domain (it certifies in seconds)? In a secured run the participants authenticate first. Gives up after {startup_timeout:.0} s",
+                    names::CERTIFIED_GAINS,
+                    waiting.as_secs_f64(),
+                    names::LMI_NODE,
+                ),
+            );
         }
         if Instant::now() >= deadline {
             let rejected = gate.summary();

@@ -28,6 +28,8 @@ pub mod lockstep;
 pub mod msg;
 pub mod names;
 pub mod ros;
+pub mod stall;
+pub mod supervision;
 pub mod vehicle_node;
 
 /// Exit codes shared by the nodes (documented in docs/distributed.md).
@@ -46,7 +48,31 @@ pub mod exit {
     /// error); the bag holds what was written (finished, or repairable with
     /// `formation-bag reindex`).
     pub const WRITE_FAILED: u8 = 6;
+
+    /// The exit code of a node's error: [`BAD_INPUT`] when a [`super::Usage`] error is in
+    /// its chain (a bad flag, variable or keystore named on the command line), else
+    /// [`FAILURE`].
+    pub fn of_error(e: &anyhow::Error) -> u8 {
+        if e.downcast_ref::<super::Usage>().is_some() {
+            BAD_INPUT
+        } else {
+            FAILURE
+        }
+    }
 }
+
+/// A usage error: what the command line or the environment names is wrong (the message
+/// names the flag or variable and the fix). A node exits [`exit::BAD_INPUT`] for it.
+#[derive(Debug)]
+pub struct Usage(pub String);
+
+impl std::fmt::Display for Usage {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(&self.0)
+    }
+}
+
+impl std::error::Error for Usage {}
 
 /// Loads the scenario or says which file and key is wrong.
 pub fn load_scenario(path: &std::path::Path) -> anyhow::Result<formation::scenario::Scenario> {

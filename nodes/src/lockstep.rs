@@ -142,6 +142,71 @@ impl Refused {
     }
 }
 
+/// Why a vehicle did not act on a delivery list that passed no gate (counted, never used;
+/// the refusals of the gates are [`Refused`]).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
+pub enum Ignored {
+    /// Addressed to another receiver, on this vehicle's own topic.
+    NotAddressed,
+    /// For a step that is neither the next one nor the last one taken (an old repeat,
+    /// a step beyond the run, an END or REJOIN that does not fit).
+    OutOfTurn,
+    /// A repeat of the last step taken that differs from the list taken for it: the
+    /// channel resends the very same list, so this one is forged or corrupted (it
+    /// arrived after the genuine one, which the gates let through first). Not answered.
+    Altered,
+}
+
+impl Ignored {
+    pub const ALL: [Ignored; 3] = [Ignored::NotAddressed, Ignored::OutOfTurn, Ignored::Altered];
+
+    pub fn describe(self) -> &'static str {
+        match self {
+            Ignored::NotAddressed => "list addressed to another vehicle",
+            Ignored::OutOfTurn => "list for a step neither next nor just taken",
+            Ignored::Altered => "repeat of the step just taken that differs from the list taken (forged or corrupted)",
+        }
+    }
+
+    fn index(self) -> usize {
+        Ignored::ALL.iter().position(|&r| r == self).expect("listed")
+    }
+}
+
+/// A vehicle's counts of ignored delivery lists, by [`Ignored`] cause.
+#[derive(Clone, Debug, Default, PartialEq, Eq)]
+pub struct IgnoredCounts {
+    counts: [u64; Ignored::ALL.len()],
+}
+
+impl IgnoredCounts {
+    /// Counts one; returns true the first time this cause occurs (log it then).
+    pub fn count(&mut self, r: Ignored) -> bool {
+        let c = &mut self.counts[r.index()];
+        *c += 1;
+        *c == 1
+    }
+    pub fn get(&self, r: Ignored) -> u64 {
+        self.counts[r.index()]
+    }
+    pub fn total(&self) -> u64 {
+        self.counts.iter().sum()
+    }
+    /// "n (cause: a; …)" for the node's final report.
+    pub fn summary(&self) -> String {
+        let parts: Vec<String> = Ignored::ALL
+            .iter()
+            .filter(|&&r| self.get(r) > 0)
+            .map(|&r| format!("{}: {}", r.describe(), self.get(r)))
+            .collect();
+        if parts.is_empty() {
+            "0".into()
+        } else {
+            format!("{} ({})", self.total(), parts.join("; "))
+        }
+    }
+}
+
 /// The channel's lockstep bookkeeping: it has sent the "go" for `step` and waits for
 /// every vehicle's packet of that step. What it accepts passes the packet gate too
 /// (bounds, initial state, continuity: `formation::validation`).
@@ -294,14 +359,14 @@ pub enum Go {
     End,
     /// The channel gave up; the reason names the node that is missing.
     Abort(String),
-    /// Not for this vehicle, or an old repeat: ignore.
-    Ignore,
+    /// Not for this vehicle, or not for its turn: ignore (and count).
+    Ignore(Ignored),
 }
 
 /// Decides what vehicle `id`, whose next step is `next` (of `steps`), does with `m`.
 pub fn decide(id: usize, next: u64, steps: u64, m: &DeliveryList) -> Go {
     if m.receiver as usize != id {
-        return Go::Ignore;
+        return Go::Ignore(Ignored::NotAddressed);
     }
     match m.status {
         DeliveryList::STATUS_ABORT => Go::Abort(m.reason.clone()),
@@ -317,7 +382,7 @@ pub fn decide(id: usize, next: u64, steps: u64, m: &DeliveryList) -> Go {
         DeliveryList::STATUS_GO if m.step == next && next < steps => Go::Step(next),
         DeliveryList::STATUS_GO if next == 0 && m.step > 0 && m.step < steps => Go::Late(m.step),
         DeliveryList::STATUS_REJOIN if m.step < steps => Go::Rejoin(m.step),
-        _ => Go::Ignore,
+        _ => Go::Ignore(Ignored::OutOfTurn),
     }
 }
 
@@ -440,19 +505,19 @@ mod tests {
         let g = DeliveryList::STATUS_GO;
         assert_eq!(decide(2, 5, 10, &go(2, g, 5)), Go::Step(5));
         assert_eq!(decide(2, 6, 10, &go(2, g, 5)), Go::Resend(5), "a repeated go is answered, not stepped");
-        assert_eq!(decide(2, 7, 10, &go(2, g, 5)), Go::Ignore);
-        assert_eq!(decide(2, 5, 10, &go(1, g, 5)), Go::Ignore, "not ours");
+        assert_eq!(decide(2, 7, 10, &go(2, g, 5)), Go::Ignore(Ignored::OutOfTurn));
+        assert_eq!(decide(2, 5, 10, &go(1, g, 5)), Go::Ignore(Ignored::NotAddressed), "not ours");
         assert_eq!(decide(2, 10, 10, &go(2, DeliveryList::STATUS_END, 10)), Go::End);
         assert!(matches!(decide(2, 4, 10, &go(2, DeliveryList::STATUS_END, 10)), Go::Abort(_)));
         assert_eq!(decide(2, 4, 10, &go(2, DeliveryList::STATUS_ABORT, 4)), Go::Abort("vehicle 3 missing".into()));
-        assert_eq!(decide(2, 10, 10, &go(2, g, 10)), Go::Ignore, "no step past the end");
+        assert_eq!(decide(2, 10, 10, &go(2, g, 10)), Go::Ignore(Ignored::OutOfTurn), "no step past the end");
         assert_eq!(decide(2, 0, 10, &go(2, g, 6)), Go::Late(6), "a restarted vehicle hears a run in progress");
         let r = DeliveryList::STATUS_REJOIN;
         assert_eq!(decide(2, 0, 10, &go(2, r, 6)), Go::Rejoin(6));
         assert_eq!(decide(2, 6, 10, &go(2, r, 6)), Go::Rejoin(6), "at step n already: taken as a go");
         assert_eq!(decide(2, 7, 10, &go(2, r, 6)), Go::Resend(6));
-        assert_eq!(decide(2, 0, 10, &go(2, r, 10)), Go::Ignore);
-        assert_eq!(decide(2, 3, 10, &go(2, g, u64::MAX)), Go::Ignore, "no overflow on a step from the wire");
-        assert_eq!(decide(2, 0, 10, &go(2, r, u64::MAX)), Go::Ignore);
+        assert_eq!(decide(2, 0, 10, &go(2, r, 10)), Go::Ignore(Ignored::OutOfTurn));
+        assert_eq!(decide(2, 3, 10, &go(2, g, u64::MAX)), Go::Ignore(Ignored::OutOfTurn), "no overflow on a step from the wire");
+        assert_eq!(decide(2, 0, 10, &go(2, r, u64::MAX)), Go::Ignore(Ignored::OutOfTurn));
     }
 }

@@ -9,11 +9,13 @@
 //! exactly the prescribed links, plausible and continuous states), then
 //! [`Agent::check_step`]. A refused list is counted by cause, logged the first time a
 //! cause occurs, and never used; the genuine list (or the channel's resend) is taken
-//! when it comes.
+//! when it comes. A list no gate sees (for another vehicle, out of turn, or a repeat of
+//! the step just taken that differs from the list taken: a forgery arriving after the
+//! genuine one) is ignored, counted by cause ([`Ignored`]) and logged the first time.
 
 use crate::convert;
 use crate::link::{Poll, VehicleLink};
-use crate::lockstep::{decide, Go, Refused};
+use crate::lockstep::{decide, Go, Ignored, IgnoredCounts, Refused};
 use crate::msg::{AcousticPacket, DeliveryList};
 use formation::sim::{Agent, StepRecord};
 use formation::validation::{DeliveryGate, Refusal};
@@ -61,9 +63,15 @@ pub struct VehicleNode {
     pub started_at: Option<Duration>,
     /// Delivery lists refused, by cause.
     pub refused: Refused,
+    /// Delivery lists ignored, by cause.
+    pub ignored: IgnoredCounts,
+    /// The list of the last step taken: a repeat of that step must equal it.
+    last_list: Option<DeliveryList>,
     /// Times this vehicle was taken back into a paced run from another state.
     pub rejoins: u64,
     late_logged: bool,
+    /// While the run starts (next step ≤ 1): when to say that this vehicle still waits.
+    stall: crate::stall::StallReport,
     /// The last packets this process sent: a REJOIN may only resume an alive vehicle
     /// from one of its own states (a stranger's `resume` could put it anywhere).
     sent: std::collections::VecDeque<formation::channel::Packet>,
@@ -89,8 +97,11 @@ impl VehicleNode {
             heard_at: now,
             started_at: None,
             refused: Refused::default(),
+            ignored: IgnoredCounts::default(),
+            last_list: None,
             rejoins: 0,
             late_logged: false,
+            stall: crate::stall::StallReport::new(now),
             sent: std::collections::VecDeque::with_capacity(REMEMBERED),
             log,
         }
@@ -117,6 +128,18 @@ impl VehicleNode {
         }
     }
 
+    fn ignore(&mut self, why: Ignored, m: &DeliveryList) {
+        if self.ignored.count(why) {
+            (self.log)(&format!(
+                "ignored a delivery list for step {} (receiver {}, status {}: {}); further ones are only counted",
+                m.step,
+                m.receiver,
+                m.status,
+                why.describe()
+            ));
+        }
+    }
+
     /// Takes everything that arrived, steps when a valid go came, and says when to be
     /// polled again. `on_step` publishes telemetry and keeps records.
     pub fn poll(
@@ -135,12 +158,17 @@ impl VehicleNode {
                 Go::Step(n) => {
                     if self.try_step(link, now, n, &m, None, &mut on_step) {
                         self.heard_at = now;
+                        self.last_list = Some(m);
                     }
                 }
                 Go::Rejoin(n) => {
                     if self.try_step(link, now, n, &m, m.resume.first(), &mut on_step) {
                         self.heard_at = now;
+                        self.last_list = Some(m);
                     }
+                }
+                Go::Resend(_) if self.last_list.as_ref().is_some_and(|l| *l != m) => {
+                    self.ignore(Ignored::Altered, &m);
                 }
                 Go::Resend(_) => {
                     self.heard_at = now;
@@ -156,7 +184,7 @@ impl VehicleNode {
                 Go::Late(n) => self.announce_restart(link, now, n),
                 Go::End => return Poll::Ready(VehicleOutcome::Complete),
                 Go::Abort(reason) => return Poll::Ready(VehicleOutcome::Aborted { at: next, reason }),
-                Go::Ignore => {}
+                Go::Ignore(why) => self.ignore(why, &m),
             }
             if budget == 0 {
                 return Poll::Pending { until: now };
@@ -168,7 +196,29 @@ impl VehicleNode {
         if waited >= silence {
             return Poll::Ready(VehicleOutcome::Silent { next, waited });
         }
-        Poll::Pending { until: self.heard_at + silence }
+        let mut until = self.heard_at + silence;
+        if next <= 1 {
+            if let Some(waiting) = self.stall.due(now) {
+                (self.log)(&self.startup_wait(next, waiting));
+            }
+            until = until.min(self.stall.next_due());
+        }
+        Poll::Pending { until }
+    }
+
+    /// What a vehicle still waiting at start-up says: what it waits for, since when.
+    fn startup_wait(&self, next: u64, waiting: Duration) -> String {
+        let s = waiting.as_secs_f64();
+        if next == 0 {
+            format!(
+                "still waiting for the channel's go for step 0 after {s:.0} s: nothing usable heard from /{} yet (is it running on this domain? discovery, or DDS Security authentication in a secured run)",
+                crate::names::CHANNEL_NODE
+            )
+        } else {
+            format!(
+                "still waiting for the channel's go for step 1 after {s:.0} s: this vehicle sent its packet 0; the channel waits for every vehicle's (its log names the missing ones; a follower first waits for its certified gains)"
+            )
+        }
     }
 
     /// A fresh process (next step 0) hears a go for a later step: it joined a run in
@@ -259,6 +309,7 @@ impl VehicleNode {
         if self.started_at.is_none() {
             self.started_at = Some(now);
         }
+        self.stall.restart(now);
         if self.sent.len() == REMEMBERED {
             self.sent.pop_front();
         }

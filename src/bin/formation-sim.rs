@@ -5,7 +5,8 @@ use anyhow::{Context, Result};
 use clap::{Parser, Subcommand};
 use formation::control::ControllerKind;
 use formation::scenario::Scenario;
-use formation::sim::{run, RunOutput};
+use formation::record::ChannelState;
+use formation::sim::{run_into, RecordSink, RunOptions, RunOutput, StepRecord};
 use std::io::{IsTerminal, Write};
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
@@ -124,15 +125,26 @@ fn run_cli(cli: Cli) -> Result<ExitCode> {
             let mut outputs = Vec::new();
             for kind in kinds {
                 let started = std::time::Instant::now();
-                let output = run(&s, kind, progress_printer(&s, kind));
+                // The rows go to their CSV files as the run makes them: the run's memory
+                // does not grow with its length (docs/model.md, Scenario limits).
+                let dir = out.join(kind.name());
+                let mut sink = CsvSink::create(&dir, &s)?;
+                let output = run_into(&s, kind, RunOptions::default(), &mut sink, progress_printer(&s, kind))
+                    .with_context(|| format!("cannot write the time series in {}", dir.display()))?;
+                let written = sink.finish().with_context(|| format!("cannot write the time series in {}", dir.display()));
                 let wall = started.elapsed().as_secs_f64();
                 if let Some((id, t)) = output.diverged {
+                    // No partial time series of a diverged run is left behind.
+                    for path in written? {
+                        let _ = std::fs::remove_file(path);
+                    }
                     anyhow::bail!(
                         "{}: vehicle {id}'s state stopped being finite at t = {t} s under the {} law: the integration diverged; reduce run.integration_step or check the vehicle file",
                         scenario.display(),
                         kind.name()
                     );
                 }
+                written?;
                 write_run(&out, &s, &output)?;
                 outputs.push((output, wall));
             }
@@ -313,28 +325,71 @@ fn progress_printer(s: &Scenario, kind: ControllerKind) -> impl FnMut(u64, u64) 
     }
 }
 
-fn write_run(out: &Path, s: &Scenario, o: &RunOutput) -> Result<()> {
-    let dir = out.join(o.kind.name());
-    std::fs::create_dir_all(&dir)?;
-    for (id, records) in o.records.iter().enumerate() {
-        let mut w = std::io::BufWriter::new(std::fs::File::create(dir.join(format!("auv{id}.csv")))?);
-        let errors = if id == 0 { None } else { Some(o.errors[id - 1].as_slice()) };
-        formation::record::write_vehicle_csv(&mut w, records, &o.channel, errors)?;
+type CsvFile = std::io::BufWriter<std::fs::File>;
+
+/// The run's time series written as the run makes them: one auvN.csv per vehicle and,
+/// for the modem channel, frames.csv (the same bytes `write_vehicle_csv` writes from
+/// memory: one row writer for both).
+struct CsvSink {
+    vehicles: Vec<CsvFile>,
+    /// frames.csv, with the frame duration and the cycle (for its derived columns).
+    frames: Option<(CsvFile, f64, f64)>,
+    paths: Vec<PathBuf>,
+}
+
+impl CsvSink {
+    fn create(dir: &Path, s: &Scenario) -> Result<Self> {
+        std::fs::create_dir_all(dir).with_context(|| format!("cannot create {}", dir.display()))?;
+        let mut paths = Vec::new();
+        let mut open = |name: String| -> Result<CsvFile> {
+            let path = dir.join(name);
+            let f = std::fs::File::create(&path).with_context(|| format!("cannot write {}", path.display()))?;
+            paths.push(path);
+            Ok(std::io::BufWriter::new(f))
+        };
+        let mut vehicles = Vec::with_capacity(s.vehicles());
+        for id in 0..s.vehicles() {
+            let mut w = open(format!("auv{id}.csv"))?;
+            formation::record::write_vehicle_header(&mut w)?;
+            vehicles.push(w);
+        }
+        // Exactly when the run has a modem channel (`AcousticChannel::for_scenario`).
+        let frames = match (&s.modem, s.channel.cycle_steps()) {
+            (Some(m), Some(_)) => {
+                let mut w = open("frames.csv".into())?;
+                // received_at: the end of the frame's arrival (+ the frame duration F).
+                // used_from, used_to: when the law uses the cycle's samples (the next cycle).
+                writeln!(w, "cycle,from,to,sent_at,arrives_at,received_at,distance,fate,used_from,used_to")?;
+                Some((w, m.frame_duration(), m.cycle()))
+            }
+            _ => None,
+        };
+        Ok(CsvSink { vehicles, frames, paths })
     }
-    let mut w = std::io::BufWriter::new(std::fs::File::create(dir.join("switches.csv"))?);
-    writeln!(w, "t,mode")?;
-    for (t, m) in &o.switches {
-        writeln!(w, "{t:.6},{}", m + 1)?;
+
+    /// Flushes every file; the paths written.
+    fn finish(self) -> std::io::Result<Vec<PathBuf>> {
+        for w in self.vehicles.into_iter().chain(self.frames.map(|(w, _, _)| w)) {
+            w.into_inner().map_err(|e| e.into_error())?;
+        }
+        Ok(self.paths)
     }
-    writeln!(w, "{:.6},0", s.switching_ends)?;
-    if let Some(stats) = &o.link_stats {
-        let mut w = std::io::BufWriter::new(std::fs::File::create(dir.join("frames.csv"))?);
-        // received_at: the end of the frame's arrival (+ the frame duration F).
-        // used_from, used_to: when the law uses the cycle's samples (the next cycle).
-        let frame = s.modem.as_ref().map_or(0.0, |m| m.frame_duration());
-        let cycle = s.modem.as_ref().map_or(0.0, |m| m.cycle());
-        writeln!(w, "cycle,from,to,sent_at,arrives_at,received_at,distance,fate,used_from,used_to")?;
-        for f in &o.frames {
+}
+
+impl RecordSink for CsvSink {
+    type Error = std::io::Error;
+
+    fn step(&mut self, records: &[StepRecord], channel: ChannelState, errors: &[f64]) -> std::io::Result<()> {
+        for (id, (w, r)) in self.vehicles.iter_mut().zip(records).enumerate() {
+            let error = if id == 0 { None } else { Some(errors[id - 1]) };
+            formation::record::write_vehicle_row(w, r, channel, error)?;
+        }
+        Ok(())
+    }
+
+    fn frames(&mut self, frames: &[formation::modem::Frame]) -> std::io::Result<()> {
+        let Some((w, frame, cycle)) = &mut self.frames else { return Ok(()) };
+        for f in frames {
             writeln!(
                 w,
                 "{},{},{},{},{},{},{},{},{},{}",
@@ -343,13 +398,29 @@ fn write_run(out: &Path, s: &Scenario, o: &RunOutput) -> Result<()> {
                 f.to,
                 f.sent_at,
                 f.arrives_at,
-                f.arrives_at + frame,
+                f.arrives_at + *frame,
                 f.distance,
                 f.fate.name(),
-                (f.cycle + 1) as f64 * cycle,
-                (f.cycle + 2) as f64 * cycle
+                (f.cycle + 1) as f64 * *cycle,
+                (f.cycle + 2) as f64 * *cycle
             )?;
         }
+        Ok(())
+    }
+}
+
+/// What is left to write once the time series are on disk ([`CsvSink`]): the switches
+/// and the modem's link statistics.
+fn write_run(out: &Path, s: &Scenario, o: &RunOutput) -> Result<()> {
+    let dir = out.join(o.kind.name());
+    std::fs::create_dir_all(&dir)?;
+    let mut w = std::io::BufWriter::new(std::fs::File::create(dir.join("switches.csv"))?);
+    writeln!(w, "t,mode")?;
+    for (t, m) in &o.switches {
+        writeln!(w, "{t:.6},{}", m + 1)?;
+    }
+    writeln!(w, "{:.6},0", s.switching_ends)?;
+    if let Some(stats) = &o.link_stats {
         let mut w = std::io::BufWriter::new(std::fs::File::create(dir.join("link_statistics.csv"))?);
         writeln!(w, "from,to,sent,delivered,range,half_duplex,collision,late,noise,burst")?;
         for l in stats {

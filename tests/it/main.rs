@@ -14,3 +14,4 @@ mod modem_channel;
 mod paper_run;
 mod scenario_errors;
 mod scenario_generators;
+mod sim_streaming;

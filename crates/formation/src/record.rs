@@ -25,23 +25,38 @@ pub fn write_vehicle_csv(
     channel: &[ChannelState],
     formation_error: Option<&[f64]>,
 ) -> io::Result<()> {
-    writeln!(w, "{COLUMNS}")?;
+    write_vehicle_header(w)?;
     for (k, r) in records.iter().enumerate() {
-        write!(w, "{}", r.time)?;
-        for v in [&r.eta, &r.eta_dot, &r.eta_ddot, &r.nu, &r.u_cmd] {
-            for x in v.iter() {
-                write!(w, ",{x}")?;
-            }
-        }
-        for x in r.actuators.iter().take(3) {
-            write!(w, ",{x}")?;
-        }
-        for x in r.actuators.iter().skip(3) {
-            write!(w, ",{}", x.to_degrees())?;
-        }
-        let c = channel[k];
-        let err = formation_error.map(|e| e[k]).unwrap_or(0.0);
-        writeln!(w, ",{},{},{},{},{},{err}", r.saturated, r.authority, r.heard, c.active.number(), c.delay)?;
+        write_vehicle_row(w, r, channel[k], formation_error.map(|e| e[k]))?;
     }
     Ok(())
+}
+
+/// The header line of a vehicle table ([`COLUMNS`]).
+pub fn write_vehicle_header(w: &mut impl Write) -> io::Result<()> {
+    writeln!(w, "{COLUMNS}")
+}
+
+/// One row of a vehicle table: a record, the channel state at its step, and the
+/// formation error (None: written 0, as for the leader).
+pub fn write_vehicle_row(
+    w: &mut impl Write,
+    r: &StepRecord,
+    c: ChannelState,
+    formation_error: Option<f64>,
+) -> io::Result<()> {
+    write!(w, "{}", r.time)?;
+    for v in [&r.eta, &r.eta_dot, &r.eta_ddot, &r.nu, &r.u_cmd] {
+        for x in v.iter() {
+            write!(w, ",{x}")?;
+        }
+    }
+    for x in r.actuators.iter().take(3) {
+        write!(w, ",{x}")?;
+    }
+    for x in r.actuators.iter().skip(3) {
+        write!(w, ",{}", x.to_degrees())?;
+    }
+    let err = formation_error.unwrap_or(0.0);
+    writeln!(w, ",{},{},{},{},{},{err}", r.saturated, r.authority, r.heard, c.active.number(), c.delay)
 }

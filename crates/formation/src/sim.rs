@@ -285,13 +285,85 @@ pub fn run(scenario: &Scenario, kind: ControllerKind, progress: impl FnMut(u64, 
     run_with(scenario, kind, RunOptions::default(), progress)
 }
 
+/// Where a run's recorded steps go as they are made: kept in memory ([`run_with`]) or
+/// streamed (`formation-sim run` writes each row to its CSV at once, so its memory does
+/// not grow with the run's length).
+pub trait RecordSink {
+    type Error;
+    /// One recorded step (every `record_every`-th): each vehicle's record in id order,
+    /// the channel state, and each follower's formation error.
+    fn step(
+        &mut self,
+        records: &[StepRecord],
+        channel: crate::record::ChannelState,
+        errors: &[f64],
+    ) -> Result<(), Self::Error>;
+    /// The modem channel's frames of the cycle just ended.
+    fn frames(&mut self, frames: &[crate::modem::Frame]) -> Result<(), Self::Error>;
+}
+
+/// The sink of [`run_with`]: everything in memory, as [`RunOutput`] holds it.
+struct Kept {
+    records: Vec<Vec<StepRecord>>,
+    channel: Vec<crate::record::ChannelState>,
+    errors: Vec<Vec<f64>>,
+    frames: Vec<crate::modem::Frame>,
+}
+
+impl RecordSink for Kept {
+    type Error = std::convert::Infallible;
+    fn step(
+        &mut self,
+        records: &[StepRecord],
+        channel: crate::record::ChannelState,
+        errors: &[f64],
+    ) -> Result<(), Self::Error> {
+        for (v, r) in records.iter().enumerate() {
+            self.records[v].push(*r);
+        }
+        for (f, e) in errors.iter().enumerate() {
+            self.errors[f].push(*e);
+        }
+        self.channel.push(channel);
+        Ok(())
+    }
+    fn frames(&mut self, frames: &[crate::modem::Frame]) -> Result<(), Self::Error> {
+        self.frames.extend_from_slice(frames);
+        Ok(())
+    }
+}
+
 /// [`run`] with what to keep and when to stop ([`RunOptions`]).
 pub fn run_with(
     scenario: &Scenario,
     kind: ControllerKind,
     options: RunOptions,
-    mut progress: impl FnMut(u64, u64),
+    progress: impl FnMut(u64, u64),
 ) -> RunOutput {
+    let mut kept = Kept {
+        records: vec![Vec::new(); scenario.vehicles()],
+        channel: Vec::new(),
+        errors: vec![Vec::new(); scenario.followers()],
+        frames: Vec::new(),
+    };
+    let mut out = match run_into(scenario, kind, options, &mut kept, progress) {
+        Ok(out) => out,
+        Err(never) => match never {},
+    };
+    (out.records, out.channel, out.errors, out.frames) = (kept.records, kept.channel, kept.errors, kept.frames);
+    out
+}
+
+/// [`run_with`], the recorded steps (and modem frames) handed to `sink` as they are made
+/// instead of kept: the [`RunOutput`] returned has empty `records`, `channel`, `errors`
+/// and `frames`. Stops at the sink's first error.
+pub fn run_into<S: RecordSink>(
+    scenario: &Scenario,
+    kind: ControllerKind,
+    options: RunOptions,
+    sink: &mut S,
+    mut progress: impl FnMut(u64, u64),
+) -> Result<RunOutput, S::Error> {
     let shared = std::sync::Arc::new(scenario.clone());
     let mut agents: Vec<Agent> =
         (0..scenario.vehicles()).map(|id| Agent::new(shared.clone(), id, kind).expect("ids in range")).collect();
@@ -302,12 +374,12 @@ pub fn run_with(
     let every = scenario.run.record_every;
     let mut out = RunOutput {
         kind,
-        records: vec![Vec::new(); scenario.vehicles()],
+        records: Vec::new(),
         channel: Vec::new(),
         switches: schedule.switches.clone(),
         metrics: Metrics::default(),
         diverged: None,
-        errors: vec![Vec::new(); scenario.followers()],
+        errors: Vec::new(),
         link_stats: None,
         frames: Vec::new(),
     };
@@ -321,7 +393,7 @@ pub fn run_with(
             if let Some(m) =
                 channel.modem().filter(|_| scenario.channel.cycle_steps().is_some_and(|c| n > 0 && n % c == 0))
             {
-                out.frames.extend_from_slice(m.frames());
+                sink.frames(m.frames())?;
             }
         }
         let topology = channel.links_up(scenario.topology.get(active));
@@ -338,13 +410,7 @@ pub fn run_with(
         }
         let errors = acc.add(&step_records);
         if options.record && n % every == 0 {
-            for (v, r) in step_records.iter().enumerate() {
-                out.records[v].push(*r);
-            }
-            for (f, e) in errors.iter().enumerate() {
-                out.errors[f].push(*e);
-            }
-            out.channel.push(crate::record::ChannelState { active, delay: scenario.channel.delay.at(t) });
+            sink.step(&step_records, crate::record::ChannelState { active, delay: scenario.channel.delay.at(t) }, &errors)?;
         }
         if n % 1000 == 0 {
             progress(n, steps);
@@ -362,5 +428,5 @@ pub fn run_with(
     progress(steps, steps);
     out.metrics = acc.finish();
     out.link_stats = channel.modem().map(|m| m.stats().to_vec());
-    out
+    Ok(out)
 }

@@ -30,32 +30,32 @@ struct Args {
     #[arg(long)]
     scenario: PathBuf,
     /// DDS domain (default: ROS_DOMAIN_ID, else 0).
-    #[arg(long)]
+    #[arg(long, allow_negative_numbers = true)]
     domain: Option<u16>,
     /// Folder for formation_errors.csv (created if missing).
     #[arg(long)]
     run_dir: Option<PathBuf>,
     /// Seconds to wait for a vehicle's packet before the run is aborted and the
     /// missing vehicle named.
-    #[arg(long, default_value_t = 30.0)]
+    #[arg(long, default_value_t = 30.0, allow_negative_numbers = true)]
     timeout: f64,
     /// Seconds to wait for every vehicle's first packet (start-up: discovery, followers
     /// waiting for their certified gains).
-    #[arg(long, default_value_t = 120.0)]
+    #[arg(long, default_value_t = 120.0, allow_negative_numbers = true)]
     startup_timeout: f64,
     /// Pace the run at this multiple of real time (default: as fast as possible).
-    #[arg(long)]
+    #[arg(long, allow_negative_numbers = true)]
     rate: Option<f64>,
     /// Milliseconds after which a "go" is sent again to a vehicle whose packet is late.
-    #[arg(long, default_value_t = 20.0)]
+    #[arg(long, default_value_t = 20.0, allow_negative_numbers = true)]
     resend_ms: f64,
     /// Publish link statistics every this many steps.
-    #[arg(long, default_value_t = 1000)]
+    #[arg(long, default_value_t = 1000, allow_negative_numbers = true)]
     stats_every: u64,
     /// Paced runs only: seconds after which a vehicle whose packet has not come is
     /// marked absent (its links down) while the others go on; it may rejoin (default 1
     /// with --rate). Lockstep runs never drop a vehicle.
-    #[arg(long)]
+    #[arg(long, allow_negative_numbers = true)]
     dropout: Option<f64>,
     /// Paced runs: never drop a vehicle; a missing one aborts the run, as in lockstep.
     #[arg(long, conflicts_with = "dropout")]
@@ -67,15 +67,24 @@ struct Args {
     batch: bool,
     #[command(flatten)]
     security: formation_nodes::ros::SecurityArgs,
+    #[command(flatten)]
+    launcher: formation_nodes::supervision::LauncherArgs,
 }
 
 fn main() -> ExitCode {
     let args = Args::parse();
+    if let Err(e) = args.launcher.arm({
+        let me = format!("/{}", names::CHANNEL_NODE);
+        move |m: &str| log(&me, m)
+    }) {
+        log(&format!("/{}", names::CHANNEL_NODE), &format!("error: {e}"));
+        return ExitCode::from(exit::BAD_INPUT);
+    }
     match run(args) {
         Ok(code) => ExitCode::from(code),
         Err(e) => {
             log(&format!("/{}", names::CHANNEL_NODE), &format!("error: {e:#}"));
-            ExitCode::from(exit::FAILURE)
+            ExitCode::from(exit::of_error(&e))
         }
     }
 }
@@ -104,7 +113,13 @@ fn run(args: Args) -> Result<u8> {
         log(&me, "error: --batch with --keystore: the batch topics are shared by every vehicle, so DDS Security's per-topic permissions cannot tell the vehicles apart; run secured without --batch, or batched without --keystore");
         return Ok(exit::BAD_INPUT);
     }
-    let domain = ros::domain_id(args.domain)?;
+    let domain = match ros::domain_id(args.domain) {
+        Ok(d) => d,
+        Err(e) => {
+            log(&me, &format!("error: {e}"));
+            return Ok(exit::BAD_INPUT);
+        }
+    };
     let vehicles = scenario.vehicles();
     let steps = scenario.run.steps();
 

@@ -47,7 +47,7 @@ struct Args {
     #[arg(long, value_enum)]
     role: Option<Role>,
     /// Vehicle id (one vehicle in this process; needs --role).
-    #[arg(long)]
+    #[arg(long, allow_negative_numbers = true)]
     id: Option<usize>,
     /// Several vehicles in this process, one ROS node each on one DDS participant:
     /// ids and ranges like 1-16 or 1,3,5-8 (0 is the leader, the others followers).
@@ -60,7 +60,7 @@ struct Args {
     #[arg(long, value_enum)]
     controller: Option<Controller>,
     /// DDS domain (default: ROS_DOMAIN_ID, else 0).
-    #[arg(long)]
+    #[arg(long, allow_negative_numbers = true)]
     domain: Option<u16>,
     /// Folder for auvN.csv (created if missing).
     #[arg(long)]
@@ -71,16 +71,16 @@ struct Args {
     /// Seconds to wait for the channel (and for the gains) before giving up. Waits for
     /// the channel's next "go" last 1.5 × this + 1 s, so that when another vehicle is
     /// missing the channel, which names it, reports first.
-    #[arg(long, default_value_t = 30.0)]
+    #[arg(long, default_value_t = 30.0, allow_negative_numbers = true)]
     timeout: f64,
     /// Seconds to wait for the certified gains and for the channel's first two goes
     /// (start-up: discovery, certification; the go for step 1 needs every vehicle's
     /// packet 0, which the channel awaits under its own start-up timeout). These waits
     /// last 1.5 × this + 1 s.
-    #[arg(long, default_value_t = 120.0)]
+    #[arg(long, default_value_t = 120.0, allow_negative_numbers = true)]
     startup_timeout: f64,
     /// Publish odometry, wrench and actuator state every this many steps (1 = every step).
-    #[arg(long, default_value_t = 1)]
+    #[arg(long, default_value_t = 1, allow_negative_numbers = true)]
     telemetry_every: u64,
     /// Batched lockstep: every go of a step in one message on /formation/acoustic/rx_batch,
     /// this process's packets in one on /formation/acoustic/tx_batch (the channel must
@@ -90,6 +90,8 @@ struct Args {
     batch: bool,
     #[command(flatten)]
     security: formation_nodes::ros::SecurityArgs,
+    #[command(flatten)]
+    launcher: formation_nodes::supervision::LauncherArgs,
 }
 
 fn main() -> ExitCode {
@@ -98,11 +100,18 @@ fn main() -> ExitCode {
         (Some(id), None) => names::vehicle_node(id),
         _ => "auv-node".to_string(),
     };
+    if let Err(e) = args.launcher.arm({
+        let me = me.clone();
+        move |m: &str| log(&me, m)
+    }) {
+        log(&me.clone(), &format!("error: {e}"));
+        return ExitCode::from(exit::BAD_INPUT);
+    }
     match run(args, &me) {
         Ok(code) => ExitCode::from(code),
         Err(e) => {
             log(&me, &format!("error: {e:#}"));
-            ExitCode::from(exit::FAILURE)
+            ExitCode::from(exit::of_error(&e))
         }
     }
 }
@@ -200,7 +209,13 @@ fn run(args: Args, me: &str) -> Result<u8> {
         Some(Controller::Baseline) => ControllerKind::Baseline,
         None => scenario.run.controllers[0],
     };
-    let domain = ros::domain_id(args.domain)?;
+    let domain = match ros::domain_id(args.domain) {
+        Ok(d) => d,
+        Err(e) => {
+            log(me, &format!("error: {e}"));
+            return Ok(exit::BAD_INPUT);
+        }
+    };
     let steps = scenario.run.steps();
 
     // One participant for every hosted vehicle (secured as the one vehicle's enclave).
@@ -386,13 +401,17 @@ fn run(args: Args, me: &str) -> Result<u8> {
         if vehicle.refused.total() > 0 {
             log(me, &format!("refused delivery lists: {}", vehicle.refused.summary()));
         }
+        if vehicle.ignored.total() > 0 {
+            log(me, &format!("ignored delivery lists: {}", vehicle.ignored.summary()));
+        }
+        let (refused, ignored) = (vehicle.refused.total(), vehicle.ignored.total());
         let this = match h.outcome.take().context("every vehicle ends with an outcome")? {
             VehicleOutcome::Complete => {
                 let wall = vehicle.started_at.map_or(0.0, |t| clock.now().saturating_sub(t).as_secs_f64());
                 if let Some(dir) = &args.run_dir {
                     write_csv(dir, id, &h.records, &h.channel_states)?;
                 }
-                report(me, steps, wall, &mut h.timing, vehicle.rejoins, ids.len());
+                report(me, steps, wall, &mut h.timing, vehicle.rejoins, ids.len(), (refused, ignored));
                 complete = true;
                 0
             }
@@ -467,16 +486,18 @@ fn write_csv(dir: &std::path::Path, id: usize, records: &[StepRecord], channel: 
     Ok(())
 }
 
-/// `hosted`: vehicles in this process (the CPU time is the process's, for all of them).
-fn report(me: &str, steps: u64, wall: f64, t: &mut Timing, rejoins: u64, hosted: usize) {
+/// `hosted`: vehicles in this process (the CPU time is the process's, for all of them);
+/// `lists`: delivery lists (refused by a gate, ignored), counted in the last line.
+fn report(me: &str, steps: u64, wall: f64, t: &mut Timing, rejoins: u64, hosted: usize, lists: (u64, u64)) {
     for v in [&mut t.telemetry, &mut t.cycle] {
         v.sort_unstable();
     }
     let med = |v: &Vec<u32>| percentile(v, 50.0);
     let cycle = med(&t.cycle);
     let rejoined = if rejoins > 0 { format!("; rejoined the run {rejoins} time(s)") } else { String::new() };
+    let (refused, ignored) = lists;
     println!(
-        "{me}: done: {steps} steps in {wall:.2} s wall, {:.2} s CPU{}; per step (median) cycle {cycle} µs (go to go: the step, its checks, the packet, telemetry {} µs, and waiting for the channel){rejoined}",
+        "{me}: done: {steps} steps in {wall:.2} s wall, {:.2} s CPU{}; per step (median) cycle {cycle} µs (go to go: the step, its checks, the packet, telemetry {} µs, and waiting for the channel){rejoined}; delivery lists refused {refused}, ignored {ignored}",
         formation_nodes::cpu_seconds(),
         if hosted > 1 { format!(" (the process's, {hosted} vehicles)") } else { String::new() },
         med(&t.telemetry),

@@ -66,7 +66,7 @@ enum Command {
         #[arg(long)]
         out: PathBuf,
         /// Frames per second of simulation time (0.1..=100).
-        #[arg(long, default_value_t = 20.0)]
+        #[arg(long, default_value_t = 20.0, allow_negative_numbers = true)]
         frame_rate: f64,
     },
 }

@@ -30,26 +30,28 @@ struct Args {
     #[arg(long)]
     scenario: PathBuf,
     /// DDS domain (default: ROS_DOMAIN_ID, else 0).
-    #[arg(long)]
+    #[arg(long, allow_negative_numbers = true)]
     domain: Option<u16>,
     /// TCP port of the Foxglove WebSocket and the page (0: any free port, logged).
-    #[arg(long, default_value_t = 8765)]
+    #[arg(long, default_value_t = 8765, allow_negative_numbers = true)]
     port: u16,
     /// Address to listen on; the default serves this machine only. 0.0.0.0 serves
     /// every interface (anyone who can reach it sees the run).
     #[arg(long, default_value = "127.0.0.1")]
     bind: IpAddr,
     /// Frames per second of wall time sent to viewers (0.1..=60).
-    #[arg(long, default_value_t = 20.0, value_parser = display_rate)]
+    #[arg(long, default_value_t = 20.0, value_parser = display_rate, allow_negative_numbers = true)]
     display_rate: f64,
     /// Trail: one point per this many seconds of simulation time (> 0).
-    #[arg(long, default_value_t = 1.0, value_parser = trail_spacing)]
+    #[arg(long, default_value_t = 1.0, value_parser = trail_spacing, allow_negative_numbers = true)]
     trail_spacing: f64,
     /// Trail: at most this many points per vehicle (1..=100000).
-    #[arg(long, default_value_t = 300, value_parser = clap::value_parser!(u32).range(1..=100_000))]
+    #[arg(long, default_value_t = 300, value_parser = clap::value_parser!(u32).range(1..=100_000), allow_negative_numbers = true)]
     trail_points: u32,
     #[command(flatten)]
     security: formation_nodes::ros::SecurityArgs,
+    #[command(flatten)]
+    launcher: formation_nodes::supervision::LauncherArgs,
 }
 
 fn display_rate(text: &str) -> Result<f64, String> {
@@ -92,11 +94,18 @@ fn main() -> ExitCode {
             return ExitCode::SUCCESS;
         }
     };
+    if let Err(e) = args.launcher.arm({
+        let me = me.clone();
+        move |m: &str| log(&me, m)
+    }) {
+        log(&me, &format!("error: {e}"));
+        return ExitCode::from(exit::BAD_INPUT);
+    }
     match run(args, &me) {
         Ok(code) => ExitCode::from(code),
         Err(e) => {
             log(&me, &format!("error: {e:#}"));
-            ExitCode::from(exit::FAILURE)
+            ExitCode::from(exit::of_error(&e))
         }
     }
 }
@@ -114,6 +123,13 @@ fn odometry_qos() -> QosProfile {
 fn run(args: Args, me: &str) -> Result<u8> {
     let scenario = match formation_nodes::load_scenario(&args.scenario) {
         Ok(s) => s,
+        Err(e) => {
+            log(me, &format!("error: {e}"));
+            return Ok(exit::BAD_INPUT);
+        }
+    };
+    let domain = match ros::domain_id(args.domain) {
+        Ok(d) => d,
         Err(e) => {
             log(me, &format!("error: {e}"));
             return Ok(exit::BAD_INPUT);
@@ -141,7 +157,6 @@ fn run(args: Args, me: &str) -> Result<u8> {
             return Ok(exit::BAD_INPUT);
         }
     };
-    let domain = ros::domain_id(args.domain)?;
     let vehicles = scenario.vehicles();
     let mut node = RosNode::new_secured(
         args.security.keystore(),

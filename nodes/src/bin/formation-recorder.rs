@@ -43,17 +43,17 @@ struct Args {
     #[arg(long)]
     out: PathBuf,
     /// DDS domain (default: ROS_DOMAIN_ID, else 0).
-    #[arg(long)]
+    #[arg(long, allow_negative_numbers = true)]
     domain: Option<u16>,
     /// Stop when nothing arrived for this many seconds after the first message (> 0).
-    #[arg(long, default_value_t = 60.0, value_parser = positive_seconds)]
+    #[arg(long, default_value_t = 60.0, value_parser = positive_seconds, allow_negative_numbers = true)]
     idle_timeout: f64,
     /// After the channel's END: stop when nothing arrived for this many seconds (the
     /// last telemetry and link statistics may still be on their way).
-    #[arg(long, default_value_t = 2.0, value_parser = seconds)]
+    #[arg(long, default_value_t = 2.0, value_parser = seconds, allow_negative_numbers = true)]
     end_grace: f64,
     /// After the channel's END: stop after this many seconds at most.
-    #[arg(long, default_value_t = 60.0, value_parser = seconds)]
+    #[arg(long, default_value_t = 60.0, value_parser = seconds, allow_negative_numbers = true)]
     end_timeout: f64,
     /// The run is batched (`--batch`): record /formation/acoustic/{rx,tx}_batch instead
     /// of every /auvN/acoustic/{rx,tx} (the topics the run uses, and no others).
@@ -61,6 +61,8 @@ struct Args {
     batch: bool,
     #[command(flatten)]
     security: formation_nodes::ros::SecurityArgs,
+    #[command(flatten)]
+    launcher: formation_nodes::supervision::LauncherArgs,
 }
 
 /// The longest timeout a flag takes (about 11.6 days): longer ones are typos.
@@ -165,11 +167,18 @@ fn main() -> ExitCode {
     }
     let args = Args::parse();
     let me = format!("/{NODE}");
+    if let Err(e) = args.launcher.arm({
+        let me = me.clone();
+        move |m: &str| log(&me, m)
+    }) {
+        log(&me.clone(), &format!("error: {e}"));
+        return ExitCode::from(exit::BAD_INPUT);
+    }
     match run(args, &me) {
         Ok(code) => ExitCode::from(code),
         Err(e) => {
             log(&me, &format!("error: {e:#}"));
-            ExitCode::from(exit::FAILURE)
+            ExitCode::from(exit::of_error(&e))
         }
     }
 }
@@ -245,7 +254,13 @@ fn run(args: Args, me: &str) -> Result<u8> {
             return Ok(exit::BAD_INPUT);
         }
     };
-    let domain = ros::domain_id(args.domain)?;
+    let domain = match ros::domain_id(args.domain) {
+        Ok(d) => d,
+        Err(e) => {
+            log(me, &format!("error: {e}"));
+            return Ok(exit::BAD_INPUT);
+        }
+    };
     let vehicles = scenario.followers() + 1;
     let bag = match BagWriter::create(&args.out) {
         Ok(b) => b,

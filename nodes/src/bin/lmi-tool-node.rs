@@ -33,25 +33,34 @@ struct Args {
     #[arg(long)]
     scenario: PathBuf,
     /// DDS domain (default: ROS_DOMAIN_ID, else 0).
-    #[arg(long)]
+    #[arg(long, allow_negative_numbers = true)]
     domain: Option<u16>,
     /// Lyapunov–Krasovskii condition to test.
     #[arg(long, value_enum, default_value = "markov")]
     variant: VariantArg,
     /// Exit after this many seconds, 0 to 10⁹ (default: serve until stopped).
-    #[arg(long)]
+    #[arg(long, allow_negative_numbers = true)]
     exit_after: Option<f64>,
     #[command(flatten)]
     security: formation_nodes::ros::SecurityArgs,
+    #[command(flatten)]
+    launcher: formation_nodes::supervision::LauncherArgs,
 }
 
 fn main() -> ExitCode {
     let args = Args::parse();
+    if let Err(e) = args.launcher.arm({
+        let me = format!("/{}", names::LMI_NODE);
+        move |m: &str| log(&me, m)
+    }) {
+        log(&format!("/{}", names::LMI_NODE), &format!("error: {e}"));
+        return ExitCode::from(exit::BAD_INPUT);
+    }
     match run(args) {
         Ok(code) => ExitCode::from(code),
         Err(e) => {
             log(&format!("/{}", names::LMI_NODE), &format!("error: {e:#}"));
-            ExitCode::from(exit::FAILURE)
+            ExitCode::from(exit::of_error(&e))
         }
     }
 }
@@ -75,7 +84,13 @@ fn run(args: Args) -> Result<u8> {
             return Ok(exit::BAD_INPUT);
         }
     };
-    let domain = ros::domain_id(args.domain)?;
+    let domain = match ros::domain_id(args.domain) {
+        Ok(d) => d,
+        Err(e) => {
+            log(&me, &format!("error: {e}"));
+            return Ok(exit::BAD_INPUT);
+        }
+    };
     let variant = match args.variant {
         VariantArg::Markov => Variant::Markov,
         VariantArg::Common => Variant::Common,

@@ -38,10 +38,10 @@ struct Args {
     #[command(subcommand)]
     role: Role,
     /// DDS domain (default: ROS_DOMAIN_ID, else 0).
-    #[arg(long, global = true)]
+    #[arg(long, global = true, allow_negative_numbers = true)]
     domain: Option<u16>,
     /// Seconds to wait for every vehicle's first answer (discovery).
-    #[arg(long, global = true, default_value_t = 120.0)]
+    #[arg(long, global = true, default_value_t = 120.0, allow_negative_numbers = true)]
     startup_timeout: f64,
     /// Batched, as the formation's --batch: one message with every go of a step, and
     /// one with each echo process's answers (every process of a floor alike).
@@ -54,10 +54,10 @@ enum Role {
     /// The channel's side: sends the goes, waits for every answer, reports the step time.
     Hub {
         /// How many vehicles answer (ids 0 … V − 1).
-        #[arg(long)]
+        #[arg(long, allow_negative_numbers = true)]
         vehicles: usize,
         /// Lockstep steps to time (after step 0, which waits for discovery).
-        #[arg(long)]
+        #[arg(long, allow_negative_numbers = true)]
         steps: u64,
     },
     /// The vehicles' side: answers every go of the vehicles it hosts.
@@ -87,7 +87,7 @@ fn main() -> ExitCode {
         Ok(code) => ExitCode::from(code),
         Err(e) => {
             log(me, &format!("error: {e:#}"));
-            ExitCode::from(exit::FAILURE)
+            ExitCode::from(exit::of_error(&e))
         }
     }
 }
@@ -170,7 +170,13 @@ fn hub(domain: Option<u16>, startup: Duration, batch: bool, vehicles: usize, ste
         log(me, &format!("error: --steps {steps}: give 1 to {MAX_STEPS}"));
         return Ok(exit::BAD_INPUT);
     }
-    let domain = ros::domain_id(domain)?;
+    let domain = match ros::domain_id(domain) {
+        Ok(d) => d,
+        Err(e) => {
+            log(me, &format!("error: {e}"));
+            return Ok(exit::BAD_INPUT);
+        }
+    };
     let mut node = RosNode::new(domain, "/lockstep_floor", "hub", &[])?;
     let mut waiter = Waiter::new()?;
     let route = if batch {
@@ -305,7 +311,13 @@ fn echo(domain: Option<u16>, startup: Duration, batch: bool, list: &ids::List) -
             return Ok(exit::BAD_INPUT);
         }
     };
-    let domain = ros::domain_id(domain)?;
+    let domain = match ros::domain_id(domain) {
+        Ok(d) => d,
+        Err(e) => {
+            log(me, &format!("error: {e}"));
+            return Ok(exit::BAD_INPUT);
+        }
+    };
     let context = ros::participant(None, domain, me)?;
     let mut waiter = Waiter::new()?;
     // Per vehicle: its node (kept alive), and its own topics unless batched.

@@ -7,7 +7,9 @@
 //! that does not read for [`WRITE_TIMEOUT`] is closed; one that sends something that is
 //! not the protocol (not HTTP, not a WebSocket upgrade, not JSON, JSON without an op, a
 //! binary message, more than [`MAX_MESSAGE`] bytes) is told why (a `status` message
-//! when it speaks WebSocket) and closed, with one log line. The others go on. An op this
+//! when it speaks WebSocket; a close frame with code 1009 and the reason for a message
+//! over the limit, 1002 for a frame that breaks the WebSocket protocol, 1007 for text that
+//! is not UTF-8) and closed, with one log line. The others go on. An op this
 //! server does not offer gets a warning `status` and the client stays.
 //!
 //! Protocol subset (server side): `serverInfo` and `advertise` on connect; the client's
@@ -23,7 +25,8 @@ use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
 use std::sync::{Arc, Mutex};
 use std::time::{Duration, Instant};
 use tungstenite::handshake::server::{ErrorResponse, Request, Response};
-use tungstenite::protocol::WebSocketConfig;
+use tungstenite::protocol::frame::coding::CloseCode;
+use tungstenite::protocol::{CloseFrame, WebSocketConfig};
 use tungstenite::{Message, WebSocket};
 
 pub const SUBPROTOCOL: &str = "foxglove.websocket.v1";
@@ -427,12 +430,56 @@ fn websocket(stream: TcpStream, client: &Client, shared: &Shared) -> Option<Stri
             Err(tungstenite::Error::Protocol(tungstenite::error::ProtocolError::ResetWithoutClosingHandshake)) => {
                 return None
             }
-            Err(tungstenite::Error::Capacity(e)) => return Some(format!("sent a message over the limit: {e}")),
-            Err(tungstenite::Error::Protocol(e)) => return Some(format!("broke the WebSocket protocol: {e}")),
+            Err(tungstenite::Error::Capacity(e)) => {
+                let why = format!("sent a message over the limit of {MAX_MESSAGE} bytes ({e})");
+                return Some(close_failed(ws, CloseCode::Size, why));
+            }
+            Err(tungstenite::Error::Protocol(e)) => {
+                return Some(close_failed(ws, CloseCode::Protocol, format!("broke the WebSocket protocol: {e}")))
+            }
+            Err(tungstenite::Error::Utf8(e)) => {
+                return Some(close_failed(ws, CloseCode::Invalid, format!("sent a text message that is not UTF-8: {e}")))
+            }
             Err(e) => return Some(format!("read failed: {e}")),
         }
     }
 }
+
+/// Longest reason a close frame carries (RFC 6455 §5.5: a control frame's payload is at
+/// most 125 bytes, 2 of them the code).
+const MAX_CLOSE_REASON: usize = 123;
+
+/// Ends a connection whose client broke the protocol or the size limit: a close frame
+/// with `code` and the reason (cut to [`MAX_CLOSE_REASON`] bytes at a character), then
+/// the write side shut and what the client still sends read and dropped for up to
+/// [`CLOSE_DRAIN`], so that the kernel does not answer its unread bytes with a reset
+/// that would destroy the close frame before the client reads it. Returns `why`.
+fn close_failed(mut ws: WebSocket<TcpStream>, code: CloseCode, why: String) -> String {
+    let mut end = why.len().min(MAX_CLOSE_REASON);
+    while !why.is_char_boundary(end) {
+        end -= 1;
+    }
+    let frame = CloseFrame { code, reason: why[..end].to_string().into() };
+    let _ = ws.close(Some(frame));
+    let _ = ws.flush();
+    let stream = ws.get_mut();
+    let _ = stream.shutdown(Shutdown::Write);
+    let _ = stream.set_read_timeout(Some(Duration::from_millis(50)));
+    let until = Instant::now() + CLOSE_DRAIN;
+    let mut sink = [0u8; 16 * 1024];
+    while Instant::now() < until {
+        match stream.read(&mut sink) {
+            Ok(0) => break,
+            Ok(_) => {}
+            Err(e) if matches!(e.kind(), io::ErrorKind::WouldBlock | io::ErrorKind::TimedOut) => {}
+            Err(_) => break,
+        }
+    }
+    why
+}
+
+/// How long a failed connection's remaining input is drained after its close frame.
+const CLOSE_DRAIN: Duration = Duration::from_secs(2);
 
 fn write_failure(e: tungstenite::Error) -> String {
     match e {

@@ -3,7 +3,7 @@
 //! parameters and the yield-then-block waiter. Nothing here knows the formation.
 
 use crate::msg::RosMessage;
-use anyhow::{bail, Context as _, Result};
+use anyhow::{Context as _, Result};
 use ros2_client::{
     qos::{Durability, History, WhenFull},
     Context, ContextOptions, Name, Node, NodeName, NodeOptions, ParameterValue, Publisher, QosProfile, Subscription,
@@ -15,21 +15,25 @@ use std::path::{Path, PathBuf};
 use std::time::{Duration, Instant};
 
 /// The DDS domain: `--domain` if given, else `ROS_DOMAIN_ID`, else 0. (ros2-client does
-/// not read the environment itself.)
-pub fn domain_id(arg: Option<u16>) -> Result<u16> {
-    let d = match arg {
-        Some(d) => d,
+/// not read the environment itself.) Err is a usage error (exit 2) naming the flag or
+/// the variable.
+pub fn domain_id(arg: Option<u16>) -> std::result::Result<u16, String> {
+    const RANGE: &str = "DDS maps domains 0..=232 to UDP ports; give 0 to 232";
+    match arg {
+        Some(d) if d > 232 => Err(format!("--domain {d} is out of range: {RANGE}")),
+        Some(d) => Ok(d),
         None => match std::env::var("ROS_DOMAIN_ID") {
-            Ok(s) if !s.trim().is_empty() => {
-                s.trim().parse().with_context(|| format!("ROS_DOMAIN_ID={s:?} is not a domain id (0..=232)"))?
+            Ok(s) if !s.trim().is_empty() => match s.trim().parse::<u16>() {
+                Ok(d) if d <= 232 => Ok(d),
+                Ok(d) => Err(format!("ROS_DOMAIN_ID={d} is out of range: {RANGE} (or pass --domain)")),
+                Err(_) => Err(format!("ROS_DOMAIN_ID={s:?} is not a domain id: {RANGE} (or pass --domain)")),
+            },
+            Err(std::env::VarError::NotUnicode(_)) => {
+                Err(format!("ROS_DOMAIN_ID is not text: {RANGE} (or pass --domain)"))
             }
-            _ => 0,
+            _ => Ok(0),
         },
-    };
-    if d > 232 {
-        bail!("domain id {d} is out of range: DDS maps domains 0..=232 to UDP ports");
     }
-    Ok(d)
 }
 
 /// QoS of the lockstep topics (/auvN/acoustic/tx, /auvN/acoustic/rx).
@@ -222,17 +226,18 @@ const ENCLAVE_FILES: [&str; 7] = [
 fn enclave_dir(keystore: &Path, full: &str) -> Result<PathBuf> {
     let fix = format!("make the keystore with scripts/make-keystore.sh {} --followers N", keystore.display());
     if !keystore.join("enclaves").is_dir() {
-        bail!("--keystore {}: not a keystore (no enclaves/ directory); {fix}", keystore.display());
+        return Err(crate::Usage(format!("--keystore {}: not a keystore (no enclaves/ directory); {fix}", keystore.display())).into());
     }
     let dir = keystore.join("enclaves").join(full.trim_start_matches('/'));
     let missing: Vec<&str> = ENCLAVE_FILES.iter().copied().filter(|f| !dir.join(f).is_file()).collect();
     if !missing.is_empty() {
-        bail!(
+        return Err(crate::Usage(format!(
             "--keystore {}: enclave {} of node {full} lacks {}; {fix} (for a vehicle, N ≥ its id)",
             keystore.display(),
             dir.display(),
             missing.join(", ")
-        );
+        ))
+        .into());
     }
     Ok(dir)
 }
@@ -241,22 +246,24 @@ fn enclave_dir(keystore: &Path, full: &str) -> Result<PathBuf> {
 fn secured_context(keystore: &Path, dir: &Path, domain: u16) -> Result<Context> {
     // RustDDS reads only unencrypted keys (make-keystore.sh writes them so): no password.
     Context::with_options(ContextOptions::new().domain_id(domain).enable_security(dir, String::new())).map_err(|e| {
-        anyhow::anyhow!(
+        crate::Usage(format!(
             "--keystore {}: DDS Security refused enclave {} ({}); remake it with scripts/make-keystore.sh {} --followers N",
             keystore.display(),
             dir.display(),
             format!("{e}").replace('\n', " "),
             keystore.display()
-        )
+        ))
+        .into()
     })
 }
 
 #[cfg(not(feature = "security"))]
 fn secured_context(keystore: &Path, _dir: &Path, _domain: u16) -> Result<Context> {
-    bail!(
+    Err(crate::Usage(format!(
         "--keystore {}: this build has no DDS Security; build formation-nodes with its default feature `security`",
         keystore.display()
-    )
+    ))
+    .into())
 }
 
 /// "/auv3/acoustic/tx" → ("/auv3/acoustic", "tx").

@@ -9,7 +9,8 @@
 //! - a follower that exits at once with an error, and a recorder killed mid-run: named,
 //!   the rest stopped promptly;
 //! - a complete short run still exits 0 with the summary and a finished bag;
-//! - SIGTERM to the launcher stops every node (exit 130), the bag finished.
+//! - SIGTERM to the launcher stops every node (exit 130), the bag finished;
+//! - SIGKILL to the launcher: every node ends by itself within seconds (`--launcher-pid`).
 //!
 //! Tests that start nodes run one at a time (a formation is seven processes on 2 cores).
 
@@ -155,6 +156,7 @@ fn bad_arguments_are_refused_at_once_with_one_error_line() {
         (&["--rate", "nan"], "--rate"),
         (&["--controller", "lqr"], "--controller"),
         (&["--timeout", "0"], "--timeout"),
+        (&["--timeout", "-5"], "--timeout"),
         (&["--startup-timeout", "1e300"], "--startup-timeout"),
         (&["--domain", "233"], "--domain"),
         (&["--no-such-flag"], "--no-such-flag"),
@@ -191,6 +193,20 @@ fn bad_arguments_are_refused_at_once_with_one_error_line() {
         assert!(!case.join("run").exists(), "{flags:?}: nothing started, no run folder made");
         launch.assert_nothing_left();
     }
+    // A domain variable that is not a domain (issue 23): named, exit 2.
+    let case = dir.path.join("env");
+    std::fs::create_dir_all(&case).unwrap();
+    let run = case.join("run").display().to_string();
+    let out = Command::new(root().join("launch-scripts/formation.sh"))
+        .args([sc.as_str(), "--run-dir", &run])
+        .env("BIN_DIR", bin_dir())
+        .env("ROS_DOMAIN_ID", "abc")
+        .output()
+        .unwrap();
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(2), "{stderr}");
+    assert!(stderr.starts_with("error: ROS_DOMAIN_ID must be a DDS domain id") && stderr.contains("'abc'"), "{stderr}");
+    assert!(!case.join("run").exists());
     // A scenario that is not there.
     let mut launch = Launch::start(&dir.path, &bin_dir(), &["--domain", "200", "/nonexistent/s.toml"]);
     assert_eq!(launch.wait(10.0).and_then(|s| s.code()), Some(2));
@@ -343,6 +359,90 @@ fn sigterm_to_the_launcher_stops_every_node_and_finishes_the_bag() {
     assert!(launch.stderr().contains("interrupted: stopping all nodes"), "{}", launch.stderr());
     launch.assert_nothing_left();
     assert!(dir.path.join("run/bag/metadata.yaml").exists(), "the recorder finished the bag");
+}
+
+/// kill -9 of the launcher: no trap runs, so it cannot stop its nodes; each ends by itself
+/// (`--launcher-pid`, nodes/src/supervision.rs) within seconds. The lmi-tool, which serves
+/// until stopped, was left running with parent 1 before (issue 23).
+#[test]
+fn sigkill_to_the_launcher_leaves_no_process_of_the_run() {
+    let _one = serial();
+    let dir = TempDir::new("launch-sigkill");
+    let scenario = short_paper(&dir.path, "s.toml", 600.0, 2022);
+    let mut launch = Launch::formation(&dir.path, &bin_dir(), &scenario, 206, &["--rate", "5"]);
+    launch.wait_for_log("acoustic-channel", "lockstep started", 90.0);
+    let running: Vec<String> = processes_mentioning(&dir.path)
+        .into_iter()
+        .filter_map(|(_, cmd)| cmd.split(' ').next().and_then(|a| Path::new(a).file_name()).map(|n| n.to_string_lossy().into_owned()))
+        .collect();
+    let mut programs = vec!["acoustic-channel", "auv-node", "formation-recorder"];
+    if has_lmi_tool() {
+        programs.push("lmi-tool-node");
+    }
+    for p in programs {
+        assert!(running.iter().any(|r| r == p), "{p} runs before the kill: {running:?}");
+    }
+    send_signal(launch.child.id() as i32, libc::SIGKILL);
+    let killed = Instant::now();
+    assert!(launch.wait(5.0).is_some(), "formation.sh is gone after kill -9");
+    let mut left = processes_mentioning(&dir.path);
+    while !left.is_empty() && killed.elapsed() < Duration::from_secs(20) {
+        std::thread::sleep(Duration::from_millis(50));
+        left = processes_mentioning(&dir.path);
+    }
+    let took = killed.elapsed().as_secs_f64();
+    eprintln!("every node of the run ended {took:.2} s after kill -9 of formation.sh");
+    assert!(left.is_empty(), "processes left {took:.1} s after kill -9 of formation.sh: {left:?}\n{}", launch.everything());
+    assert!(took < 5.0, "the nodes took {took:.1} s to end after kill -9 of formation.sh");
+    // The recorder ended on SIGTERM: it finished the bag.
+    assert!(launch.node_log("recorder").contains("done: stopped by a signal"), "{}", launch.node_log("recorder"));
+    assert!(dir.path.join("run/bag/metadata.yaml").exists(), "the bag is finished");
+}
+
+/// A launcher that is not the node's direct parent (a subshell between them), killed with
+/// SIGKILL and left a zombie (not reaped): the node's watch thread sees it gone and the
+/// node ends. lmi-tool-node is the one that serves until stopped.
+#[test]
+fn a_node_ends_with_its_launcher_through_a_subshell_and_a_zombie() {
+    let Some(lmi) = option_env!("CARGO_BIN_EXE_lmi-tool-node") else { return };
+    let dir = TempDir::new("launch-subshell");
+    let scenario = short_paper(&dir.path, "s.toml", 10.0, 2022);
+    // `; true` keeps bash from exec'ing the node in place of the subshell.
+    let script = format!("( '{lmi}' --scenario '{}' --launcher-pid $$; true ) & wait", scenario.display());
+    let mut launcher = Command::new("bash")
+        .args(["-c", &script])
+        .env("ROS_DOMAIN_ID", "207")
+        .stdin(Stdio::null())
+        .stdout(Stdio::null())
+        .stderr(std::fs::File::create(dir.path.join("lmi.log")).unwrap())
+        .spawn()
+        .unwrap();
+    let deadline = Instant::now() + Duration::from_secs(60);
+    while !std::fs::read_to_string(dir.path.join("lmi.log")).unwrap_or_default().contains("publishing on") {
+        assert!(Instant::now() < deadline, "lmi-tool-node did not start: {:?}", std::fs::read_to_string(dir.path.join("lmi.log")));
+        std::thread::sleep(Duration::from_millis(50));
+    }
+    let node = pids_of("lmi-tool-node", &dir.path);
+    assert_eq!(node.len(), 1, "{:?}", processes_mentioning(&dir.path));
+    let parent = std::fs::read_to_string(format!("/proc/{}/stat", node[0])).unwrap();
+    let ppid: u32 = parent[parent.rfind(')').unwrap() + 2..].split(' ').nth(1).unwrap().parse().unwrap();
+    assert_ne!(ppid, launcher.id(), "a subshell is the node's parent, not the launcher");
+    send_signal(launcher.id() as i32, libc::SIGKILL);
+    let killed = Instant::now();
+    // Not reaped: the launcher stays a zombie, which the node must tell from a live one.
+    while !processes_mentioning(&dir.path).is_empty() && killed.elapsed() < Duration::from_secs(10) {
+        std::thread::sleep(Duration::from_millis(20));
+    }
+    let took = killed.elapsed().as_secs_f64();
+    let left = processes_mentioning(&dir.path);
+    for (pid, _) in &left {
+        send_signal(*pid, libc::SIGKILL);
+    }
+    launcher.wait().unwrap();
+    let log = std::fs::read_to_string(dir.path.join("lmi.log")).unwrap_or_default();
+    assert!(left.is_empty(), "left {took:.1} s after kill -9 of the launcher: {left:?}\n{log}");
+    assert!(took < 3.0, "the node took {took:.1} s to end");
+    assert!(log.contains("the launcher (pid") && log.contains("is gone: stopping"), "{log}");
 }
 
 /// `formation.sh --batch --followers-per-process 4 --insecure`: the batched lockstep

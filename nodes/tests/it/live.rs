@@ -802,3 +802,90 @@ fn formation_sh_live_serves_the_run_a_port_in_use_stops_the_launch_a_dead_viewer
     assert!(assert_equal_to_in_process(&scenario, &dir.path.join("run")), "bit for bit");
     assert!(crate::support::processes_mentioning(&dir.path).is_empty(), "processes left behind");
 }
+
+/// A WebSocket client of a server started in this process (no DDS): handshake done,
+/// serverInfo and advertise read.
+fn raw_client(port: u16) -> Ws {
+    let stream = TcpStream::connect(("127.0.0.1", port)).unwrap();
+    stream.set_read_timeout(Some(Duration::from_secs(10))).unwrap();
+    let (mut ws, _) = foxglove_client_on(stream, port);
+    for op in ["serverInfo", "advertise"] {
+        match ws.read().unwrap() {
+            Message::Text(t) => assert!(t.as_str().contains(op), "{t}"),
+            m => panic!("expected {op}, got {m:?}"),
+        }
+    }
+    ws
+}
+
+/// The close frame the server sends next (messages before it skipped).
+fn close_frame(ws: &mut Ws) -> tungstenite::protocol::CloseFrame {
+    loop {
+        match ws.read() {
+            Ok(Message::Close(Some(f))) => return f,
+            Ok(Message::Close(None)) => panic!("a close frame without a code"),
+            Ok(_) => continue,
+            Err(e) => panic!("no close frame, the connection ended with: {e}"),
+        }
+    }
+}
+
+/// Masked client frame: FIN + `opcode` (and `rsv` bits), `payload` masked with 0 (a
+/// valid mask that leaves the bytes as they are).
+fn raw_frame(first: u8, payload: &[u8], masked: bool) -> Vec<u8> {
+    assert!(payload.len() < 126);
+    let mut b = vec![first, payload.len() as u8 | if masked { 0x80 } else { 0 }];
+    if masked {
+        b.extend([0u8; 4]);
+    }
+    b.extend_from_slice(payload);
+    b
+}
+
+#[test]
+fn oversized_and_malformed_messages_get_a_close_code_and_reason() {
+    // Issue 23: a message over the limit ended the connection with 1006 (no close frame),
+    // although docs/live.md promises the reason. Now: 1009 for a message over the limit,
+    // 1002 for a frame that breaks the protocol, 1007 for text that is not UTF-8.
+    use formation_nodes::live::{self, server};
+    use tungstenite::protocol::frame::coding::CloseCode;
+    let logged = std::sync::Arc::new(std::sync::Mutex::new(Vec::<String>::new()));
+    let log = {
+        let logged = logged.clone();
+        std::sync::Arc::new(move |m: &str| logged.lock().unwrap().push(m.to_string()))
+    };
+    let addr = "127.0.0.1:0".parse().unwrap();
+    let srv = server::Server::start(addr, "test", live::channels(), String::new(), log).unwrap();
+    let port = srv.local_addr().port();
+
+    let mut ws = raw_client(port);
+    ws.send(Message::text("x".repeat(server::MAX_MESSAGE + 1))).unwrap();
+    let f = close_frame(&mut ws);
+    assert_eq!(f.code, CloseCode::Size, "{f:?}");
+    assert!(f.reason.as_str().contains("over the limit of 65536 bytes"), "{f:?}");
+    assert!(f.reason.len() <= 123);
+
+    let cases: [(&str, Vec<u8>, CloseCode, &str); 3] = [
+        ("reserved bits set", raw_frame(0x80 | 0x70 | 0x1, b"{}", true), CloseCode::Protocol, "Reserved bits"),
+        ("an unmasked frame", raw_frame(0x80 | 0x1, b"{}", false), CloseCode::Protocol, "unmasked"),
+        ("text that is not UTF-8", raw_frame(0x80 | 0x1, &[0xff, 0xfe, 0xfd], true), CloseCode::Invalid, "UTF-8"),
+    ];
+    for (what, bytes, code, reason) in cases {
+        let mut ws = raw_client(port);
+        ws.get_mut().write_all(&bytes).unwrap();
+        let f = close_frame(&mut ws);
+        assert_eq!(f.code, code, "{what}: {f:?}");
+        assert!(f.reason.as_str().contains(reason), "{what}: {f:?}");
+    }
+    // Every one was logged, once, and a well-behaved client still connects.
+    let deadline = Instant::now() + Duration::from_secs(10);
+    while logged.lock().unwrap().len() < 4 && Instant::now() < deadline {
+        std::thread::sleep(Duration::from_millis(20));
+    }
+    let lines = logged.lock().unwrap().clone();
+    assert_eq!(lines.len(), 4, "{lines:?}");
+    assert!(lines[0].contains("over the limit") && lines[0].ends_with("closed (others unaffected)"), "{lines:?}");
+    let mut ok = raw_client(port);
+    ok.send(Message::text(r#"{"op":"subscribe","subscriptions":[{"id":1,"channelId":1}]}"#)).unwrap();
+    ok.close(None).unwrap();
+}

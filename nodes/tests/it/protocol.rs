@@ -10,6 +10,7 @@ use formation::sim::{Agent, StepRecord};
 use formation_nodes::channel_node::{ChannelNode, ChannelOutcome, ChannelTimes};
 use formation_nodes::link::memory::Network;
 use formation_nodes::link::Poll;
+use formation_nodes::lockstep::Ignored;
 use formation_nodes::msg::{AcousticPacket, DeliveryList, Header};
 use formation_nodes::vehicle_node::{VehicleNode, VehicleOutcome, VehicleTimes};
 use std::cell::RefCell;
@@ -177,6 +178,42 @@ fn lockstep_over_memory_equals_in_process_even_with_losses() {
     assert_eq!(sim.channel_outcome, Some(ChannelOutcome::Complete), "{}", sim.log_text());
     assert!(sim.vehicle_outcomes.iter().all(|o| o == &Some(VehicleOutcome::Complete)));
     assert!(sim.channel.resends > 0, "losses were repaired by resends");
+    // The channel's resends repeat the very list taken: none is counted as altered.
+    for v in sim.vehicles.iter().flatten() {
+        assert_eq!(v.ignored.get(Ignored::Altered), 0, "{:?}\n{}", v.ignored, sim.log_text());
+    }
+    assert_equal_to_reference(&sim);
+}
+
+#[test]
+fn forged_delivery_lists_after_the_genuine_one_are_ignored_and_counted() {
+    // Issue 23: a forged list for the step just taken (it comes after the genuine one,
+    // which the gates let through) was answered as a resend request and counted nowhere.
+    let s = scenario(20.0);
+    let mut sim = Sim::new(s.clone(), lockstep_times());
+    let (mut altered, mut stray, mut old) = (0u64, 0u64, 0u64);
+    let mut done_at = None;
+    sim.run(Duration::from_secs(600), |sim, _| {
+        let Some(v) = sim.vehicles[1].as_ref() else { return };
+        let n = v.next_step();
+        // Once per step from 40 to 49: after vehicle 1 took step n − 1.
+        if (41..=50).contains(&n) && done_at != Some(n) {
+            done_at = Some(n);
+            sim.net.inject_rx(1, forged_list(&sim.s, 1, n - 1, 1)); // a repeat of n − 1, altered
+            sim.net.inject_rx(1, forged_list(&sim.s, 2, n, 1)); // another receiver's list
+            sim.net.inject_rx(1, forged_list(&sim.s, 1, n - 5, 1)); // an old step
+            (altered, stray, old) = (altered + 1, stray + 1, old + 1);
+        }
+    });
+    assert_eq!(sim.channel_outcome, Some(ChannelOutcome::Complete), "{}", sim.log_text());
+    let v1 = sim.vehicles[1].as_ref().unwrap();
+    assert_eq!(v1.ignored.get(Ignored::Altered), altered, "{:?}\n{}", v1.ignored, sim.log_text());
+    assert_eq!(v1.ignored.get(Ignored::NotAddressed), stray);
+    assert_eq!(v1.ignored.get(Ignored::OutOfTurn), old);
+    assert_eq!(v1.ignored.total(), 30);
+    assert_eq!(v1.refused.total(), 0, "no gate saw them");
+    assert!(v1.ignored.summary().starts_with("30 ("), "{}", v1.ignored.summary());
+    assert!(sim.log_text().contains("auv1: ignored a delivery list for step 40"), "logged once per cause");
     assert_equal_to_reference(&sim);
 }
 
@@ -439,4 +476,63 @@ fn a_forged_rejoin_cannot_move_a_vehicle() {
     assert!(v1.refused.total() >= 1 && v1.rejoins == 0, "{:?}\n{}", v1.refused, sim.log_text());
     assert_eq!(sim.channel.dropouts, 0);
     assert_equal_to_reference(&sim);
+}
+
+#[test]
+fn a_start_up_stall_is_named_within_15_s_of_simulated_time() {
+    // Issue 23: a secured start-up hung for 67 s with nothing named until the timeout.
+    // Vehicle 3 never starts: the channel names it at 10 s, the others say what they wait
+    // for; the lines are few (10 s, then doubling intervals) until the abort at 60 s.
+    let s = scenario(20.0);
+    let times = ChannelTimes { startup_timeout: Duration::from_secs(60), ..lockstep_times() };
+    let mut sim = Sim::new(s.clone(), times);
+    sim.kill(3);
+    sim.run(ms(9_900), |_, _| {});
+    assert!(!sim.log_text().contains("still waiting"), "not before 10 s:\n{}", sim.log_text());
+    sim.run(ms(12_000), |_, _| {});
+    let log = sim.log_text();
+    assert!(
+        log.contains("channel: still waiting for packet 0 after 10 s: 4 of 5 vehicles sent it; missing vehicle 3 (/auv3/auv_node)"),
+        "{log}"
+    );
+    for id in [0, 1, 2, 4] {
+        assert!(log.contains(&format!("auv{id}: still waiting for the channel's go for step 1 after 10 s")), "{log}");
+    }
+    sim.run(Duration::from_secs(120), |_, _| {});
+    let log = sim.log_text();
+    let lines: Vec<&str> = log.lines().filter(|l| l.starts_with("channel: still waiting")).collect();
+    assert_eq!(lines.len(), 2, "at 10 s and 30 s, then the abort at 60 s:\n{log}");
+    assert!(lines[1].contains("after 30 s"), "{log}");
+    assert!(matches!(&sim.channel_outcome, Some(ChannelOutcome::Aborted { reason, .. }) if reason.contains("vehicle 3")));
+}
+
+#[test]
+fn a_vehicle_without_a_channel_names_what_it_waits_for() {
+    let s = scenario(20.0);
+    let net = Network::new(s.vehicles(), Duration::from_micros(100));
+    let log: Log = Rc::default();
+    let mut v = Sim::vehicle(&s, 2, &net, &log);
+    let mut lines_at = Vec::new();
+    let outcome = loop {
+        let now = net.now();
+        let before = log.borrow().len();
+        match v.poll(&mut net.vehicle(2), now, |_| {}) {
+            Poll::Ready(o) => break o,
+            Poll::Pending { until } => {
+                if log.borrow().len() > before {
+                    lines_at.push(now);
+                }
+                net.advance_to(until.max(now + Duration::from_micros(1)));
+            }
+        }
+    };
+    assert!(matches!(outcome, VehicleOutcome::Silent { next: 0, .. }), "{outcome:?}");
+    assert_eq!(lines_at, vec![Duration::from_secs(10)], "{:?}", log.borrow());
+    assert!(
+        log.borrow()[0].starts_with(
+            "auv2: still waiting for the channel's go for step 0 after 10 s: nothing usable heard from /acoustic_channel yet"
+        ),
+        "{:?}",
+        log.borrow()
+    );
 }
