@@ -472,7 +472,7 @@ impl ChannelNode {
         let names: Vec<String> =
             missing.iter().map(|&v| format!("vehicle {v} ({})", crate::names::vehicle_node(v))).collect();
         format!(
-            "still waiting for packet 0 after {:.0} s: {} of {} vehicles sent it; missing {} (a node not started or not yet discovered, DDS Security authentication in a secured run, or a follower still waiting for its certified gains); the run is aborted after {:.0} s",
+            "still waiting for packet 0 after {:.0} s: {} of {} vehicles sent it; missing {} (a node not started or not yet discovered, DDS Security authentication in a secured run, or a follower still waiting for its certified gains); the run is aborted once no packet 0 came for {:.0} s",
             waiting.as_secs_f64(),
             self.vehicles() - missing.len(),
             self.vehicles(),

@@ -199,7 +199,8 @@ impl VehicleNode {
         let mut until = self.heard_at + silence;
         if next <= 1 {
             if let Some(waiting) = self.stall.due(now) {
-                (self.log)(&self.startup_wait(next, waiting));
+                let line = self.startup_wait(next, waiting);
+                (self.log)(&line);
             }
             until = until.min(self.stall.next_due());
         }
