@@ -884,7 +884,9 @@ fn oversized_and_malformed_messages_get_a_close_code_and_reason() {
     }
     let lines = logged.lock().unwrap().clone();
     assert_eq!(lines.len(), 4, "{lines:?}");
-    assert!(lines[0].contains("over the limit") && lines[0].ends_with("closed (others unaffected)"), "{lines:?}");
+    // (In any order: the oversized client's line comes after its close and drain.)
+    assert!(lines.iter().any(|l| l.contains("over the limit of 65536 bytes")), "{lines:?}");
+    assert!(lines.iter().all(|l| l.ends_with("closed (others unaffected)")), "{lines:?}");
     let mut ok = raw_client(port);
     ok.send(Message::text(r#"{"op":"subscribe","subscriptions":[{"id":1,"channelId":1}]}"#)).unwrap();
     ok.close(None).unwrap();
