@@ -480,7 +480,11 @@ pub fn await_certified_gains(
         }
         if let Some(waiting) = stall.due(started.elapsed()) {
             let rejected = gate.summary();
-            let heard = if rejected.is_empty() { "nothing received yet".to_string() } else { format!("nothing usable yet ({rejected})") };
+            let heard = if rejected.is_empty() {
+                "nothing received yet".to_string()
+            } else {
+                format!("nothing usable yet ({rejected})")
+            };
             log(
                 me,
                 &format!(

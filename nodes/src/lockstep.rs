@@ -517,7 +517,11 @@ mod tests {
         assert_eq!(decide(2, 6, 10, &go(2, r, 6)), Go::Rejoin(6), "at step n already: taken as a go");
         assert_eq!(decide(2, 7, 10, &go(2, r, 6)), Go::Resend(6));
         assert_eq!(decide(2, 0, 10, &go(2, r, 10)), Go::Ignore(Ignored::OutOfTurn));
-        assert_eq!(decide(2, 3, 10, &go(2, g, u64::MAX)), Go::Ignore(Ignored::OutOfTurn), "no overflow on a step from the wire");
+        assert_eq!(
+            decide(2, 3, 10, &go(2, g, u64::MAX)),
+            Go::Ignore(Ignored::OutOfTurn),
+            "no overflow on a step from the wire"
+        );
         assert_eq!(decide(2, 0, 10, &go(2, r, u64::MAX)), Go::Ignore(Ignored::OutOfTurn));
     }
 }

@@ -67,7 +67,13 @@ fn end_with(pid: u32, log: impl Fn(&str) + Send + 'static) -> Result<(), String>
     };
     // SAFETY: prctl and getppid have no memory effects on this process.
     let direct = unsafe {
-        libc::prctl(libc::PR_SET_PDEATHSIG, libc::SIGTERM as libc::c_ulong, 0 as libc::c_ulong, 0 as libc::c_ulong, 0 as libc::c_ulong) == 0
+        libc::prctl(
+            libc::PR_SET_PDEATHSIG,
+            libc::SIGTERM as libc::c_ulong,
+            0 as libc::c_ulong,
+            0 as libc::c_ulong,
+            0 as libc::c_ulong,
+        ) == 0
             && libc::getppid() as u32 == pid
     };
     if direct {
@@ -79,7 +85,13 @@ fn end_with(pid: u32, log: impl Fn(&str) + Send + 'static) -> Result<(), String>
     // process (a subshell) ends, which says nothing about the launcher. Disarm; watch.
     // SAFETY: as above.
     unsafe {
-        libc::prctl(libc::PR_SET_PDEATHSIG, 0 as libc::c_ulong, 0 as libc::c_ulong, 0 as libc::c_ulong, 0 as libc::c_ulong);
+        libc::prctl(
+            libc::PR_SET_PDEATHSIG,
+            0 as libc::c_ulong,
+            0 as libc::c_ulong,
+            0 as libc::c_ulong,
+            0 as libc::c_ulong,
+        );
     }
     std::thread::Builder::new()
         .name("launcher-watch".into())

@@ -4,8 +4,8 @@
 use anyhow::{Context, Result};
 use clap::{Parser, Subcommand};
 use formation::control::ControllerKind;
-use formation::scenario::Scenario;
 use formation::record::ChannelState;
+use formation::scenario::Scenario;
 use formation::sim::{run_into, RecordSink, RunOptions, RunOutput, StepRecord};
 use std::io::{IsTerminal, Write};
 use std::path::{Path, PathBuf};
@@ -131,7 +131,8 @@ fn run_cli(cli: Cli) -> Result<ExitCode> {
                 let mut sink = CsvSink::create(&dir, &s)?;
                 let output = run_into(&s, kind, RunOptions::default(), &mut sink, progress_printer(&s, kind))
                     .with_context(|| format!("cannot write the time series in {}", dir.display()))?;
-                let written = sink.finish().with_context(|| format!("cannot write the time series in {}", dir.display()));
+                let written =
+                    sink.finish().with_context(|| format!("cannot write the time series in {}", dir.display()));
                 let wall = started.elapsed().as_secs_f64();
                 if let Some((id, t)) = output.diverged {
                     // No partial time series of a diverged run is left behind.

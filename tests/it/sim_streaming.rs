@@ -28,7 +28,13 @@ fn streamed_equals_in_memory(name: &str, base: &str, duration: f64) {
             formation::record::write_vehicle_csv(&mut want, records, &o.channel, errors).unwrap();
             let path = run.join(kind.name()).join(format!("auv{id}.csv"));
             let got = std::fs::read(&path).unwrap();
-            assert!(got == want, "{}: not the in-memory run's bytes ({} vs {} bytes)", path.display(), got.len(), want.len());
+            assert!(
+                got == want,
+                "{}: not the in-memory run's bytes ({} vs {} bytes)",
+                path.display(),
+                got.len(),
+                want.len()
+            );
         }
         let frames = run.join(kind.name()).join("frames.csv");
         match o.link_stats {
@@ -38,7 +44,13 @@ fn streamed_equals_in_memory(name: &str, base: &str, duration: f64) {
                 assert!(!o.frames.is_empty());
                 for (line, f) in text.lines().skip(1).zip(&o.frames) {
                     let head: Vec<&str> = line.split(',').take(5).collect();
-                    let want = [f.cycle.to_string(), f.from.to_string(), f.to.to_string(), f.sent_at.to_string(), f.arrives_at.to_string()];
+                    let want = [
+                        f.cycle.to_string(),
+                        f.from.to_string(),
+                        f.to.to_string(),
+                        f.sent_at.to_string(),
+                        f.arrives_at.to_string(),
+                    ];
                     assert_eq!(head, want, "{line}");
                 }
             }

@@ -410,7 +410,11 @@ pub fn run_into<S: RecordSink>(
         }
         let errors = acc.add(&step_records);
         if options.record && n % every == 0 {
-            sink.step(&step_records, crate::record::ChannelState { active, delay: scenario.channel.delay.at(t) }, &errors)?;
+            sink.step(
+                &step_records,
+                crate::record::ChannelState { active, delay: scenario.channel.delay.at(t) },
+                &errors,
+            )?;
         }
         if n % 1000 == 0 {
             progress(n, steps);

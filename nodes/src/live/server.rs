@@ -438,7 +438,11 @@ fn websocket(stream: TcpStream, client: &Client, shared: &Shared) -> Option<Stri
                 return Some(close_failed(ws, CloseCode::Protocol, format!("broke the WebSocket protocol: {e}")))
             }
             Err(tungstenite::Error::Utf8(e)) => {
-                return Some(close_failed(ws, CloseCode::Invalid, format!("sent a text message that is not UTF-8: {e}")))
+                return Some(close_failed(
+                    ws,
+                    CloseCode::Invalid,
+                    format!("sent a text message that is not UTF-8: {e}"),
+                ))
             }
             Err(e) => return Some(format!("read failed: {e}")),
         }

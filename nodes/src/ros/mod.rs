@@ -226,7 +226,11 @@ const ENCLAVE_FILES: [&str; 7] = [
 fn enclave_dir(keystore: &Path, full: &str) -> Result<PathBuf> {
     let fix = format!("make the keystore with scripts/make-keystore.sh {} --followers N", keystore.display());
     if !keystore.join("enclaves").is_dir() {
-        return Err(crate::Usage(format!("--keystore {}: not a keystore (no enclaves/ directory); {fix}", keystore.display())).into());
+        return Err(crate::Usage(format!(
+            "--keystore {}: not a keystore (no enclaves/ directory); {fix}",
+            keystore.display()
+        ))
+        .into());
     }
     let dir = keystore.join("enclaves").join(full.trim_start_matches('/'));
     let missing: Vec<&str> = ENCLAVE_FILES.iter().copied().filter(|f| !dir.join(f).is_file()).collect();

@@ -191,7 +191,11 @@ fn a_keystore_that_is_not_one_is_a_usage_error() {
     let s = paper();
     let keystore = std::env::temp_dir().join("auv-nodes-cli-no-keystore").display().to_string();
     let k = keystore.as_str();
-    refused(env!("CARGO_BIN_EXE_auv-node"), &["--role", "follower", "--id", "1", "--scenario", &s, "--keystore", k], "--keystore");
+    refused(
+        env!("CARGO_BIN_EXE_auv-node"),
+        &["--role", "follower", "--id", "1", "--scenario", &s, "--keystore", k],
+        "--keystore",
+    );
     refused(env!("CARGO_BIN_EXE_acoustic-channel"), &["--scenario", &s, "--keystore", k], "--keystore");
 }
 
@@ -200,5 +204,9 @@ fn a_launcher_that_is_gone_is_refused() {
     // A pid that is surely not running: the highest the kernel would give, plus one.
     let max: u32 = std::fs::read_to_string("/proc/sys/kernel/pid_max").unwrap().trim().parse().unwrap();
     let gone = (max + 1).to_string();
-    refused(env!("CARGO_BIN_EXE_acoustic-channel"), &["--scenario", &paper(), "--launcher-pid", &gone], "--launcher-pid");
+    refused(
+        env!("CARGO_BIN_EXE_acoustic-channel"),
+        &["--scenario", &paper(), "--launcher-pid", &gone],
+        "--launcher-pid",
+    );
 }

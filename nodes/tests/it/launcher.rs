@@ -14,11 +14,10 @@
 //!
 //! Tests that start nodes run one at a time (a formation is seven processes on 2 cores).
 
-
+use crate::support::*;
 use std::path::{Path, PathBuf};
 use std::process::{Child, Command, ExitStatus, Stdio};
 use std::time::{Duration, Instant};
-use crate::support::*;
 
 fn root() -> PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR")).join("..").canonicalize().unwrap()
@@ -373,7 +372,9 @@ fn sigkill_to_the_launcher_leaves_no_process_of_the_run() {
     launch.wait_for_log("acoustic-channel", "lockstep started", 90.0);
     let running: Vec<String> = processes_mentioning(&dir.path)
         .into_iter()
-        .filter_map(|(_, cmd)| cmd.split(' ').next().and_then(|a| Path::new(a).file_name()).map(|n| n.to_string_lossy().into_owned()))
+        .filter_map(|(_, cmd)| {
+            cmd.split(' ').next().and_then(|a| Path::new(a).file_name()).map(|n| n.to_string_lossy().into_owned())
+        })
         .collect();
     let mut programs = vec!["acoustic-channel", "auv-node", "formation-recorder"];
     if has_lmi_tool() {
@@ -392,7 +393,11 @@ fn sigkill_to_the_launcher_leaves_no_process_of_the_run() {
     }
     let took = killed.elapsed().as_secs_f64();
     eprintln!("every node of the run ended {took:.2} s after kill -9 of formation.sh");
-    assert!(left.is_empty(), "processes left {took:.1} s after kill -9 of formation.sh: {left:?}\n{}", launch.everything());
+    assert!(
+        left.is_empty(),
+        "processes left {took:.1} s after kill -9 of formation.sh: {left:?}\n{}",
+        launch.everything()
+    );
     assert!(took < 5.0, "the nodes took {took:.1} s to end after kill -9 of formation.sh");
     // The recorder ended on SIGTERM: it finished the bag.
     assert!(launch.node_log("recorder").contains("done: stopped by a signal"), "{}", launch.node_log("recorder"));
@@ -419,7 +424,11 @@ fn a_node_ends_with_its_launcher_through_a_subshell_and_a_zombie() {
         .unwrap();
     let deadline = Instant::now() + Duration::from_secs(60);
     while !std::fs::read_to_string(dir.path.join("lmi.log")).unwrap_or_default().contains("publishing on") {
-        assert!(Instant::now() < deadline, "lmi-tool-node did not start: {:?}", std::fs::read_to_string(dir.path.join("lmi.log")));
+        assert!(
+            Instant::now() < deadline,
+            "lmi-tool-node did not start: {:?}",
+            std::fs::read_to_string(dir.path.join("lmi.log"))
+        );
         std::thread::sleep(Duration::from_millis(50));
     }
     let node = pids_of("lmi-tool-node", &dir.path);

@@ -5,7 +5,7 @@
 //! a port in use is one `error:` line and exit 2; the built-in page, opened in headless
 //! Chromium during a paced run, draws every vehicle where the odometry says.
 
-
+use crate::support::*;
 use formation_nodes::live::foxglove::{FrameTransforms, SceneUpdate};
 use formation_nodes::live::scene::{Metrics, PALETTE};
 use std::io::{Read, Write};
@@ -13,7 +13,6 @@ use std::net::TcpStream;
 use std::path::{Path, PathBuf};
 use std::process::{Child, Command, Stdio};
 use std::time::{Duration, Instant};
-use crate::support::*;
 use tungstenite::client::IntoClientRequest;
 use tungstenite::Message;
 

@@ -4,7 +4,6 @@
 //! are scripted, so each case is exact and fast (issue 10), beside the multi-process
 //! tests in distributed.rs.
 
-
 use formation::control::ControllerKind;
 use formation::sim::{Agent, StepRecord};
 use formation_nodes::channel_node::{ChannelNode, ChannelOutcome, ChannelTimes};
@@ -503,7 +502,9 @@ fn a_start_up_stall_is_named_within_15_s_of_simulated_time() {
     let lines: Vec<&str> = log.lines().filter(|l| l.starts_with("channel: still waiting")).collect();
     assert_eq!(lines.len(), 2, "at 10 s and 30 s, then the abort at 60 s:\n{log}");
     assert!(lines[1].contains("after 30 s"), "{log}");
-    assert!(matches!(&sim.channel_outcome, Some(ChannelOutcome::Aborted { reason, .. }) if reason.contains("vehicle 3")));
+    assert!(
+        matches!(&sim.channel_outcome, Some(ChannelOutcome::Aborted { reason, .. }) if reason.contains("vehicle 3"))
+    );
 }
 
 #[test]
