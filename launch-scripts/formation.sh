@@ -40,8 +40,9 @@
 #                          (a port in use stops the launch), if it dies during the run
 #                          the run goes on (docs/live.md)
 #   --live-port P          its port, 1..65535 (implies --live; default 8765)
-# Seconds are numbers > 0 and ≤ 86400. Exit: 0 run complete, 1 a node failed,
-# 2 bad arguments (nothing started), 130 interrupted.
+# Seconds are numbers > 0 and ≤ 86400. Exit: 0 run complete (and, recorded, every step
+# of every vehicle in the bag), 1 a node failed or the bag lacks a step (the recorder's
+# exit 7 names the vehicle and the steps), 2 bad arguments (nothing started), 130 interrupted.
 # Environment: BIN_DIR (default target/release; nothing is built here).
 set -uo pipefail
 source "$(dirname "${BASH_SOURCE[0]}")/common.sh"
@@ -221,6 +222,13 @@ for ((i = 1; i <= n; i++)); do
     if ((last == i)); then vehicles+=("auv$i"); else vehicles+=("auv$i-$last"); fi
     i=$last
 done
+# Recorded with the channel here: the recorder takes part in the lockstep (the run waits
+# until it has matched every topic, and never leads what it stored by more than a window),
+# so it loses no sample at any load (docs/distributed.md, Recording).
+recorder_lockstep=() channel_waits=()
+if ((record)) && [[ -n ${part[channel]:-} ]]; then
+    recorder_lockstep=(--lockstep) channel_waits=(--wait-for-recorder)
+fi
 # The nodes whose exit 0 ends the run here.
 here=("${vehicles[@]}")
 [[ -z ${part[channel]:-} ]] || here=(acoustic-channel "${here[@]}")
@@ -232,7 +240,7 @@ vehicle_args=(--scenario "$SCENARIO" --run-dir "$run_dir" "${timeouts[@]}" "${co
 ((uncertified)) && vehicle_args+=(--allow-uncertified)
 node_command() { # key → the array cmd
     case $1 in
-        recorder) cmd=("$BIN_DIR/formation-recorder" --scenario "$SCENARIO" --out "$run_dir/bag" "${batch[@]}") ;;
+        recorder) cmd=("$BIN_DIR/formation-recorder" --scenario "$SCENARIO" --out "$run_dir/bag" "${batch[@]}" "${recorder_lockstep[@]}") ;;
         lmi-tool) cmd=("$BIN_DIR/lmi-tool-node" --scenario "$SCENARIO") ;;
         # Reads plain-text telemetry only: no enclave needed (docs/security.md, docs/live.md).
         live)
@@ -240,7 +248,7 @@ node_command() { # key → the array cmd
             return
             ;;
         acoustic-channel)
-            cmd=("$BIN_DIR/acoustic-channel" --scenario "$SCENARIO" --run-dir "$run_dir" "${timeouts[@]}" "${rate[@]}" "${batch[@]}")
+            cmd=("$BIN_DIR/acoustic-channel" --scenario "$SCENARIO" --run-dir "$run_dir" "${timeouts[@]}" "${rate[@]}" "${batch[@]}" "${channel_waits[@]}")
             ;;
         auv0) cmd=("$BIN_DIR/auv-node" --role leader --id 0 "${vehicle_args[@]}") ;;
         auv*-*) cmd=("$BIN_DIR/auv-node" --ids "${1#auv}" "${vehicle_args[@]}") ;;
@@ -287,6 +295,9 @@ now_ms() {
 # END of the run; the recorder exits 0 once it recorded the END (or when stopped or
 # idle); the lmi-tool serves until it is stopped.
 judge() { # key rc
+    # The recorder's exit 7 (it saw the run end but its bag lacks some vehicle's step)
+    # fails the run even when formation.sh asked it to finish: the bag is not the run.
+    [[ $1 == recorder && $2 == 7 ]] && failed+=("$1") && return
     ((stopping)) && return
     case $1 in
         acoustic-channel) if (($2 == 0)); then complete=1; else failed+=("$1"); fi ;;
@@ -397,6 +408,7 @@ describe() { # rc → words
         4) echo "exit 4 (a peer did not answer)" ;;
         5) echo "exit 5 (gains not certified)" ;;
         6) echo "exit 6 (the bag could not be written to the end; if it has no summary: formation-bag reindex $run_dir/bag)" ;;
+        7) echo "exit 7 (the bag lacks some vehicle's step, named in the recorder's error line: it is not the run)" ;;
         *) echo "exit $rc" ;;
     esac
 }
@@ -483,6 +495,10 @@ if ((!ok)); then
     ((${#others[@]})) && echo "formation: stopping ${others[*]}" >&3
 fi
 stop_nodes 2>/dev/null
+if ((ok)) && [[ ${rc_of[recorder]:-} == 7 ]]; then
+    ok=0
+    report_failures
+fi
 
 if ((ok)); then
     echo "formation: finished in $(awk -v a="$t0" -v b="$t1" 'BEGIN { printf "%.2f", b - a }') s wall (including start-up and discovery)"

@@ -114,6 +114,8 @@ EOF
   topic_rule 'rt/auv*/actuators' false
   topic_rule 'rt/formation/topology' false
   topic_rule 'rt/formation/link_statistics' false
+  # The recorder's word to the channel (how far it has stored): only it may write it.
+  topic_rule 'rt/formation/recorder/stored' false
   # Everything else (rosout, parameter events and services, ros_discovery_info): open.
   cat <<EOF
         <topic_rule>
@@ -182,7 +184,7 @@ EOF
 
 enclave /acoustic_channel 'rt/auv*/acoustic/rx' rt/clock rt/formation/topology rt/formation/link_statistics
 enclave /lmi_tool rt/formation/certified_gains
-enclave /formation_recorder
+enclave /formation_recorder rt/formation/recorder/stored
 for ((n = 0; n <= followers; n++)); do
   enclave "/auv$n/auv_node" "rt/auv$n/acoustic/tx" "rt/auv$n/odometry" "rt/auv$n/wrench" "rt/auv$n/actuators"
 done

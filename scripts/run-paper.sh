@@ -4,8 +4,10 @@
 # own ROS 2 process (pure Rust, no ROS install) on a private ROS_DOMAIN_ID, recorded
 # into a rosbag2 MCAP bag — once with the PD law and once with the baseline; then the
 # in-process reference with both controllers on the same seed, checks that the
-# distributed runs reproduced it bit for bit, and draws the figures from the bags and
-# from the in-process run.
+# distributed runs reproduced it bit for bit, that every step of every vehicle is in
+# each bag (formation.sh fails otherwise, and so does `formation-bag export`) and that the
+# bags' export is the run (scripts/check-export.py), and draws the figures from the bags
+# and from the in-process run.
 # Output: runs/paper/ (distributed-pd/, distributed-baseline/: per-node logs, CSV and
 # bag/; recorded/: the bags exported, figures/ drawn from them; pd/, baseline/:
 # in-process CSV; summary.md; figures/).
@@ -33,5 +35,11 @@ for c in ("pd", "baseline"):
         assert a == b, f"{c}, auv{i}: the distributed run differs from the in-process run"
     print(f"{c}: distributed run = in-process run, bit for bit (5 vehicles, every recorded step)")
 PY
+for controller in pd baseline; do
+    grep -h 'every step of every vehicle is in the bag' runs/paper/distributed-$controller/recorder.log |
+        sed "s/^/$controller: /"
+    printf '%s: ' $controller
+    python3 scripts/check-export.py runs/paper/recorded/$controller runs/paper/$controller 5
+done
 ./target/release/formation-figures runs/paper/recorded
 ./target/release/formation-figures runs/paper

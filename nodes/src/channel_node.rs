@@ -115,7 +115,29 @@ pub struct ChannelNode {
     pub errors: Vec<(f64, Vec<f64>)>,
     pub started_at: Option<Duration>,
     stats_every: u64,
+    /// The recorder as a participant of the lockstep (`wait_for_recorder`).
+    recorder: Option<RecorderGate>,
+    /// Go 0 waits for the recorder's first word (`start` before it came).
+    start_pending: bool,
     log: Box<dyn FnMut(&str)>,
+}
+
+/// The run waits for the recorder: go 0 only once it has matched every topic it records
+/// (its first /formation/recorder/stored), and go n only while n < stored + window, so
+/// that it never lags more than `window` steps (and never loses a sample to a writer's
+/// history, which holds `ros::TELEMETRY_DEPTH`).
+#[derive(Clone, Debug)]
+struct RecorderGate {
+    window: u64,
+    stored: Option<u64>,
+    /// Since when the run waits for the recorder (None: it does not).
+    waiting_since: Option<Duration>,
+}
+
+impl RecorderGate {
+    fn allows(&self, n: u64) -> bool {
+        self.stored.is_some_and(|k| n < k.saturating_add(self.window))
+    }
 }
 
 impl ChannelNode {
@@ -170,9 +192,58 @@ impl ChannelNode {
             errors: Vec::new(),
             started_at: None,
             stats_every,
+            recorder: None,
+            start_pending: false,
             scenario,
             log,
         }
+    }
+
+    /// Makes the run wait for the recorder (see [`RecorderGate`]); `window` ≥ 1 steps.
+    pub fn wait_for_recorder(&mut self, window: u64) {
+        self.recorder = Some(RecorderGate { window: window.max(1), stored: None, waiting_since: None });
+    }
+
+    /// Steps the recorder holds of every vehicle (None: not waited for, or not heard yet).
+    pub fn recorder_stored(&self) -> Option<u64> {
+        self.recorder.as_ref().and_then(|r| r.stored)
+    }
+
+    /// Whether go `n` may go out now as far as the recorder is concerned; if not, when to
+    /// look again, or the reason to abort when it has waited too long.
+    fn recorder_holds(
+        &mut self,
+        link: &mut impl ChannelLink,
+        n: u64,
+        now: Duration,
+    ) -> Option<Result<Duration, String>> {
+        let limit = if n == 0 { self.times.startup_timeout } else { self.times.timeout };
+        let r = self.recorder.as_mut()?;
+        if let Some(k) = link.recorder_stored() {
+            r.stored = Some(r.stored.map_or(k, |s| s.max(k)));
+        }
+        if r.allows(n) {
+            if r.waiting_since.take().is_some() && n == 0 {
+                (self.log)("the recorder (/formation_recorder) has matched every topic it records");
+            }
+            return None;
+        }
+        let since = *r.waiting_since.get_or_insert(now);
+        if now.saturating_sub(since) >= limit {
+            let what = match r.stored {
+                None => "has not said it matched every topic it records".to_string(),
+                Some(k) => format!(
+                    "holds every vehicle's telemetry of steps 0..{k} only (the run may lead it by {} steps)",
+                    r.window
+                ),
+            };
+            return Some(Err(format!(
+                "the recorder (/formation_recorder) {what}; go {n} waited {:.1} s for it; aborting the run (the bag would not be the run)",
+                limit.as_secs_f64()
+            )));
+        }
+        // Its word wakes the driver (a topic it waits on); look again soon regardless.
+        Some(Ok((now + Duration::from_millis(20)).min(since + limit)))
     }
 
     pub fn hub(&self) -> &Hub {
@@ -197,9 +268,18 @@ impl ChannelNode {
         formation_errors(&self.scenario, &self.current)
     }
 
-    /// Sends the goes of step 0 (call once, when the node is ready).
+    /// Sends the goes of step 0 (call once, when the node is ready); with
+    /// [`ChannelNode::wait_for_recorder`], once the recorder is ready (in `poll`).
     pub fn start(&mut self, link: &mut impl ChannelLink, now: Duration) {
-        self.send_step(link, 0, now);
+        match self.recorder_holds(link, 0, now) {
+            None => self.send_step(link, 0, now),
+            Some(_) => {
+                (self.log)(
+                    "waiting for the recorder (/formation_recorder) to match every topic it records before step 0",
+                );
+                self.start_pending = true;
+            }
+        }
     }
 
     /// The deliveries of step n for every vehicle, as messages; absent vehicles get a
@@ -306,6 +386,16 @@ impl ChannelNode {
     }
 
     pub fn poll(&mut self, link: &mut impl ChannelLink, now: Duration) -> Poll<ChannelOutcome> {
+        if self.start_pending {
+            match self.recorder_holds(link, 0, now) {
+                None => {
+                    self.start_pending = false;
+                    self.send_step(link, 0, now);
+                }
+                Some(Ok(until)) => return Poll::Pending { until },
+                Some(Err(reason)) => return self.abort(link, reason),
+            }
+        }
         // A bounded batch per poll (a flood of forged packets cannot stall the stepping):
         // a few per vehicle and step; what is left is taken in the next poll.
         let mut budget = 4 * self.vehicles() + 16;
@@ -413,6 +503,11 @@ impl ChannelNode {
         if let Some((next, due)) = self.held {
             if now < due {
                 return Poll::Pending { until: due };
+            }
+            match self.recorder_holds(link, next, now) {
+                None => {}
+                Some(Ok(until)) => return Poll::Pending { until },
+                Some(Err(reason)) => return self.abort(link, reason),
             }
             self.held = None;
             self.send_step(link, next, now);

@@ -20,6 +20,7 @@
 pub mod bag;
 pub mod channel_node;
 pub mod convert;
+pub mod coverage;
 pub mod gains;
 pub mod ids;
 pub mod link;
@@ -46,6 +47,9 @@ pub mod exit {
     /// error); the bag holds what was written (finished, or repairable with
     /// `formation-bag reindex`).
     pub const WRITE_FAILED: u8 = 6;
+    /// The recorder saw the run end complete but its bag lacks some vehicle's step
+    /// (named in its last `error:` line): the bag is not the run.
+    pub const INCOMPLETE: u8 = 7;
 }
 
 /// Loads the scenario or says which file and key is wrong.

@@ -44,6 +44,12 @@ pub trait ChannelLink {
     fn source(&self, v: usize) -> String {
         crate::names::tx(v)
     }
+    /// The recorder's latest word on /formation/recorder/stored: how many steps, from
+    /// step 0 on, it holds every vehicle's telemetry of (None: nothing heard yet, it has
+    /// not matched every topic it records). Only read when the run waits for it.
+    fn recorder_stored(&mut self) -> Option<u64> {
+        None
+    }
 }
 
 /// The monotonic wall clock of a process, from the moment it is made.
@@ -126,6 +132,9 @@ impl<L: ChannelLink> ChannelLink for TimedChannelLink<L> {
     fn source(&self, v: usize) -> String {
         self.inner.source(v)
     }
+    fn recorder_stored(&mut self) -> Option<u64> {
+        self.inner.recorder_stored()
+    }
 }
 
 /// An in-memory network for the protocol's unit tests: one queue per topic, a
@@ -153,6 +162,7 @@ pub mod memory {
         sent: u64,
         pub topology: Vec<TopologyState>,
         pub statistics: Vec<LinkStatistics>,
+        recorder_stored: Option<u64>,
     }
 
     /// The shared network; clone it to hand it to every node's link.
@@ -204,6 +214,10 @@ pub mod memory {
         }
         pub fn statistics_messages(&self) -> Vec<LinkStatistics> {
             self.q.borrow().statistics.clone()
+        }
+        /// What the recorder says it has stored (steps 0..k of every vehicle).
+        pub fn set_recorder_stored(&self, k: u64) {
+            self.q.borrow_mut().recorder_stored = Some(k);
         }
         pub fn vehicle(&self, id: usize) -> VehicleEnd {
             VehicleEnd { net: self.clone(), id }
@@ -274,5 +288,8 @@ pub mod memory {
             self.net.q.borrow_mut().statistics.push(stats.clone());
         }
         fn clock(&mut self, _clock: &Clock) {}
+        fn recorder_stored(&mut self) -> Option<u64> {
+            self.net.q.borrow().recorder_stored
+        }
     }
 }

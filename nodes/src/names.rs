@@ -32,6 +32,9 @@ pub const CERTIFIED_GAINS: &str = "/formation/certified_gains";
 pub const TOPOLOGY: &str = "/formation/topology";
 pub const LINK_STATISTICS: &str = "/formation/link_statistics";
 pub const CLOCK: &str = "/clock";
+/// The recorder's word to the channel (a `rosgraph_msgs/Clock`): it holds every vehicle's
+/// telemetry of every step before this simulation time (docs/distributed.md, Recording).
+pub const RECORDER_STORED: &str = "/formation/recorder/stored";
 /// Batched lockstep (`--batch`): every go of a step in one message, and each vehicle
 /// process's packets in one.
 pub const RX_BATCH: &str = "/formation/acoustic/rx_batch";

@@ -22,7 +22,7 @@ from test_formation import EXPECTED_TOPICS
 STEPS = 20000
 PERIOD_NS = 50_000_000
 GRID = [n * PERIOD_NS for n in range(STEPS)]
-# Telemetry the vehicles publish every step (offered reliable, recorded best effort).
+# Telemetry the vehicles publish every step (reliable; the run waits for the recorder).
 EVERY_STEP = [f"/auv{i}/{t}" for i in range(FOLLOWERS + 1) for t in ("odometry", "wrench", "actuators")]
 # Best-effort topics (lockstep traffic, /clock): what the recorder received.
 BEST_EFFORT = [f"/auv{i}/acoustic/{t}" for i in range(FOLLOWERS + 1) for t in ("tx", "rx")] + ["/clock"]
@@ -83,13 +83,11 @@ def coverage(bag, topic):
 
 
 def test_telemetry_covers_the_run(bag):
-    # The recorder reads the 400 Hz telemetry best effort (docs/distributed.md,
-    # Recording): the run's first and last second must be there, and nearly all steps.
+    # The recorder takes part in the lockstep (docs/distributed.md, Recording): every
+    # step of every vehicle is in the bag, or formation.sh fails.
     for topic in EVERY_STEP:
         share = coverage(bag, topic)
-        print(f"{topic}: {100 * share:.1f} % of the steps")
-        assert min(bag.times[topic]) <= 10**9 and max(bag.times[topic]) >= GRID[-1] - 10**9, topic
-        assert share > 0.9, f"{topic}: only {100 * share:.1f} % of the steps recorded"
+        assert share == 1.0, f"{topic}: only {100 * share:.3f} % of the steps recorded"
     # Odometry decodes from the stored schema and carries the step's stamp.
     odometry = bag.decoded["/auv3/odometry"]
     assert [o.header.stamp.sec * 10**9 + o.header.stamp.nanosec for o in odometry] == bag.times["/auv3/odometry"]

@@ -65,6 +65,15 @@ struct Args {
     /// --batch too); not with --keystore (docs/distributed.md, "Fleet scale").
     #[arg(long)]
     batch: bool,
+    /// The recorder is a participant of the run: step 0 waits until it has matched every
+    /// topic it records, and the run leads what it has stored of every vehicle's
+    /// telemetry by at most --recorder-window steps (formation-recorder --lockstep;
+    /// formation.sh sets both when it records).
+    #[arg(long)]
+    wait_for_recorder: bool,
+    /// With --wait-for-recorder: how many steps the run may lead the recorder (1..=1000).
+    #[arg(long, default_value_t = ros::RECORDER_WINDOW, value_parser = clap::value_parser!(u64).range(1..=1000), requires = "wait_for_recorder")]
+    recorder_window: u64,
     #[command(flatten)]
     security: formation_nodes::ros::SecurityArgs,
 }
@@ -123,6 +132,9 @@ fn run(args: Args) -> Result<u8> {
     )?;
     let mut waiter = Waiter::new()?;
     let mut link = TimedChannelLink::new(DdsChannelLink::new(&mut node, vehicles, args.batch, &mut waiter)?);
+    if args.wait_for_recorder {
+        link.inner.wait_for_recorder(&mut node, &mut waiter, scenario.run.control_period)?;
+    }
     log(
         &me,
         &format!(
@@ -141,6 +153,9 @@ fn run(args: Args) -> Result<u8> {
     let logger = me.clone();
     let mut channel =
         ChannelNode::new(scenario.clone(), times, args.stats_every, clock.now(), Box::new(move |m| log(&logger, m)));
+    if args.wait_for_recorder {
+        channel.wait_for_recorder(args.recorder_window);
+    }
     channel.start(&mut link, clock.now());
     // Where the lockstep's time goes: in `poll` (of which the link's publishing and
     // taking are the middleware's share), and waiting. Summed from step 0's start.

@@ -22,6 +22,7 @@ use formation::metrics::{summary_markdown, MetricsAccumulator};
 use formation::record::{write_vehicle_csv, ChannelState};
 use formation::sim::StepRecord;
 use formation_nodes::bag::{self, mcap_file};
+use formation_nodes::coverage::StepCoverage;
 use formation_nodes::{convert, msg, names};
 use std::collections::BTreeMap;
 use std::io::Write as _;
@@ -54,6 +55,10 @@ enum Command {
         /// Controller the recorded followers ran (names the sub-folder).
         #[arg(long, default_value = "pd", value_parser = ["pd", "baseline"])]
         controller: String,
+        /// Export a bag that lacks some vehicle's step anyway, leaving those steps out
+        /// (by default such a bag is refused: it is not the run).
+        #[arg(long)]
+        allow_incomplete: bool,
     },
     /// Write the live view's Foxglove channels (scene, transforms, metrics) of a recorded
     /// run into a companion MCAP file.
@@ -123,7 +128,9 @@ fn run(cli: Cli) -> Result<()> {
     match cli.command {
         Command::Info { bag } => info(&bag),
         Command::Reindex { bag } => reindex(&bag),
-        Command::Export { bag, scenario, out, controller } => export(&bag, &scenario, &out, &controller),
+        Command::Export { bag, scenario, out, controller, allow_incomplete } => {
+            export(&bag, &scenario, &out, &controller, allow_incomplete)
+        }
         Command::Foxglove { bag, scenario, out, frame_rate } => foxglove(&bag, &scenario, &out, frame_rate),
     }
 }
@@ -161,7 +168,7 @@ fn reindex(bag: &Path) -> Result<()> {
     Ok(())
 }
 
-fn export(bag: &Path, scenario_path: &Path, out: &Path, controller: &str) -> Result<()> {
+fn export(bag: &Path, scenario_path: &Path, out: &Path, controller: &str, allow_incomplete: bool) -> Result<()> {
     let s = formation_nodes::load_scenario(scenario_path)?;
     let vehicles = s.followers() + 1;
     let steps = s.run.steps() as usize;
@@ -197,6 +204,25 @@ fn export(bag: &Path, scenario_path: &Path, out: &Path, controller: &str) -> Res
         } else if topic == names::CERTIFIED_GAINS {
             gains = Some(decode(topic, schema, &m.data)?);
         }
+    }
+    // Every vehicle's odometry and actuator state of every step, or the bag is not the run.
+    let mut coverage = StepCoverage::new(steps as u64, odometry_topics.iter().chain(&actuator_topics).cloned());
+    for id in 0..vehicles {
+        for n in 0..steps {
+            if odometry[id][n].is_some() {
+                coverage.mark(id, n as u64);
+            }
+            if actuators[id][n].is_some() {
+                coverage.mark(vehicles + id, n as u64);
+            }
+        }
+    }
+    if !coverage.complete() && !allow_incomplete {
+        bail!(
+            "{}: the bag is incomplete, not the run: {}; export it anyway, without those steps, with --allow-incomplete",
+            file.display(),
+            coverage.describe_missing(8)
+        );
     }
     topology.sort();
     topology.dedup();
@@ -303,11 +329,13 @@ fn export(bag: &Path, scenario_path: &Path, out: &Path, controller: &str) -> Res
     }
     if missing > 0 {
         eprintln!(
-            "formation-bag: warning: {missing} of {steps} steps lack some vehicle's odometry or actuator state; they are left out"
+            "formation-bag: warning (--allow-incomplete): {}; those steps are left out",
+            coverage.describe_missing(8)
         );
     }
     println!(
-        "formation-bag: {} steps of {vehicles} vehicles from {} → {}/ (CSV every {} steps, summary.md){}",
+        "formation-bag: {}{} steps of {vehicles} vehicles from {} → {}/ (CSV every {} steps, summary.md){}",
+        if missing == 0 { "every step of every vehicle is in the bag: " } else { "" },
         steps - missing,
         file.display(),
         dir.display(),

@@ -2,7 +2,13 @@
 //! (MCAP storage), what `ros2 bag record -s mcap --use-sim-time <topics>` would write.
 //!
 //! It subscribes to the documented interface (docs/distributed.md) for the scenario's
-//! vehicles, with a QoS each publisher matches and deep reader histories, and stops
+//! vehicles, with a QoS each publisher matches and deep reader histories. It counts
+//! every vehicle's telemetry steps: a run that ended complete while the bag lacks one
+//! exits 7 (`exit::INCOMPLETE`) naming the topics and steps. With `--lockstep` it takes
+//! part in the run (the channel's `--wait-for-recorder`): telemetry read reliably, and on
+//! /formation/recorder/stored it says when every topic it records has a publisher, then
+//! how many steps of every vehicle it holds; the channel never leads that by more than a
+//! window, so no sample is lost at any load. It stops
 //! once the channel has announced the end of the run (status END) and every per-step
 //! topic (telemetry, link statistics) has delivered the last step — reliable samples can trail the END by
 //! seconds while lost ones are repaired — or nothing more arrived for `--end-grace`
@@ -21,6 +27,7 @@
 use anyhow::Result;
 use clap::Parser;
 use formation_nodes::bag::{BagError, BagWriter, OfferedQos, TopicId, EXIT_WRITE_FAILED};
+use formation_nodes::coverage::StepCoverage;
 use formation_nodes::msg::{self, RosMessage};
 use formation_nodes::ros::{self, log, RosNode, Waiter};
 use formation_nodes::{exit, names};
@@ -59,6 +66,12 @@ struct Args {
     /// of every /auvN/acoustic/{rx,tx} (the topics the run uses, and no others).
     #[arg(long)]
     batch: bool,
+    /// Take part in the lockstep (the channel runs with --wait-for-recorder): read the
+    /// telemetry reliably, say on /formation/recorder/stored once every topic it records
+    /// has a publisher, and then how many steps it holds of every vehicle; the run waits
+    /// for it, so no sample is lost (docs/distributed.md, Recording).
+    #[arg(long)]
+    lockstep: bool,
     #[command(flatten)]
     security: formation_nodes::ros::SecurityArgs,
 }
@@ -90,12 +103,35 @@ extern "C" fn on_signal(_: libc::c_int) {
 }
 
 /// What the recorder learns about the run from what it records.
-#[derive(Default)]
 struct RunState {
     /// Latest simulation time seen (ns): the log time of unstamped messages.
     latest_ns: u64,
     ended: Option<Instant>,
     aborted: Option<String>,
+    /// Steps held of every vehicle's telemetry (odometry, wrench, actuators).
+    coverage: StepCoverage,
+    control_period_ns: f64,
+    /// The channel marked some vehicle absent (a paced run's dropout): its steps of
+    /// that time are not in the run either.
+    dropouts_seen: bool,
+}
+
+impl RunState {
+    fn new(steps: u64, coverage_topics: Vec<String>, control_period: f64) -> Self {
+        Self {
+            latest_ns: 0,
+            ended: None,
+            aborted: None,
+            coverage: StepCoverage::new(steps, coverage_topics),
+            control_period_ns: control_period * 1e9,
+            dropouts_seen: false,
+        }
+    }
+
+    /// The step a stamp t_n = n T stands for.
+    fn step_of(&self, t_ns: u64) -> u64 {
+        (t_ns as f64 / self.control_period_ns).round() as u64
+    }
 }
 
 /// One recorded topic, type-erased so the loop can drain them all alike.
@@ -103,8 +139,9 @@ trait Drain {
     /// Takes everything that arrived; returns how many messages it wrote.
     fn drain(&mut self, bag: &mut BagWriter, run: &mut RunState) -> Result<u64, BagError>;
     fn topic(&self) -> (&str, TopicId, u64);
-    /// Whether this topic is published every step and has delivered the last one.
-    fn behind(&self) -> bool;
+    /// Whether this topic is published every step and still lacks a step (telemetry:
+    /// any step of the run; link statistics: the last one).
+    fn behind(&self, run: &RunState) -> bool;
 }
 
 struct Recorded<M: RosMessage + 'static> {
@@ -120,6 +157,8 @@ struct Recorded<M: RosMessage + 'static> {
     per_step: bool,
     latest_ns: u64,
     last_step_ns: u64,
+    /// Its index in `RunState::coverage` (every vehicle's telemetry).
+    covered: Option<usize>,
 }
 
 impl<M: RosMessage + 'static> Drain for Recorded<M> {
@@ -133,6 +172,10 @@ impl<M: RosMessage + 'static> Drain for Recorded<M> {
                     (self.observe)(&m, run);
                     self.latest_ns = self.latest_ns.max(t);
                     bag.write(self.topic, t, &m)?;
+                    if let Some(k) = self.covered {
+                        let n = run.step_of(t);
+                        run.coverage.mark(k, n);
+                    }
                     n += 1;
                 }
                 Ok(None) => return Ok(n),
@@ -145,8 +188,11 @@ impl<M: RosMessage + 'static> Drain for Recorded<M> {
     fn topic(&self) -> (&str, TopicId, u64) {
         (&self.name, self.topic, self.undecodable)
     }
-    fn behind(&self) -> bool {
-        self.per_step && self.latest_ns < self.last_step_ns
+    fn behind(&self, run: &RunState) -> bool {
+        match self.covered {
+            Some(k) => !run.coverage.complete_topic(k),
+            None => self.per_step && self.latest_ns < self.last_step_ns,
+        }
     }
 }
 
@@ -179,9 +225,12 @@ fn main() -> ExitCode {
 /// best effort even when offered reliable: reliable readers of the 400 Hz telemetry
 /// stopped receiving for the rest of a loaded run (all five odometry streams at once,
 /// at 598 s and at 832 s of 1000 in two runs; RustDDS), best effort only skips samples.
-fn reader_qos(offer: OfferedQos, high_rate: bool) -> QosProfile {
+/// In a lockstep run that waits for the recorder (`--lockstep`) every topic is read
+/// with its offer: the run never leads it by more than the writers' history, so it never
+/// needs a sample a writer dropped.
+fn reader_qos(offer: OfferedQos, high_rate: bool, lockstep: bool) -> QosProfile {
     let base = QosProfile::subscription_default().history(History::KeepLast { depth: 4096 });
-    let base = if offer.reliable && !high_rate {
+    let base = if offer.reliable && (!high_rate || lockstep) {
         base.reliability_reliable(WhenFull::DEFAULT)
     } else {
         base.reliability_best_effort()
@@ -195,6 +244,11 @@ struct Recorder {
     waiter: Waiter,
     topics: Vec<Box<dyn Drain>>,
     last_step_ns: u64,
+    /// Names of the topics whose every step is checked, in `RunState::coverage` order.
+    covered: Vec<String>,
+    /// `--lockstep`: the topics that must have a publisher before it says it is ready.
+    lockstep: bool,
+    awaited_publishers: Vec<String>,
 }
 
 /// Whether the recorder waits, after END, for a topic's last step, and how it reads it.
@@ -204,8 +258,8 @@ enum Awaited {
     No,
     /// One message per step at a low rate: awaited, read with the offered reliability.
     PerStep,
-    /// One message per control step (400 Hz unpaced): awaited, read best effort
-    /// (see `reader_qos`).
+    /// One message per control step (400 Hz unpaced): awaited, every step counted, read
+    /// best effort unless `--lockstep` (see `reader_qos`).
     PerStepHighRate,
 }
 
@@ -219,7 +273,14 @@ impl Recorder {
         awaited: Awaited,
     ) -> Result<()> {
         let high_rate = awaited == Awaited::PerStepHighRate;
-        let mut subscription = self.node.subscription::<M>(name, reader_qos(offer, high_rate))?;
+        let covered = high_rate.then(|| {
+            self.covered.push(name.to_string());
+            self.covered.len() - 1
+        });
+        let mut subscription = self.node.subscription::<M>(name, reader_qos(offer, high_rate, self.lockstep))?;
+        if awaited != Awaited::No {
+            self.awaited_publishers.push(name.to_string());
+        }
         self.waiter.register(&mut subscription, self.topics.len())?;
         let topic = self.bag.add_topic::<M>(name, offer)?;
         self.topics.push(Box::new(Recorded {
@@ -232,6 +293,7 @@ impl Recorder {
             per_step: awaited != Awaited::No,
             latest_ns: 0,
             last_step_ns: self.last_step_ns,
+            covered,
         }));
         Ok(())
     }
@@ -266,7 +328,16 @@ fn run(args: Args, me: &str) -> Result<u8> {
     )?;
     let last_step_ns =
         (scenario.run.steps().saturating_sub(1) as f64 * scenario.run.control_period * 1e9).round() as u64;
-    let mut r = Recorder { node, bag, waiter: Waiter::new()?, topics: Vec::new(), last_step_ns };
+    let mut r = Recorder {
+        node,
+        bag,
+        waiter: Waiter::new()?,
+        topics: Vec::new(),
+        last_step_ns,
+        covered: Vec::new(),
+        lockstep: args.lockstep,
+        awaited_publishers: Vec::new(),
+    };
 
     let added = (|| -> Result<()> {
         // The offers of docs/distributed.md (topics table).
@@ -275,7 +346,7 @@ fn run(args: Args, me: &str) -> Result<u8> {
             transient_local: false,
             depth: 32,
         };
-        let telemetry = OfferedQos { reliable: true, transient_local: false, depth: ros::TELEMETRY_DEPTH as u32 };
+        let telemetry = OfferedQos { reliable: true, transient_local: true, depth: ros::TELEMETRY_DEPTH as u32 };
         let latched = OfferedQos { reliable: true, transient_local: true, depth: 1 };
         let clock = OfferedQos { reliable: false, transient_local: false, depth: 1 };
         for id in 0..vehicles {
@@ -286,6 +357,7 @@ fn run(args: Args, me: &str) -> Result<u8> {
                     lockstep,
                     |m| ns(&m.header.stamp),
                     |m, run| {
+                        run.dropouts_seen |= !m.absent.is_empty();
                         if m.status == msg::DeliveryList::STATUS_END && run.ended.is_none() {
                             run.ended = Some(Instant::now());
                         }
@@ -317,6 +389,7 @@ fn run(args: Args, me: &str) -> Result<u8> {
                 |m| m.lists.first().and_then(|l| ns(&l.header.stamp)),
                 |m, run| {
                     for l in &m.lists {
+                        run.dropouts_seen |= !l.absent.is_empty();
                         if l.status == msg::DeliveryList::STATUS_END && run.ended.is_none() {
                             run.ended = Some(Instant::now());
                         }
@@ -343,7 +416,7 @@ fn run(args: Args, me: &str) -> Result<u8> {
     if let Err(e) = added {
         // Schemas and channels go into the file as topics are added: a write can fail here.
         return match e.downcast::<BagError>() {
-            Ok(stop) => Ok(bag_stopped(r.bag, stop, me, &RunState::default())),
+            Ok(stop) => Ok(bag_stopped(r.bag, stop, me, &RunState::new(0, Vec::new(), 1.0))),
             Err(e) => Err(e),
         };
     }
@@ -354,8 +427,16 @@ fn run(args: Args, me: &str) -> Result<u8> {
         libc::signal(libc::SIGTERM, on_signal as *const () as libc::sighandler_t);
     }
     log(me, &format!("recording {} topics of {vehicles} vehicles into {}", r.topics.len(), args.out.display()));
+    // `--lockstep`: what it tells the channel (latched: a channel started later hears it).
+    let stored_topic = match args.lockstep {
+        true => Some(r.node.publisher::<msg::Clock>(names::RECORDER_STORED, ros::recorder_stored_qos())?),
+        false => None,
+    };
+    let period = scenario.run.control_period;
+    let mut ready = false;
+    let mut told: Option<u64> = None;
 
-    let mut state = RunState::default();
+    let mut state = RunState::new(scenario.run.steps(), r.covered.clone(), scenario.run.control_period);
     let mut last_message: Option<Instant> = None;
     let idle = Duration::from_secs_f64(args.idle_timeout);
     let grace = Duration::from_secs_f64(args.end_grace);
@@ -373,6 +454,25 @@ fn run(args: Args, me: &str) -> Result<u8> {
             r.waiter.progress();
             last_message = Some(now);
         }
+        if let Some(p) = &stored_topic {
+            if !ready {
+                // Discovered writers (SEDP): a sample a writer sends before it matched this
+                // reader is still in its transient-local history, and the run cannot lead by more.
+                let missing: Vec<&String> =
+                    r.awaited_publishers.iter().filter(|t| r.node.node.publisher_count(t) == 0).collect();
+                if missing.is_empty() {
+                    ready = true;
+                    log(me, "every topic it records has a publisher: the run may start");
+                }
+            }
+            let k = state.coverage.prefix();
+            if ready && told != Some(k) {
+                let clock = msg::Clock { clock: msg::Time::from_seconds(k as f64 * period) };
+                if p.publish(clock).is_ok() {
+                    told = Some(k);
+                }
+            }
+        }
         if STOP.load(Ordering::SeqCst) {
             break Ok("stopped by a signal".to_string());
         }
@@ -382,14 +482,14 @@ fn run(args: Args, me: &str) -> Result<u8> {
                     break Ok(format!("the channel aborted the run ({reason})"));
                 }
             } else {
-                let behind: Vec<&str> = r.topics.iter().filter(|t| t.behind()).map(|t| t.topic().0).collect();
+                let behind: Vec<&str> = r.topics.iter().filter(|t| t.behind(&state)).map(|t| t.topic().0).collect();
                 let quiet = last_message.is_some_and(|m| now.duration_since(m) >= grace);
                 if behind.is_empty() {
-                    break Ok("the run ended and every per-step topic holds the last step".to_string());
+                    break Ok("the run ended and every per-step topic holds every step".to_string());
                 }
                 if quiet || now.duration_since(t) >= end_timeout {
                     break Ok(format!(
-                        "the run ended; still without the last step after {:.1} s: {}",
+                        "the run ended; still without some step after {:.1} s: {}",
                         now.duration_since(t).as_secs_f64(),
                         behind.join(", ")
                     ));
@@ -407,23 +507,52 @@ fn run(args: Args, me: &str) -> Result<u8> {
     };
     let undecodable: Vec<String> =
         r.topics.iter().filter(|t| t.topic().2 > 0).map(|t| format!("{} on {}", t.topic().2, t.topic().0)).collect();
+    let covered = match (state.ended, &state.aborted) {
+        (Some(_), None) if state.coverage.complete() => format!(
+            "; every step of every vehicle is in the bag ({} steps × {} telemetry topics)",
+            state.coverage.steps(),
+            r.covered.len()
+        ),
+        (Some(_), None) => {
+            format!("; {} of {} steps incomplete", state.coverage.incomplete_steps(), state.coverage.steps())
+        }
+        _ => String::new(),
+    };
     let summary = r.bag.finish()?;
     log(
         me,
         &format!(
-            "done: {why}; {} messages on {} topics, simulation time {:.3}–{:.3} s, in {}",
+            "done: {why}; {} messages on {} topics, simulation time {:.3}–{:.3} s, in {}{covered}",
             summary.messages,
             summary.topics.len(),
             summary.start_ns as f64 * 1e-9,
             summary.end_ns as f64 * 1e-9,
-            summary.file.display()
+            summary.file.display(),
         ),
     );
     if !undecodable.is_empty() {
         log(me, &format!("samples that did not decode (not recorded): {}", undecodable.join(", ")));
     }
+    // A complete run's bag must hold every step of every vehicle: anything less is not
+    // the run, and says so (exit 7) instead of leaving `formation-bag export` to skip it.
+    let incomplete = state.aborted.is_none() && state.ended.is_some() && !state.coverage.complete();
+    if incomplete {
+        log(
+            me,
+            &format!(
+                "error: the bag is incomplete: {}{}",
+                state.coverage.describe_missing(8),
+                if state.dropouts_seen {
+                    " (the channel marked vehicles absent in this paced run: a dropped-out vehicle takes no steps until it rejoins)"
+                } else {
+                    ""
+                }
+            ),
+        );
+    }
     Ok(match (&state.aborted, state.ended) {
         (Some(_), _) => exit::ABORTED,
+        _ if incomplete => exit::INCOMPLETE,
         _ => 0,
     })
 }

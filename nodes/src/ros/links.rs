@@ -188,6 +188,10 @@ pub struct DdsChannelLink {
     pub taken: u64,
     /// DDS messages published so far (a batch counts once).
     pub published: u64,
+    /// /formation/recorder/stored and the control period T (its stamps are t_k = k T),
+    /// when the run waits for the recorder.
+    recorder: Option<(Subscription<msg::Clock>, f64)>,
+    recorder_stored: Option<u64>,
 }
 
 enum ChannelRoute {
@@ -243,7 +247,17 @@ impl DdsChannelLink {
             clock: node.publisher(names::CLOCK, super::clock_qos())?,
             taken: 0,
             published: 0,
+            recorder: None,
+            recorder_stored: None,
         })
+    }
+
+    /// Subscribes to the recorder's /formation/recorder/stored (the run waits for it).
+    pub fn wait_for_recorder(&mut self, node: &mut RosNode, waiter: &mut Waiter, control_period: f64) -> Result<()> {
+        let mut s = node.subscription::<msg::Clock>(names::RECORDER_STORED, super::recorder_stored_qos())?;
+        waiter.register(&mut s, usize::MAX - 1)?;
+        self.recorder = Some((s, control_period));
+        Ok(())
     }
 
     /// Batches refused for holding more packets than a vehicle process sends (batched only).
@@ -324,5 +338,20 @@ impl ChannelLink for DdsChannelLink {
     fn clock(&mut self, clock: &msg::Clock) {
         publish(&self.clock, clock.clone());
         self.published += 1;
+    }
+    fn recorder_stored(&mut self) -> Option<u64> {
+        if let Some((s, period)) = &mut self.recorder {
+            // Bounded: a flood on the topic cannot stall the stepping.
+            for _ in 0..PUMP_BUDGET {
+                let Ok(Some((m, _))) = s.take() else { break };
+                let t = m.clock.seconds();
+                // Untrusted: a stamp that is not a step time is ignored.
+                if t.is_finite() && t >= 0.0 {
+                    let k = (t / *period).round() as u64;
+                    self.recorder_stored = Some(self.recorder_stored.map_or(k, |s| s.max(k)));
+                }
+            }
+        }
+        self.recorder_stored
     }
 }

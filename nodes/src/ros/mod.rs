@@ -72,12 +72,26 @@ pub fn latched_qos() -> QosProfile {
 /// recorder, an rclpy harness) were seen to stop receiving for the rest of the run
 /// (RustDDS's handling of unavailable samples; docs/distributed.md, known limits). 2000
 /// samples are 5 s of lag at the unpaced 400 steps/s, a few MB per process.
+/// Transient local: a reader that matches a writer late (the recorder, whose discovery
+/// of a writer does not mean the writer has matched it yet) still gets the samples in the
+/// writer's history; readers asking for volatile match as before.
 pub fn telemetry_qos() -> QosProfile {
     QosProfile::subscription_default()
         .reliability_reliable(WhenFull::Fail)
-        .durability(Durability::Volatile)
+        .durability(Durability::TransientLocal)
         .history(History::KeepLast { depth: TELEMETRY_DEPTH })
 }
+
+/// /formation/recorder/stored: reliable and latched (keep-last 1), so a channel that
+/// starts after the recorder said it is ready still hears it.
+pub fn recorder_stored_qos() -> QosProfile {
+    latched_qos()
+}
+
+/// How many steps the run may lead the recorder by when it waits for it
+/// (`acoustic-channel --recorder-window`): well inside the telemetry writers' history
+/// ([`TELEMETRY_DEPTH`]), so that the recorder never needs a sample a writer dropped.
+pub const RECORDER_WINDOW: u64 = 200;
 
 /// History depth of the telemetry writers (see [`telemetry_qos`]).
 pub const TELEMETRY_DEPTH: usize = 2000;

@@ -4,15 +4,13 @@
 //! quietly on a closed pipe; the recorder's float flags give one-line errors. No DDS
 //! except the one recorder-process test (domain 220).
 
-
-
+use crate::support::TempDir;
 use formation_nodes::bag::{self, BagError, BagWriter, OfferedQos, TopicId};
 use formation_nodes::msg;
 use std::os::unix::process::{CommandExt as _, ExitStatusExt as _};
 use std::path::{Path, PathBuf};
 use std::process::{Command, Stdio};
 use std::time::{Duration, Instant};
-use crate::support::TempDir;
 
 const BAG_TOOL: &str = env!("CARGO_BIN_EXE_formation-bag");
 const RECORDER: &str = env!("CARGO_BIN_EXE_formation-recorder");
@@ -669,4 +667,105 @@ fn a_recorder_killed_with_sigkill_leaves_a_bag_reindex_rebuilds() {
     assert_eq!(yaml_value(&meta, "message_count:"), stored.len() as u64);
     let info = output(Command::new(BAG_TOOL).arg("info").arg(&out));
     assert!(info.status.success(), "{}", String::from_utf8_lossy(&info.stderr));
+}
+
+/// A bag as the recorder writes it for a run: every vehicle's odometry and actuator
+/// state of every step (`convert::odometry` / `actuator_state` of the in-process
+/// records, the messages the vehicles publish) and the topology at each switch; with
+/// `leave_out`, one (vehicle, step) odometry sample is not written.
+fn bag_of_in_process_run(scenario: &Path, dir: &Path, leave_out: Option<(usize, u64)>) {
+    use formation_nodes::{convert, names};
+    let s = formation::files::load_scenario(scenario).unwrap();
+    let mut every = s.clone();
+    every.run.record_every = 1;
+    let out = formation::sim::run(&every, s.run.controllers[0], |_, _| {});
+    let mut bag = BagWriter::create(dir).unwrap();
+    let odometry: Vec<TopicId> =
+        (0..s.vehicles()).map(|v| bag.add_topic::<msg::Odometry>(&names::odometry(v), QOS).unwrap()).collect();
+    let actuators: Vec<TopicId> =
+        (0..s.vehicles()).map(|v| bag.add_topic::<msg::ActuatorState>(&names::actuators(v), QOS).unwrap()).collect();
+    let topology = bag.add_topic::<msg::TopologyState>(names::TOPOLOGY, QOS).unwrap();
+    let mut mode = None;
+    for (n, c) in out.channel.iter().enumerate() {
+        let t_ns = (n as f64 * s.run.control_period * 1e9).round() as u64;
+        if mode != Some(c.active) {
+            mode = Some(c.active);
+            let m = msg::TopologyState {
+                header: convert::header(n as f64 * s.run.control_period, convert::WORLD_FRAME),
+                step: n as u64,
+                mode: c.active.number() as u32,
+                modes: s.topology.modes.len() as u32,
+                topology_set: s.name.clone(),
+                links: vec![],
+            };
+            bag.write(topology, t_ns, &m).unwrap();
+        }
+        for v in 0..s.vehicles() {
+            let r = &out.records[v][n];
+            if leave_out != Some((v, n as u64)) {
+                bag.write(odometry[v], t_ns, &convert::odometry(v, r)).unwrap();
+            }
+            bag.write(actuators[v], t_ns, &convert::actuator_state(v, r)).unwrap();
+        }
+    }
+    bag.finish().unwrap();
+}
+
+/// Issue 23, "bags equal the run": the export of a complete bag is the run's CSV, bit
+/// for bit but for θ, ψ (quaternion → Euler) and η̇, η̈ (recomputed from them), bounded.
+#[test]
+fn the_export_of_a_complete_bag_reproduces_the_run() {
+    let dir = TempDir::new("bag-export-equal");
+    let scenario = crate::support::short_paper(&dir.path, "s.toml", 60.0, 2023);
+    bag_of_in_process_run(&scenario, &dir.path.join("bag"), None);
+    let out = dir.path.join("exported");
+    let o = output(
+        Command::new(BAG_TOOL)
+            .arg("export")
+            .arg(dir.path.join("bag"))
+            .arg("--scenario")
+            .arg(&scenario)
+            .arg("--out")
+            .arg(&out),
+    );
+    let stdout = String::from_utf8_lossy(&o.stdout);
+    assert!(o.status.success(), "{}{stdout}", String::from_utf8_lossy(&o.stderr));
+    assert!(stdout.contains("every step of every vehicle is in the bag: 1200 steps of 5 vehicles"), "{stdout}");
+    let m = crate::support::assert_export_equals_in_process(&scenario, &out.join("pd"));
+    assert_eq!(m.rows, 5 * 300, "every 4th of 1200 steps, 5 vehicles");
+}
+
+/// Issue 23, "a loud failure": a bag without one vehicle's step is refused, naming
+/// the topic and the step; `--allow-incomplete` exports the rest with a warning.
+#[test]
+fn the_export_of_a_bag_lacking_one_step_fails_naming_vehicle_and_step() {
+    let dir = TempDir::new("bag-export-incomplete");
+    let scenario = crate::support::short_paper(&dir.path, "s.toml", 10.0, 2024);
+    bag_of_in_process_run(&scenario, &dir.path.join("bag"), Some((3, 117)));
+    let export = |extra: &[&str]| {
+        output(
+            Command::new(BAG_TOOL)
+                .arg("export")
+                .arg(dir.path.join("bag"))
+                .arg("--scenario")
+                .arg(&scenario)
+                .arg("--out")
+                .arg(dir.path.join("exported"))
+                .args(extra),
+        )
+    };
+    let o = export(&[]);
+    let stderr = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(o.status.code(), Some(2), "{stderr}");
+    assert_eq!(stderr.lines().count(), 1, "one line: {stderr}");
+    assert!(
+        stderr.contains("the bag is incomplete, not the run: 1 of 200 steps lack some vehicle's telemetry: /auv3/odometry lacks 1 (step 117)"),
+        "{stderr}"
+    );
+    assert!(!dir.path.join("exported/pd/auv3.csv").exists(), "nothing exported");
+    let o = export(&["--allow-incomplete"]);
+    let (stdout, stderr) = (String::from_utf8_lossy(&o.stdout), String::from_utf8_lossy(&o.stderr));
+    assert!(o.status.success(), "{stderr}");
+    assert!(stderr.contains("warning (--allow-incomplete): 1 of 200 steps lack"), "{stderr}");
+    assert!(stdout.contains("199 steps of 5 vehicles"), "{stdout}");
 }

@@ -13,11 +13,10 @@
 //!
 //! Tests that start nodes run one at a time (a formation is seven processes on 2 cores).
 
-
+use crate::support::*;
 use std::path::{Path, PathBuf};
 use std::process::{Child, Command, ExitStatus, Stdio};
 use std::time::{Duration, Instant};
-use crate::support::*;
 
 fn root() -> PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR")).join("..").canonicalize().unwrap()
@@ -365,5 +364,84 @@ fn a_batched_composed_run_is_launched_and_recorded() {
     assert!(meta.contains("/formation/acoustic/rx_batch") && meta.contains("/formation/acoustic/tx_batch"), "{meta}");
     assert!(!meta.contains("/auv1/acoustic/rx"), "{meta}");
     assert!(crate::support::assert_equal_to_in_process(&scenario, &dir.path.join("run")), "bit for bit");
+    launch.assert_nothing_left();
+}
+
+/// A BIN_DIR with this build's binaries where formation-recorder starts `delay_s`
+/// seconds late (after formation.sh has stopped waiting for it and started the rest).
+fn bin_dir_with_late_recorder(dir: &Path, delay_s: u32) -> PathBuf {
+    let bins = dir.join("bin");
+    std::fs::create_dir_all(&bins).unwrap();
+    for entry in std::fs::read_dir(bin_dir()).unwrap().flatten() {
+        let name = entry.file_name();
+        let name = name.to_str().unwrap();
+        if ["acoustic-channel", "lmi-tool-node", "auv-node", "formation-bag"].contains(&name) {
+            std::os::unix::fs::symlink(entry.path(), bins.join(name)).unwrap();
+        }
+    }
+    let real = bin_dir().join("formation-recorder");
+    let wrapper = format!("#!/bin/sh\nsleep {delay_s}\nexec '{}' \"$@\"\n", real.display());
+    let path = bins.join("formation-recorder");
+    std::fs::write(&path, wrapper).unwrap();
+    use std::os::unix::fs::PermissionsExt;
+    std::fs::set_permissions(&path, std::fs::Permissions::from_mode(0o755)).unwrap();
+    bins
+}
+
+/// CPU hogs (`yes > /dev/null`) beside a test, killed (by their ids) when dropped.
+struct Hogs(Vec<Child>);
+
+impl Hogs {
+    fn start(n: usize) -> Self {
+        Hogs((0..n).map(|_| Command::new("yes").stdout(Stdio::null()).stdin(Stdio::null()).spawn().unwrap()).collect())
+    }
+}
+
+impl Drop for Hogs {
+    fn drop(&mut self) {
+        for c in &mut self.0 {
+            let _ = c.kill();
+            let _ = c.wait();
+        }
+    }
+}
+
+/// Issue 23: a recorded run, secured, with CPU hogs beside it and the recorder started
+/// late on purpose: the run waits for the recorder (step 0 once it has matched every
+/// topic; never more than the window ahead of what it stored), so every step of every
+/// vehicle is in the bag, and its export is the run (scripts/bench-bags.sh: the long one).
+#[test]
+fn a_recorded_run_under_load_with_a_late_recorder_has_every_step_and_its_export_is_the_run() {
+    let _one = serial();
+    let dir = TempDir::new("launch-late-recorder");
+    let scenario = short_paper(&dir.path, "s.toml", 20.0, 2025);
+    let bins = bin_dir_with_late_recorder(&dir.path, 12);
+    let hogs = Hogs::start(4);
+    let mut launch = Launch::formation(&dir.path, &bins, &scenario, 206, &[]);
+    let status = launch.wait(240.0);
+    drop(hogs);
+    let stdout = launch.stdout();
+    assert_eq!(status.and_then(|s| s.code()), Some(0), "{}", launch.everything());
+    let channel = launch.node_log("acoustic-channel");
+    assert!(channel.contains("waiting for the recorder (/formation_recorder)"), "{channel}");
+    assert!(channel.contains("the recorder (/formation_recorder) has matched every topic it records"), "{channel}");
+    assert!(
+        stdout.contains("every step of every vehicle is in the bag (400 steps × 15 telemetry topics)"),
+        "{stdout}\n{}",
+        launch.node_log("recorder")
+    );
+    let out = dir.path.join("exported");
+    let o = Command::new(bins.join("formation-bag"))
+        .arg("export")
+        .arg(dir.path.join("run/bag"))
+        .arg("--scenario")
+        .arg(&scenario)
+        .arg("--out")
+        .arg(&out)
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    assert!(String::from_utf8_lossy(&o.stdout).contains("every step of every vehicle is in the bag: 400 steps"));
+    assert_export_equals_in_process(&scenario, &out.join("pd"));
     launch.assert_nothing_left();
 }

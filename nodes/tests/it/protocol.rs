@@ -4,7 +4,6 @@
 //! are scripted, so each case is exact and fast (issue 10), beside the multi-process
 //! tests in distributed.rs.
 
-
 use formation::control::ControllerKind;
 use formation::sim::{Agent, StepRecord};
 use formation_nodes::channel_node::{ChannelNode, ChannelOutcome, ChannelTimes};
@@ -68,9 +67,15 @@ struct Sim {
 
 impl Sim {
     fn new(s: Arc<formation::scenario::Scenario>, times: ChannelTimes) -> Self {
+        Self::with(s, times, |_| {})
+    }
+
+    /// As `new`, with the channel set up by `setup` before it starts.
+    fn with(s: Arc<formation::scenario::Scenario>, times: ChannelTimes, setup: impl FnOnce(&mut ChannelNode)) -> Self {
         let net = Network::new(s.vehicles(), Duration::from_micros(100));
         let log: Log = Rc::default();
         let mut channel = ChannelNode::new(s.clone(), times, 100, net.now(), logger(&log, "channel"));
+        setup(&mut channel);
         let vehicles = (0..s.vehicles()).map(|id| Some(Self::vehicle(&s, id, &net, &log))).collect();
         channel.start(&mut net.channel(), net.now());
         Self {
@@ -439,4 +444,65 @@ fn a_forged_rejoin_cannot_move_a_vehicle() {
     assert!(v1.refused.total() >= 1 && v1.rejoins == 0, "{:?}\n{}", v1.refused, sim.log_text());
     assert_eq!(sim.channel.dropouts, 0);
     assert_equal_to_reference(&sim);
+}
+
+/// The recorder as a lockstep participant (`--wait-for-recorder`): a recorder that is
+/// late and slower than the run. No vehicle steps before it is ready; the run never
+/// leads what it has stored by more than the window; the run is still the in-process run.
+#[test]
+fn the_run_waits_for_a_late_and_slow_recorder_and_never_leads_it_by_more_than_the_window() {
+    let s = scenario(10.0);
+    let window = 7;
+    let mut sim = Sim::with(s.clone(), lockstep_times(), |c| c.wait_for_recorder(window));
+    let ready_at = Duration::from_secs(2);
+    // The recorder stores one step of every vehicle per 3 ms of (simulated) time, from
+    // what the vehicles have published (their records), once it is ready.
+    let mut worst_lead = 0u64;
+    sim.run(Duration::from_secs(600), |sim, now| {
+        let taken = sim.records.iter().map(|r| r.len() as u64).max().unwrap_or(0);
+        if now < ready_at {
+            assert_eq!(taken, 0, "a vehicle stepped before the recorder was ready");
+            return;
+        }
+        let published = sim.records.iter().map(|r| r.len() as u64).min().unwrap_or(0);
+        let stored = published.min(((now - ready_at).as_micros() / 3000) as u64);
+        assert!(taken <= stored + window, "the run leads the recorder by {} > {window} steps", taken - stored);
+        worst_lead = worst_lead.max(taken - stored);
+        sim.net.set_recorder_stored(stored);
+    });
+    assert_eq!(sim.channel_outcome, Some(ChannelOutcome::Complete), "{}", sim.log_text());
+    assert_eq!(worst_lead, window, "the window was used to the full, not more");
+    assert!(sim.log_text().contains("waiting for the recorder"), "{}", sim.log_text());
+    assert_equal_to_reference(&sim);
+}
+
+#[test]
+fn a_recorder_that_never_answers_or_stalls_aborts_the_run_naming_it() {
+    let s = scenario(10.0);
+    // Never ready: aborted after the start-up timeout, before any step.
+    let mut sim = Sim::with(s.clone(), lockstep_times(), |c| c.wait_for_recorder(5));
+    sim.run(Duration::from_secs(60), |_, _| {});
+    let Some(ChannelOutcome::Aborted { step, reason }) = sim.channel_outcome.clone() else {
+        panic!("not aborted: {:?}\n{}", sim.channel_outcome, sim.log_text())
+    };
+    assert_eq!(step, 0);
+    assert!(reason.contains("the recorder (/formation_recorder) has not said it matched every topic"), "{reason}");
+    assert!(sim.records.iter().all(|r| r.is_empty()));
+    // Stalled at 40 steps: aborted after the running timeout, having led by the window.
+    let mut sim = Sim::with(s.clone(), lockstep_times(), |c| c.wait_for_recorder(5));
+    sim.run(Duration::from_secs(60), |sim, _| {
+        let published = sim.records.iter().map(|r| r.len() as u64).min().unwrap_or(0);
+        sim.net.set_recorder_stored(published.min(40));
+    });
+    let Some(ChannelOutcome::Aborted { step, reason }) = sim.channel_outcome.clone() else {
+        panic!("not aborted: {:?}\n{}", sim.channel_outcome, sim.log_text())
+    };
+    assert_eq!(step, 45, "steps 0..45 taken (40 stored + a window of 5), go 45 held");
+    assert!(sim.records.iter().all(|r| r.len() == 45));
+    assert!(reason.contains("holds every vehicle's telemetry of steps 0..40 only"), "{reason}");
+    assert!(
+        sim.vehicle_outcomes.iter().all(|o| matches!(o, Some(VehicleOutcome::Aborted { .. }))),
+        "{:?}",
+        sim.vehicle_outcomes
+    );
 }

@@ -566,3 +566,71 @@ pub fn send_signal(pid: i32, signal: i32) {
         libc::kill(pid, signal);
     }
 }
+
+/// How `formation-bag export`'s CSV compares with the in-process run's (see
+/// [`assert_export_equals_in_process`]).
+#[derive(Debug)]
+pub struct ExportMatch {
+    pub rows: usize,
+    /// Largest |Δ| of θ, ψ (rad), through the quaternion and back.
+    pub worst_angle: f64,
+    /// Largest |Δ| / max(1, |x|) of η̇ and η̈ (recomputed from η and ν with the model).
+    pub worst_rate: f64,
+}
+
+/// The bound on θ, ψ after quaternion → Euler (docs/distributed.md, Recording).
+pub const EXPORT_ANGLE_BOUND: f64 = 1e-12;
+/// The bound on η̇, η̈ (relative, for |x| > 1), recomputed from the exported θ, ψ.
+pub const EXPORT_RATE_BOUND: f64 = 1e-12;
+
+/// `formation-bag export`'s CSV in `exported` (DIR/<controller>/auvN.csv) reproduces
+/// `formation::sim::run` of the scenario: every row, and bit for bit (as text) every
+/// column the messages carry as the same f64 — t, x, y, z, ν, U, the inputs, the flags,
+/// topology, delay and the formation error (from positions only); θ, ψ to
+/// [`EXPORT_ANGLE_BOUND`] rad (the odometry carries a quaternion), η̇ and η̈ to
+/// [`EXPORT_RATE_BOUND`] relative (recomputed from them).
+pub fn assert_export_equals_in_process(scenario: &Path, exported: &Path) -> ExportMatch {
+    let s = formation::files::load_scenario(scenario).unwrap();
+    let kind = s.run.controllers[0];
+    let out = formation::sim::run(&s, kind, |_, _| {});
+    let mut m = ExportMatch { rows: 0, worst_angle: 0.0, worst_rate: 0.0 };
+    for v in 0..s.vehicles() {
+        let mut reference = Vec::new();
+        let errors = if v == 0 { None } else { Some(out.errors[v - 1].as_slice()) };
+        formation::record::write_vehicle_csv(&mut reference, &out.records[v], &out.channel, errors).unwrap();
+        let reference = String::from_utf8(reference).unwrap();
+        let got = std::fs::read_to_string(exported.join(format!("auv{v}.csv"))).unwrap();
+        let (want, got): (Vec<&str>, Vec<&str>) = (reference.lines().collect(), got.lines().collect());
+        assert_eq!(got[0], want[0], "auv{v}: header");
+        assert_eq!(got.len(), want.len(), "auv{v}: rows (every recorded step)");
+        for (k, (a, b)) in got.iter().zip(&want).enumerate().skip(1) {
+            let (a, b): (Vec<&str>, Vec<&str>) = (a.split(',').collect(), b.split(',').collect());
+            assert_eq!(a.len(), b.len(), "auv{v} row {k}: width");
+            for c in 0..a.len() {
+                match c {
+                    4 | 5 => {
+                        let d = (a[c].parse::<f64>().unwrap() - b[c].parse::<f64>().unwrap()).abs();
+                        assert!(d <= EXPORT_ANGLE_BOUND, "auv{v} row {k} column {c}: θ/ψ off by {d:e} rad");
+                        m.worst_angle = m.worst_angle.max(d);
+                    }
+                    6..=15 => {
+                        let (x, y) = (a[c].parse::<f64>().unwrap(), b[c].parse::<f64>().unwrap());
+                        let d = (x - y).abs() / y.abs().max(1.0);
+                        assert!(d <= EXPORT_RATE_BOUND, "auv{v} row {k} column {c}: η̇/η̈ off by {d:e} (relative)");
+                        m.worst_rate = m.worst_rate.max(d);
+                    }
+                    _ => assert_eq!(a[c], b[c], "auv{v} row {k} column {c}: not bit for bit"),
+                }
+            }
+        }
+        m.rows += want.len() - 1;
+    }
+    eprintln!(
+        "export of {} equals the in-process run: {} rows; θ, ψ within {:e} rad, η̇, η̈ within {:e} (relative); the rest bit for bit",
+        scenario.display(),
+        m.rows,
+        m.worst_angle,
+        m.worst_rate
+    );
+    m
+}
