@@ -434,7 +434,8 @@ fn run(args: Args, me: &str) -> Result<u8> {
     };
     let period = scenario.run.control_period;
     let mut ready = false;
-    let mut told: Option<u64> = None;
+    let mut told: Option<(u64, Instant)> = None;
+    let steps = scenario.run.steps();
 
     let mut state = RunState::new(scenario.run.steps(), r.covered.clone(), scenario.run.control_period);
     let mut last_message: Option<Instant> = None;
@@ -465,11 +466,17 @@ fn run(args: Args, me: &str) -> Result<u8> {
                     log(me, "every topic it records has a publisher: the run may start");
                 }
             }
+            // Told every 16 steps, at the end, or 10 ms after a smaller gain: a few messages
+            // a window (the channel's is 200 steps), not one a step.
             let k = state.coverage.prefix();
-            if ready && told != Some(k) {
+            let due = match told {
+                None => true,
+                Some((t, at)) => k != t && (k >= t + 16 || k == steps || now.duration_since(at) >= Duration::from_millis(10)),
+            };
+            if ready && due {
                 let clock = msg::Clock { clock: msg::Time::from_seconds(k as f64 * period) };
                 if p.publish(clock).is_ok() {
-                    told = Some(k);
+                    told = Some((k, now));
                 }
             }
         }
@@ -499,7 +506,12 @@ fn run(args: Args, me: &str) -> Result<u8> {
         if last_message.is_some_and(|t| now.duration_since(t) >= idle) {
             break Ok(format!("nothing arrived for {:.0} s", args.idle_timeout));
         }
-        r.waiter.idle(now + Duration::from_millis(50));
+        // Waiting to tell the channel of a smaller gain (above): wake for it.
+        let wake = match (&stored_topic, told) {
+            (Some(_), Some((t, at))) if state.coverage.prefix() != t => Duration::from_millis(10).saturating_sub(now.duration_since(at)),
+            _ => Duration::from_millis(50),
+        };
+        r.waiter.idle(now + wake.max(Duration::from_millis(1)));
     };
     let why = match why {
         Ok(why) => why,

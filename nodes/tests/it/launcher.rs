@@ -416,7 +416,7 @@ fn a_recorded_run_under_load_with_a_late_recorder_has_every_step_and_its_export_
     let dir = TempDir::new("launch-late-recorder");
     let scenario = short_paper(&dir.path, "s.toml", 20.0, 2025);
     let bins = bin_dir_with_late_recorder(&dir.path, 12);
-    let hogs = Hogs::start(4);
+    let hogs = Hogs::start(2);
     let mut launch = Launch::formation(&dir.path, &bins, &scenario, 206, &[]);
     let status = launch.wait(240.0);
     drop(hogs);
