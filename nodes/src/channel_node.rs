@@ -129,6 +129,9 @@ pub struct ChannelNode {
 #[derive(Clone, Debug)]
 struct RecorderGate {
     window: u64,
+    /// The END (go `steps`) waits until it holds every step: a vehicle process exits at
+    /// the END, and its last samples must not be in flight then.
+    steps: u64,
     stored: Option<u64>,
     /// Since when the run waits for the recorder (None: it does not).
     waiting_since: Option<Duration>,
@@ -136,7 +139,7 @@ struct RecorderGate {
 
 impl RecorderGate {
     fn allows(&self, n: u64) -> bool {
-        self.stored.is_some_and(|k| n < k.saturating_add(self.window))
+        self.stored.is_some_and(|k| if n >= self.steps { k >= self.steps } else { n < k.saturating_add(self.window) })
     }
 }
 
@@ -201,7 +204,8 @@ impl ChannelNode {
 
     /// Makes the run wait for the recorder (see [`RecorderGate`]); `window` ≥ 1 steps.
     pub fn wait_for_recorder(&mut self, window: u64) {
-        self.recorder = Some(RecorderGate { window: window.max(1), stored: None, waiting_since: None });
+        self.recorder =
+            Some(RecorderGate { window: window.max(1), steps: self.steps, stored: None, waiting_since: None });
     }
 
     /// Steps the recorder holds of every vehicle (None: not waited for, or not heard yet).
@@ -485,14 +489,9 @@ impl ChannelNode {
             }
             self.hub.advance();
             let next = n + 1;
-            if next == self.steps {
-                self.final_lists =
-                    final_lists(self.vehicles(), self.steps, DeliveryList::STATUS_END, "run complete", self.period);
-                self.resend_final(link);
-                link.statistics(&self.statistics(self.steps));
-                return Poll::Ready(ChannelOutcome::Complete);
-            }
             let due = match self.times.rate {
+                // The END goes at once (the recorder may still hold it back).
+                _ if next == self.steps => now,
                 Some(rate) => {
                     *self.paced_from.get_or_insert(now) + Duration::from_secs_f64(next as f64 * self.period / rate)
                 }
@@ -510,6 +509,13 @@ impl ChannelNode {
                 Some(Err(reason)) => return self.abort(link, reason),
             }
             self.held = None;
+            if next == self.steps {
+                self.final_lists =
+                    final_lists(self.vehicles(), self.steps, DeliveryList::STATUS_END, "run complete", self.period);
+                self.resend_final(link);
+                link.statistics(&self.statistics(self.steps));
+                return Poll::Ready(ChannelOutcome::Complete);
+            }
             self.send_step(link, next, now);
         }
 

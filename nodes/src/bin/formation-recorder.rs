@@ -471,7 +471,9 @@ fn run(args: Args, me: &str) -> Result<u8> {
             let k = state.coverage.prefix();
             let due = match told {
                 None => true,
-                Some((t, at)) => k != t && (k >= t + 16 || k == steps || now.duration_since(at) >= Duration::from_millis(10)),
+                Some((t, at)) => {
+                    k != t && (k >= t + 16 || k == steps || now.duration_since(at) >= Duration::from_millis(10))
+                }
             };
             if ready && due {
                 let clock = msg::Clock { clock: msg::Time::from_seconds(k as f64 * period) };
@@ -508,7 +510,9 @@ fn run(args: Args, me: &str) -> Result<u8> {
         }
         // Waiting to tell the channel of a smaller gain (above): wake for it.
         let wake = match (&stored_topic, told) {
-            (Some(_), Some((t, at))) if state.coverage.prefix() != t => Duration::from_millis(10).saturating_sub(now.duration_since(at)),
+            (Some(_), Some((t, at))) if state.coverage.prefix() != t => {
+                Duration::from_millis(10).saturating_sub(now.duration_since(at))
+            }
             _ => Duration::from_millis(50),
         };
         r.waiter.idle(now + wake.max(Duration::from_millis(1)));
