@@ -20,6 +20,7 @@
 pub mod bag;
 pub mod channel_node;
 pub mod convert;
+pub mod coverage;
 pub mod gains;
 pub mod ids;
 pub mod link;
@@ -59,6 +60,9 @@ pub mod exit {
             FAILURE
         }
     }
+    /// The recorder saw the run end complete but its bag lacks some vehicle's step
+    /// (named in its last `error:` line): the bag is not the run.
+    pub const INCOMPLETE: u8 = 7;
 }
 
 /// A usage error: what the command line or the environment names is wrong (the message
