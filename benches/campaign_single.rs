@@ -2,7 +2,7 @@
 //! campaign_single`): one paper-scenario run in-process exactly as a campaign runs it
 //! (metrics only, no time series), seeds 1..=7, one thread; prints the median wall time.
 
-use formation::control::ControllerKind;
+use formation::control::ControlLaw;
 use formation::sim::{run_with, RunOptions};
 use std::time::Instant;
 
@@ -15,7 +15,7 @@ fn main() {
             let mut s = paper.clone();
             s.run.seed = seed;
             let t = Instant::now();
-            let out = run_with(&s, ControllerKind::Pd, options, |_, _| {});
+            let out = run_with(&s, ControlLaw::Pd, options, |_, _| {});
             std::hint::black_box(&out);
             t.elapsed().as_secs_f64()
         })

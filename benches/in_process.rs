@@ -4,7 +4,7 @@
 //! followers and for 16 and 64 followers, and each as a ratio to the 4-follower run
 //! measured in the same process, plus the real-time factor. Best of several repeats.
 
-use formation::control::ControllerKind;
+use formation::control::ControlLaw;
 use formation::generate::{Graph, ModeSplit, Shape};
 use formation::scenario::Scenario;
 use formation::topology::{Topology, TopologySet};
@@ -28,7 +28,7 @@ fn time_run(s: &Scenario, repeats: usize) -> f64 {
     (0..repeats)
         .map(|_| {
             let t = Instant::now();
-            let out = formation::sim::run(s, ControllerKind::Pd, |_, _| {});
+            let out = formation::sim::run(s, ControlLaw::Pd, |_, _| {});
             std::hint::black_box(&out);
             t.elapsed().as_secs_f64()
         })

@@ -10,7 +10,8 @@
 # usage: formation.sh [options] [scenario.toml]
 #   --run-dir DIR          run folder (default runs/distributed-<date>)
 #   --domain D             ROS_DOMAIN_ID, 0..232 (default: $ROS_DOMAIN_ID, else 0)
-#   --controller pd|baseline
+#   --controller LAW       follower law (auv-node --list-laws: pd, baseline; default the
+#                          first of the scenario's run.controllers)
 #   --rate X               pace at X× real time, 0.001 ≤ X ≤ 1e6 (default: as fast as possible)
 #   --timeout S            seconds before a missing node is reported (default 30)
 #   --startup-timeout S    seconds the start-up (discovery, certification) may take (default 120)
@@ -65,7 +66,7 @@ only="" only_vehicles="" keystore=""
 run_dir="" controller=() rate=() timeouts=(--timeout 30) uncertified=0 record=1 insecure=0
 scenario_given="" domain_from=ROS_DOMAIN_ID per_process=1 batch=() live=0 live_port=8765
 declare -A value_of_flag=([--run-dir]="a folder" [--domain]="a DDS domain id 0..232"
-    [--controller]="pd or baseline" [--rate]="a number from 0.001 to 1e6"
+    [--controller]="a follower law (auv-node --list-laws)" [--rate]="a number from 0.001 to 1e6"
     [--timeout]="seconds > 0" [--startup-timeout]="seconds > 0"
     [--followers-per-process]="a whole number of followers ≥ 1"
     [--only]="parts from recorder,lmi-tool,channel,vehicles" [--vehicles]="vehicle ids and ranges, e.g. 0-2,4"
@@ -87,7 +88,7 @@ while [[ $# -gt 0 ]]; do
             shift 2
             ;;
         --controller)
-            [[ $2 == pd || $2 == baseline ]] || usage_error "--controller must be pd or baseline, got '$2'"
+            # Checked against the laws auv-node knows once BIN_DIR is known (below).
             controller=(--controller "$2")
             shift 2
             ;;
@@ -191,6 +192,12 @@ fi
 lmi_here=1
 [[ -n ${part[lmi-tool]:-} ]] || lmi_here=0
 ((${#vehicle_here[@]} == 0)) || need_bin auv-node
+if ((${#controller[@]})); then
+    need_bin auv-node
+    laws=$("$BIN_DIR/auv-node" --list-laws) || usage_error "$BIN_DIR/auv-node --list-laws failed"
+    grep -qxF -- "${controller[1]}" <<<"$laws" ||
+        usage_error "--controller must be one of $(paste -sd, <<<"$laws" | sed 's/,/, /g'), got '${controller[1]}'"
+fi
 [[ -z ${part[channel]:-} ]] || need_bin acoustic-channel
 ((uncertified || !lmi_here)) || need_bin lmi-tool-node
 ((!record)) || need_bin formation-recorder

@@ -11,6 +11,7 @@ use std::time::Instant;
 
 use anyhow::{bail, Context, Result};
 use formation::campaign::{self, Agreement, Campaign, Outcome, RunResult, RunSpec, SEED_KEY};
+use formation::control::ControlLaw;
 use formation::files::CampaignFiles;
 use formation::scenario::Scenario;
 use formation::sim::{run_with, RunOptions};
@@ -132,15 +133,29 @@ fn point_key(c: &Campaign, spec: &RunSpec) -> String {
 /// `certify::scenario::phases`). A problem the certifier refuses (too large, …) and a
 /// modem channel beyond the certificate (`certify::scenario::channel_refusal`) are not
 /// certified.
-fn certified(s: &Scenario) -> bool {
-    if certify::scenario::channel_refusal(s).is_some() {
-        return false;
+fn certified(s: &Scenario, law: ControlLaw) -> bool {
+    verdict(s, law).is_ok()
+}
+
+/// [`certified`] with the reason when not: `Err` names the phase (or the channel) and why.
+pub fn verdict(s: &Scenario, law: ControlLaw) -> std::result::Result<(), String> {
+    if let Some(why) = certify::scenario::channel_refusal(s) {
+        return Err(format!("the channel is beyond the certificate: {why}"));
     }
-    let p = certify::scenario::problem(s);
-    certify::scenario::phases(s).iter().all(|phase| {
+    let p = certify::scenario::problem(s, law);
+    for phase in certify::scenario::phases(s) {
         let o = certify::scenario::options(s, certify::Options { variant: phase.variant, ..Default::default() });
-        certify::certify(&p, &o).is_ok_and(|c| c.is_certified())
-    })
+        match certify::certify(&p, &o) {
+            Ok(c) => match c.verdict {
+                certify::Verdict::Certified => {}
+                certify::Verdict::NotCertified(why) => {
+                    return Err(format!("{} phase ({} – {} s) not certified: {why}", phase.name, phase.from, phase.to))
+                }
+            },
+            Err(e) => return Err(format!("{} phase: certification failed: {e}", phase.name)),
+        }
+    }
+    Ok(())
 }
 
 /// Runs `jobs` on `threads` workers, handing each finished item to `done` on this
@@ -269,7 +284,7 @@ pub fn run_campaign(args: &CampaignArgs) -> Result<u8> {
         args.threads,
         |(key, spec)| {
             let s = c.scenario(&base_file, &files.base_text, &files.vehicle, spec).expect("checked above");
-            (key.clone(), certified(&s))
+            (key.clone(), certified(&s, c.controller))
         },
         |(key, v)| {
             verdicts.lock().expect("not poisoned").insert(key, v);

@@ -1,12 +1,17 @@
-# The controller gains of eq. (27) with their LMI certificate, published once at start-up
-# by the lmi-tool node on /formation/certified_gains (latched: reliable,
-# transient-local, depth 1), so vehicles that start later still get it. Followers do
+# The controller gains of eq. (27) with the LMI certificate of one follower law's closed
+# loop, published once at start-up by the lmi-tool node on /formation/certified_gains,
+# one message per law of the scenario's run.controllers (latched: reliable,
+# transient-local, depth = that number of laws), so vehicles that start later still get
+# them. Followers do
 # not move before they hold a message with certified = true whose proof (below) they
 # have re-checked for their own scenario file (unless overridden); see
 # docs/certification.md section 13 and docs/distributed.md.
 
 # stamp = wall-clock time of the certification; frame_id empty.
 std_msgs/Header header
+# The follower law whose closed loop is certified (pd, baseline: formation::control::
+# ControlLaw). One message per law the scenario runs; a follower uses only its own law's.
+string law
 # Position, velocity and acceleration gains alpha, beta, gamma of eq. (27).
 float64 alpha
 float64 beta

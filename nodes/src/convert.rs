@@ -207,7 +207,7 @@ mod tests {
         // A real step of the paper's scenario: through the messages and back.
         let root = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../scenarios/paper.toml");
         let s = std::sync::Arc::new(formation::files::load_scenario(&root).unwrap());
-        let mut agent = formation::sim::Agent::new(s.clone(), 2, formation::control::ControllerKind::Pd).unwrap();
+        let mut agent = formation::sim::Agent::new(s.clone(), 2, formation::control::ControlLaw::Pd).unwrap();
         let mut record = None;
         for n in 0..40 {
             record = Some(agent.step(n, &[]).unwrap().1);

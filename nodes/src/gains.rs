@@ -3,6 +3,10 @@
 //! docs/certification.md §13).
 //!
 //! Policy, for each message taken from the latched topic while the follower waits:
+//! - a message names its law (`law`): one for another law than the follower runs is not
+//!   its certificate (the lmi-tool node publishes one per law of the scenario's
+//!   `run.controllers`, docs/distributed.md): counted as [`Cause::OtherLaw`], logged once
+//!   in one line naming both laws, and the follower keeps waiting for its own law's;
 //! - `certified = true`: used only if its gains are finite (α, β > 0, γ ≥ 0), are the
 //!   follower's scenario's gains (what the lmi-tool certifies; followers with mixed
 //!   gains would be a system no certificate covers), and its proof verifies ([`certify::proof::verify`]) for the follower's *own* scenario
@@ -21,7 +25,7 @@
 use std::time::{Duration, Instant};
 
 use anyhow::Result;
-use formation::control::Gains;
+use formation::control::{ControlLaw, Gains};
 use formation::scenario::Scenario;
 use ros2_client::qos::History;
 use ros2_client::ParameterValue;
@@ -36,6 +40,9 @@ pub const READER_DEPTH: usize = 16;
 /// Why a message was not used (counted per cause).
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum Cause {
+    /// A certificate for another follower law than the one this follower runs (or a law
+    /// name this build does not know).
+    OtherLaw,
     /// Gains NaN, infinite, or not positive where the law needs it.
     BadGains,
     /// Other gains than the follower's scenario's: the lmi-tool certifies the scenario's
@@ -53,7 +60,8 @@ pub enum Cause {
 }
 
 impl Cause {
-    pub const ALL: [Cause; 6] = [
+    pub const ALL: [Cause; 7] = [
+        Cause::OtherLaw,
         Cause::BadGains,
         Cause::OtherGains,
         Cause::NoProof,
@@ -64,6 +72,7 @@ impl Cause {
 
     pub fn name(self) -> &'static str {
         match self {
+            Cause::OtherLaw => "other law",
             Cause::BadGains => "bad gains",
             Cause::OtherGains => "not the scenario's gains",
             Cause::NoProof => "no proof",
@@ -88,6 +97,8 @@ pub enum Judgement {
 /// The follower's side of the certificate: its own problem and options (from its
 /// scenario file), its own verdict (computed on first need) and the rejection counts.
 pub struct Gate {
+    /// The law this follower runs: only a certificate of its closed loop is used.
+    law: ControlLaw,
     #[cfg(feature = "lmi")]
     problem: certify::CertifyProblem,
     #[cfg(feature = "lmi")]
@@ -107,10 +118,11 @@ fn usable(g: Gains) -> bool {
 }
 
 impl Gate {
-    pub fn new(scenario: &Scenario) -> Self {
+    pub fn new(scenario: &Scenario, law: ControlLaw) -> Self {
         Gate {
+            law,
             #[cfg(feature = "lmi")]
-            problem: certify::scenario::problem(scenario),
+            problem: certify::scenario::problem(scenario, law),
             #[cfg(feature = "lmi")]
             opts: certify::scenario::options(scenario, certify::Options::default()),
             #[cfg(feature = "lmi")]
@@ -126,6 +138,21 @@ impl Gate {
     /// Judges one message (module docs).
     pub fn judge(&mut self, m: &CertifiedGains) -> Judgement {
         let g = Gains { alpha: m.alpha, beta: m.beta, gamma: m.gamma };
+        // First: a verdict on another law's closed loop says nothing about this one's,
+        // neither a certificate nor a refusal.
+        match m.law.parse::<ControlLaw>() {
+            Ok(law) if law == self.law => {}
+            Ok(law) => {
+                return self.reject(
+                    Cause::OtherLaw,
+                    format!(
+                        "the certificate is for the {law} law, this follower runs the {} law: list {} in the scenario's run.controllers (the lmi-tool certifies each) or run --controller {law}",
+                        self.law, self.law
+                    ),
+                )
+            }
+            Err(e) => return self.reject(Cause::OtherLaw, format!("the certificate names no law this build runs: {e}")),
+        }
         if !m.certified {
             return match self.own_verdict() {
                 Ok(()) => self.reject(
@@ -171,8 +198,9 @@ impl Gate {
                 return self.reject(Cause::NoProof, format!("gains α={} β={} γ={}: {why}", g.alpha, g.beta, g.gamma))
             }
         };
-        let cg = certify::Gains { alpha: g.alpha, beta: g.beta, gamma: g.gamma };
-        match certify::proof::verify(&self.problem, &self.opts, cg, &proof) {
+        // The closed loop of the law this follower runs, with the received gains.
+        let cg = certify::scenario::law_gains(self.law, &g);
+        match certify::proof::verify(&self.problem, &self.opts, self.law, cg, &proof) {
             Ok(_) if self.union_verdict().is_err() => Judgement::NotCertified(format!(
                 "the proof verifies for the switching phase, but this follower's own check of the rest of the run says: {}",
                 self.union_verdict().err().unwrap_or_default()
@@ -294,8 +322,10 @@ pub fn proof_of(m: &CertifiedGains) -> std::result::Result<certify::proof::Proof
     let clip = |s: &str| s.chars().take(40).collect::<String>();
     let variant = parse_variant(&m.variant).ok_or_else(|| format!("unknown variant {:?}", clip(&m.variant)))?;
     let form = parse_form(&m.lmi_form).ok_or_else(|| format!("unknown lmi_form {:?}", clip(&m.lmi_form)))?;
+    let law = m.law.parse().map_err(|e| format!("{e}"))?;
     Ok(certify::proof::Proof {
         version: m.proof_version,
+        law,
         variant,
         form,
         acceleration_constant_delay: m.acceleration_constant_delay,
@@ -339,12 +369,14 @@ pub fn union_phase_verdict(scenario: &Scenario, problem: &certify::CertifyProble
 #[cfg(feature = "lmi")]
 pub fn certificate_message(
     scenario: &Scenario,
+    law: ControlLaw,
     variant: certify::Variant,
     stamp: crate::msg::Time,
 ) -> (CertifiedGains, Option<certify::proof::Proof>) {
-    let problem = certify::scenario::problem(scenario);
+    let problem = certify::scenario::problem(scenario, law);
     let opts = certify::scenario::options(scenario, certify::Options { variant, ..certify::Options::default() });
-    let (mut certified, margin, mut reason, mut proof) = match certify::proof::certify_with_proof(&problem, &opts) {
+    let (mut certified, margin, mut reason, mut proof) = match certify::proof::certify_with_proof(&problem, &opts, law)
+    {
         Ok((c, proof)) => {
             let reason = match &c.verdict {
                 certify::Verdict::Certified => String::new(),
@@ -367,9 +399,12 @@ pub fn certificate_message(
     };
     let mut m = CertifiedGains {
         header: crate::msg::Header { stamp, frame_id: String::new() },
-        alpha: problem.gains.alpha,
-        beta: problem.gains.beta,
-        gamma: problem.gains.gamma,
+        law: law.to_string(),
+        // The scenario's gains (what the followers step with and compare); the
+        // certificate is of the law's closed loop of them (the baseline ignores γ).
+        alpha: scenario.gains.alpha,
+        beta: scenario.gains.beta,
+        gamma: scenario.gains.gamma,
         h_d: problem.h_d,
         r,
         rate_bounded,
@@ -394,6 +429,7 @@ pub fn certificate_message(
 
 #[cfg(feature = "lmi")]
 pub fn set_proof(m: &mut CertifiedGains, p: &certify::proof::Proof) {
+    m.law = p.law.to_string();
     m.proof_version = p.version;
     m.variant = certify::proof::variant_name(p.variant);
     m.lmi_form = certify::proof::form_name(p.form).into();
@@ -415,6 +451,7 @@ fn should_log(count: u64) -> bool {
 pub fn await_certified_gains(
     node: &mut RosNode,
     scenario: &Scenario,
+    law: ControlLaw,
     startup_timeout: f64,
     me: &str,
 ) -> Result<std::result::Result<Gains, u8>> {
@@ -422,8 +459,14 @@ pub fn await_certified_gains(
     let mut sub = node.subscription::<CertifiedGains>(names::CERTIFIED_GAINS, qos)?;
     let mut waiter = Waiter::new()?;
     waiter.register(&mut sub, 0)?;
-    let mut gate = Gate::new(scenario);
-    log(me, &format!("waiting for certified gains on {} (latched); each proof is re-checked", names::CERTIFIED_GAINS));
+    let mut gate = Gate::new(scenario, law);
+    log(
+        me,
+        &format!(
+            "waiting for certified gains of the {law} law on {} (latched); each proof is re-checked",
+            names::CERTIFIED_GAINS
+        ),
+    );
     // Clamped (a year) so that no timeout value can overflow the clock; callers check > 0.
     let wait =
         Duration::try_from_secs_f64(startup_timeout).unwrap_or(Duration::MAX).min(Duration::from_secs(365 * 86_400));
@@ -459,7 +502,13 @@ pub fn await_certified_gains(
                 }
                 Judgement::Reject(cause, why) => {
                     let n = gate.rejected(cause);
-                    if should_log(n) {
+                    // Another law's certificate is expected when the scenario runs several
+                    // laws: said once, not as an alarm.
+                    if cause == Cause::OtherLaw {
+                        if n == 1 {
+                            log(me, &format!("not this follower's certificate on {}: {why}", names::CERTIFIED_GAINS));
+                        }
+                    } else if should_log(n) {
                         log(
                             me,
                             &format!(
@@ -482,7 +531,7 @@ pub fn await_certified_gains(
             log(
                 me,
                 &format!(
-                    "no certified gains on {} from /{} within {startup_timeout:.1} s{rejected}: is lmi-tool-node running on the same domain with the same scenario?",
+                    "no certified gains of the {law} law on {} from /{} within {startup_timeout:.1} s{rejected}: is lmi-tool-node running on the same domain with the same scenario, and does its run.controllers list {law}?",
                     names::CERTIFIED_GAINS,
                     names::LMI_NODE,
                 ),
@@ -505,14 +554,42 @@ mod tests {
 
     /// The message the lmi-tool node publishes for `s` (its certify + set_proof path).
     fn genuine(s: &Scenario) -> CertifiedGains {
-        let (m, proof) = certificate_message(s, certify::Variant::Markov, crate::msg::Time::default());
-        assert!(m.certified && proof.is_some(), "{}", m.reason);
+        genuine_for(s, ControlLaw::Pd)
+    }
+
+    fn genuine_for(s: &Scenario, law: ControlLaw) -> CertifiedGains {
+        let (m, proof) = certificate_message(s, law, certify::Variant::Markov, crate::msg::Time::default());
+        assert!(m.certified && proof.is_some(), "{law}: {}", m.reason);
         m
+    }
+
+    #[test]
+    fn a_certificate_of_another_law_is_refused_in_one_line_naming_both() {
+        let s = scenario("paper.toml");
+        let pd = genuine(&s);
+        assert_eq!(pd.law, "pd");
+        let mut gate = Gate::new(&s, ControlLaw::Baseline);
+        let Judgement::Reject(Cause::OtherLaw, why) = gate.judge(&pd) else { panic!("{:?}", gate.judge(&pd)) };
+        assert!(!why.contains('\n') && why.contains("pd law") && why.contains("baseline law"), "{why}");
+        // Neither does another law's refusal stop it.
+        let refusal = CertifiedGains { reason: "not certified".into(), ..blank(s.gains, false) };
+        assert!(matches!(gate.judge(&refusal), Judgement::Reject(Cause::OtherLaw, _)));
+        // A law this build does not know.
+        let unknown = CertifiedGains { law: "lqr".into(), ..pd.clone() };
+        assert!(matches!(gate.judge(&unknown), Judgement::Reject(Cause::OtherLaw, _)));
+        // The PD proof relabelled for the baseline: checked against the baseline's own
+        // closed loop (no γ term), where it is no proof.
+        let relabelled = CertifiedGains { law: "baseline".into(), ..pd.clone() };
+        assert!(matches!(gate.judge(&relabelled), Judgement::Reject(Cause::ProofFailed, _)));
+        assert_eq!(gate.rejected(Cause::OtherLaw), 3);
+        // And the PD follower takes it.
+        assert!(matches!(Gate::new(&s, ControlLaw::Pd).judge(&pd), Judgement::Use(..)));
     }
 
     fn blank(g: Gains, certified: bool) -> CertifiedGains {
         CertifiedGains {
             header: crate::msg::Header { stamp: crate::msg::Time::default(), frame_id: String::new() },
+            law: "pd".into(),
             alpha: g.alpha,
             beta: g.beta,
             gamma: g.gamma,
@@ -542,19 +619,19 @@ mod tests {
             let s = scenario(name);
             let m = genuine(&s);
             assert!(m.cascade_scaling > 0.0 && m.cascade_scaling <= 0.1, "{name}: {}", m.cascade_scaling);
-            let mut gate = Gate::new(&s);
+            let mut gate = Gate::new(&s, ControlLaw::Pd);
             assert!(matches!(gate.judge(&m), Judgement::Use(..)), "{name}: {:?}", gate.judge(&m));
             // A scaling the proof was not made for fails the follower's check.
             let wrong = CertifiedGains { cascade_scaling: 1.0, ..m.clone() };
             assert!(matches!(gate.judge(&wrong), Judgement::Reject(Cause::ProofFailed, _)));
-            assert_eq!(union_phase_verdict(&s, &certify::scenario::problem(&s)), Ok(()));
+            assert_eq!(union_phase_verdict(&s, &certify::scenario::problem(&s, ControlLaw::Pd)), Ok(()));
         }
     }
 
     #[test]
     fn the_genuine_message_is_used_and_forgeries_are_counted() {
         let s = scenario("paper.toml");
-        let mut gate = Gate::new(&s);
+        let mut gate = Gate::new(&s, ControlLaw::Pd);
         let real = genuine(&s);
         let forged = CertifiedGains { alpha: 1e6, ..real.clone() };
         assert!(matches!(gate.judge(&forged), Judgement::Reject(Cause::OtherGains, _)));
@@ -591,7 +668,7 @@ mod tests {
     fn a_refusal_stops_the_follower_only_if_its_own_check_agrees() {
         let mut s = scenario("paper.toml");
         s.gains.gamma = 2.0; // γ·ρ(L1) ≥ 1: refused before solving
-        let mut gate = Gate::new(&s);
+        let mut gate = Gate::new(&s, ControlLaw::Pd);
         let refusal = blank(s.gains, false);
         assert!(matches!(gate.judge(&refusal), Judgement::NotCertified(_)));
     }
@@ -601,9 +678,9 @@ mod tests {
         let s = scenario("paper-playout.toml");
         let real = genuine(&s);
         assert!(real.acceleration_constant_delay && !real.rate_bounded);
-        assert!(matches!(Gate::new(&s).judge(&real), Judgement::Use(..)));
+        assert!(matches!(Gate::new(&s, ControlLaw::Pd).judge(&real), Judgement::Use(..)));
         // …and is no proof for the paper scenario (rate bound and playout differ).
         let paper = scenario("paper.toml");
-        assert!(matches!(Gate::new(&paper).judge(&real), Judgement::Reject(Cause::ProofFailed, _)));
+        assert!(matches!(Gate::new(&paper, ControlLaw::Pd).judge(&real), Judgement::Reject(Cause::ProofFailed, _)));
     }
 }

@@ -11,6 +11,7 @@
 
 use anyhow::{anyhow, bail, Context, Result};
 use clap::{Parser, Subcommand};
+use formation::control::ControlLaw;
 use plotters::coord::Shift;
 use plotters::prelude::*;
 use std::collections::HashMap;
@@ -40,8 +41,8 @@ struct Cli {
     region: Option<PathBuf>,
     /// Controller that ran, for the titles of a distributed run folder (its CSV does not
     /// say; pd/ and baseline/ sub-folders are named by it).
-    #[arg(long, value_parser = ["pd", "baseline"], default_value = "pd")]
-    controller: String,
+    #[arg(long, default_value = "pd")]
+    controller: ControlLaw,
 }
 
 #[derive(Subcommand)]
@@ -647,7 +648,7 @@ fn run(cli: Cli) -> Result<()> {
     load_font()?;
     let distributed = read_distributed(&cli.run)?;
     let (pd, baseline, distributed_switches) = match distributed {
-        Some((run, switches)) if cli.controller == "baseline" => (None, Some(run), Some(switches)),
+        Some((run, switches)) if cli.controller == ControlLaw::Baseline => (None, Some(run), Some(switches)),
         Some((run, switches)) => (Some(run), None, Some(switches)),
         None => (Run::read(&cli.run.join("pd"))?, Run::read(&cli.run.join("baseline"))?, None),
     };
@@ -659,7 +660,14 @@ fn run(cli: Cli) -> Result<()> {
             cli.run.display()
         );
     };
-    let main_name = if pd.is_some() { "PD law (eq. 27)" } else { "baseline (ref. [13])" };
+    let main_law = if pd.is_some() { ControlLaw::Pd } else { ControlLaw::Baseline };
+    let labelled = |law: ControlLaw, name: &str| match certificate_label(&cli.run, law) {
+        Some(label) => format!("{name}, {label}"),
+        None => name.to_string(),
+    };
+    let main_name =
+        &if pd.is_some() { labelled(main_law, "PD law (eq. 27)") } else { labelled(main_law, "baseline (ref. [13])") };
+    let baseline_name = labelled(ControlLaw::Baseline, "baseline controller of ref. [13]");
     let out = cli.out.clone().unwrap_or_else(|| cli.run.join("figures"));
     std::fs::create_dir_all(&out)?;
     let all: Vec<usize> = (0..main.vehicles.len()).collect();
@@ -680,7 +688,7 @@ fn run(cli: Cli) -> Result<()> {
             continue;
         }
         let (run, name) = if spec.baseline {
-            (baseline.as_ref().expect("checked"), "baseline controller of ref. [13]")
+            (baseline.as_ref().expect("checked"), baseline_name.as_str())
         } else {
             (main, main_name)
         };
@@ -697,11 +705,12 @@ fn run(cli: Cli) -> Result<()> {
         )));
     }
     let mut both_runs = Vec::new();
+    let (pd_label, baseline_label) = (labelled(ControlLaw::Pd, "PD"), labelled(ControlLaw::Baseline, "baseline"));
     if let Some(p) = &pd {
-        both_runs.push(("PD", p));
+        both_runs.push((pd_label.as_str(), p));
     }
     if let Some(b) = &baseline {
-        both_runs.push(("baseline", b));
+        both_runs.push((baseline_label.as_str(), b));
     }
     made.push(both!(out, "formation_error", wide, |root| draw_errors(&root, &both_runs)));
     // The modem channel's links (in-process runs of a modem scenario write frames.csv).
@@ -719,6 +728,31 @@ fn run(cli: Cli) -> Result<()> {
     Ok(())
 }
 
+/// Which certificate a law's run used, for titles and legends: from the exported bag's
+/// `<law>/certificate.txt` or summary.md (distributed runs), else from `formation-sim run
+/// --certify`'s summary.json; `None` when the run folder does not say.
+fn certificate_label(run: &Path, law: ControlLaw) -> Option<String> {
+    let dir = run.join(law.name());
+    if let Ok(text) = std::fs::read_to_string(dir.join("certificate.txt")) {
+        return Some(if text.starts_with("certified") {
+            format!("certified for the {law} law")
+        } else {
+            "NOT certified (ran uncertified)".into()
+        });
+    }
+    if std::fs::read_to_string(dir.join("summary.md")).is_ok_and(|s| s.contains("none recorded")) {
+        return Some("uncertified (no certificate recorded)".into());
+    }
+    let summary: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(run.join("summary.json")).ok()?).ok()?;
+    let entry = summary["controllers"].as_array()?.iter().find(|c| c["law"] == law.name())?;
+    match entry["certificate"]["verdict"].as_str()? {
+        "certified" => Some(format!("certified for the {law} law")),
+        "not_certified" => Some("NOT certified".into()),
+        _ => None,
+    }
+}
+
 fn write_report(run: &Path, out: &Path, figures: &[String]) -> Result<()> {
     let mut text = String::from("# Run report\n\n");
     // formation-sim writes one summary.md for both controllers; formation-bag export
@@ -734,8 +768,10 @@ fn write_report(run: &Path, out: &Path, figures: &[String]) -> Result<()> {
         text += &summary.replacen("# ", "## Scenario: ", 1);
         text += "\n";
     }
-    if let Ok(cert) = std::fs::read_to_string(run.join("certificate.txt")) {
-        text += &format!("\n## Certificate\n\n```\n{}\n```\n", cert.trim_end());
+    for law in ControlLaw::ALL {
+        if let Ok(cert) = std::fs::read_to_string(run.join(law.name()).join("certificate.txt")) {
+            text += &format!("\n## Certificate of the {law} law\n\n```\n{}\n```\n", cert.trim_end());
+        }
     }
     text += "\n## Figures\n\n";
     for f in figures {

@@ -3,7 +3,7 @@
 
 use anyhow::{Context, Result};
 use clap::{Parser, Subcommand};
-use formation::control::ControllerKind;
+use formation::control::ControlLaw;
 use formation::scenario::Scenario;
 use formation::sim::{run, RunOutput};
 use std::io::{IsTerminal, Write};
@@ -31,11 +31,15 @@ enum Command {
         #[arg(long, default_value = "runs/latest")]
         out: PathBuf,
         /// Run only this follower law instead of the scenario's list.
-        #[arg(long, value_parser = parse_kind)]
-        controller: Option<ControllerKind>,
+        #[arg(long)]
+        controller: Option<ControlLaw>,
         /// Print the summary as JSON on stdout instead of a table.
         #[arg(long)]
         json: bool,
+        /// Also certify each law's closed loop (every phase of the run, as lmi-tool certify
+        /// --scenario) and say in summary.json and summary.md whether it is certified.
+        #[arg(long)]
+        certify: bool,
     },
     /// Run a campaign: many in-process runs of a base scenario with parameters varied
     /// (docs/campaigns.md). Resumable: the same command continues a stopped campaign.
@@ -64,7 +68,12 @@ enum Command {
         out: PathBuf,
     },
     /// Validate a scenario file and say what it holds.
-    Check { scenario: PathBuf },
+    Check {
+        scenario: PathBuf,
+        /// Print only the follower laws of its run.controllers, one a line (for scripts).
+        #[arg(long)]
+        laws: bool,
+    },
     /// Show the vehicle coefficients derived from a vehicle file's [hull]; with --write,
     /// (re)write its [derived] section (creates the paper vehicle if the file is missing).
     Vehicle {
@@ -73,14 +82,6 @@ enum Command {
         #[arg(long)]
         write: bool,
     },
-}
-
-fn parse_kind(s: &str) -> Result<ControllerKind, String> {
-    match s {
-        "pd" => Ok(ControllerKind::Pd),
-        "baseline" => Ok(ControllerKind::Baseline),
-        _ => Err(format!("unknown controller `{s}`; use `pd` (paper eq. 27) or `baseline` (ref. [13])")),
-    }
 }
 
 /// Gives SIGPIPE back its default disposition, which Rust's runtime sets to "ignore":
@@ -117,7 +118,7 @@ fn run_cli(cli: Cli) -> Result<ExitCode> {
             campaign_runner::merge(&inputs, &out)?;
             Ok(ExitCode::SUCCESS)
         }
-        Command::Run { scenario, out, controller, json } => {
+        Command::Run { scenario, out, controller, json, certify } => {
             let s = formation::files::load_scenario(&scenario)?;
             let kinds = controller.map(|k| vec![k]).unwrap_or_else(|| s.run.controllers.clone());
             std::fs::create_dir_all(&out).with_context(|| format!("cannot create run folder {}", out.display()))?;
@@ -136,10 +137,25 @@ fn run_cli(cli: Cli) -> Result<ExitCode> {
                 write_run(&out, &s, &output)?;
                 outputs.push((output, wall));
             }
-            let summary = summary_json(&s, &outputs);
+            // The in-process run steps with the scenario's gains; no certificate gates it.
+            let certificates: Vec<Certificate> = outputs
+                .iter()
+                .map(|(o, _)| match certify {
+                    false => Certificate::NotChecked,
+                    true => match campaign_runner::verdict(&s, o.kind) {
+                        Ok(()) => Certificate::Certified,
+                        Err(why) => Certificate::NotCertified(why),
+                    },
+                })
+                .collect();
+            let summary = summary_json(&s, &outputs, &certificates);
             std::fs::write(out.join("summary.json"), serde_json::to_string_pretty(&summary)?)?;
             let rows: Vec<_> = outputs.iter().map(|(o, wall)| (o.kind.name(), &o.metrics, Some(*wall))).collect();
             let mut table = formation::metrics::summary_markdown(&s, &rows);
+            table.push_str("\nCertificates (each law's own closed loop):\n\n");
+            for ((o, _), c) in outputs.iter().zip(&certificates) {
+                table.push_str(&format!("- {} law: {}\n", o.kind, c.describe(o.kind)));
+            }
             for (o, _) in &outputs {
                 if let Some(stats) = &o.link_stats {
                     table.push_str(&format!(
@@ -158,8 +174,12 @@ fn run_cli(cli: Cli) -> Result<ExitCode> {
             }
             Ok(ExitCode::SUCCESS)
         }
-        Command::Check { scenario } => {
+        Command::Check { scenario, laws } => {
             let s = formation::files::load_scenario(&scenario)?;
+            if laws {
+                s.run.controllers.iter().for_each(|law| println!("{law}"));
+                return Ok(ExitCode::SUCCESS);
+            }
             println!(
                 "{}: ok — {} followers, {} topology modes, {} steps of {} s, controllers {:?}",
                 scenario.display(),
@@ -284,7 +304,7 @@ const PROGRESS_INTERVAL: std::time::Duration = std::time::Duration::from_secs(10
 
 /// Progress on stderr: a live percentage on a terminal; for a long run also a line that
 /// says so at the start and one every [`PROGRESS_INTERVAL`] in a log.
-fn progress_printer(s: &Scenario, kind: ControllerKind) -> impl FnMut(u64, u64) {
+fn progress_printer(s: &Scenario, kind: ControlLaw) -> impl FnMut(u64, u64) {
     let tty = std::io::stderr().is_terminal();
     let estimate = s.work() as f64 * SECONDS_PER_WORK_UNIT;
     let long = estimate > LONG_RUN_SECONDS;
@@ -363,13 +383,42 @@ fn write_run(out: &Path, s: &Scenario, o: &RunOutput) -> Result<()> {
     Ok(())
 }
 
-fn summary_json(s: &Scenario, outputs: &[(RunOutput, f64)]) -> serde_json::Value {
+/// What `formation-sim run` says of a law's certificate.
+enum Certificate {
+    /// Without `--certify`.
+    NotChecked,
+    Certified,
+    NotCertified(String),
+}
+
+impl Certificate {
+    fn describe(&self, law: ControlLaw) -> String {
+        match self {
+            Certificate::NotChecked => "not checked (in-process run; pass --certify)".into(),
+            Certificate::Certified => format!("certified for the {law} law (every phase of the run)"),
+            Certificate::NotCertified(why) => format!("NOT certified for the {law} law: {why}"),
+        }
+    }
+
+    fn json(&self, law: ControlLaw) -> serde_json::Value {
+        let (verdict, reason) = match self {
+            Certificate::NotChecked => ("not_checked", None),
+            Certificate::Certified => ("certified", None),
+            Certificate::NotCertified(why) => ("not_certified", Some(why.as_str())),
+        };
+        serde_json::json!({ "law": law, "verdict": verdict, "reason": reason })
+    }
+}
+
+fn summary_json(s: &Scenario, outputs: &[(RunOutput, f64)], certificates: &[Certificate]) -> serde_json::Value {
     serde_json::json!({
         "scenario": s.name,
         "gains": s.gains,
         "steps": s.run.steps(),
-        "controllers": outputs.iter().map(|(o, wall)| serde_json::json!({
+        "controllers": outputs.iter().zip(certificates).map(|((o, wall), c)| serde_json::json!({
             "controller": o.kind.name(),
+            "law": o.kind,
+            "certificate": c.json(o.kind),
             "wall_seconds": wall,
             "metrics": o.metrics,
             "link_statistics": o.link_stats,

@@ -3,7 +3,7 @@
 //! convergence band, and the steady-state lag each link adds on the leader's circle.
 
 use crate::common::*;
-use formation::control::ControllerKind;
+use formation::control::ControlLaw;
 use formation::scenario::Scenario;
 use formation::sim::run;
 
@@ -23,7 +23,7 @@ fn lag_per_link(s: &Scenario) -> f64 {
 
 fn converges(name: &str) {
     let s = shipped(name);
-    let out = run(&s, ControllerKind::Pd, |_, _| {});
+    let out = run(&s, ControlLaw::Pd, |_, _| {});
     assert_eq!(out.diverged, None, "{name}");
     let hops = s.topology.union.hops_from_leader();
     let lag = lag_per_link(&s);
@@ -74,7 +74,7 @@ fn a_chain_deeper_than_the_band_allows_never_converges() {
         .replacen("graph = { kind = \"random-tree\", seed = 7 }", "graph = { kind = \"chain\" }", 1)
         .replacen("shape = \"wedge\"", "shape = \"column\"", 1);
     let s = load_text(&temp_dir("chain-8"), &text).unwrap();
-    let out = run(&s, ControllerKind::Pd, |_, _| {});
+    let out = run(&s, ControlLaw::Pd, |_, _| {});
     assert_eq!(out.diverged, None);
     let lag = lag_per_link(&s);
     let too_deep = (s.metrics.convergence_threshold / lag).ceil() as usize;

@@ -7,7 +7,7 @@
 //! `formation::modem`.)
 
 use crate::common::*;
-use formation::control::ControllerKind;
+use formation::control::ControlLaw;
 use formation::sim::run;
 
 fn shipped_text(name: &str) -> String {
@@ -32,7 +32,7 @@ fn error_of(name: &str, text: &str) -> String {
 #[test]
 fn tdma_delivers_every_frame_and_its_steady_error_is_the_forced_response() {
     let s = shipped("paper-tdma-modem");
-    let out = run(&s, ControllerKind::Pd, |_, _| {});
+    let out = run(&s, ControlLaw::Pd, |_, _| {});
     assert!(out.diverged.is_none());
     let stats = out.link_stats.as_ref().expect("modem statistics");
     // 1000 s = 50 cycles; the last one ends at t = 1000 s, after the run: 49 resolved.
@@ -67,8 +67,8 @@ fn tdma_delivers_every_frame_and_its_steady_error_is_the_forced_response() {
 #[test]
 fn aloha_loses_frames_by_cause_and_runs_are_reproducible() {
     let s = shipped("paper-aloha-modem");
-    let a = run(&s, ControllerKind::Pd, |_, _| {});
-    let b = run(&s, ControllerKind::Pd, |_, _| {});
+    let a = run(&s, ControlLaw::Pd, |_, _| {});
+    let b = run(&s, ControlLaw::Pd, |_, _| {});
     assert_eq!(a.link_stats, b.link_stats);
     assert_eq!(a.frames, b.frames);
     assert_eq!(a.records, b.records);
@@ -82,7 +82,7 @@ fn aloha_loses_frames_by_cause_and_runs_are_reproducible() {
     // Another seed: other send times and losses, and other initial states.
     let mut other = s.clone();
     other.run.seed = 7;
-    assert_ne!(run(&other, ControllerKind::Pd, |_, _| {}).frames, a.frames);
+    assert_ne!(run(&other, ControlLaw::Pd, |_, _| {}).frames, a.frames);
 }
 
 #[test]

@@ -1,13 +1,13 @@
 //! The paper scenario in one process: physics checks, not picture matching.
 
 use crate::common::*;
-use formation::control::ControllerKind;
+use formation::control::ControlLaw;
 use formation::sim::run;
 
 #[test]
 fn paper_gains_converge_and_leader_tracks_helix() {
     let s = paper();
-    let out = run(&s, ControllerKind::Pd, |_, _| {});
+    let out = run(&s, ControlLaw::Pd, |_, _| {});
     let m = &out.metrics;
     assert!(m.leader_tracking_rms < 1e-3, "leader RMS {}", m.leader_tracking_rms);
     for f in &m.followers {
@@ -33,8 +33,8 @@ fn paper_gains_converge_and_leader_tracks_helix() {
 #[test]
 fn baseline_runs_on_the_same_seed() {
     let s = paper();
-    let pd = run(&s, ControllerKind::Pd, |_, _| {});
-    let base = run(&s, ControllerKind::Baseline, |_, _| {});
+    let pd = run(&s, ControlLaw::Pd, |_, _| {});
+    let base = run(&s, ControlLaw::Baseline, |_, _| {});
     // Same initial states and the same switching sequence.
     for id in 0..5 {
         assert_eq!(pd.records[id][0].eta, base.records[id][0].eta);
@@ -49,12 +49,12 @@ fn baseline_runs_on_the_same_seed() {
 fn same_seed_gives_identical_output_and_another_seed_does_not() {
     let mut s = paper();
     s.run.duration = 100.0;
-    let a = run(&s, ControllerKind::Pd, |_, _| {});
-    let b = run(&s, ControllerKind::Pd, |_, _| {});
+    let a = run(&s, ControlLaw::Pd, |_, _| {});
+    let b = run(&s, ControlLaw::Pd, |_, _| {});
     assert_eq!(a.records, b.records);
     assert_eq!(a.switches, b.switches);
     s.run.seed += 1;
-    let c = run(&s, ControllerKind::Pd, |_, _| {});
+    let c = run(&s, ControlLaw::Pd, |_, _| {});
     assert_ne!(a.records[1][0].eta, c.records[1][0].eta);
     assert_ne!(a.switches, c.switches);
 }
@@ -69,9 +69,9 @@ fn integration_step_is_small_enough() {
     let mut s = paper();
     s.run.duration = 100.0;
     s.run.record_every = 1;
-    let coarse = run(&s, ControllerKind::Pd, |_, _| {});
+    let coarse = run(&s, ControlLaw::Pd, |_, _| {});
     s.run.integration_step /= 2.0;
-    let fine = run(&s, ControllerKind::Pd, |_, _| {});
+    let fine = run(&s, ControlLaw::Pd, |_, _| {});
     let mut worst = (0.0f64, 0.0f64);
     for id in 0..5 {
         let (a, b) = (coarse.records[id].last().unwrap(), fine.records[id].last().unwrap());
@@ -86,7 +86,7 @@ fn integration_step_is_small_enough() {
 #[test]
 fn topology_switches_then_union() {
     let s = paper();
-    let out = run(&s, ControllerKind::Pd, |_, _| {});
+    let out = run(&s, ControlLaw::Pd, |_, _| {});
     let before: Vec<usize> = out.channel.iter().filter(|c| c.active.number() != 0).map(|c| c.active.number()).collect();
     assert!(before.iter().all(|&m| (1..=4).contains(&m)));
     for m in 1..=4 {
@@ -106,8 +106,8 @@ fn acceleration_playout_converges_and_changes_only_the_gamma_term() {
     // the paper run, different commands, and it converges as well.
     let s = formation::files::load_scenario(&repo().join("scenarios/paper-playout.toml")).unwrap();
     assert_eq!(s.channel.acceleration_playout, Some(17));
-    let played = run(&s, ControllerKind::Pd, |_, _| {});
-    let paper_run = run(&paper(), ControllerKind::Pd, |_, _| {});
+    let played = run(&s, ControlLaw::Pd, |_, _| {});
+    let paper_run = run(&paper(), ControlLaw::Pd, |_, _| {});
     assert_eq!(played.switches, paper_run.switches);
     for id in 0..5 {
         assert_eq!(played.records[id][0].eta, paper_run.records[id][0].eta);

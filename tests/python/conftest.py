@@ -27,6 +27,9 @@ RATE = float(os.environ.get("HARNESS_RATE", "25"))
 
 LATCHED = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
                      durability=DurabilityPolicy.TRANSIENT_LOCAL, history=HistoryPolicy.KEEP_LAST)
+# /formation/certified_gains: one latched sample per law of run.controllers.
+CERTIFICATES = QoSProfile(depth=8, reliability=ReliabilityPolicy.RELIABLE,
+                          durability=DurabilityPolicy.TRANSIENT_LOCAL, history=HistoryPolicy.KEEP_LAST)
 RELIABLE = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE, history=HistoryPolicy.KEEP_LAST)
 BEST_EFFORT = QoSProfile(depth=1, reliability=ReliabilityPolicy.BEST_EFFORT, history=HistoryPolicy.KEEP_LAST)
 # Odometry comes at 400 Hz per vehicle during an unpaced stretch: sensor-data QoS
@@ -49,7 +52,7 @@ class Watcher:
         self.clock = []
         for i in range(FOLLOWERS + 1):
             node.create_subscription(Odometry, f"/auv{i}/odometry", self._keep(self.odometry[i]), SENSOR)
-        node.create_subscription(CertifiedGains, "/formation/certified_gains", self._keep(self.gains), LATCHED)
+        node.create_subscription(CertifiedGains, "/formation/certified_gains", self._keep(self.gains), CERTIFICATES)
         node.create_subscription(TopologyState, "/formation/topology", self._keep(self.topology), LATCHED)
         node.create_subscription(LinkStatistics, "/formation/link_statistics", self._keep(self.statistics), RELIABLE)
         node.create_subscription(Clock, "/clock", self._keep(self.clock), BEST_EFFORT)

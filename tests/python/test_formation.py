@@ -87,8 +87,11 @@ def test_parameters_are_served(formation):
 
 
 def test_followers_hold_the_certified_gains(formation):
-    assert formation.wait_for(lambda: formation.gains), "no CertifiedGains on /formation/certified_gains"
-    g = formation.gains[-1]
+    # One certificate per law of the scenario's run.controllers; the followers run the
+    # first (pd) and hold its gains.
+    pd = lambda: [g for g in formation.gains if g.law == "pd"]
+    assert formation.wait_for(pd), "no CertifiedGains of the pd law on /formation/certified_gains"
+    g = pd()[-1]
     assert g.certified, g.reason
     assert (g.alpha, g.beta, g.gamma) == PAPER_GAINS
     assert g.h_d > 0.8 and g.modes == 4

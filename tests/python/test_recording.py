@@ -98,7 +98,9 @@ def test_telemetry_covers_the_run(bag):
 
 def test_formation_wide_topics_cover_the_run(bag):
     gains = bag.decoded["/formation/certified_gains"]
-    assert len(gains) == 1 and gains[0].certified
+    # One certificate per law of the scenario's run.controllers; the run's law (pd) certified.
+    assert sorted(g.law for g in gains) == ["baseline", "pd"]
+    assert [g.certified for g in gains if g.law == "pd"] == [True]
     topology = bag.decoded["/formation/topology"]
     assert topology[0].step == 0 and topology[-1].mode == 0
     assert len({t.mode for t in topology}) == 5, "four Markov modes and the union"

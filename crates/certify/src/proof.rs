@@ -8,6 +8,11 @@
 //! the solver's own packing before symmetry tying. The margin `t` is not part of it: the
 //! check does not use it.
 //!
+//! A proof names the follower law whose closed loop it certifies
+//! (`formation::control::ControlLaw`: eq. (28) differs between laws, the baseline has no
+//! γ term); [`verify`] refuses a proof of another law than the verifier's before anything
+//! else ([`ProofError::LawMismatch`]).
+//!
 //! [`verify`] rebuilds the layout from the *verifier's* problem (its modes, rates, `h_d`,
 //! rate bound, acceleration playout) with the *received* gains, and runs the independent
 //! check of [`crate::check`] with the verifier's tolerances; nothing from the wire but the
@@ -17,6 +22,7 @@
 
 use std::time::Instant;
 
+use formation::control::ControlLaw;
 use serde::{Deserialize, Serialize};
 
 use crate::check::{self, CheckFailure, CheckReport};
@@ -24,8 +30,9 @@ use crate::functional::{Decision, Layout, LmiForm, Setup, Shape};
 use crate::problem::{CertifyProblem, DelayRate, Gains, Options, Variant};
 use crate::{spectral_radius, variant_system, Certificate, CertifyError};
 
-/// Version of the witness format described in the module docs.
-pub const PROOF_VERSION: u32 = 1;
+/// Version of the witness format described in the module docs (2: the proof names its
+/// law; a version-1 proof was always of the PD law and is refused, not guessed).
+pub const PROOF_VERSION: u32 = 2;
 
 /// Largest witness accepted (8 MB of `f64`; the paper's Markov set needs 180 scalars).
 pub const MAX_WITNESS_SCALARS: usize = 1 << 20;
@@ -38,6 +45,8 @@ pub const MAX_LAYOUT_CHARS: usize = 4096;
 pub struct Proof {
     /// [`PROOF_VERSION`].
     pub version: u32,
+    /// The follower law whose closed loop the witness certifies.
+    pub law: ControlLaw,
     pub variant: Variant,
     pub form: LmiForm,
     /// The acceleration term on a constant delay (an acceleration playout, docs §5.1).
@@ -61,6 +70,8 @@ pub struct Proof {
 pub enum ProofError {
     #[error("proof version {got} is not supported (this build checks version {PROOF_VERSION}): run lmi-tool-node and auv-node of the same build")]
     Version { got: u32 },
+    #[error("the certificate is for the {certified} law, this follower runs the {running} law: certify the running law (lmi-tool certify --law {running}) or run --controller {certified}")]
+    LawMismatch { certified: ControlLaw, running: ControlLaw },
     #[error("gains α={alpha} β={beta} γ={gamma} are not usable: α and β must be finite and > 0, γ finite and ≥ 0")]
     BadGains { alpha: f64, beta: f64, gamma: f64 },
     #[error("the proof is for another problem: {what} is {got}, this scenario's is {expected}")]
@@ -164,14 +175,17 @@ fn pack(layout: &Layout, d: &Decision) -> Vec<f64> {
 }
 
 /// [`crate::certify`], and the proof of the solution when the solver ran (a proof of a
-/// refused certificate does not verify; publish only certified ones).
+/// refused certificate does not verify; publish only certified ones). `problem` is
+/// `law`'s closed loop (`crate::scenario::problem`); the proof is labelled with it.
 pub fn certify_with_proof(
     problem: &CertifyProblem,
     opts: &Options,
+    law: ControlLaw,
 ) -> Result<(Certificate, Option<Proof>), CertifyError> {
     let (certificate, solution) = crate::certify_solution(problem, opts)?;
     let proof = solution.map(|sol| Proof {
         version: PROOF_VERSION,
+        law,
         variant: opts.variant,
         form: opts.form,
         acceleration_constant_delay: opts.neutral_constant_delay,
@@ -197,13 +211,23 @@ fn rate_text(r: DelayRate) -> String {
 }
 
 /// Verifies that `proof` certifies `gains` for `problem` (the verifier's own, from its
-/// scenario file; its gains are ignored). `opts` gives the verifier's tolerances and the
+/// scenario file and the `law` it runs; its gains are ignored). `gains` are the closed
+/// loop's (`crate::scenario::law_gains`). `opts` gives the verifier's tolerances and the
 /// acceleration playout (`certify::scenario::options`); its variant, form and symmetry
 /// are not used (the proof says which variant and form it proves).
-pub fn verify(problem: &CertifyProblem, opts: &Options, gains: Gains, proof: &Proof) -> Result<Verified, ProofError> {
+pub fn verify(
+    problem: &CertifyProblem,
+    opts: &Options,
+    law: ControlLaw,
+    gains: Gains,
+    proof: &Proof,
+) -> Result<Verified, ProofError> {
     let t0 = Instant::now();
     if proof.version != PROOF_VERSION {
         return Err(ProofError::Version { got: proof.version });
+    }
+    if proof.law != law {
+        return Err(ProofError::LawMismatch { certified: proof.law, running: law });
     }
     let Gains { alpha, beta, gamma } = gains;
     if !(alpha.is_finite() && alpha > 0.0 && beta.is_finite() && beta > 0.0 && gamma.is_finite() && gamma >= 0.0) {
@@ -304,13 +328,13 @@ mod tests {
 
     fn scenario(name: &str) -> (CertifyProblem, Options) {
         let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../scenarios").join(name);
-        let (s, p) = crate::scenario::load(&path).unwrap();
+        let (s, p) = crate::scenario::load(&path, ControlLaw::Pd).unwrap();
         let o = crate::scenario::options(&s, Options::default());
         (p, o)
     }
 
     fn genuine(p: &CertifyProblem, o: &Options) -> Proof {
-        let (c, proof) = certify_with_proof(p, o).unwrap();
+        let (c, proof) = certify_with_proof(p, o, ControlLaw::Pd).unwrap();
         assert!(c.is_certified(), "{:?}", c.verdict);
         proof.expect("the solver ran")
     }
@@ -345,7 +369,7 @@ mod tests {
             let (p, o) = scenario(name);
             let proof = genuine(&p, &o);
             assert_eq!(proof.layout.split(' ').next(), Some("P1:sym8"), "{name}: {}", proof.layout);
-            let v = verify(&p, &o, p.gains, &proof).unwrap_or_else(|e| panic!("{name}: {e}"));
+            let v = verify(&p, &o, ControlLaw::Pd, p.gains, &proof).unwrap_or_else(|e| panic!("{name}: {e}"));
             assert!(v.report.passed && v.report.max_eig_phi < 0.0 && v.report.min_eig_p > 0.0);
             // Debug build; release is faster still. The budget is the brief's "milliseconds".
             assert!(v.seconds < 0.05, "{name}: verify took {} s", v.seconds);
@@ -358,15 +382,15 @@ mod tests {
         let (p, o) = scenario("paper.toml");
         let proof = genuine(&p, &o);
         let forged = Gains { alpha: 1e6, ..p.gains };
-        assert!(matches!(verify(&p, &o, forged, &proof), Err(ProofError::NotNegativeDefinite { .. })));
+        assert!(matches!(verify(&p, &o, ControlLaw::Pd, forged, &proof), Err(ProofError::NotNegativeDefinite { .. })));
         let nan = Gains { beta: f64::NAN, ..p.gains };
-        assert!(matches!(verify(&p, &o, nan, &proof), Err(ProofError::BadGains { .. })));
+        assert!(matches!(verify(&p, &o, ControlLaw::Pd, nan, &proof), Err(ProofError::BadGains { .. })));
         let zero = Gains { alpha: 0.0, ..p.gains };
-        assert!(matches!(verify(&p, &o, zero, &proof), Err(ProofError::BadGains { .. })));
+        assert!(matches!(verify(&p, &o, ControlLaw::Pd, zero, &proof), Err(ProofError::BadGains { .. })));
         // Flipping the sign of one diagonal entry of P1 (scalar 0) breaks P1 ≻ 0 or Φ ≺ 0.
         let mut t = proof.clone();
         t.witness[0] = -t.witness[0];
-        let e = verify(&p, &o, p.gains, &t).unwrap_err();
+        let e = verify(&p, &o, ControlLaw::Pd, p.gains, &t).unwrap_err();
         assert!(matches!(e, ProofError::NotNegativeDefinite { .. } | ProofError::NotPositiveDefinite { .. }), "{e}");
         // Every scalar, one at a time, scaled up 100×: R or the Φ_k break (the check's
         // margins are relative, so only such gross changes are bound to fail).
@@ -374,7 +398,7 @@ mod tests {
         for i in 0..proof.witness.len() {
             let mut t = proof.clone();
             t.witness[i] = if t.witness[i] == 0.0 { 1.0 } else { 100.0 * t.witness[i] };
-            refused += verify(&p, &o, p.gains, &t).is_err() as usize;
+            refused += verify(&p, &o, ControlLaw::Pd, p.gains, &t).is_err() as usize;
         }
         eprintln!("{refused} of {} tampered scalars refused", proof.witness.len());
         assert!(
@@ -384,10 +408,10 @@ mod tests {
         );
         let mut t = proof.clone();
         t.witness[7] = f64::NAN;
-        assert!(matches!(verify(&p, &o, p.gains, &t), Err(ProofError::NotFinite { index: 7, .. })));
+        assert!(matches!(verify(&p, &o, ControlLaw::Pd, p.gains, &t), Err(ProofError::NotFinite { index: 7, .. })));
         let mut t = proof.clone();
         t.witness.iter_mut().for_each(|v| *v = 0.0);
-        assert_eq!(verify(&p, &o, p.gains, &t), Err(ProofError::Degenerate));
+        assert_eq!(verify(&p, &o, ControlLaw::Pd, p.gains, &t), Err(ProofError::Degenerate));
     }
 
     #[test]
@@ -398,23 +422,37 @@ mod tests {
         for len in [0, 1, n - 1, n + 1, 2 * n] {
             let mut t = proof.clone();
             t.witness.resize(len, 0.5);
-            assert_eq!(verify(&p, &o, p.gains, &t), Err(ProofError::WrongLength { expected: n, got: len }));
+            assert_eq!(
+                verify(&p, &o, ControlLaw::Pd, p.gains, &t),
+                Err(ProofError::WrongLength { expected: n, got: len })
+            );
         }
         let mut t = proof.clone();
         t.witness = vec![0.0; MAX_WITNESS_SCALARS + 1];
-        assert!(matches!(verify(&p, &o, p.gains, &t), Err(ProofError::WrongLength { .. })));
+        assert!(matches!(verify(&p, &o, ControlLaw::Pd, p.gains, &t), Err(ProofError::WrongLength { .. })));
         let mut t = proof.clone();
         t.layout = "P1:sym1000000000".into();
-        assert!(matches!(verify(&p, &o, p.gains, &t), Err(ProofError::Mismatch { what: "the witness layout", .. })));
+        assert!(matches!(
+            verify(&p, &o, ControlLaw::Pd, p.gains, &t),
+            Err(ProofError::Mismatch { what: "the witness layout", .. })
+        ));
         let mut t = proof.clone();
-        t.version = 2;
-        assert_eq!(verify(&p, &o, p.gains, &t), Err(ProofError::Version { got: 2 }));
+        t.version = 1;
+        assert_eq!(verify(&p, &o, ControlLaw::Pd, p.gains, &t), Err(ProofError::Version { got: 1 }));
+        // A PD proof handed to a baseline follower: refused for the law, naming both.
+        assert_eq!(
+            verify(&p, &o, ControlLaw::Baseline, p.gains, &proof),
+            Err(ProofError::LawMismatch { certified: ControlLaw::Pd, running: ControlLaw::Baseline })
+        );
         let mut t = proof.clone();
         t.variant = Variant::FixedUnion;
-        assert!(matches!(verify(&p, &o, p.gains, &t), Err(ProofError::VariantNotCovering(_))));
+        assert!(matches!(verify(&p, &o, ControlLaw::Pd, p.gains, &t), Err(ProofError::VariantNotCovering(_))));
         let mut t = proof.clone();
         t.form = LmiForm::ReciprocallyConvex;
-        assert!(matches!(verify(&p, &o, p.gains, &t), Err(ProofError::Mismatch { what: "the witness layout", .. })));
+        assert!(matches!(
+            verify(&p, &o, ControlLaw::Pd, p.gains, &t),
+            Err(ProofError::Mismatch { what: "the witness layout", .. })
+        ));
     }
 
     #[test]
@@ -424,14 +462,14 @@ mod tests {
         let paper_proof = genuine(&paper, &po);
         let playout_proof = genuine(&playout, &plo);
         // paper-playout: same modes and h_d, unbounded rate and the constant-delay term.
-        let e = verify(&playout, &plo, playout.gains, &paper_proof).unwrap_err();
+        let e = verify(&playout, &plo, ControlLaw::Pd, playout.gains, &paper_proof).unwrap_err();
         assert!(matches!(e, ProofError::Mismatch { what: "the delay-rate bound r", .. }), "{e}");
-        let e = verify(&paper, &po, paper.gains, &playout_proof).unwrap_err();
+        let e = verify(&paper, &po, ControlLaw::Pd, paper.gains, &playout_proof).unwrap_err();
         assert!(matches!(e, ProofError::Mismatch { .. }), "{e}");
         // A smaller delay bound, honestly solved: the metadata says so.
         let short = CertifyProblem { h_d: 0.5, ..paper.clone() };
         let short_proof = genuine(&short, &po);
-        let e = verify(&paper, &po, paper.gains, &short_proof).unwrap_err();
+        let e = verify(&paper, &po, ControlLaw::Pd, paper.gains, &short_proof).unwrap_err();
         assert!(matches!(e, ProofError::Mismatch { what: "the delay bound h_d", .. }), "{e}");
         // Lying about h_d does not help: the LMIs are rebuilt with the verifier's h_d.
         // At 1.5 s (beyond the certified maximum 0.978 s of docs §10.2) they have no
@@ -439,11 +477,11 @@ mod tests {
         let long = CertifyProblem { h_d: 1.5, ..paper.clone() };
         assert!(!crate::certify(&long, &po).unwrap().is_certified());
         let lie = Proof { h_d: 1.5, ..paper_proof.clone() };
-        let e = verify(&long, &po, paper.gains, &lie).unwrap_err();
+        let e = verify(&long, &po, ControlLaw::Pd, paper.gains, &lie).unwrap_err();
         assert!(matches!(e, ProofError::NotNegativeDefinite { .. }), "{e}");
         // Another topology set (pairs, same sizes): the witness of TDMA fails its LMIs.
         let pairs = CertifyProblem { modes: crate::problem::sets::pairs(), ..paper.clone() };
-        let e = verify(&pairs, &po, paper.gains, &paper_proof).unwrap_err();
+        let e = verify(&pairs, &po, ControlLaw::Pd, paper.gains, &paper_proof).unwrap_err();
         assert!(matches!(e, ProofError::NotNegativeDefinite { .. } | ProofError::NotPositiveDefinite { .. }), "{e}");
     }
 
@@ -463,8 +501,8 @@ mod tests {
         for (alpha, beta, gamma) in sets {
             let g = Gains { alpha, beta, gamma };
             let q = CertifyProblem { gains: g, ..p.clone() };
-            let (c, proof) = certify_with_proof(&q, &o).unwrap();
-            let verified = proof.as_ref().is_some_and(|pr| verify(&p, &o, g, pr).is_ok());
+            let (c, proof) = certify_with_proof(&q, &o, ControlLaw::Pd).unwrap();
+            let verified = proof.as_ref().is_some_and(|pr| verify(&p, &o, ControlLaw::Pd, g, pr).is_ok());
             assert_eq!(verified, c.is_certified(), "{g:?}: certify says {:?}", c.verdict);
             verdicts.push(c.is_certified());
         }
@@ -473,7 +511,7 @@ mod tests {
         // The genuine proof is for the paper's gains only: other certified gains need
         // their own (the P_k depend on the gains).
         let proof = genuine(&p, &o);
-        assert!(verify(&p, &o, Gains { alpha: 0.05, beta: 0.6, gamma: 0.05 }, &proof).is_err());
+        assert!(verify(&p, &o, ControlLaw::Pd, Gains { alpha: 0.05, beta: 0.6, gamma: 0.05 }, &proof).is_err());
     }
 
     #[test]
@@ -514,7 +552,7 @@ mod tests {
             };
             // A few changed entries may leave a valid proof (a tiny entry replaced by
             // another tiny one); random lengths, metadata and gains must all fail.
-            if verify(&p, &o, g, &t).is_ok() && round % 4 != 0 {
+            if verify(&p, &o, ControlLaw::Pd, g, &t).is_ok() && round % 4 != 0 {
                 accepted += 1;
             }
         }

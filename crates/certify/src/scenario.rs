@@ -1,5 +1,6 @@
-//! Scenario file → [`CertifyProblem`] (docs/certification.md §9): the topology modes
-//! (`L1` = follower Laplacian, `L2` = leader pinning), the rates `Λ`, the gains, and the
+//! Scenario file and follower law → [`CertifyProblem`] (docs/certification.md §9): the
+//! topology modes (`L1` = follower Laplacian, `L2` = leader pinning), the rates `Λ`, the
+//! gains of the law's closed loop ([`law_gains`]: the baseline's γ is 0), and the
 //! delay bounds `h_d = (k_max + 1)·T` (the largest lag of the grid plus the period the
 //! control is held, `formation::channel`; 0.85 s for the paper's channel) and
 //! `r = max |τ̇|` of the continuous delay (`r ≥ 1`: unbounded rate). With an acceleration
@@ -11,6 +12,7 @@
 
 use std::path::Path;
 
+use formation::control::ControlLaw;
 use formation::scenario::{Scenario, ScenarioError};
 
 use crate::{CertifyProblem, DelayRate, Gains, Options, TopologyMode, Variant};
@@ -129,16 +131,29 @@ pub fn formation_diameter(s: &Scenario) -> f64 {
     d
 }
 
-/// The certification problem of a validated scenario. With the modem channel: the union
-/// graph alone (fixed, Λ = 0), h_d = two cycles, an unbounded rate
+/// The gains of `law`'s closed loop in eq. (28) (`formation::control::ClosedLoop`): α, β
+/// over `H_k`, γ over `L1k` (0 for the baseline, which has no acceleration term).
+pub fn law_gains(law: ControlLaw, g: &formation::control::Gains) -> Gains {
+    let c = law.closed_loop(g);
+    Gains { alpha: c.position, beta: c.velocity, gamma: c.acceleration_between_followers }
+}
+
+/// [`law_gains`] of gains already in the certificate's form (`--alpha/--beta/--gamma`, a
+/// problem file): the law's closed loop of those gains.
+pub fn closed_loop_of(law: ControlLaw, g: Gains) -> Gains {
+    law_gains(law, &formation::control::Gains { alpha: g.alpha, beta: g.beta, gamma: g.gamma })
+}
+
+/// The certification problem of a validated scenario under `law`. With the modem
+/// channel: the union graph alone (fixed, Λ = 0), h_d = two cycles, an unbounded rate
 /// ([`channel_refusal`] says whether that describes the channel).
-pub fn problem(s: &Scenario) -> CertifyProblem {
+pub fn problem(s: &Scenario, law: ControlLaw) -> CertifyProblem {
     if s.modem.is_some() {
         let u = &s.topology.union;
         return CertifyProblem {
             modes: vec![TopologyMode { l1: u.follower_laplacian(), l2: u.leader_pinning() }],
             rates: nalgebra::DMatrix::zeros(1, 1),
-            gains: Gains { alpha: s.gains.alpha, beta: s.gains.beta, gamma: s.gains.gamma },
+            gains: law_gains(law, &s.gains),
             h_d: s.channel.max_effective_delay(),
             r: DelayRate::Unbounded,
         };
@@ -149,7 +164,7 @@ pub fn problem(s: &Scenario) -> CertifyProblem {
     CertifyProblem {
         modes,
         rates: s.rates.clone(),
-        gains: Gains { alpha: s.gains.alpha, beta: s.gains.beta, gamma: s.gains.gamma },
+        gains: law_gains(law, &s.gains),
         h_d: s.channel.max_effective_delay(),
         r: if rate < 1.0 && s.channel.acceleration_playout.is_none() {
             DelayRate::Bounded(rate)
@@ -178,10 +193,10 @@ pub fn options(s: &Scenario, base: Options) -> Options {
     Options { neutral_constant_delay: base.neutral_constant_delay || s.channel.acceleration_playout.is_some(), ..base }
 }
 
-/// Loads a scenario file (and the vehicle file it names) and converts it.
-pub fn load(path: &Path) -> Result<(Scenario, CertifyProblem), ScenarioError> {
+/// Loads a scenario file (and the vehicle file it names) and converts it for `law`.
+pub fn load(path: &Path, law: ControlLaw) -> Result<(Scenario, CertifyProblem), ScenarioError> {
     let s = formation::files::load_scenario(path)?;
-    let p = problem(&s);
+    let p = problem(&s, law);
     Ok((s, p))
 }
 
@@ -192,7 +207,7 @@ mod tests {
     #[test]
     fn paper_problem_has_four_tdma_modes_and_the_delay_bounds() {
         let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../scenarios/paper.toml");
-        let (_, p) = load(&root).unwrap();
+        let (_, p) = load(&root, ControlLaw::Pd).unwrap();
         assert_eq!(p.modes.len(), 4);
         assert!((p.h_d - 0.85).abs() < 1e-12);
         assert_eq!(p.r, DelayRate::Bounded(0.8));
@@ -215,7 +230,7 @@ mod tests {
         // positions' sawtooth) and the acceleration term on its constant delay: certified
         // (docs §10.3), while the same problem without the playout is refused.
         let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../scenarios/paper-playout.toml");
-        let (s, p) = load(&root).unwrap();
+        let (s, p) = load(&root, ControlLaw::Pd).unwrap();
         assert!((p.h_d - 0.85).abs() < 1e-12);
         assert_eq!(p.r, DelayRate::Unbounded);
         let o = options(&s, Options::default());
@@ -228,7 +243,7 @@ mod tests {
     #[test]
     fn paper_run_has_a_switching_and_a_union_phase_and_both_are_certified() {
         let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../scenarios/paper.toml");
-        let (s, p) = load(&root).unwrap();
+        let (s, p) = load(&root, ControlLaw::Pd).unwrap();
         let ph = phases(&s);
         assert_eq!(ph.len(), 2);
         assert_eq!((ph[0].variant, ph[0].from, ph[0].to), (Variant::Markov, 0.0, 800.0));
@@ -244,7 +259,8 @@ mod tests {
     }
 
     fn shipped(name: &str) -> (Scenario, CertifyProblem) {
-        load(&Path::new(env!("CARGO_MANIFEST_DIR")).join(format!("../../scenarios/{name}.toml"))).unwrap()
+        load(&Path::new(env!("CARGO_MANIFEST_DIR")).join(format!("../../scenarios/{name}.toml")), ControlLaw::Pd)
+            .unwrap()
     }
 
     #[test]
@@ -291,9 +307,9 @@ mod tests {
             assert!(!crate::certify(&beyond, &o).unwrap().is_certified(), "({alpha}, {beta}) beyond τ*");
             // The proof verifies for a verifier that scales its own problem.
             let mo = Options { variant: Variant::Markov, ..o };
-            let (c, proof) = crate::proof::certify_with_proof(&q, &mo).unwrap();
+            let (c, proof) = crate::proof::certify_with_proof(&q, &mo, ControlLaw::Pd).unwrap();
             assert!(c.is_certified());
-            crate::proof::verify(&q, &mo, g, &proof.unwrap()).unwrap();
+            crate::proof::verify(&q, &mo, ControlLaw::Pd, g, &proof.unwrap()).unwrap();
         }
         // The rescaled problem, by hand: α s², β s, γ, h_d / s, Λ s.
         let q = crate::in_time_unit(
@@ -345,8 +361,34 @@ mod tests {
     }
 
     #[test]
+    fn the_baseline_is_certified_on_its_own_closed_loop_below_the_exact_margin() {
+        // Issue 20: eq. (28) of the baseline has no neutral term (C_k = 0): the same
+        // modes, rates and delay bounds as the PD law's problem, γ = 0.
+        let (s, pd) = shipped("paper");
+        let b = problem(&s, ControlLaw::Baseline);
+        assert_eq!(b.gains, Gains { gamma: 0.0, ..pd.gains });
+        assert_eq!((&b.modes, &b.rates, b.h_d, b.r), (&pd.modes, &pd.rates, pd.h_d, pd.r));
+        let sys = crate::system::ErrorSystem::new(&b.modes, b.gains, 1);
+        assert!(!sys.is_neutral() && crate::system::ErrorSystem::new(&pd.modes, pd.gains, 1).is_neutral());
+        // The largest delay the fixed-union LMI certifies for the baseline is below the
+        // exact constant-delay margin of that same loop (the union graph held fixed).
+        let u = crate::problem::union_mode(&b.modes);
+        let exact = crate::margin::delay_margin(&u, b.gains, 4000);
+        let o = Options { variant: Variant::FixedUnion, ..options(&s, Options::default()) };
+        let certified = crate::sweep::max_delay(&b, &o, 0.01, 20.0, 1).unwrap();
+        eprintln!(
+            "baseline: exact margin τ* = {:.4} s, fixed-union LMI certifies h_d ≤ {:?} s",
+            exact.tau, certified.h_d
+        );
+        assert!(exact.stable_at_zero);
+        if let Some(h) = certified.h_d {
+            assert!(h < exact.tau, "certified {h} s ≥ exact margin {} s", exact.tau);
+        }
+    }
+
+    #[test]
     fn missing_file_is_a_one_line_error() {
-        let e = load(Path::new("/nonexistent/scenario.toml")).unwrap_err();
+        let e = load(Path::new("/nonexistent/scenario.toml"), ControlLaw::Pd).unwrap_err();
         assert!(!e.to_string().contains('\n'), "{e}");
         assert!(e.to_string().contains("/nonexistent/scenario.toml"), "{e}");
     }

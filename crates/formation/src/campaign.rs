@@ -13,7 +13,7 @@ use std::collections::BTreeMap;
 
 use serde::Deserialize;
 
-use crate::control::ControllerKind;
+use crate::control::ControlLaw;
 use crate::rng::{Rng, Stream};
 use crate::scenario::{parse_scenario, Scenario, ScenarioError, VehicleFile};
 use crate::sim::RunOutput;
@@ -80,7 +80,7 @@ pub struct Campaign {
     pub name: String,
     /// The base scenario file as named in the campaign file.
     pub scenario: String,
-    pub controller: ControllerKind,
+    pub controller: ControlLaw,
     /// Keys set in every run.
     pub set: Vec<(String, toml::Value)>,
     /// Varied keys, sorted, with their values.
@@ -184,9 +184,10 @@ pub fn parse_campaign(file: &str, text: &str) -> Result<Campaign, CampaignError>
         CampaignError::Syntax { file: file.into(), line, message: e.message().replace('\n', " ") }
     })?;
     let controller = match raw.controller.as_deref() {
-        None | Some("pd") => ControllerKind::Pd,
-        Some("baseline") => ControllerKind::Baseline,
-        Some(other) => return Err(invalid(file, "controller", format!("{other:?} is not `pd` or `baseline`"))),
+        None => ControlLaw::Pd,
+        Some(name) => {
+            name.parse().map_err(|e: crate::control::UnknownLaw| invalid(file, "controller", e.to_string()))?
+        }
     };
     let mut vary = Vec::new();
     let mut runs: u64 = 1;

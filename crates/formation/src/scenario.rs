@@ -5,7 +5,7 @@
 //! [`ScenarioError`] naming the key and the fix.
 
 use crate::channel::{ChannelTiming, DelayModel};
-use crate::control::{ControllerKind, Gains, TrackerGains};
+use crate::control::{ControlLaw, Gains, TrackerGains};
 use crate::generate::{Graph, ModeSplit, Shape};
 use crate::model::{HullSpec, VehicleParams};
 use crate::path::Helix;
@@ -66,7 +66,7 @@ struct RawRun {
     control_period: f64,
     integration_step: f64,
     seed: u64,
-    controllers: Vec<ControllerKind>,
+    controllers: Vec<ControlLaw>,
     record_every: u64,
 }
 
@@ -284,7 +284,7 @@ pub struct RunSettings {
     pub control_period: f64,
     pub integration_step: f64,
     pub seed: u64,
-    pub controllers: Vec<ControllerKind>,
+    pub controllers: Vec<ControlLaw>,
     pub record_every: u64,
 }
 
@@ -839,7 +839,7 @@ pub fn parse_scenario(file: &str, text: &str, vehicle: VehicleFile) -> Result<Sc
     }
     let steps = steps.round() as u64;
     if r.controllers.is_empty() {
-        return Err(bad("run.controllers", "is empty; list \"pd\", \"baseline\" or both".into()));
+        return Err(bad("run.controllers", format!("is empty; list one or more of {}", ControlLaw::names())));
     }
     for (i, kind) in r.controllers.iter().enumerate() {
         if r.controllers[..i].contains(kind) {

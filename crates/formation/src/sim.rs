@@ -9,7 +9,7 @@
 //! 4. integrate the model over one control period with the input held (RK4 substeps).
 
 use crate::channel::{AcousticChannel, Delivery, Packet, PacketHistory};
-use crate::control::{consensus_command, tracking_command, ControllerKind};
+use crate::control::{tracking_command, ControlLaw};
 use crate::integrate::rk4_step;
 use crate::linearization::{invert, output_acceleration};
 use crate::metrics::{Metrics, MetricsAccumulator};
@@ -51,7 +51,7 @@ pub struct Agent {
     role: Role,
     vehicle: Vehicle,
     state: State,
-    kind: ControllerKind,
+    kind: ControlLaw,
     scenario: std::sync::Arc<Scenario>,
     /// The step this agent takes next: steps go 0, 1, 2, … exactly once each.
     next: u64,
@@ -106,7 +106,7 @@ pub fn initial_states(s: &Scenario) -> Vec<State> {
 }
 
 impl Agent {
-    pub fn new(scenario: std::sync::Arc<Scenario>, id: usize, kind: ControllerKind) -> Result<Self, AgentError> {
+    pub fn new(scenario: std::sync::Arc<Scenario>, id: usize, kind: ControlLaw) -> Result<Self, AgentError> {
         if id >= scenario.vehicles() {
             return Err(AgentError::UnknownVehicle { id, max: scenario.followers() });
         }
@@ -207,7 +207,7 @@ impl Agent {
                         heard = deliveries.len().min(u8::MAX as usize) as u8;
                         // The own η̈ on the same schedule as the neighbours' (channel docs).
                         let own_acceleration = s.channel.acceleration(n, own_packet, own);
-                        consensus_command(self.kind, &s.gains, own_packet, &own_acceleration, deliveries, &s.offsets)?
+                        self.kind.command(&s.gains, own_packet, &own_acceleration, deliveries, &s.offsets)?
                     }
                     None => Vector5::zeros(),
                 }
@@ -246,7 +246,7 @@ impl Agent {
 /// force at those steps, and the metrics over all steps.
 #[derive(Clone, Debug)]
 pub struct RunOutput {
-    pub kind: ControllerKind,
+    pub kind: ControlLaw,
     /// records[vehicle][k]
     pub records: Vec<Vec<StepRecord>>,
     /// Topology in force and delay τ(t) at the recorded steps.
@@ -281,14 +281,14 @@ impl Default for RunOptions {
 }
 
 /// Runs the whole scenario in one process with the given follower law.
-pub fn run(scenario: &Scenario, kind: ControllerKind, progress: impl FnMut(u64, u64)) -> RunOutput {
+pub fn run(scenario: &Scenario, kind: ControlLaw, progress: impl FnMut(u64, u64)) -> RunOutput {
     run_with(scenario, kind, RunOptions::default(), progress)
 }
 
 /// [`run`] with what to keep and when to stop ([`RunOptions`]).
 pub fn run_with(
     scenario: &Scenario,
-    kind: ControllerKind,
+    kind: ControlLaw,
     options: RunOptions,
     mut progress: impl FnMut(u64, u64),
 ) -> RunOutput {

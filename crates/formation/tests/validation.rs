@@ -3,7 +3,7 @@
 //! a margin of at least 10 between what the runs reach and the physical bounds.
 
 use formation::channel::AcousticChannel;
-use formation::control::ControllerKind;
+use formation::control::ControlLaw;
 use formation::sim::{initial_states, Agent, StepError};
 use formation::topology::SwitchingSchedule;
 use formation::validation::{check_deliveries, check_initial, PhysicalBounds, Refusal};
@@ -16,7 +16,7 @@ fn scenario(name: &str) -> formation::scenario::Scenario {
 }
 
 /// Largest |value| the run reaches: (speed, angular rate, acceleration, angular acceleration).
-fn run_checked(name: &str, kind: ControllerKind) -> [f64; 4] {
+fn run_checked(name: &str, kind: ControlLaw) -> [f64; 4] {
     let s = Arc::new(scenario(name));
     let bounds = PhysicalBounds::default();
     let vehicles = s.vehicles();
@@ -64,10 +64,10 @@ fn run_checked(name: &str, kind: ControllerKind) -> [f64; 4] {
 fn shipped_scenarios_pass_every_check_with_a_wide_margin() {
     let b = PhysicalBounds::default();
     for (name, kind) in [
-        ("paper.toml", ControllerKind::Pd),
-        ("paper.toml", ControllerKind::Baseline),
-        ("paper-ring.toml", ControllerKind::Pd),
-        ("paper-playout.toml", ControllerKind::Pd),
+        ("paper.toml", ControlLaw::Pd),
+        ("paper.toml", ControlLaw::Baseline),
+        ("paper-ring.toml", ControlLaw::Pd),
+        ("paper-playout.toml", ControlLaw::Pd),
     ] {
         let [v, w, a, alpha] = run_checked(name, kind);
         eprintln!("{name} {kind:?}: max speed {v:.3} m/s, rate {w:.3} rad/s, accel {a:.3} m/s², {alpha:.3} rad/s²");
@@ -92,7 +92,7 @@ fn bounds_follow_what_a_scenario_allows() {
     let s = Arc::new(s);
     // The first 20 s, while the fast starters brake against their drag: every packet passes.
     let mut agents: Vec<Agent> =
-        (0..s.vehicles()).map(|id| Agent::new(s.clone(), id, ControllerKind::Pd).unwrap()).collect();
+        (0..s.vehicles()).map(|id| Agent::new(s.clone(), id, ControlLaw::Pd).unwrap()).collect();
     for n in 0..400 {
         for a in agents.iter_mut() {
             let (p, _) = a.step(n, &[]).unwrap();
@@ -108,9 +108,9 @@ fn bounds_follow_what_a_scenario_allows() {
 #[test]
 fn agent_refuses_steps_it_cannot_take_and_stays_unchanged() {
     let s = Arc::new(scenario("paper.toml"));
-    let mut a = Agent::new(s.clone(), 2, ControllerKind::Pd).unwrap();
+    let mut a = Agent::new(s.clone(), 2, ControlLaw::Pd).unwrap();
     let mut others: Vec<Agent> =
-        [0, 1, 3, 4].iter().map(|&id| Agent::new(s.clone(), id, ControllerKind::Pd).unwrap()).collect();
+        [0, 1, 3, 4].iter().map(|&id| Agent::new(s.clone(), id, ControlLaw::Pd).unwrap()).collect();
     assert_eq!(a.step(3, &[]).unwrap_err(), StepError::OutOfOrder { expected: 0, got: 3 });
     let mut channel = AcousticChannel::new(s.channel, s.vehicles());
     for n in 0..5 {

@@ -10,7 +10,7 @@
 
 use anyhow::{Context as _, Result};
 use clap::{Parser, ValueEnum};
-use formation::control::{ControllerKind, Gains};
+use formation::control::{ControlLaw, Gains};
 use formation::record::ChannelState;
 use formation::sim::{Agent, StepRecord};
 use formation_nodes::link::{Poll, WallClock};
@@ -33,12 +33,6 @@ enum Role {
     Follower,
 }
 
-#[derive(Clone, Copy, Debug, PartialEq, Eq, ValueEnum)]
-enum Controller {
-    Pd,
-    Baseline,
-}
-
 /// One AUV of a distributed formation run.
 #[derive(Parser, Debug)]
 #[command(name = "auv-node", version)]
@@ -54,11 +48,15 @@ struct Args {
     #[arg(long, value_name = "LIST", value_parser = formation_nodes::ids::parse_list)]
     ids: Option<formation_nodes::ids::List>,
     /// Scenario file (TOML), the same every node of the formation reads.
-    #[arg(long)]
-    scenario: PathBuf,
+    #[arg(long, required_unless_present = "list_laws")]
+    scenario: Option<PathBuf>,
+    /// Print the follower laws --controller takes, one a line, and exit (what the launch
+    /// scripts check --controller against).
+    #[arg(long, exclusive = true)]
+    list_laws: bool,
     /// Follower law (default: the first of the scenario's run.controllers).
-    #[arg(long, value_enum)]
-    controller: Option<Controller>,
+    #[arg(long)]
+    controller: Option<ControlLaw>,
     /// DDS domain (default: ROS_DOMAIN_ID, else 0).
     #[arg(long)]
     domain: Option<u16>,
@@ -156,7 +154,14 @@ struct Hosted {
 }
 
 fn run(args: Args, me: &str) -> Result<u8> {
-    let scenario = match formation_nodes::load_scenario(&args.scenario) {
+    let Some(scenario_path) = args.scenario.clone() else {
+        // --list-laws (clap requires --scenario otherwise).
+        for (_, name) in ControlLaw::SPELLINGS {
+            println!("{name}");
+        }
+        return Ok(0);
+    };
+    let scenario = match formation_nodes::load_scenario(&scenario_path) {
         Ok(s) => s,
         Err(e) => {
             log(me, &format!("{e}"));
@@ -195,11 +200,7 @@ fn run(args: Args, me: &str) -> Result<u8> {
         log(me, "error: --telemetry-every must be ≥ 1 (1 = every step)");
         return Ok(exit::BAD_INPUT);
     }
-    let kind = match args.controller {
-        Some(Controller::Pd) => ControllerKind::Pd,
-        Some(Controller::Baseline) => ControllerKind::Baseline,
-        None => scenario.run.controllers[0],
-    };
+    let kind = args.controller.unwrap_or(scenario.run.controllers[0]);
     let domain = ros::domain_id(args.domain)?;
     let steps = scenario.run.steps();
 
@@ -220,7 +221,7 @@ fn run(args: Args, me: &str) -> Result<u8> {
                 ("id", ParameterValue::Integer(id as i64)),
                 ("role", ParameterValue::String(role.into())),
                 ("controller", ParameterValue::String(kind.name().into())),
-                ("scenario", ParameterValue::String(args.scenario.display().to_string())),
+                ("scenario", ParameterValue::String(scenario_path.display().to_string())),
                 // α, β, γ in use; empty until a follower holds its gains (the leader uses none).
                 ("gains", ParameterValue::DoubleArray(Vec::new())),
                 ("gains_certified", ParameterValue::Boolean(false)),
@@ -269,7 +270,7 @@ fn run(args: Args, me: &str) -> Result<u8> {
     // after the other: the formation waits at step 0 for all of them anyway).
     let mut gains = None;
     for h in hosted.iter_mut().filter(|h| h.id != 0) {
-        match obtain_gains(&mut h.node, &scenario, &args, &h.me)? {
+        match obtain_gains(&mut h.node, &scenario, kind, &args, &h.me)? {
             // Always the scenario's own gains (nodes/src/gains.rs refuses others).
             Ok(g) => gains = Some(g),
             Err(code) => return Ok(code),
@@ -393,6 +394,14 @@ fn run(args: Args, me: &str) -> Result<u8> {
                     write_csv(dir, id, &h.records, &h.channel_states)?;
                 }
                 report(me, steps, wall, &mut h.timing, vehicle.rejoins, ids.len());
+                if id != 0 {
+                    let certificate = if args.allow_uncertified {
+                        "UNCERTIFIED gains (--allow-uncertified)".to_string()
+                    } else {
+                        format!("gains certified for the {kind} law (proof verified by this follower)")
+                    };
+                    log(me, &format!("ran the {kind} law with {certificate}"));
+                }
                 complete = true;
                 0
             }
@@ -434,6 +443,7 @@ fn run(args: Args, me: &str) -> Result<u8> {
 fn obtain_gains(
     node: &mut RosNode,
     scenario: &formation::scenario::Scenario,
+    law: ControlLaw,
     args: &Args,
     me: &str,
 ) -> Result<std::result::Result<Gains, u8>> {
@@ -441,7 +451,7 @@ fn obtain_gains(
         log(
             me,
             &format!(
-                "!!! --allow-uncertified: moving with the scenario's gains {:?} WITHOUT waiting for an LMI certificate !!!",
+                "!!! --allow-uncertified: the {law} law moves with the scenario's gains {:?} WITHOUT an LMI certificate !!!",
                 scenario.gains
             ),
         );
@@ -451,7 +461,7 @@ fn obtain_gains(
         );
         return Ok(Ok(scenario.gains));
     }
-    formation_nodes::gains::await_certified_gains(node, scenario, args.startup_timeout, me)
+    formation_nodes::gains::await_certified_gains(node, scenario, law, args.startup_timeout, me)
 }
 
 fn write_csv(dir: &std::path::Path, id: usize, records: &[StepRecord], channel: &[ChannelState]) -> Result<()> {

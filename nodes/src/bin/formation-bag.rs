@@ -6,7 +6,9 @@
 //! reliable telemetry (odometry + actuator state of each step, see
 //! `convert::record_from_telemetry`), the topology in force from `/formation/topology`,
 //! and writes `DIR/<controller>/auvN.csv`, `switches.csv`, `summary.md` (metrics over
-//! every recorded step) and `DIR/certificate.txt` (from `/formation/certified_gains`).
+//! every recorded step) and `DIR/<controller>/certificate.txt` (the recorded
+//! `/formation/certified_gains` message of that law; summary.md says which certificate,
+//! or that none was recorded for the law).
 //! Export a pd and a baseline bag into the same DIR for the full figure set.
 //! `reindex BAG` rebuilds a bag cut short (recorder killed, disk full, file-size limit):
 //! every complete message record is kept, the MCAP file is rewritten with its summary and
@@ -18,6 +20,7 @@
 
 use anyhow::{anyhow, bail, Context as _, Result};
 use clap::{Parser, Subcommand};
+use formation::control::ControlLaw;
 use formation::metrics::{summary_markdown, MetricsAccumulator};
 use formation::record::{write_vehicle_csv, ChannelState};
 use formation::sim::StepRecord;
@@ -52,8 +55,8 @@ enum Command {
         #[arg(long)]
         out: PathBuf,
         /// Controller the recorded followers ran (names the sub-folder).
-        #[arg(long, default_value = "pd", value_parser = ["pd", "baseline"])]
-        controller: String,
+        #[arg(long, default_value = "pd")]
+        controller: ControlLaw,
     },
     /// Write the live view's Foxglove channels (scene, transforms, metrics) of a recorded
     /// run into a companion MCAP file.
@@ -123,7 +126,7 @@ fn run(cli: Cli) -> Result<()> {
     match cli.command {
         Command::Info { bag } => info(&bag),
         Command::Reindex { bag } => reindex(&bag),
-        Command::Export { bag, scenario, out, controller } => export(&bag, &scenario, &out, &controller),
+        Command::Export { bag, scenario, out, controller } => export(&bag, &scenario, &out, controller.name()),
         Command::Foxglove { bag, scenario, out, frame_rate } => foxglove(&bag, &scenario, &out, frame_rate),
     }
 }
@@ -195,7 +198,11 @@ fn export(bag: &Path, scenario_path: &Path, out: &Path, controller: &str) -> Res
             let t: msg::TopologyState = decode(topic, schema, &m.data)?;
             topology.push((t.step, t.mode));
         } else if topic == names::CERTIFIED_GAINS {
-            gains = Some(decode(topic, schema, &m.data)?);
+            // The certificate of the law these followers ran (one per law is published).
+            let g: msg::CertifiedGains = decode(topic, schema, &m.data)?;
+            if g.law == controller {
+                gains = Some(g);
+            }
         }
     }
     topology.sort();
@@ -277,17 +284,11 @@ fn export(bag: &Path, scenario_path: &Path, out: &Path, controller: &str) -> Res
         writeln!(w, "{:.6},{mode}", *step as f64 * period)?;
     }
     let m = metrics.finish();
-    let mut summary = summary_markdown(&s, &[(controller, &m, None)]);
-    summary += &format!(
-        "\nFrom the bag {} ({} steps of {steps} with telemetry of every vehicle).\n",
-        file.display(),
-        steps - missing
-    );
-    std::fs::write(dir.join("summary.md"), summary)?;
-    if let Some(g) = gains {
-        let text = format!(
-            "{} with α = {}, β = {}, γ = {}: h_d = {} s, r = {}, {} modes of {}, variant {}, margin {:e}{}\n",
+    let certificate = gains.map(|g| {
+        format!(
+            "{} for the {} law with α = {}, β = {}, γ = {}: h_d = {} s, r = {}, {} modes of {}, variant {}, margin {:e}{}\n",
             if g.certified { "certified" } else { "NOT certified" },
+            g.law,
             g.alpha,
             g.beta,
             g.gamma,
@@ -298,8 +299,23 @@ fn export(bag: &Path, scenario_path: &Path, out: &Path, controller: &str) -> Res
             g.variant,
             g.margin,
             if g.reason.is_empty() { String::new() } else { format!(" ({})", g.reason) }
-        );
-        std::fs::write(out.join("certificate.txt"), text)?;
+        )
+    });
+    let mut summary = summary_markdown(&s, &[(controller, &m, None)]);
+    summary += &format!(
+        "\nFrom the bag {} ({} steps of {steps} with telemetry of every vehicle).\n",
+        file.display(),
+        steps - missing
+    );
+    summary += &match &certificate {
+        Some(text) => format!("\nCertificate of the {controller} law: {text}"),
+        None => format!(
+            "\nCertificate of the {controller} law: none recorded (the followers ran --allow-uncertified, or the lmi-tool did not certify this law)\n"
+        ),
+    };
+    std::fs::write(dir.join("summary.md"), summary)?;
+    if let Some(text) = &certificate {
+        std::fs::write(dir.join("certificate.txt"), text)?;
     }
     if missing > 0 {
         eprintln!(
@@ -312,7 +328,7 @@ fn export(bag: &Path, scenario_path: &Path, out: &Path, controller: &str) -> Res
         file.display(),
         dir.display(),
         s.run.record_every,
-        if out.join("certificate.txt").exists() { ", certificate.txt" } else { "" }
+        if certificate.is_some() { ", certificate.txt" } else { "" }
     );
     Ok(())
 }

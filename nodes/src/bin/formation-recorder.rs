@@ -331,7 +331,9 @@ fn run(args: Args, me: &str) -> Result<u8> {
         }
         // Gains are stamped with wall time (certified before the run): log them at the
         // simulation time they arrive.
-        r.add::<msg::CertifiedGains>(names::CERTIFIED_GAINS, latched, |_| None, ignore, Awaited::No)?;
+        // One latched sample per law the lmi-tool certifies (it offers that depth).
+        let certificates = OfferedQos { depth: scenario.run.controllers.len() as u32, ..latched };
+        r.add::<msg::CertifiedGains>(names::CERTIFIED_GAINS, certificates, |_| None, ignore, Awaited::No)?;
         r.add::<msg::TopologyState>(names::TOPOLOGY, latched, |m| ns(&m.header.stamp), ignore, Awaited::No)?;
         // The channel's last statistics come after the last step: awaited like the telemetry,
         // but low-rate, so read reliably.

@@ -1,14 +1,19 @@
-//! `lmi-tool-node`: certifies the scenario's gains once at start-up (crates/certify) and
-//! publishes gains and certificate on /formation/certified_gains, latched (reliable,
-//! transient-local, depth 1), so vehicles that start later still get them. It then
-//! keeps serving until stopped (or for `--exit-after` seconds).
+//! `lmi-tool-node`: certifies the scenario's gains once at start-up (crates/certify), for
+//! each follower law of the scenario's `run.controllers` (or the `--law` given), and
+//! publishes one message per law on /formation/certified_gains, latched (reliable,
+//! transient-local, depth = the number of laws), so vehicles that start later still get
+//! every one; each message names its law and a follower uses its own law's only
+//! (docs/distributed.md). It then keeps serving until stopped (or for `--exit-after`
+//! seconds).
 
 use anyhow::Result;
 use certify::Variant;
 use clap::{Parser, ValueEnum};
+use formation::control::ControlLaw;
 use formation_nodes::msg::{self, CertifiedGains};
 use formation_nodes::ros::{self, log, RosNode};
 use formation_nodes::{exit, names};
+use ros2_client::qos::History;
 use ros2_client::ParameterValue;
 use std::path::PathBuf;
 use std::process::ExitCode;
@@ -38,6 +43,9 @@ struct Args {
     /// Lyapunov–Krasovskii condition to test.
     #[arg(long, value_enum, default_value = "markov")]
     variant: VariantArg,
+    /// Certify only this follower law (default: every law of the scenario's run.controllers).
+    #[arg(long)]
+    law: Option<ControlLaw>,
     /// Exit after this many seconds, 0 to 10⁹ (default: serve until stopped).
     #[arg(long)]
     exit_after: Option<f64>,
@@ -98,44 +106,56 @@ fn run(args: Args) -> Result<u8> {
             ("margin", ParameterValue::Double(f64::NAN)),
         ],
     )?;
-    let publisher = node.publisher::<CertifiedGains>(names::CERTIFIED_GAINS, ros::latched_qos())?;
-
-    let problem = certify::scenario::problem(&scenario);
-    log(
-        &me,
-        &format!(
-            "domain {domain}: certifying α={} β={} γ={} over {} modes of {:?}, h_d = {} s, r = {:?}",
-            problem.gains.alpha,
-            problem.gains.beta,
-            problem.gains.gamma,
-            problem.modes.len(),
-            scenario.name,
-            problem.h_d,
-            problem.r
-        ),
-    );
-    let t0 = Instant::now();
-    // The proof (the solved decision matrices) travels with the gains so that every
-    // follower re-checks it for its own scenario (formation_nodes::gains).
-    let (m, proof) = formation_nodes::gains::certificate_message(&scenario, variant, msg::Time::now());
-    let (certified, margin, reason) = (m.certified, m.margin, m.reason.clone());
-    node.set_parameter("certified", ParameterValue::Boolean(certified));
-    node.set_parameter("margin", ParameterValue::Double(margin));
-    let verdict = match &proof {
-        Some(p) if certified => format!("CERTIFIED, with a proof of {} scalars", p.witness.len()),
-        _ if certified => "CERTIFIED".to_string(),
-        _ => format!("NOT certified: {reason}"),
-    };
-    log(
-        &me,
-        &format!(
-            "{verdict} (margin {margin:.3e}, {:.2} s); publishing on {} (latched)",
-            t0.elapsed().as_secs_f64(),
-            names::CERTIFIED_GAINS
-        ),
-    );
-    println!("lmi-tool-node: {verdict}; margin {margin:.3e}; α={} β={} γ={}", m.alpha, m.beta, m.gamma);
-    ros::publish(&publisher, m);
+    let laws = args.law.map_or_else(|| scenario.run.controllers.clone(), |l| vec![l]);
+    // One latched sample per law, all kept for late joiners.
+    let qos = ros::latched_qos().history(History::KeepLast { depth: laws.len() });
+    let publisher = node.publisher::<CertifiedGains>(names::CERTIFIED_GAINS, qos)?;
+    let mut all_certified = true;
+    let mut margins = Vec::new();
+    for law in laws.iter().copied() {
+        let problem = certify::scenario::problem(&scenario, law);
+        log(
+            &me,
+            &format!(
+                "domain {domain}: certifying the {law} law's closed loop, α={} β={} γ={} over {} modes of {:?}, h_d = {} s, r = {:?}",
+                problem.gains.alpha,
+                problem.gains.beta,
+                problem.gains.gamma,
+                problem.modes.len(),
+                scenario.name,
+                problem.h_d,
+                problem.r
+            ),
+        );
+        let t0 = Instant::now();
+        // The proof (the solved decision matrices) travels with the gains so that every
+        // follower re-checks it for its own scenario (formation_nodes::gains).
+        let (m, proof) = formation_nodes::gains::certificate_message(&scenario, law, variant, msg::Time::now());
+        let (certified, margin, reason) = (m.certified, m.margin, m.reason.clone());
+        all_certified &= certified;
+        margins.push(margin);
+        let verdict = match &proof {
+            Some(p) if certified => format!("CERTIFIED, with a proof of {} scalars", p.witness.len()),
+            _ if certified => "CERTIFIED".to_string(),
+            _ => format!("NOT certified: {reason}"),
+        };
+        log(
+            &me,
+            &format!(
+                "{law} law: {verdict} (margin {margin:.3e}, {:.2} s); publishing on {} (latched)",
+                t0.elapsed().as_secs_f64(),
+                names::CERTIFIED_GAINS
+            ),
+        );
+        println!("lmi-tool-node: {law} law: {verdict}; margin {margin:.3e}; α={} β={} γ={}", m.alpha, m.beta, m.gamma);
+        ros::publish(&publisher, m);
+    }
+    // The parameters: certified iff every published law is; the smallest margin (NaN if a
+    // solver did not run).
+    node.set_parameter("certified", ParameterValue::Boolean(all_certified));
+    let smallest =
+        margins.iter().copied().fold(f64::INFINITY, |a, b| if a.is_nan() || b.is_nan() { f64::NAN } else { a.min(b) });
+    node.set_parameter("margin", ParameterValue::Double(smallest));
 
     let until = exit_after.map(|d| Instant::now() + d);
     loop {

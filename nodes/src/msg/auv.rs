@@ -125,6 +125,7 @@ ros_message! {
     /// /formation/certified_gains; `formation_nodes::gains` reads and writes the proof).
     pub struct CertifiedGains("auv_formation_msgs") {
         pub header: Header,
+        pub law: String,
         pub alpha: f64,
         pub beta: f64,
         pub gamma: f64,

@@ -12,7 +12,6 @@
 //!
 //! Tests run one at a time (each starts seven processes on a 2-core machine).
 
-
 use crate::support::*;
 
 #[test]
@@ -23,6 +22,32 @@ fn distributed_paper_run_equals_in_process_run() {
     let f = Formation::start(&dir.path, &scenario, domain(0), &Order::Normal, &[]);
     f.expect_success(120.0);
     assert_equal_to_in_process(&scenario, &dir.path.join("run"));
+}
+
+#[test]
+fn the_baseline_runs_on_its_own_certificate_and_equals_the_in_process_run() {
+    // Issue 20: the lmi-tool certifies the baseline's own closed loop (γ = 0, no γ term
+    // between followers); the followers verify that proof, run the baseline, and say so.
+    let _one = serial();
+    let dir = TempDir::new("baseline");
+    let scenario = short_paper(&dir.path, "s.toml", 30.0, 2022);
+    let text = std::fs::read_to_string(&scenario).unwrap();
+    let line = text.lines().find(|l| l.trim_start().starts_with("controllers")).unwrap().to_string();
+    std::fs::write(&scenario, text.replace(&line, r#"controllers = ["baseline"]"#)).unwrap();
+    let f = Formation::start(&dir.path, &scenario, domain(5), &Order::Normal, &[]);
+    f.expect_success(120.0);
+    assert!(assert_equal_to_in_process(&scenario, &dir.path.join("run")), "bit for bit");
+    if has_lmi_tool() {
+        let lmi = std::fs::read_to_string(dir.path.join("lmi-tool.log")).unwrap();
+        assert!(lmi.contains("baseline law: CERTIFIED") && !lmi.contains("pd law"), "{lmi}");
+        for v in 1..=4 {
+            let log = std::fs::read_to_string(dir.path.join(format!("auv{v}.log"))).unwrap();
+            assert!(
+                log.contains("ran the baseline law with gains certified for the baseline law"),
+                "auv{v} names its law and certificate:\n{log}"
+            );
+        }
+    }
 }
 
 #[test]

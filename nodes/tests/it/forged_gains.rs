@@ -4,14 +4,14 @@
 //! changed to 1e6, NaN gains, and a forged refusal — and the run still ends with the true
 //! gains, equal to the in-process run. Also: `lmi-tool-node --exit-after` is validated.
 
-
+use crate::support::*;
+use formation::control::ControlLaw;
 use formation_nodes::msg::{self, CertifiedGains};
 use formation_nodes::{names, ros};
 use std::process::Command;
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::Arc;
 use std::time::Duration;
-use crate::support::*;
 
 const LMI: Option<&str> = option_env!("CARGO_BIN_EXE_lmi-tool-node");
 
@@ -21,7 +21,8 @@ const DOMAIN: u16 = 193;
 /// The message the lmi-tool node would publish for `scenario`, with its proof.
 fn genuine(scenario: &std::path::Path) -> CertifiedGains {
     let s = formation::files::load_scenario(scenario).unwrap();
-    let (m, proof) = formation_nodes::gains::certificate_message(&s, certify::Variant::Markov, msg::Time::default());
+    let (m, proof) =
+        formation_nodes::gains::certificate_message(&s, ControlLaw::Pd, certify::Variant::Markov, msg::Time::default());
     assert!(m.certified && proof.is_some(), "{}", m.reason);
     m
 }
@@ -48,6 +49,9 @@ fn forged_certified_gains_change_nothing() {
         CertifiedGains { alpha: f64::NAN, beta: f64::NAN, gamma: f64::NAN, ..real.clone() },
         CertifiedGains { certified: false, reason: "forged refusal".into(), proof_version: 0, ..real.clone() },
         CertifiedGains { witness: vec![1e300; real.witness.len()], ..real.clone() },
+        // The PD law's genuine certificate relabelled for the baseline: the PD followers
+        // skip it (another law's), and no baseline follower would verify it.
+        CertifiedGains { law: "baseline".into(), ..real.clone() },
     ];
     // One latched writer per forgery (a late joiner gets every writer's last sample),
     // started before the formation, and republishing while it runs.
@@ -158,5 +162,48 @@ fn exit_after_is_validated() {
         assert_eq!(out.status.code(), Some(2), "--exit-after {bad}: {err}");
         assert!(err.contains("error: --exit-after") && !err.contains("panicked"), "{err}");
         assert_eq!(err.trim().lines().count(), 1, "one line: {err}");
+    }
+}
+
+/// A scenario file whose run.controllers is `laws` (the followers run the first).
+fn with_laws(scenario: &std::path::Path, laws: &str) {
+    let text = std::fs::read_to_string(scenario).unwrap();
+    let line = text.lines().find(|l| l.trim_start().starts_with("controllers")).expect("run.controllers").to_string();
+    std::fs::write(scenario, text.replace(&line, &format!("controllers = {laws}"))).unwrap();
+}
+
+#[test]
+fn a_baseline_follower_refuses_the_pd_certificate_in_one_line() {
+    // Issue 20: a baseline run used to take the PD law's certificate as its own.
+    let _one = serial();
+    let dir = TempDir::new("other-law");
+    let scenario = short_paper(&dir.path, "s.toml", 30.0, 2022);
+    let pd = genuine(&scenario);
+    with_laws(&scenario, r#"["baseline"]"#);
+    let mut node = ros::RosNode::new(DOMAIN, "/test", "pd_certifier", &[]).unwrap();
+    let writer = node.publisher::<CertifiedGains>(names::CERTIFIED_GAINS, ros::latched_qos()).unwrap();
+    assert!(ros::publish(&writer, pd));
+    let mut f = Formation::start_with(
+        &dir.path,
+        &scenario,
+        DOMAIN,
+        &Order::Normal,
+        &[],
+        &["lmi-tool"],
+        &["--startup-timeout", "6"],
+    );
+    let codes = f.wait_all(60.0);
+    drop(node);
+    for v in ["auv1", "auv2", "auv3", "auv4"] {
+        let log = f.log(v);
+        assert_eq!(codes[v], Some(4), "{v} waits out its start-up timeout (exit TIMEOUT):\n{log}");
+        let refusals: Vec<&str> = log
+            .lines()
+            .filter(|l| l.contains("the certificate is for the pd law, this follower runs the baseline law"))
+            .collect();
+        assert_eq!(refusals.len(), 1, "{v}: one line naming both laws:\n{log}");
+        // The cause, by its name in the count (gains::Cause::OtherLaw).
+        assert!(log.contains("no certified gains of the baseline law") && log.contains("other law "), "{v}:\n{log}");
+        assert!(!log.contains("certified gains α="), "{v} never took the PD law's gains:\n{log}");
     }
 }

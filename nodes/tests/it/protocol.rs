@@ -4,8 +4,7 @@
 //! are scripted, so each case is exact and fast (issue 10), beside the multi-process
 //! tests in distributed.rs.
 
-
-use formation::control::ControllerKind;
+use formation::control::ControlLaw;
 use formation::sim::{Agent, StepRecord};
 use formation_nodes::channel_node::{ChannelNode, ChannelOutcome, ChannelTimes};
 use formation_nodes::link::memory::Network;
@@ -86,7 +85,7 @@ impl Sim {
     }
 
     fn vehicle(s: &Arc<formation::scenario::Scenario>, id: usize, net: &Network, log: &Log) -> VehicleNode {
-        let agent = Agent::new(s.clone(), id, ControllerKind::Pd).unwrap();
+        let agent = Agent::new(s.clone(), id, ControlLaw::Pd).unwrap();
         VehicleNode::new(agent, vehicle_times(), net.now(), logger(log, &format!("auv{id}")))
     }
 
@@ -156,7 +155,7 @@ impl Sim {
 fn reference(s: &formation::scenario::Scenario) -> Vec<Vec<StepRecord>> {
     let mut one = s.clone();
     one.run.record_every = 1;
-    formation::sim::run(&one, ControllerKind::Pd, |_, _| {}).records
+    formation::sim::run(&one, ControlLaw::Pd, |_, _| {}).records
 }
 
 fn assert_equal_to_reference(sim: &Sim) {

@@ -11,14 +11,13 @@
 //!
 //! `AUV_TEST_DOMAIN_BASE` overrides the DDS domains (default: crate::support::domain).
 
-
+use crate::support::*;
 use formation_nodes::{msg, names, ros};
 use std::path::{Path, PathBuf};
 use std::process::Command;
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::Arc;
 use std::time::{Duration, Instant};
-use crate::support::*;
 
 fn test_domain(k: u16) -> u16 {
     match std::env::var("AUV_TEST_DOMAIN_BASE").ok().and_then(|s| s.parse::<u16>().ok()) {
@@ -73,6 +72,7 @@ fn forge(domain: u16, period: f64, ready: Arc<AtomicBool>, stop: Arc<AtomicBool>
     let odometry = node.subscription::<msg::Odometry>(&names::odometry(1), ros::telemetry_qos()).unwrap();
     let forged_gains = msg::CertifiedGains {
         header: header(),
+        law: "pd".into(),
         alpha: 1e6,
         beta: 1.0,
         gamma: 1.0,

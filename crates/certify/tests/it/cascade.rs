@@ -147,23 +147,23 @@ fn small_cycles_inside_a_larger_formation_are_certified_as_blocks() {
 fn cascade_proofs_verify_and_refuse_a_bad_scaling() {
     let p = problem(round_robin(16, &tree(16, 2), 4), 0.85, 0.8);
     let o = Options::default();
-    let (c, proof) = certify::proof::certify_with_proof(&p, &o).unwrap();
+    let (c, proof) = certify::proof::certify_with_proof(&p, &o, formation::control::ControlLaw::Pd).unwrap();
     assert!(c.is_certified());
     let proof = proof.unwrap();
     let s = proof.cascade_scaling.expect("a cascade proof says its scaling");
-    let v = certify::proof::verify(&p, &o, p.gains, &proof).unwrap();
+    let v = certify::proof::verify(&p, &o, formation::control::ControlLaw::Pd, p.gains, &proof).unwrap();
     assert!(v.report.max_eig_phi < 0.0);
     for bad in [0.0, -0.1, 2.0, f64::NAN, f64::INFINITY] {
         let forged = certify::proof::Proof { cascade_scaling: Some(bad), ..proof.clone() };
-        let e = certify::proof::verify(&p, &o, p.gains, &forged).unwrap_err();
+        let e = certify::proof::verify(&p, &o, formation::control::ControlLaw::Pd, p.gains, &forged).unwrap_err();
         assert!(matches!(e, certify::proof::ProofError::BadScaling(_)), "s = {bad}: {e}");
     }
     // Without the scaling the same matrices are read in unscaled coordinates: refused.
     let unscaled = certify::proof::Proof { cascade_scaling: None, ..proof.clone() };
-    assert!(certify::proof::verify(&p, &o, p.gains, &unscaled).is_err());
+    assert!(certify::proof::verify(&p, &o, formation::control::ControlLaw::Pd, p.gains, &unscaled).is_err());
     // Another delay bound: refused (metadata), and the genuine proof for h_d relabelled
     // fails on the verifier's problem.
     let other = CertifyProblem { h_d: 2.5, ..p.clone() };
-    assert!(certify::proof::verify(&other, &o, p.gains, &proof).is_err());
+    assert!(certify::proof::verify(&other, &o, formation::control::ControlLaw::Pd, p.gains, &proof).is_err());
     assert!(s <= 0.1);
 }

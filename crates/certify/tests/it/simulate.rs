@@ -138,7 +138,7 @@ fn sampled_channel_with_constant_acceleration_delay_decays() {
 #[test]
 fn modem_epoch_sawtooth_certified_gains_decay_and_paper_gains_grow() {
     let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../../scenarios/paper-tdma-modem.toml");
-    let (_, p) = certify::scenario::load(&path).unwrap();
+    let (_, p) = certify::scenario::load(&path, formation::control::ControlLaw::Pd).unwrap();
     let epoch = |t: f64| if t < 20.0 { t + 20.0 } else { t - 20.0 * ((t / 20.0).floor() - 1.0) };
     let ratios = simulate(&p, epoch, 8000.0, 0.1, 8, 21);
     println!("tdma modem, certified gains |x(T)|/|x0| = {ratios:?}");

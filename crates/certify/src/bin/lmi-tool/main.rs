@@ -16,6 +16,7 @@ use certify::{
     certify, Certificate, CertifyError, CertifyProblem, DelayRate, KktSolver, LmiForm, Method, Options, Variant,
 };
 use clap::{Args, Parser, Subcommand, ValueEnum};
+use formation::control::ControlLaw;
 
 #[derive(Parser)]
 #[command(
@@ -90,6 +91,12 @@ struct Common {
     /// Built-in topology set (default tdma) with the paper's gains, h_d = 0.8, r = 0.8.
     #[arg(long, value_enum)]
     set: Option<SetName>,
+    /// Follower law whose closed loop is certified: pd (eq. 27) or baseline (eq. 27
+    /// without the γ term: eq. 28 with C_k = 0). Default: `certify` certifies each law of
+    /// the scenario's run.controllers (pd without --scenario); the other commands take
+    /// the first of them.
+    #[arg(long)]
+    law: Option<ControlLaw>,
     /// markov | common | fixed-union | fixed-mode:K (K 0-based). Default markov; with
     /// --scenario, `certify` certifies every phase of the run (markov while the topology
     /// switches, fixed-union after topology.switching_ends) unless this is given.
@@ -259,11 +266,36 @@ fn grid_points(grid: i64) -> Result<usize, BadInput> {
 }
 
 impl Common {
+    /// The problem of one law (`--law`, else the scenario's first, else pd) and the options.
     fn problem(&self) -> Result<(CertifyProblem, Options)> {
-        self.problem_and_scenario().map(|(p, o, _)| (p, o))
+        let (p, o, s) = self.problem_and_scenario()?;
+        let law = self.laws(s.as_ref())[0];
+        Ok((self.law_problem(&p, law)?, o))
     }
 
-    /// The problem, the options, and the scenario when it came from `--scenario`.
+    /// The laws to certify: `--law`, else each of the scenario's run.controllers, else pd.
+    fn laws(&self, scenario: Option<&formation::scenario::Scenario>) -> Vec<ControlLaw> {
+        match (self.law, scenario) {
+            (Some(l), _) => vec![l],
+            (None, Some(s)) => s.run.controllers.clone(),
+            (None, None) => vec![ControlLaw::Pd],
+        }
+    }
+
+    /// `p` (gains as eq. (27) takes them) as `law`'s closed loop (the baseline's γ = 0).
+    fn law_problem(&self, p: &CertifyProblem, law: ControlLaw) -> Result<CertifyProblem> {
+        let gains = certify::scenario::closed_loop_of(law, p.gains);
+        if self.gamma.is_some_and(|g| g != 0.0) && gains.gamma == 0.0 {
+            return Err(BadInput(format!(
+                "--gamma is not a gain of the {law} law (it has no acceleration term): drop --gamma or give --law pd"
+            ))
+            .into());
+        }
+        Ok(CertifyProblem { gains, ..p.clone() })
+    }
+
+    /// The problem with the gains as eq. (27) takes them (before a law's closed loop), the
+    /// options, and the scenario when it came from `--scenario`.
     fn problem_and_scenario(&self) -> Result<(CertifyProblem, Options, Option<formation::scenario::Scenario>)> {
         if !(self.tol >= limits::TOL.0 && self.tol < limits::TOL.1) {
             return Err(BadInput(format!(
@@ -290,7 +322,9 @@ impl Common {
         let mut scenario = None;
         let mut p = match (&self.problem, &self.scenario) {
             (_, Some(path)) => {
-                let (s, p) = certify::scenario::load(path).map_err(|e| BadInput(e.to_string()))?;
+                // The PD law's closed loop is eq. (27)'s gains as given; `law_problem`
+                // turns them into another law's.
+                let (s, p) = certify::scenario::load(path, ControlLaw::Pd).map_err(|e| BadInput(e.to_string()))?;
                 scenario = Some(s);
                 p
             }
@@ -370,11 +404,12 @@ fn rate_str(r: DelayRate) -> String {
     }
 }
 
-fn print_certificate(c: &Certificate) {
+fn print_certificate(law: ControlLaw, c: &Certificate) {
     let verdict = match &c.verdict {
         certify::Verdict::Certified => "CERTIFIED".to_string(),
         certify::Verdict::NotCertified(why) => format!("NOT CERTIFIED ({why})"),
     };
+    println!("law            {law}");
     println!("variant        {:?}", c.variant);
     println!("gains          α = {}, β = {}, γ = {}", c.gains.alpha, c.gains.beta, c.gains.gamma);
     println!("delay          0 ≤ τ ≤ {} s, {}", c.h_d, rate_str(c.r));
@@ -420,23 +455,33 @@ fn print_certificate(c: &Certificate) {
 }
 
 /// `certify --scenario` without `--variant`: every phase of the run (the switching one
-/// and the fixed union after it), each certified on its own; certified iff all are.
-fn certify_phases(p: &CertifyProblem, o: &Options, s: &formation::scenario::Scenario, json: bool) -> Result<ExitCode> {
+/// and the fixed union after it) of each law, each certified on its own; certified iff
+/// all are.
+fn certify_phases(
+    laws: &[(ControlLaw, CertifyProblem)],
+    o: &Options,
+    s: &formation::scenario::Scenario,
+    json: bool,
+) -> Result<ExitCode> {
     let mut all = true;
     let mut out = Vec::new();
-    for (i, phase) in certify::scenario::phases(s).iter().enumerate() {
-        let cert = certify(p, &Options { variant: phase.variant, ..*o })?;
-        all &= cert.is_certified();
-        if json {
-            out.push(serde_json::json!({
-                "phase": phase.name, "from": phase.from, "to": phase.to, "certificate": cert,
-            }));
-        } else {
-            if i > 0 {
-                println!();
+    let mut first = true;
+    for (law, p) in laws {
+        for phase in certify::scenario::phases(s) {
+            let cert = certify(p, &Options { variant: phase.variant, ..*o })?;
+            all &= cert.is_certified();
+            if json {
+                out.push(serde_json::json!({
+                    "law": law, "phase": phase.name, "from": phase.from, "to": phase.to, "certificate": cert,
+                }));
+            } else {
+                if !first {
+                    println!();
+                }
+                first = false;
+                println!("phase          {} ({} – {} s)", phase.name, phase.from, phase.to);
+                print_certificate(*law, &cert);
             }
-            println!("phase          {} ({} – {} s)", phase.name, phase.from, phase.to);
-            print_certificate(&cert);
         }
     }
     if json {
@@ -496,16 +541,39 @@ fn run(cli: Cli) -> Result<ExitCode> {
                 }
                 return Ok(ExitCode::from(1));
             }
+            let laws = c
+                .laws(scenario.as_ref())
+                .into_iter()
+                .map(|law| Ok((law, c.law_problem(&p, law)?)))
+                .collect::<Result<Vec<_>>>()?;
             if let (Some(s), None) = (&scenario, &c.variant) {
-                return certify_phases(&p, &o, s, c.json);
+                return certify_phases(&laws, &o, s, c.json);
             }
-            let cert = certify(&p, &o)?;
+            let mut all = true;
+            let mut out = Vec::new();
+            for (i, (law, p)) in laws.iter().enumerate() {
+                let cert = certify(p, &o)?;
+                all &= cert.is_certified();
+                if c.json {
+                    let mut v = serde_json::to_value(&cert)?;
+                    v["law"] = serde_json::json!(law);
+                    out.push(v);
+                } else {
+                    if i > 0 {
+                        println!();
+                    }
+                    print_certificate(*law, &cert);
+                }
+            }
             if c.json {
-                println!("{}", serde_json::to_string_pretty(&cert)?);
-            } else {
-                print_certificate(&cert);
+                // One law: its certificate; several: each, and whether all are certified.
+                let v = match <[_; 1]>::try_from(out) {
+                    Ok([one]) => one,
+                    Err(out) => serde_json::json!({ "certificates": out, "certified": all }),
+                };
+                println!("{}", serde_json::to_string_pretty(&v)?);
             }
-            Ok(if cert.is_certified() { ExitCode::SUCCESS } else { ExitCode::from(1) })
+            Ok(if all { ExitCode::SUCCESS } else { ExitCode::from(1) })
         }
         Cmd::MaxDelay { c, resolution, h_max } => {
             within("--h-max", h_max, limits::MIN_RESOLUTION, limits::MAX_DELAY, "s")?;

@@ -1,0 +1,224 @@
+//! Controllers on the linearized double integrator η̈ = U: the follower laws as values
+//! ([`ControlLaw`], one file each: [`pd`], [`baseline`]) and the leader's tracker
+//! ([`tracker`]).
+//!
+//! Every follower law takes the same inputs: with σ the pose η (minus the formation
+//! offset), v its world-frame rate η̇ and v̇ its world-frame acceleration η̈, all taken at
+//! t − τ(t) as the channel delivers them. The follower's own terms σ_i, v_i, v̇_i are its
+//! own packet of the same delayed step, as in the paper's error system (28), which
+//! multiplies the whole E(t − τ). Angle differences (θ, ψ) wrap to (−π, π].
+//!
+//! Each law also states its closed loop in the form the certificate takes
+//! ([`ClosedLoop`]: the gains `crates/certify` turns into eq. (28)'s `B_k`, `C_k`), so the
+//! certificate is always the certificate of the law that runs. ARCHITECTURE.md, "How to
+//! add a law", says what a new law touches.
+
+pub mod baseline;
+pub mod pd;
+pub mod tracker;
+
+use std::fmt;
+use std::str::FromStr;
+
+use crate::channel::{Delivery, Packet};
+use crate::{wrap_angle, Vector5};
+use serde::{Deserialize, Serialize};
+
+pub use tracker::{tracking_command, TrackerGains};
+
+/// Gains of eq. (27) as the scenario gives them (a law uses those it has: the baseline
+/// ignores γ).
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Gains {
+    /// Position gain α.
+    pub alpha: f64,
+    /// Velocity gain β.
+    pub beta: f64,
+    /// Acceleration gain γ.
+    pub gamma: f64,
+}
+
+/// A follower law. Parsed and printed through [`ControlLaw::SPELLINGS`] only (CLI
+/// `--controller`, the scenario's `run.controllers`, campaign files, the wire).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, PartialOrd, Ord, Serialize, Deserialize)]
+#[serde(try_from = "String", into = "String")]
+pub enum ControlLaw {
+    /// The paper's PD law with the acceleration term, eq. (27): [`pd`].
+    Pd,
+    /// The delayed second-order consensus of ref. [13], eq. (27) without the γ term:
+    /// [`baseline`].
+    Baseline,
+}
+
+/// The closed loop of a follower law in the form of the error system eq. (28),
+/// `Ė = A E + B_k E(t−τ) + C_k Ė(t−τ)` with `B_k = [0 0; −α H_k  −β H_k]`,
+/// `H_k = L1k + L2k`, and `C_k = [0 0; 0 −γ L1k]`: the data `crates/certify` builds the
+/// matrices from. A law whose closed loop is not of this form needs a new form here and
+/// in `certify::system`.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+pub struct ClosedLoop {
+    /// α: delayed position errors over `H_k` (leader pinning included).
+    pub position: f64,
+    /// β: delayed velocity errors over `H_k`.
+    pub velocity: f64,
+    /// γ: delayed acceleration errors over `L1k` only (between followers; the neutral
+    /// term `C_k`). 0 for a law without an acceleration term.
+    pub acceleration_between_followers: f64,
+}
+
+impl ControlLaw {
+    /// Every law, in the order they are listed and run.
+    pub const ALL: [ControlLaw; 2] = [ControlLaw::Pd, ControlLaw::Baseline];
+
+    /// The one spelling table: `--controller`, `run.controllers`, the wire, file names.
+    pub const SPELLINGS: [(ControlLaw, &'static str); 2] = [(ControlLaw::Pd, "pd"), (ControlLaw::Baseline, "baseline")];
+
+    /// The law's spelling (`pd`, `baseline`).
+    pub fn name(self) -> &'static str {
+        Self::SPELLINGS.iter().find(|(l, _)| *l == self).map(|(_, s)| *s).unwrap_or("?")
+    }
+
+    /// The spellings, `pd, baseline`, for messages.
+    pub fn names() -> String {
+        Self::SPELLINGS.iter().map(|(_, s)| *s).collect::<Vec<_>>().join(", ")
+    }
+
+    /// The follower's command for follower `own.sender` from its own delayed packet and
+    /// the deliveries of the same step; γ terms use `own_acceleration` and each delivery's
+    /// `acceleration` (the packets' η̈, or with an acceleration playout those of step
+    /// n − K, see `channel`). `offsets[i]` is vehicle i's desired pose offset from the
+    /// leader (zero for the leader). Deliveries from sender 0 are the leader pinning
+    /// (c_i0 terms). A sender without an offset (not in the formation) is an error, not an
+    /// index panic.
+    pub fn command(
+        self,
+        gains: &Gains,
+        own: &Packet,
+        own_acceleration: &Vector5,
+        deliveries: &[Delivery],
+        offsets: &[Vector5],
+    ) -> Result<Vector5, UnknownVehicle> {
+        match self {
+            ControlLaw::Pd => pd::command(gains, own, own_acceleration, deliveries, offsets),
+            ControlLaw::Baseline => baseline::command(gains, own, deliveries, offsets),
+        }
+    }
+
+    /// The law's closed loop with the scenario's gains, for the certificate.
+    pub fn closed_loop(self, gains: &Gains) -> ClosedLoop {
+        match self {
+            ControlLaw::Pd => pd::closed_loop(gains),
+            ControlLaw::Baseline => baseline::closed_loop(gains),
+        }
+    }
+}
+
+impl fmt::Display for ControlLaw {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        f.write_str(self.name())
+    }
+}
+
+/// A law name that is not in [`ControlLaw::SPELLINGS`].
+#[derive(Clone, Debug, PartialEq, Eq, thiserror::Error)]
+#[error("unknown control law `{0}`: use one of {laws}", laws = ControlLaw::names())]
+pub struct UnknownLaw(pub String);
+
+impl FromStr for ControlLaw {
+    type Err = UnknownLaw;
+    fn from_str(s: &str) -> Result<Self, UnknownLaw> {
+        Self::SPELLINGS
+            .iter()
+            .find(|(_, name)| *name == s)
+            .map(|(l, _)| *l)
+            .ok_or_else(|| UnknownLaw(s.chars().take(40).collect()))
+    }
+}
+
+impl TryFrom<String> for ControlLaw {
+    type Error = UnknownLaw;
+    fn try_from(s: String) -> Result<Self, UnknownLaw> {
+        s.parse()
+    }
+}
+
+impl From<ControlLaw> for String {
+    fn from(l: ControlLaw) -> String {
+        l.name().to_string()
+    }
+}
+
+/// Pose difference with wrapped angles.
+pub(crate) fn pose_difference(a: &Vector5, b: &Vector5) -> Vector5 {
+    let mut d = a - b;
+    d[3] = wrap_angle(d[3]);
+    d[4] = wrap_angle(d[4]);
+    d
+}
+
+/// The position and velocity consensus terms every law of eq. (27)'s family has:
+/// `−α Σ_j a_ij (σ_i − σ_j) − β Σ_j a_ij (v_i − v_j) − α c_i0 (σ_i − σ_0) − β c_i0 (v_i − v_0)`.
+pub(crate) fn position_velocity_terms(
+    gains: &Gains,
+    own: &Packet,
+    deliveries: &[Delivery],
+    offsets: &[Vector5],
+) -> Result<Vector5, UnknownVehicle> {
+    let own_pose = own.eta - offset(offsets, own.sender)?;
+    let mut u = Vector5::zeros();
+    for d in deliveries {
+        let p = &d.packet;
+        let pose = pose_difference(&own_pose, &(p.eta - offset(offsets, p.sender)?));
+        u -= (pose * gains.alpha + (own.eta_dot - p.eta_dot) * gains.beta) * d.weight;
+    }
+    Ok(u)
+}
+
+/// Vehicle `id`'s offset, or the error naming it.
+pub(crate) fn offset(offsets: &[Vector5], id: usize) -> Result<&Vector5, UnknownVehicle> {
+    offsets.get(id).ok_or(UnknownVehicle { id, vehicles: offsets.len() })
+}
+
+/// A vehicle index that is not in the formation.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, thiserror::Error)]
+#[error("vehicle {id} is not in the formation (vehicles 0..{vehicles})")]
+pub struct UnknownVehicle {
+    pub id: usize,
+    pub vehicles: usize,
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[derive(Debug, Serialize, Deserialize)]
+    struct Listed {
+        laws: Vec<ControlLaw>,
+    }
+
+    #[test]
+    fn spellings_round_trip_and_cover_every_law() {
+        for law in ControlLaw::ALL {
+            assert_eq!(law.to_string().parse::<ControlLaw>(), Ok(law));
+            let file: Listed = toml::from_str(&format!("laws = [\"{law}\"]")).unwrap();
+            assert_eq!(file.laws, vec![law]);
+            assert_eq!(toml::to_string(&file).unwrap().trim(), format!("laws = [\"{law}\"]"));
+        }
+        assert_eq!(ControlLaw::SPELLINGS.len(), ControlLaw::ALL.len());
+        assert_eq!("pd".parse(), Ok(ControlLaw::Pd));
+        assert_eq!("baseline".parse(), Ok(ControlLaw::Baseline));
+        assert_eq!("pid".parse::<ControlLaw>(), Err(UnknownLaw("pid".into())));
+        let e = toml::from_str::<Listed>("laws = [\"pid\"]").unwrap_err().to_string();
+        assert!(e.contains("unknown control law `pid`: use one of pd, baseline"), "{e}");
+    }
+
+    #[test]
+    fn closed_loops_by_hand() {
+        let g = Gains { alpha: 0.5, beta: 0.25, gamma: 0.1 };
+        let pd = ControlLaw::Pd.closed_loop(&g);
+        assert_eq!((pd.position, pd.velocity, pd.acceleration_between_followers), (0.5, 0.25, 0.1));
+        let b = ControlLaw::Baseline.closed_loop(&g);
+        assert_eq!((b.position, b.velocity, b.acceleration_between_followers), (0.5, 0.25, 0.0));
+    }
+}
