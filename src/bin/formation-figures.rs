@@ -665,8 +665,9 @@ fn run(cli: Cli) -> Result<()> {
         Some(label) => format!("{name}, {label}"),
         None => name.to_string(),
     };
-    let main_name =
-        &if pd.is_some() { labelled(main_law, "PD law (eq. 27)") } else { labelled(main_law, "baseline (ref. [13])") };
+    let main_name = if pd.is_some() { "PD law (eq. 27)" } else { "baseline (ref. [13])" };
+    let main_name = labelled(main_law, main_name);
+    let main_name = main_name.as_str();
     let baseline_name = labelled(ControlLaw::Baseline, "baseline controller of ref. [13]");
     let out = cli.out.clone().unwrap_or_else(|| cli.run.join("figures"));
     std::fs::create_dir_all(&out)?;

@@ -176,6 +176,10 @@ fn with_laws(scenario: &std::path::Path, laws: &str) {
 fn a_baseline_follower_refuses_the_pd_certificate_in_one_line() {
     // Issue 20: a baseline run used to take the PD law's certificate as its own.
     let _one = serial();
+    if LMI.is_none() {
+        eprintln!("lmi-tool-node not built: skipped");
+        return;
+    }
     let dir = TempDir::new("other-law");
     let scenario = short_paper(&dir.path, "s.toml", 30.0, 2022);
     let pd = genuine(&scenario);

@@ -284,7 +284,7 @@ mod cli {
     #[test]
     fn scenario_paper_is_certified() {
         let path = paper_toml();
-        let (c, out) = tool(&["certify", "--scenario", path.to_str().unwrap(), "--json"]);
+        let (c, out) = tool(&["certify", "--scenario", path.to_str().unwrap(), "--law", "pd", "--json"]);
         assert_eq!(c, 0, "{out}");
         // Both phases of the run: the Markov switching, then the union held fixed.
         let v: serde_json::Value = serde_json::from_str(&out).unwrap();
@@ -292,7 +292,7 @@ mod cli {
         let phases = v["phases"].as_array().unwrap();
         assert_eq!(phases.len(), 2, "{out}");
         for (ph, (name, variant)) in phases.iter().zip([("switching", "markov"), ("union", "fixed_union")]) {
-            assert_eq!(ph["phase"], name, "{out}");
+            assert_eq!((&ph["phase"], &ph["law"]), (&serde_json::json!(name), &serde_json::json!("pd")), "{out}");
             let c = &ph["certificate"];
             assert_eq!(c["variant"], variant, "{out}");
             assert_eq!(c["verdict"]["verdict"], "certified", "{out}");
@@ -300,10 +300,20 @@ mod cli {
             assert_eq!(c["r"]["bounded"].as_f64(), Some(0.8), "{out}");
         }
         // --variant certifies one condition, as one certificate.
-        let (c, out) = tool(&["certify", "--scenario", path.to_str().unwrap(), "--variant", "markov", "--json"]);
+        let (c, out) =
+            tool(&["certify", "--scenario", path.to_str().unwrap(), "--law", "pd", "--variant", "markov", "--json"]);
         assert_eq!(c, 0, "{out}");
         let v: serde_json::Value = serde_json::from_str(&out).unwrap();
-        assert_eq!(v["verdict"]["verdict"], "certified", "{out}");
+        assert_eq!((&v["verdict"]["verdict"], &v["law"]), (&serde_json::json!("certified"), &serde_json::json!("pd")), "{out}");
+        // Without --law: each law the scenario runs (pd and baseline), each its own loop;
+        // the baseline's without the γ term (γ = 0 in its certificate).
+        let (_, out) = tool(&["certify", "--scenario", path.to_str().unwrap(), "--variant", "markov", "--json"]);
+        let v: serde_json::Value = serde_json::from_str(&out).unwrap();
+        let laws: Vec<_> = v["certificates"].as_array().unwrap().iter().map(|c| (c["law"].clone(), c["gains"]["gamma"].clone())).collect();
+        assert_eq!(laws, [(serde_json::json!("pd"), serde_json::json!(0.0848)), (serde_json::json!("baseline"), serde_json::json!(0.0))], "{out}");
+        // --gamma means nothing to the baseline: a one-line error.
+        let (c, out) = tool(&["certify", "--scenario", path.to_str().unwrap(), "--law", "baseline", "--gamma", "0.1"]);
+        assert_eq!(c, 2, "{out}");
         // --scenario and --set are exclusive.
         let (c, _) = tool(&["certify", "--scenario", path.to_str().unwrap(), "--set", "tdma"]);
         assert_eq!(c, 2);

@@ -8,7 +8,7 @@
 //! Its closed loop is eq. (28) with `C_k = 0`: a retarded (not neutral) system, certified
 //! on its own (γ of the scenario plays no part).
 
-use super::{position_velocity_terms, ClosedLoop, Gains, UnknownVehicle};
+use super::{consensus_terms, ClosedLoop, Gains, UnknownVehicle};
 use crate::channel::{Delivery, Packet};
 use crate::Vector5;
 
@@ -19,7 +19,7 @@ pub fn command(
     deliveries: &[Delivery],
     offsets: &[Vector5],
 ) -> Result<Vector5, UnknownVehicle> {
-    position_velocity_terms(gains, own, deliveries, offsets)
+    consensus_terms(gains, own, None, deliveries, offsets)
 }
 
 /// Eq. (28) with γ = 0: no acceleration term between followers.

@@ -157,11 +157,14 @@ pub(crate) fn pose_difference(a: &Vector5, b: &Vector5) -> Vector5 {
     d
 }
 
-/// The position and velocity consensus terms every law of eq. (27)'s family has:
-/// `−α Σ_j a_ij (σ_i − σ_j) − β Σ_j a_ij (v_i − v_j) − α c_i0 (σ_i − σ_0) − β c_i0 (v_i − v_0)`.
-pub(crate) fn position_velocity_terms(
+/// Eq. (27)'s sum over the step's deliveries, in one pass (the order of the floating-point
+/// operations is the one every run so far used, so results are unchanged to the bit):
+/// `−α Σ_j a_ij (σ_i − σ_j) − β Σ_j a_ij (v_i − v_j) − α c_i0 (σ_i − σ_0) − β c_i0 (v_i − v_0)`,
+/// and with `acceleration` also `−γ Σ_j a_ij (v̇_i − v̇_j)` between followers.
+pub(crate) fn consensus_terms(
     gains: &Gains,
     own: &Packet,
+    acceleration: Option<&Vector5>,
     deliveries: &[Delivery],
     offsets: &[Vector5],
 ) -> Result<Vector5, UnknownVehicle> {
@@ -171,6 +174,9 @@ pub(crate) fn position_velocity_terms(
         let p = &d.packet;
         let pose = pose_difference(&own_pose, &(p.eta - offset(offsets, p.sender)?));
         u -= (pose * gains.alpha + (own.eta_dot - p.eta_dot) * gains.beta) * d.weight;
+        if let Some(own_acceleration) = acceleration.filter(|_| p.sender != 0) {
+            u -= (own_acceleration - d.acceleration) * (gains.gamma * d.weight);
+        }
     }
     Ok(u)
 }

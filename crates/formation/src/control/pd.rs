@@ -9,7 +9,7 @@
 //! As printed, the acceleration term acts between followers only (C = −γ L₁ in eq. 28),
 //! not against the leader; we keep that.
 
-use super::{position_velocity_terms, ClosedLoop, Gains, UnknownVehicle};
+use super::{consensus_terms, ClosedLoop, Gains, UnknownVehicle};
 use crate::channel::{Delivery, Packet};
 use crate::Vector5;
 
@@ -21,11 +21,7 @@ pub fn command(
     deliveries: &[Delivery],
     offsets: &[Vector5],
 ) -> Result<Vector5, UnknownVehicle> {
-    let mut u = position_velocity_terms(gains, own, deliveries, offsets)?;
-    for d in deliveries.iter().filter(|d| d.packet.sender != 0) {
-        u -= (own_acceleration - d.acceleration) * (gains.gamma * d.weight);
-    }
-    Ok(u)
+    consensus_terms(gains, own, Some(own_acceleration), deliveries, offsets)
 }
 
 /// Eq. (28) as printed: α, β over `H_k`, γ over `L1k`.
