@@ -8,7 +8,7 @@
 //! the in-process one, and reports wall times and where a step's time goes (from the
 //! nodes' own summaries).
 
-#[path = "../tests/support/mod.rs"]
+#[path = "../tests/it/support/mod.rs"]
 mod support;
 
 use std::time::Instant;

@@ -16,7 +16,7 @@
 //! `FLEET_CASES=4,16` limits the cases; `FLEET_REPEAT=k` runs each distributed
 //! layout k times (default 1) and reports the median.
 
-#[path = "../tests/support/mod.rs"]
+#[path = "../tests/it/support/mod.rs"]
 mod support;
 
 use formation_nodes::msg;
