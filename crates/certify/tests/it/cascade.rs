@@ -1,6 +1,5 @@
 //! The cascade certificate (docs §14) against the full LMI, the exact constant-delay
 //! margin and its own proofs, for N = 4, 8, 16 (and 64 where it is cheap).
-#![allow(confusable_idents, mixed_script_confusables)]
 
 use certify::margin::{delay_margin, dense_delay_margin};
 use certify::problem::{mode_from_edges, sets, uniform_rates, union_mode};

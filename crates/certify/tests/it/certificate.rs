@@ -8,7 +8,6 @@
 //! - max-delay and ranges in one pool agree with the separate searches;
 //! - bad inputs give one-line errors;
 //! - the CLI exit codes (0 certified, 1 not, 2 bad input).
-#![allow(confusable_idents, mixed_script_confusables)]
 
 use certify::functional::{Decision, Setup};
 use certify::margin::{delay_margin, scalar_margin};

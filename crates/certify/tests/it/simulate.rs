@@ -1,7 +1,6 @@
 //! Monte-Carlo sanity check of the Markov certificate (not a proof; docs §10):
 //! sample paths of (28) under Markov switching with `τ(t) = 0.4 + 0.4 sin t`
 //! (`0 ≤ τ ≤ 0.8`, `τ̇ ≤ 0.4`) must decay where the LMI certifies.
-#![allow(confusable_idents, mixed_script_confusables)]
 
 use certify::problem::sets;
 use certify::{variant_system, CertifyProblem, Options};
