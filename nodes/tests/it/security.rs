@@ -222,7 +222,7 @@ fn channel_with_keystore(dir: &Path, keystore: &Path, domain: u16) -> (Option<i3
 }
 
 #[test]
-fn missing_or_broken_keystore_is_one_error_line_and_exit_1() {
+fn missing_or_broken_keystore_is_one_error_line_and_exit_2() {
     let _one = serial();
     let dir = TempDir::new("keystore-errors");
     let missing = dir.path.join("no-such-keystore");
@@ -234,7 +234,7 @@ fn missing_or_broken_keystore_is_one_error_line_and_exit_1() {
         [(&missing, "not a keystore"), (&no_enclave, "lacks"), (&keystore, "DDS Security refused enclave")]
     {
         let (code, log) = channel_with_keystore(&dir.path, ks, test_domain(1));
-        assert_eq!(code, Some(1), "exit code for {}:\n{log}", ks.display());
+        assert_eq!(code, Some(2), "a usage error (exit 2) for {}:\n{log}", ks.display());
         let errors: Vec<&str> = log.lines().filter(|l| l.contains("error:")).collect();
         assert_eq!(errors.len(), 1, "one error line for {}:\n{log}", ks.display());
         let e = errors[0];
