@@ -37,7 +37,7 @@ fn sym(m: &DMatrix<f64>) -> DMatrix<f64> {
 
 /// `(λ_min, λ_max)`; `(NaN, NaN)` if the matrix is not finite or the
 /// iteration does not converge (then every comparison fails: not certified).
-fn eig_range(m: &DMatrix<f64>) -> (f64, f64) {
+pub(crate) fn eig_range(m: &DMatrix<f64>) -> (f64, f64) {
     if !m.iter().all(|v| v.is_finite()) {
         return (f64::NAN, f64::NAN);
     }
@@ -82,7 +82,7 @@ impl std::fmt::Display for CheckFailure {
 /// are exact for `M + E` with `‖E‖₂ ≤ c(d)·ε·‖M‖` (Golub & Van Loan §8.3; Weyl then
 /// bounds the eigenvalue error by `‖E‖₂`). `c(d) = d² + 1` is deliberately generous (the
 /// textbook constant is `O(d)`; `+1` covers the symmetrisation).
-fn eig_rounding(m: &DMatrix<f64>) -> f64 {
+pub(crate) fn eig_rounding(m: &DMatrix<f64>) -> f64 {
     let d = m.nrows() as f64;
     (d * d + 1.0) * f64::EPSILON * m.norm()
 }

@@ -25,6 +25,7 @@
 pub mod cascade;
 pub mod check;
 pub mod functional;
+pub mod legendre;
 pub mod margin;
 pub mod packing;
 pub mod paper;

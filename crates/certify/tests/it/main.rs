@@ -3,6 +3,7 @@
 
 mod cascade;
 mod certificate;
+mod legendre;
 mod lmi_tool_cli;
 mod lmi_tool_limits;
 mod simulate;

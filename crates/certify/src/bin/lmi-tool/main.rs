@@ -15,6 +15,8 @@ use certify::sweep::{self, GainRange};
 use certify::{
     certify, Certificate, CertifyError, CertifyProblem, DelayRate, KktSolver, LmiForm, Method, Options, Variant,
 };
+use certify::legendre::{self, DelayClass, LegendreCertificate, LegendreSpec};
+use certify::problem::AUTO_FULL_FOLLOWERS;
 use clap::{Args, Parser, Subcommand, ValueEnum};
 
 #[derive(Parser)]
@@ -138,8 +140,18 @@ struct Common {
     no_chordal: bool,
     /// Bound of the integral term (docs §4.3): jensen (smaller LMI) or rc
     /// (reciprocally convex, the larger and less conservative form).
-    #[arg(long, value_enum, default_value_t = Form::Jensen)]
-    form: Form,
+    /// Default jensen; `max-delay` without --form or --order uses the Bessel–Legendre form
+    /// where it applies (docs §16).
+    #[arg(long, value_enum)]
+    form: Option<Form>,
+    /// Bessel–Legendre functional of this order (0 … 8, docs §16) instead of --form: the
+    /// hierarchy of Seuret & Gouaisbaut, never less than the reciprocally convex form.
+    #[arg(long, allow_negative_numbers = true)]
+    order: Option<i64>,
+    /// With the Bessel–Legendre form: certify the one constant delay τ ≡ h_d (the setting of
+    /// exact-margin) instead of every 0 ≤ τ(t) ≤ h_d with τ̇ ≤ r.
+    #[arg(long)]
+    constant_delay: bool,
     /// Do not reduce the SDP by the symmetries of the mode set (docs §6.1).
     #[arg(long)]
     no_symmetry: bool,
@@ -259,6 +271,31 @@ fn grid_points(grid: i64) -> Result<usize, BadInput> {
 }
 
 impl Common {
+    /// The Bessel–Legendre settings asked for: `--order` (and `--constant-delay`), or for
+    /// `max-delay` without `--form`/`--order` the measured default (docs §16) where it
+    /// applies (the full LMI: at most 4 followers, one output channel).
+    fn legendre(&self, p: &CertifyProblem, default: bool) -> Result<Option<LegendreSpec>> {
+        let class = if self.constant_delay { DelayClass::Constant } else { DelayClass::Varying };
+        match self.order {
+            Some(k) if self.form.is_some() => Err(BadInput(format!(
+                "--order {k} and --form are two different functionals: give one of them"
+            ))
+            .into()),
+            Some(k) if !(0..=legendre::MAX_ORDER as i64).contains(&k) => {
+                Err(BadInput(format!("--order {k} must be an integer in 0..={}", legendre::MAX_ORDER)).into())
+            }
+            Some(k) => Ok(Some(LegendreSpec { order: k as usize, class })),
+            None if self.constant_delay && (self.form.is_some() || !default) => Err(BadInput(
+                "--constant-delay needs the Bessel–Legendre form: add --order N".into(),
+            )
+            .into()),
+            None if default && self.form.is_none() && p.followers() <= AUTO_FULL_FOLLOWERS => {
+                Ok(Some(LegendreSpec { order: legendre::DEFAULT_ORDER, class }))
+            }
+            None => Ok(None),
+        }
+    }
+
     fn problem(&self) -> Result<(CertifyProblem, Options)> {
         self.problem_and_scenario().map(|(p, o, _)| (p, o))
     }
@@ -344,7 +381,7 @@ impl Common {
             verbose: self.verbose,
             chordal: !self.no_chordal,
             neutral_constant_delay: self.neutral_constant_delay,
-            form: match self.form {
+            form: match self.form.unwrap_or(Form::Jensen) {
                 Form::Jensen => LmiForm::Jensen,
                 Form::Rc => LmiForm::ReciprocallyConvex,
             },
@@ -361,6 +398,51 @@ impl Common {
         p.validate().map_err(|e| BadInput(e.to_string()))?;
         Ok((p, o, scenario))
     }
+}
+
+/// The functional that proved (or refused) a verdict, in words.
+fn form_line(spec: Option<LegendreSpec>, form: LmiForm) -> String {
+    match spec {
+        Some(LegendreSpec { order, class: DelayClass::Varying }) => {
+            format!("bessel-legendre order {order} (0 ≤ τ(t) ≤ h_d, rate as given; docs §16)")
+        }
+        Some(LegendreSpec { order, class: DelayClass::Constant }) => {
+            format!("bessel-legendre order {order}, constant delay τ ≡ h_d (docs §16)")
+        }
+        None => format!("{form:?} (docs §4.3)").to_lowercase(),
+    }
+}
+
+fn print_legendre(c: &LegendreCertificate) {
+    let verdict = match &c.verdict {
+        certify::Verdict::Certified => "CERTIFIED".to_string(),
+        certify::Verdict::NotCertified(why) => format!("NOT CERTIFIED ({why})"),
+    };
+    println!("form           {}", form_line(Some(c.spec), LmiForm::Jensen));
+    println!("variant        {:?}", c.variant);
+    match c.spec.class {
+        DelayClass::Constant => println!("delay          τ ≡ {} s (constant)", c.h_d),
+        DelayClass::Varying => println!("delay          0 ≤ τ ≤ {} s, {}", c.h_d, rate_str(c.r)),
+    }
+    println!("verdict        {verdict}");
+    println!("margin t*      {:.4e}", c.margin);
+    println!(
+        "solver         {} in {} iterations, {:.1} ms (call {:.1} ms); {} unknowns, Φ {}×{}",
+        c.status,
+        c.iterations,
+        c.solve_time * 1e3,
+        c.wall_time * 1e3,
+        c.size.0,
+        c.size.1,
+        c.size.1
+    );
+    if let Some(k) = &c.check {
+        println!(
+            "check          max λ(Φ) = {:.3e} (≤ {:.1e}), min λ(P) = {:.3e}, min λ(PSD) = {:.3e}",
+            k.max_eig_phi, k.lmi_threshold, k.min_eig_p, k.min_eig_psd
+        );
+    }
+    println!("proof          none: the Bessel–Legendre form is not proof-carrying yet (docs §16)");
 }
 
 fn rate_str(r: DelayRate) -> String {
@@ -496,6 +578,15 @@ fn run(cli: Cli) -> Result<ExitCode> {
                 }
                 return Ok(ExitCode::from(1));
             }
+            if let Some(spec) = c.legendre(&p, false)? {
+                let cert = legendre::certify(&p, &o, spec)?;
+                if c.json {
+                    println!("{}", serde_json::to_string_pretty(&cert)?);
+                } else {
+                    print_legendre(&cert);
+                }
+                return Ok(if cert.is_certified() { ExitCode::SUCCESS } else { ExitCode::from(1) });
+            }
             if let (Some(s), None) = (&scenario, &c.variant) {
                 return certify_phases(&p, &o, s, c.json);
             }
@@ -512,14 +603,21 @@ fn run(cli: Cli) -> Result<ExitCode> {
             within("--resolution", resolution, limits::MIN_RESOLUTION, h_max, "s, at most --h-max")?;
             let (p, o) = c.problem()?;
             let t0 = std::time::Instant::now();
-            let m = sweep::max_delay(&p, &o, resolution, h_max, threads)?;
+            let spec = c.legendre(&p, true)?;
+            let m = match spec {
+                Some(spec) => legendre::max_delay(&p, &o, spec, resolution, h_max)?,
+                None => sweep::max_delay(&p, &o, resolution, h_max, threads)?,
+            };
             let secs = t0.elapsed().as_secs_f64();
+            let form = form_line(spec, o.form);
             if c.json {
                 println!(
                     "{}",
-                    serde_json::json!({"max_delay": m, "variant": o.variant, "gains": p.gains, "r": p.r, "seconds": secs})
+                    serde_json::json!({"max_delay": m, "variant": o.variant, "gains": p.gains, "r": p.r, "seconds": secs,
+                        "form": form, "legendre": spec})
                 );
             } else {
+                println!("form {form}");
                 println!(
                     "variant {:?}, {}, α = {}, β = {}, γ = {}",
                     o.variant,
@@ -533,6 +631,9 @@ fn run(cli: Cli) -> Result<ExitCode> {
             Ok(if m.h_d.is_some() { ExitCode::SUCCESS } else { ExitCode::from(1) })
         }
         Cmd::Ranges { c, rel_tol, max_delay, region_csv, grid, alpha_axis, beta_axis } => {
+            if c.order.is_some() || c.constant_delay {
+                return Err(BadInput("--order and --constant-delay are for certify and max-delay only".into()).into());
+            }
             within("--rel-tol", rel_tol, limits::REL_TOL.0, limits::REL_TOL.1, "relative resolution")?;
             let grid = grid_points(grid)?;
             // Explicit axes are checked before any solve; the defaults need the ranges.
@@ -595,6 +696,9 @@ fn run(cli: Cli) -> Result<ExitCode> {
             Ok(if nominal_ok { ExitCode::SUCCESS } else { ExitCode::from(1) })
         }
         Cmd::ExactMargin(c) => {
+            if c.order.is_some() || c.constant_delay {
+                return Err(BadInput("--order and --constant-delay are for certify and max-delay only".into()).into());
+            }
             let (p, _) = c.problem()?;
             let u = union_mode(&p.modes);
             let m = delay_margin(&u, p.gains, 4000);
