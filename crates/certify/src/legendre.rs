@@ -38,8 +38,8 @@ use crate::check::{eig_range, eig_rounding, CheckReport};
 use crate::functional::{vel_sel, Block, Lmi, Shape, Term, VarId};
 use crate::problem::{CertifyProblem, DelayRate, KktSolver, Options, Variant, MAX_FULL_FOLLOWERS};
 use crate::sdp::{self, SolverStatus};
-use crate::system::ErrorSystem;
 use crate::sweep::MaxDelay;
+use crate::system::ErrorSystem;
 use crate::{spectral_radius, variant_system, CertifyError, Verdict};
 
 /// The highest Legendre order accepted (the LMI grows like `(N+3)·2N_f`; order 8 on the
@@ -245,7 +245,10 @@ impl Data<'_> {
         for (idx, &k) in lmi_modes.iter().enumerate() {
             let pk = if self.variant == Variant::Markov { p[idx] } else { p[0] };
             let markov: Vec<(VarId, f64)> = if self.variant == Variant::Markov {
-                (0..lmi_modes.len()).filter(|&j| self.rates[(k, j)] != 0.0).map(|j| (p[j], self.rates[(k, j)])).collect()
+                (0..lmi_modes.len())
+                    .filter(|&j| self.rates[(k, j)] != 0.0)
+                    .map(|j| (p[j], self.rates[(k, j)]))
+                    .collect()
             } else {
                 vec![]
             };
@@ -254,7 +257,8 @@ impl Data<'_> {
                 continue;
             }
             // F = −Φ_k as Σ c·He(Lᵀ X M); a quadratic form +LᵀXL in Φ is c = −½.
-            let quad = |var: VarId, l: &DMatrix<f64>, coef: f64| Term { var, l: l.clone(), m: l.clone(), c: -0.5 * coef };
+            let quad =
+                |var: VarId, l: &DMatrix<f64>, coef: f64| Term { var, l: l.clone(), m: l.clone(), c: -0.5 * coef };
             let (g, hm) = self.g_h(&xi, k);
             let gam = self.gamma(&xi, k);
             let mut t = vec![Term { var: pk, l: g.clone(), m: hm, c: -1.0 }];
@@ -312,23 +316,7 @@ impl Data<'_> {
                 });
             }
         }
-        LegendreLayout {
-            xi,
-            blocks,
-            lmis,
-            t_index,
-            modes,
-            p,
-            q1,
-            q2,
-            s,
-            ra,
-            rb,
-            x: xv,
-            h: self.h,
-            q1_factor,
-            s_factor,
-        }
+        LegendreLayout { xi, blocks, lmis, t_index, modes, p, q1, q2, s, ra, rb, x: xv, h: self.h, q1_factor, s_factor }
     }
 }
 
@@ -505,7 +493,11 @@ fn check(d: &Data, layout: &LegendreLayout, dec: &LegendreDecision, o: &Options)
 /// as for [`crate::certify`]; `opts.form`, `method`, `symmetry` are not used). For
 /// `DelayClass::Constant` the rate bound of the problem is not used: the claim is
 /// stability for the one constant delay `τ ≡ h_d`.
-pub fn certify(problem: &CertifyProblem, opts: &Options, spec: LegendreSpec) -> Result<LegendreCertificate, CertifyError> {
+pub fn certify(
+    problem: &CertifyProblem,
+    opts: &Options,
+    spec: LegendreSpec,
+) -> Result<LegendreCertificate, CertifyError> {
     problem.validate()?;
     if spec.order > MAX_ORDER {
         return Err(CertifyError::BadSearch(format!(
@@ -703,7 +695,18 @@ mod tests {
     fn integrate(f: impl Fn(f64) -> f64) -> f64 {
         let m = 2000;
         let h = 1.0 / m as f64;
-        (0..=m).map(|i| f(i as f64 * h) * if i == 0 || i == m { 1.0 } else if i % 2 == 1 { 4.0 } else { 2.0 }).sum::<f64>()
+        (0..=m)
+            .map(|i| {
+                f(i as f64 * h)
+                    * if i == 0 || i == m {
+                        1.0
+                    } else if i % 2 == 1 {
+                        4.0
+                    } else {
+                        2.0
+                    }
+            })
+            .sum::<f64>()
             * h
             / 3.0
     }

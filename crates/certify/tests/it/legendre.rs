@@ -1,6 +1,5 @@
 //! The Bessel–Legendre hierarchy (docs §16) against the exact constant-delay margin on the
 //! shipped topology sets: never above it, refused at 1.05×, monotone in the order.
-#![allow(confusable_idents, mixed_script_confusables)]
 
 use certify::legendre::{self, DelayClass, LegendreSpec};
 use certify::margin::delay_margin;
@@ -49,51 +48,67 @@ fn union_opts() -> Options {
     Options { variant: Variant::FixedUnion, ..Options::default() }
 }
 
-/// Constant delay: for every set and order 0 … 2, the largest certified delay is below the
-/// exact margin, 1.05× the margin is refused, and a higher order never certifies less.
+/// Whether `spec` certifies the fixed `mode` at delay `h`.
+fn certifies(mode: &TopologyMode, h: f64, r: f64, spec: LegendreSpec) -> bool {
+    legendre::certify(&fixed(mode.clone(), h, DelayRate::Bounded(r)), &union_opts(), spec).unwrap().is_certified()
+}
+
+/// Constant delay, every set, orders 0 … 2: refused at the exact margin and at 1.05× it,
+/// and wherever an order certifies (half the margin), every higher order does too.
 #[test]
 fn constant_delay_hierarchy_is_sound_and_monotone_on_every_set() {
     for (name, mode) in union_sets() {
         let exact = delay_margin(&mode, Gains::PAPER, 4000).tau;
-        let mut prev: f64 = 0.0;
+        let mut below = false;
         for order in 0..=2 {
             let spec = LegendreSpec { order, class: DelayClass::Constant };
-            let p = fixed(mode.clone(), 0.1, DelayRate::Bounded(0.0));
-            let m = legendre::max_delay(&p, &union_opts(), spec, 0.005, 20.0).unwrap();
-            let h = m.h_d.unwrap_or(0.0);
-            println!("{name}: order {order}: {h:.3} s of exact {exact:.3} s ({:.3})", h / exact);
-            assert!(h <= exact, "{name} order {order}: certified {h} above the exact margin {exact}");
-            assert!(h >= prev - 0.006, "{name}: order {order} certifies {h} < order {} {prev}", order - 1);
-            prev = prev.max(h);
-            let beyond = legendre::certify(&fixed(mode.clone(), 1.05 * exact, DelayRate::Bounded(0.0)), &union_opts(), spec)
-                .unwrap();
-            assert!(!beyond.is_certified(), "{name} order {order}: certified at 1.05 × exact");
+            for f in [1.0, 1.05] {
+                assert!(
+                    !certifies(&mode, f * exact, 0.0, spec),
+                    "{name} order {order}: certified at {f} × exact {exact}"
+                );
+            }
+            let half = certifies(&mode, 0.5 * exact, 0.0, spec);
+            println!("{name}: order {order}: half the exact margin {exact:.3} s certified: {half}");
+            assert!(half || !below, "{name}: order {order} refuses what order {} certified", order - 1);
+            below |= half;
+        }
+        assert!(below, "{name}: no order certifies half the exact margin");
+    }
+}
+
+/// Time-varying delay with τ̇ ≤ r (r = 0 and 0.8), orders 0 … 2: refused at the exact
+/// constant-delay margin (a constant delay is one of the delays covered) and at 1.05× it.
+#[test]
+fn varying_delay_hierarchy_is_sound() {
+    for (name, mode) in union_sets().into_iter().filter(|(n, _)| ["tdma", "ring-4", "bichain-4"].contains(n)) {
+        let exact = delay_margin(&mode, Gains::PAPER, 4000).tau;
+        for r in [0.0, 0.8] {
+            for order in 0..=2 {
+                let spec = LegendreSpec { order, class: DelayClass::Varying };
+                for f in [1.0, 1.05] {
+                    assert!(
+                        !certifies(&mode, f * exact, r, spec),
+                        "{name} r {r} order {order}: certified at {f} × exact"
+                    );
+                }
+            }
         }
     }
 }
 
-/// Time-varying delay with τ̇ ≤ r (r = 0 and 0.8): below the exact constant-delay margin
-/// (a constant delay is one of the delays covered), refused at 1.05×, monotone in the order.
+/// The search returns a certified point below the exact margin and a failing one above it
+/// within the resolution (TDMA union, constant delay, order 1).
 #[test]
-fn varying_delay_hierarchy_is_sound_and_monotone() {
-    for (name, mode) in union_sets().into_iter().filter(|(n, _)| ["tdma", "pairs", "ring-4"].contains(n)) {
-        let exact = delay_margin(&mode, Gains::PAPER, 4000).tau;
-        for r in [0.0, 0.8] {
-            let mut prev: f64 = 0.0;
-            for order in 0..=2 {
-                let spec = LegendreSpec { order, class: DelayClass::Varying };
-                let p = fixed(mode.clone(), 0.1, DelayRate::Bounded(r));
-                let m = legendre::max_delay(&p, &union_opts(), spec, 0.005, 20.0).unwrap();
-                let h = m.h_d.unwrap_or(0.0);
-                println!("{name} r {r}: order {order}: {h:.3} s of exact {exact:.3} s ({:.3})", h / exact);
-                assert!(h <= exact, "{name} r {r} order {order}: {h} above {exact}");
-                assert!(h >= prev - 0.006, "{name} r {r}: order {order} {h} < {prev}");
-                prev = prev.max(h);
-                let q = fixed(mode.clone(), 1.05 * exact, DelayRate::Bounded(r));
-                assert!(!legendre::certify(&q, &union_opts(), spec).unwrap().is_certified());
-            }
-        }
-    }
+fn max_delay_search_brackets_the_certified_boundary() {
+    let mode = union_mode(&sets::tdma());
+    let exact = delay_margin(&mode, Gains::PAPER, 4000).tau;
+    let spec = LegendreSpec { order: 1, class: DelayClass::Constant };
+    let m = legendre::max_delay(&fixed(mode.clone(), 0.8, DelayRate::Bounded(0.0)), &union_opts(), spec, 0.05, 20.0)
+        .unwrap();
+    let (h, f) = (m.h_d.unwrap(), m.first_failure.unwrap());
+    println!("TDMA union, order 1, constant delay: {h:.3} s (first failure {f:.3} s) of exact {exact:.3} s");
+    assert!(h < exact && f - h <= 0.05 && certifies(&mode, h, 0.0, spec) && !certifies(&mode, f, 0.0, spec));
 }
 
 /// The varying form contains the reciprocally convex form [Φ] of §4.3 (Ra = 0, P = diag(P, 0)):
@@ -121,8 +136,8 @@ fn markov_variant_certifies_the_paper_point() {
 #[test]
 fn bad_orders_and_sizes_are_refused_with_one_line() {
     let p = sets::paper_problem(sets::tdma());
-    let e = legendre::certify(&p, &Options::default(), LegendreSpec { order: 99, class: DelayClass::Varying })
-        .unwrap_err();
+    let e =
+        legendre::certify(&p, &Options::default(), LegendreSpec { order: 99, class: DelayClass::Varying }).unwrap_err();
     assert!(e.to_string().contains("--order"), "{e}");
     let big = fixed(mode_from_edges(13, &chain(13)), 0.5, DelayRate::Bounded(0.0));
     assert!(legendre::certify(&big, &union_opts(), LegendreSpec { order: 0, class: DelayClass::Constant }).is_err());

@@ -9,14 +9,14 @@ use std::path::PathBuf;
 use std::process::ExitCode;
 
 use anyhow::{Context, Result};
+use certify::legendre::{self, DelayClass, LegendreCertificate, LegendreSpec};
 use certify::margin::delay_margin;
+use certify::problem::AUTO_FULL_FOLLOWERS;
 use certify::problem::{sets, uniform_rates, union_mode};
 use certify::sweep::{self, GainRange};
 use certify::{
     certify, Certificate, CertifyError, CertifyProblem, DelayRate, KktSolver, LmiForm, Method, Options, Variant,
 };
-use certify::legendre::{self, DelayClass, LegendreCertificate, LegendreSpec};
-use certify::problem::AUTO_FULL_FOLLOWERS;
 use clap::{Args, Parser, Subcommand, ValueEnum};
 
 #[derive(Parser)]
@@ -277,18 +277,16 @@ impl Common {
     fn legendre(&self, p: &CertifyProblem, default: bool) -> Result<Option<LegendreSpec>> {
         let class = if self.constant_delay { DelayClass::Constant } else { DelayClass::Varying };
         match self.order {
-            Some(k) if self.form.is_some() => Err(BadInput(format!(
-                "--order {k} and --form are two different functionals: give one of them"
-            ))
-            .into()),
+            Some(k) if self.form.is_some() => {
+                Err(BadInput(format!("--order {k} and --form are two different functionals: give one of them")).into())
+            }
             Some(k) if !(0..=legendre::MAX_ORDER as i64).contains(&k) => {
                 Err(BadInput(format!("--order {k} must be an integer in 0..={}", legendre::MAX_ORDER)).into())
             }
             Some(k) => Ok(Some(LegendreSpec { order: k as usize, class })),
-            None if self.constant_delay && (self.form.is_some() || !default) => Err(BadInput(
-                "--constant-delay needs the Bessel–Legendre form: add --order N".into(),
-            )
-            .into()),
+            None if self.constant_delay && (self.form.is_some() || !default) => {
+                Err(BadInput("--constant-delay needs the Bessel–Legendre form: add --order N".into()).into())
+            }
             None if default && self.form.is_none() && p.followers() <= AUTO_FULL_FOLLOWERS => {
                 Ok(Some(LegendreSpec { order: legendre::DEFAULT_ORDER, class }))
             }
