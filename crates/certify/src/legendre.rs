@@ -46,8 +46,10 @@ use crate::{spectral_radius, variant_system, CertifyError, Verdict};
 /// paper set is 84 rows, and the hierarchy has converged long before, docs §16).
 pub const MAX_ORDER: usize = 8;
 
-/// The order `lmi-tool max-delay` uses by default (chosen by measurement, docs §16).
-pub const DEFAULT_ORDER: usize = 2;
+/// The order `lmi-tool --constant-delay` uses without `--order` (measured, docs §16.3:
+/// order 1 certifies 1.6 s on the TDMA union where order 0 refuses 1.5 s; order 2 costs
+/// ≈ 4× more per solve and was not seen certifying more at the boundary).
+pub const DEFAULT_ORDER: usize = 1;
 
 /// What the delay is assumed to do.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]

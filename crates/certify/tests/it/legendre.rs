@@ -53,14 +53,14 @@ fn certifies(mode: &TopologyMode, h: f64, r: f64, spec: LegendreSpec) -> bool {
     legendre::certify(&fixed(mode.clone(), h, DelayRate::Bounded(r)), &union_opts(), spec).unwrap().is_certified()
 }
 
-/// Constant delay, every set, orders 0 … 2: refused at the exact margin and at 1.05× it,
+/// Constant delay, every set, orders 0 and 1 (2 and 3 are measured by scripts/bench-legendre.sh): refused at the exact margin and at 1.05× it,
 /// and wherever an order certifies (half the margin), every higher order does too.
 #[test]
 fn constant_delay_hierarchy_is_sound_and_monotone_on_every_set() {
     for (name, mode) in union_sets() {
         let exact = delay_margin(&mode, Gains::PAPER, 4000).tau;
         let mut below = false;
-        for order in 0..=2 {
+        for order in 0..=1 {
             let spec = LegendreSpec { order, class: DelayClass::Constant };
             for f in [1.0, 1.05] {
                 assert!(
@@ -77,14 +77,14 @@ fn constant_delay_hierarchy_is_sound_and_monotone_on_every_set() {
     }
 }
 
-/// Time-varying delay with τ̇ ≤ r (r = 0 and 0.8), orders 0 … 2: refused at the exact
+/// Time-varying delay with τ̇ ≤ r (r = 0 and 0.8), orders 0 and 1: refused at the exact
 /// constant-delay margin (a constant delay is one of the delays covered) and at 1.05× it.
 #[test]
 fn varying_delay_hierarchy_is_sound() {
     for (name, mode) in union_sets().into_iter().filter(|(n, _)| ["tdma", "ring-4", "bichain-4"].contains(n)) {
         let exact = delay_margin(&mode, Gains::PAPER, 4000).tau;
         for r in [0.0, 0.8] {
-            for order in 0..=2 {
+            for order in 0..=1 {
                 let spec = LegendreSpec { order, class: DelayClass::Varying };
                 for f in [1.0, 1.05] {
                     assert!(

@@ -11,7 +11,6 @@ use std::process::ExitCode;
 use anyhow::{Context, Result};
 use certify::legendre::{self, DelayClass, LegendreCertificate, LegendreSpec};
 use certify::margin::delay_margin;
-use certify::problem::AUTO_FULL_FOLLOWERS;
 use certify::problem::{sets, uniform_rates, union_mode};
 use certify::sweep::{self, GainRange};
 use certify::{
@@ -140,8 +139,7 @@ struct Common {
     no_chordal: bool,
     /// Bound of the integral term (docs §4.3): jensen (smaller LMI) or rc
     /// (reciprocally convex, the larger and less conservative form).
-    /// Default jensen; `max-delay` without --form or --order uses the Bessel–Legendre form
-    /// where it applies (docs §16).
+    /// Default jensen.
     #[arg(long, value_enum)]
     form: Option<Form>,
     /// Bessel–Legendre functional of this order (0 … 8, docs §16) instead of --form: the
@@ -271,10 +269,11 @@ fn grid_points(grid: i64) -> Result<usize, BadInput> {
 }
 
 impl Common {
-    /// The Bessel–Legendre settings asked for: `--order` (and `--constant-delay`), or for
-    /// `max-delay` without `--form`/`--order` the measured default (docs §16) where it
-    /// applies (the full LMI: at most 4 followers, one output channel).
-    fn legendre(&self, p: &CertifyProblem, default: bool) -> Result<Option<LegendreSpec>> {
+    /// The Bessel–Legendre settings asked for: `--order` (and `--constant-delay`;
+    /// `--constant-delay` alone takes the default order, docs §16). Without them the forms
+    /// of §4 stay the default: the measurements of §16.3 did not show the varying
+    /// Bessel–Legendre form certifying more than `--form rc`, at 10–100× the time.
+    fn legendre(&self) -> Result<Option<LegendreSpec>> {
         let class = if self.constant_delay { DelayClass::Constant } else { DelayClass::Varying };
         match self.order {
             Some(k) if self.form.is_some() => {
@@ -284,12 +283,10 @@ impl Common {
                 Err(BadInput(format!("--order {k} must be an integer in 0..={}", legendre::MAX_ORDER)).into())
             }
             Some(k) => Ok(Some(LegendreSpec { order: k as usize, class })),
-            None if self.constant_delay && (self.form.is_some() || !default) => {
-                Err(BadInput("--constant-delay needs the Bessel–Legendre form: add --order N".into()).into())
+            None if self.constant_delay && self.form.is_some() => {
+                Err(BadInput("--constant-delay needs the Bessel–Legendre form, not --form: drop --form".into()).into())
             }
-            None if default && self.form.is_none() && p.followers() <= AUTO_FULL_FOLLOWERS => {
-                Ok(Some(LegendreSpec { order: legendre::DEFAULT_ORDER, class }))
-            }
+            None if self.constant_delay => Ok(Some(LegendreSpec { order: legendre::DEFAULT_ORDER, class })),
             None => Ok(None),
         }
     }
@@ -576,7 +573,7 @@ fn run(cli: Cli) -> Result<ExitCode> {
                 }
                 return Ok(ExitCode::from(1));
             }
-            if let Some(spec) = c.legendre(&p, false)? {
+            if let Some(spec) = c.legendre()? {
                 let cert = legendre::certify(&p, &o, spec)?;
                 if c.json {
                     println!("{}", serde_json::to_string_pretty(&cert)?);
@@ -601,7 +598,7 @@ fn run(cli: Cli) -> Result<ExitCode> {
             within("--resolution", resolution, limits::MIN_RESOLUTION, h_max, "s, at most --h-max")?;
             let (p, o) = c.problem()?;
             let t0 = std::time::Instant::now();
-            let spec = c.legendre(&p, true)?;
+            let spec = c.legendre()?;
             let m = match spec {
                 Some(spec) => legendre::max_delay(&p, &o, spec, resolution, h_max)?,
                 None => sweep::max_delay(&p, &o, resolution, h_max, threads)?,
