@@ -471,7 +471,7 @@ fn print_legendre(c: &LegendreCertificate) {
             k.max_eig_phi, k.lmi_threshold, k.min_eig_p, k.min_eig_psd
         );
     }
-    println!("proof          none: the Bessel–Legendre form is not proof-carrying yet (docs §16)");
+    println!("proof          none: the Bessel–Legendre form is not proof-carrying yet (docs §17)");
 }
 
 fn rate_str(r: DelayRate) -> String {
