@@ -30,6 +30,7 @@ pub mod packing;
 pub mod paper;
 pub mod problem;
 pub mod proof;
+pub mod sampled;
 pub mod scenario;
 pub mod sdp;
 pub mod sweep;

@@ -118,6 +118,73 @@ pub fn channel_derivation(s: &Scenario) -> Option<String> {
     ))
 }
 
+/// The sampled closed loop of a modem scenario for one follower law
+/// (docs/certification.md §16; `None` for the paper's channel): the union graph's links,
+/// the cycle, the gains, and the arrival process of the MAC and the losses at the slot
+/// geometry (the vehicles at p₀ + dᵢ: the linearization's operating point).
+pub fn sampled_problem(s: &Scenario, law: crate::sampled::LawForm) -> Option<crate::sampled::SampledProblem> {
+    use crate::sampled::{Arrivals, BurstChain, MacGeometry, MacTiming, SampledLink, SampledProblem};
+    use formation::modem::Mac;
+    let m = s.modem.as_ref()?;
+    let links: Vec<SampledLink> =
+        s.topology.union.links.iter().map(|l| SampledLink { from: l.from, to: l.to, weight: l.weight }).collect();
+    let positions: Vec<[f64; 3]> = s.offsets.iter().map(|o| [o[0], o[1], o[2]]).collect();
+    let timing = match &m.mac {
+        Mac::Tdma { slot, .. } => MacTiming::Tdma {
+            offsets: (0..s.vehicles()).map(|v| m.order.iter().position(|&x| x == v).map(|i| i as f64 * slot)).collect(),
+        },
+        Mac::Aloha { .. } => MacTiming::Aloha { window: m.aloha_window() },
+    };
+    let geometry = MacGeometry {
+        positions: positions.clone(),
+        sound_speed: m.sound_speed,
+        max_range: m.max_range,
+        frame: m.frame_duration(),
+        cycle: m.cycle(),
+        timing,
+    };
+    let (pass, joint) = geometry.survival(&links);
+    let bits = 8.0 * m.frame_bytes as f64;
+    let survive: Vec<f64> = links
+        .iter()
+        .map(|l| {
+            m.snr.map_or(1.0, |snr| {
+                let d = geometry_distance(&positions[l.from], &positions[l.to]);
+                1.0 - snr.packet_error(d, bits, m.bit_rate)
+            })
+        })
+        .collect();
+    let (pass, joint) = crate::sampled::with_noise(pass, joint, &survive);
+    let burst = m.loss.map(|g| BurstChain {
+        good_to_bad: g.good_to_bad,
+        bad_to_good: g.bad_to_good,
+        loss_good: g.loss_good,
+        loss_bad: g.loss_bad,
+    });
+    Some(SampledProblem {
+        followers: s.followers(),
+        links,
+        cycle: m.cycle(),
+        alpha: s.gains.alpha,
+        beta: s.gains.beta,
+        gamma: s.gains.gamma,
+        law,
+        arrivals: Arrivals { pass, joint, burst },
+    })
+}
+
+/// The law form of a controller of the formation crate.
+pub fn law_form(kind: formation::control::ControllerKind) -> crate::sampled::LawForm {
+    match kind {
+        formation::control::ControllerKind::Pd => crate::sampled::LawForm::Pd,
+        formation::control::ControllerKind::Baseline => crate::sampled::LawForm::Baseline,
+    }
+}
+
+fn geometry_distance(a: &[f64; 3], b: &[f64; 3]) -> f64 {
+    ((a[0] - b[0]).powi(2) + (a[1] - b[1]).powi(2) + (a[2] - b[2]).powi(2)).sqrt()
+}
+
 /// The largest distance between two vehicles' slots p₀ + dᵢ (m): the formation's size.
 pub fn formation_diameter(s: &Scenario) -> f64 {
     let mut d: f64 = 0.0;

@@ -5,4 +5,5 @@ mod cascade;
 mod certificate;
 mod lmi_tool_cli;
 mod lmi_tool_limits;
+mod sampled;
 mod simulate;

@@ -421,7 +421,13 @@ fn print_certificate(c: &Certificate) {
 
 /// `certify --scenario` without `--variant`: every phase of the run (the switching one
 /// and the fixed union after it), each certified on its own; certified iff all are.
-fn certify_phases(p: &CertifyProblem, o: &Options, s: &formation::scenario::Scenario, json: bool) -> Result<ExitCode> {
+fn certify_phases(
+    p: &CertifyProblem,
+    o: &Options,
+    s: &formation::scenario::Scenario,
+    json: bool,
+    sampled: Option<&serde_json::Value>,
+) -> Result<ExitCode> {
     let mut all = true;
     let mut out = Vec::new();
     for (i, phase) in certify::scenario::phases(s).iter().enumerate() {
@@ -440,9 +446,47 @@ fn certify_phases(p: &CertifyProblem, o: &Options, s: &formation::scenario::Scen
         }
     }
     if json {
-        println!("{}", serde_json::to_string_pretty(&serde_json::json!({ "phases": out, "certified": all }))?);
+        let mut doc = serde_json::json!({ "phases": out, "certified": all });
+        if let Some(v) = sampled {
+            doc["sampled"] = v.clone();
+        }
+        println!("{}", serde_json::to_string_pretty(&doc)?);
     }
     Ok(if all { ExitCode::SUCCESS } else { ExitCode::from(1) })
+}
+
+/// The sampled verdict of a modem scenario for each of its controllers (printed unless
+/// `json`): whether all are mean-square stable, and the verdicts as JSON.
+fn sampled_verdicts(s: &formation::scenario::Scenario, json: bool) -> Result<(bool, serde_json::Value)> {
+    let mut all = true;
+    let mut out = Vec::new();
+    for &kind in &s.run.controllers {
+        let law = certify::scenario::law_form(kind);
+        let problem = certify::scenario::sampled_problem(s, law).expect("a modem scenario");
+        let t0 = std::time::Instant::now();
+        let v = problem.verdict().map_err(|e| BadInput(format!("sampled verdict: {e}")))?;
+        let secs = t0.elapsed().as_secs_f64();
+        all &= v.mean_square_stable;
+        if !json {
+            println!(
+                "sampled        law {}: spectral radius ρ = {:.6} of the second-moment operator; E|e|² × {:.6} per cycle ({} s), × {:.6} per second (rate {:.3e}/s); {} ({} block pairs, largest operator {}, worst pair of blocks at followers {} and {}; {:.3} s)",
+                kind.name(),
+                v.radius,
+                v.radius,
+                v.cycle,
+                v.per_second,
+                v.per_second.ln(),
+                if v.mean_square_stable { "mean-square stable" } else { "NOT mean-square stable" },
+                v.pairs,
+                v.largest_operator,
+                v.worst_pair.0,
+                v.worst_pair.1,
+                secs
+            );
+        }
+        out.push(serde_json::json!({ "controller": kind.name(), "verdict": v, "seconds": secs }));
+    }
+    Ok((all, serde_json::Value::Array(out)))
 }
 
 /// The result of a delay search in words: only what was tested.
@@ -482,22 +526,42 @@ fn run(cli: Cli) -> Result<ExitCode> {
             if let (Some(line), false) = (scenario.as_ref().and_then(certify::scenario::channel_derivation), c.json) {
                 println!("channel        {line}");
             }
+            // A modem channel: the exact mean-square verdict of the sampled loop (§16).
+            let sampled = match &scenario {
+                Some(s) if s.modem.is_some() => Some(sampled_verdicts(s, c.json)?),
+                _ => None,
+            };
             if let Some(why) = scenario.as_ref().and_then(certify::scenario::channel_refusal) {
-                // The channel itself is beyond the certificate: no LMI is solved.
+                // The channel is beyond the LMI certificate: no LMI is solved, the
+                // verdict is the sampled one.
+                let (stable, verdicts) = sampled.expect("a channel refusal is a modem channel's");
                 if c.json {
                     println!(
                         "{}",
-                        serde_json::to_string_pretty(
-                            &serde_json::json!({ "phases": [], "certified": false, "reason": why })
-                        )?
+                        serde_json::to_string_pretty(&serde_json::json!({
+                            "phases": [], "certified": stable, "lmi_refusal": why, "sampled": verdicts,
+                        }))?
                     );
                 } else {
-                    println!("verdict        NOT CERTIFIED: {why}");
+                    println!("lmi            not applicable: {why}");
+                    println!(
+                        "verdict        {}",
+                        if stable {
+                            "MEAN-SQUARE STABLE (exact test of the sampled channel, §16)"
+                        } else {
+                            "NOT MEAN-SQUARE STABLE (exact test of the sampled channel, §16)"
+                        }
+                    );
                 }
-                return Ok(ExitCode::from(1));
+                return Ok(if stable { ExitCode::SUCCESS } else { ExitCode::from(1) });
             }
             if let (Some(s), None) = (&scenario, &c.variant) {
-                return certify_phases(&p, &o, s, c.json);
+                let code = certify_phases(&p, &o, s, c.json, sampled.as_ref().map(|x| &x.1))?;
+                // Both must hold: the LMI certificate and the sampled verdict.
+                return Ok(match sampled {
+                    Some((false, _)) => ExitCode::from(1),
+                    _ => code,
+                });
             }
             let cert = certify(&p, &o)?;
             if c.json {
