@@ -41,17 +41,6 @@ fn lossless_tdma_is_the_one_mode_radius_squared_and_agrees_with_the_lmi() {
     assert!(!paper.verdict().unwrap().mean_square_stable);
 }
 
-/// xorshift, for the initial states only (the fates come from the modem's own stream).
-struct Rng(u64);
-impl Rng {
-    fn next(&mut self) -> f64 {
-        self.0 ^= self.0 << 13;
-        self.0 ^= self.0 >> 7;
-        self.0 ^= self.0 << 17;
-        (self.0 >> 11) as f64 / (1u64 << 53) as f64
-    }
-}
-
 #[test]
 fn monte_carlo_of_the_modem_fates_agrees_with_the_second_moment() {
     // ALOHA + Gilbert–Elliott + SNR (the shipped lossy scenario), followers 1 and 2 of the
@@ -102,7 +91,6 @@ fn monte_carlo_of_the_modem_fates_agrees_with_the_second_moment() {
     let paths = 10_000;
     let mut sum = vec![0.0; cycles + 1];
     let mut sum2 = vec![0.0; cycles + 1];
-    let _ = Rng(1).next();
     for path in 0..paths {
         let mut modem = formation::modem::ModemChannel::new(
             m.clone(),
