@@ -4,12 +4,12 @@
 //! are scripted, so each case is exact and fast (issue 10), beside the multi-process
 //! tests in distributed.rs.
 
-
 use formation::control::ControllerKind;
 use formation::sim::{Agent, StepRecord};
 use formation_nodes::channel_node::{ChannelNode, ChannelOutcome, ChannelTimes};
 use formation_nodes::link::memory::Network;
 use formation_nodes::link::Poll;
+use formation_nodes::lockstep::Ignored;
 use formation_nodes::msg::{AcousticPacket, DeliveryList, Header};
 use formation_nodes::vehicle_node::{VehicleNode, VehicleOutcome, VehicleTimes};
 use std::cell::RefCell;
@@ -68,9 +68,15 @@ struct Sim {
 
 impl Sim {
     fn new(s: Arc<formation::scenario::Scenario>, times: ChannelTimes) -> Self {
+        Self::with(s, times, |_| {})
+    }
+
+    /// As `new`, with the channel set up by `setup` before it starts.
+    fn with(s: Arc<formation::scenario::Scenario>, times: ChannelTimes, setup: impl FnOnce(&mut ChannelNode)) -> Self {
         let net = Network::new(s.vehicles(), Duration::from_micros(100));
         let log: Log = Rc::default();
         let mut channel = ChannelNode::new(s.clone(), times, 100, net.now(), logger(&log, "channel"));
+        setup(&mut channel);
         let vehicles = (0..s.vehicles()).map(|id| Some(Self::vehicle(&s, id, &net, &log))).collect();
         channel.start(&mut net.channel(), net.now());
         Self {
@@ -177,6 +183,42 @@ fn lockstep_over_memory_equals_in_process_even_with_losses() {
     assert_eq!(sim.channel_outcome, Some(ChannelOutcome::Complete), "{}", sim.log_text());
     assert!(sim.vehicle_outcomes.iter().all(|o| o == &Some(VehicleOutcome::Complete)));
     assert!(sim.channel.resends > 0, "losses were repaired by resends");
+    // The channel's resends repeat the very list taken: none is counted as altered.
+    for v in sim.vehicles.iter().flatten() {
+        assert_eq!(v.ignored.get(Ignored::Altered), 0, "{:?}\n{}", v.ignored, sim.log_text());
+    }
+    assert_equal_to_reference(&sim);
+}
+
+#[test]
+fn forged_delivery_lists_after_the_genuine_one_are_ignored_and_counted() {
+    // Issue 23: a forged list for the step just taken (it comes after the genuine one,
+    // which the gates let through) was answered as a resend request and counted nowhere.
+    let s = scenario(20.0);
+    let mut sim = Sim::new(s.clone(), lockstep_times());
+    let (mut altered, mut stray, mut old) = (0u64, 0u64, 0u64);
+    let mut done_at = None;
+    sim.run(Duration::from_secs(600), |sim, _| {
+        let Some(v) = sim.vehicles[1].as_ref() else { return };
+        let n = v.next_step();
+        // Once per step from 40 to 49: after vehicle 1 took step n − 1.
+        if (41..=50).contains(&n) && done_at != Some(n) {
+            done_at = Some(n);
+            sim.net.inject_rx(1, forged_list(&sim.s, 1, n - 1, 1)); // a repeat of n − 1, altered
+            sim.net.inject_rx(1, forged_list(&sim.s, 2, n, 1)); // another receiver's list
+            sim.net.inject_rx(1, forged_list(&sim.s, 1, n - 5, 1)); // an old step
+            (altered, stray, old) = (altered + 1, stray + 1, old + 1);
+        }
+    });
+    assert_eq!(sim.channel_outcome, Some(ChannelOutcome::Complete), "{}", sim.log_text());
+    let v1 = sim.vehicles[1].as_ref().unwrap();
+    assert_eq!(v1.ignored.get(Ignored::Altered), altered, "{:?}\n{}", v1.ignored, sim.log_text());
+    assert_eq!(v1.ignored.get(Ignored::NotAddressed), stray);
+    assert_eq!(v1.ignored.get(Ignored::OutOfTurn), old);
+    assert_eq!(v1.ignored.total(), 30);
+    assert_eq!(v1.refused.total(), 0, "no gate saw them");
+    assert!(v1.ignored.summary().starts_with("30 ("), "{}", v1.ignored.summary());
+    assert!(sim.log_text().contains("auv1: ignored a delivery list for step 40"), "logged once per cause");
     assert_equal_to_reference(&sim);
 }
 
@@ -439,4 +481,126 @@ fn a_forged_rejoin_cannot_move_a_vehicle() {
     assert!(v1.refused.total() >= 1 && v1.rejoins == 0, "{:?}\n{}", v1.refused, sim.log_text());
     assert_eq!(sim.channel.dropouts, 0);
     assert_equal_to_reference(&sim);
+}
+
+#[test]
+fn a_start_up_stall_is_named_within_15_s_of_simulated_time() {
+    // Issue 23: a secured start-up hung for 67 s with nothing named until the timeout.
+    // Vehicle 3 never starts: the channel names it at 10 s, the others say what they wait
+    // for; the lines are few (10 s, then doubling intervals) until the abort at 60 s.
+    let s = scenario(20.0);
+    let times = ChannelTimes { startup_timeout: Duration::from_secs(60), ..lockstep_times() };
+    let mut sim = Sim::new(s.clone(), times);
+    sim.kill(3);
+    sim.run(ms(9_900), |_, _| {});
+    assert!(!sim.log_text().contains("still waiting"), "not before 10 s:\n{}", sim.log_text());
+    sim.run(ms(12_000), |_, _| {});
+    let log = sim.log_text();
+    assert!(
+        log.contains("channel: still waiting for packet 0 after 10 s: 4 of 5 vehicles sent it; missing vehicle 3 (/auv3/auv_node)"),
+        "{log}"
+    );
+    for id in [0, 1, 2, 4] {
+        assert!(log.contains(&format!("auv{id}: still waiting for the channel's go for step 1 after 10 s")), "{log}");
+    }
+    sim.run(Duration::from_secs(120), |_, _| {});
+    let log = sim.log_text();
+    let lines: Vec<&str> = log.lines().filter(|l| l.starts_with("channel: still waiting")).collect();
+    assert_eq!(lines.len(), 2, "at 10 s and 30 s, then the abort at 60 s:\n{log}");
+    assert!(lines[1].contains("after 30 s"), "{log}");
+    assert!(
+        matches!(&sim.channel_outcome, Some(ChannelOutcome::Aborted { reason, .. }) if reason.contains("vehicle 3"))
+    );
+}
+
+#[test]
+fn a_vehicle_without_a_channel_names_what_it_waits_for() {
+    let s = scenario(20.0);
+    let net = Network::new(s.vehicles(), Duration::from_micros(100));
+    let log: Log = Rc::default();
+    let mut v = Sim::vehicle(&s, 2, &net, &log);
+    let mut lines_at = Vec::new();
+    let outcome = loop {
+        let now = net.now();
+        let before = log.borrow().len();
+        match v.poll(&mut net.vehicle(2), now, |_| {}) {
+            Poll::Ready(o) => break o,
+            Poll::Pending { until } => {
+                if log.borrow().len() > before {
+                    lines_at.push(now);
+                }
+                net.advance_to(until.max(now + Duration::from_micros(1)));
+            }
+        }
+    };
+    assert!(matches!(outcome, VehicleOutcome::Silent { next: 0, .. }), "{outcome:?}");
+    assert_eq!(lines_at, vec![Duration::from_secs(10)], "{:?}", log.borrow());
+    assert!(
+        log.borrow()[0].starts_with(
+            "auv2: still waiting for the channel's go for step 0 after 10 s: nothing usable heard from /acoustic_channel yet"
+        ),
+        "{:?}",
+        log.borrow()
+    );
+}
+
+/// The recorder as a lockstep participant (`--wait-for-recorder`): a recorder that is
+/// late and slower than the run. No vehicle steps before it is ready; the run never
+/// leads what it has stored by more than the window; the run is still the in-process run.
+#[test]
+fn the_run_waits_for_a_late_and_slow_recorder_and_never_leads_it_by_more_than_the_window() {
+    let s = scenario(10.0);
+    let window = 7;
+    let mut sim = Sim::with(s.clone(), lockstep_times(), |c| c.wait_for_recorder(window));
+    let ready_at = Duration::from_secs(2);
+    // The recorder stores one step of every vehicle per 3 ms of (simulated) time, from
+    // what the vehicles have published (their records), once it is ready.
+    let mut worst_lead = 0u64;
+    sim.run(Duration::from_secs(600), |sim, now| {
+        let taken = sim.records.iter().map(|r| r.len() as u64).max().unwrap_or(0);
+        if now < ready_at {
+            assert_eq!(taken, 0, "a vehicle stepped before the recorder was ready");
+            return;
+        }
+        let published = sim.records.iter().map(|r| r.len() as u64).min().unwrap_or(0);
+        let stored = published.min(((now - ready_at).as_micros() / 3000) as u64);
+        assert!(taken <= stored + window, "the run leads the recorder by {} > {window} steps", taken - stored);
+        worst_lead = worst_lead.max(taken - stored);
+        sim.net.set_recorder_stored(stored);
+    });
+    assert_eq!(sim.channel_outcome, Some(ChannelOutcome::Complete), "{}", sim.log_text());
+    assert_eq!(worst_lead, window, "the window was used to the full, not more");
+    assert!(sim.log_text().contains("waiting for the recorder"), "{}", sim.log_text());
+    assert_equal_to_reference(&sim);
+}
+
+#[test]
+fn a_recorder_that_never_answers_or_stalls_aborts_the_run_naming_it() {
+    let s = scenario(10.0);
+    // Never ready: aborted after the start-up timeout, before any step.
+    let mut sim = Sim::with(s.clone(), lockstep_times(), |c| c.wait_for_recorder(5));
+    sim.run(Duration::from_secs(60), |_, _| {});
+    let Some(ChannelOutcome::Aborted { step, reason }) = sim.channel_outcome.clone() else {
+        panic!("not aborted: {:?}\n{}", sim.channel_outcome, sim.log_text())
+    };
+    assert_eq!(step, 0);
+    assert!(reason.contains("the recorder (/formation_recorder) has not said it matched every topic"), "{reason}");
+    assert!(sim.records.iter().all(|r| r.is_empty()));
+    // Stalled at 40 steps: aborted after the running timeout, having led by the window.
+    let mut sim = Sim::with(s.clone(), lockstep_times(), |c| c.wait_for_recorder(5));
+    sim.run(Duration::from_secs(60), |sim, _| {
+        let published = sim.records.iter().map(|r| r.len() as u64).min().unwrap_or(0);
+        sim.net.set_recorder_stored(published.min(40));
+    });
+    let Some(ChannelOutcome::Aborted { step, reason }) = sim.channel_outcome.clone() else {
+        panic!("not aborted: {:?}\n{}", sim.channel_outcome, sim.log_text())
+    };
+    assert_eq!(step, 45, "steps 0..45 taken (40 stored + a window of 5), go 45 held");
+    assert!(sim.records.iter().all(|r| r.len() == 45));
+    assert!(reason.contains("holds every vehicle's telemetry of steps 0..40 only"), "{reason}");
+    assert!(
+        sim.vehicle_outcomes.iter().all(|o| matches!(o, Some(VehicleOutcome::Aborted { .. }))),
+        "{:?}",
+        sim.vehicle_outcomes
+    );
 }
