@@ -726,14 +726,21 @@ mod tests {
     }
 
     #[test]
-    fn one_follower_one_link_lossless_has_the_closed_form_triple_root() {
+    fn one_follower_one_link_lossless_has_the_closed_form_roots() {
         // det(λ²I − λΦ + ΓK) = λ(λ³ − 2λ² + (1 + a + b)λ + a − b), a = T²α/2, b = Tβ
-        // (§16); a = 1/54, b = 17/54 give (λ − 2/3)³: ρ(A) = 2/3, ρ(A ⊗ A) = 4/9.
+        // (§16); a = 1/72, b = 7/24 give (λ − 1/2)(λ − 2/3)(λ − 5/6): ρ(A) = 5/6,
+        // ρ(A ⊗ A) = 25/36. (Distinct roots on purpose: a triple root, e.g. a = 1/54,
+        // b = 17/54 → (λ − 2/3)³, is a Jordan block of size 5 in A ⊗ A, whose computed
+        // eigenvalue is only good to ~ε^(1/5) ≈ 1e-3: measured 0.44528 for 4/9.)
         let t = 20.0;
-        let p = one_link(1.0, 2.0 / 54.0 / (t * t), 17.0 / 54.0 / t, t);
+        let p = one_link(1.0, 2.0 / 72.0 / (t * t), 7.0 / 24.0 / t, t);
+        let (a0, al) = p.cycle_matrices();
+        let rho_a = spectral_radius(&(&a0 + &al[0])).unwrap();
+        assert!((rho_a - 5.0 / 6.0).abs() < 1e-10, "{rho_a}");
         let v = p.verdict().unwrap();
-        assert!((v.radius - 4.0 / 9.0).abs() < 1e-4, "{}", v.radius);
-        assert!((v.per_second - (4.0f64 / 9.0).powf(1.0 / t)).abs() < 1e-5);
+        assert!((v.radius - 25.0 / 36.0).abs() < 1e-10, "{}", v.radius);
+        assert!((v.per_second - (25.0f64 / 36.0).powf(1.0 / t)).abs() < 1e-12);
+        assert!(v.mean_square_stable);
     }
 
     #[test]
