@@ -2,7 +2,6 @@
 //! docs/certification.md §16) against independent checks: the dense one-mode radius of
 //! lossless TDMA, Monte Carlo of the same discrete system driven by the modem channel's
 //! own fates, and nonlinear runs.
-#![allow(confusable_idents, mixed_script_confusables)]
 
 use std::path::Path;
 
@@ -30,7 +29,18 @@ fn lossless_tdma_is_the_one_mode_radius_squared_and_agrees_with_the_lmi() {
     let a = al.iter().fold(a0, |acc, x| acc + x);
     let one_mode = spectral_radius(&a).unwrap();
     let v = p.verdict().unwrap();
-    assert!((v.radius - one_mode * one_mode).abs() < 1e-9, "{} vs {}²", v.radius, one_mode);
+    // A is block triangular over the followers (an acyclic union of identical blocks), so
+    // ρ(A) = max ρ(A_ii), each from a small non-defective block: the tight check. The
+    // dense ρ(A) sees the same eigenvalue N times in a Jordan-like chain and is computed
+    // only to ~1e-7 (measured: 0.62357404 vs 0.62357415 squared).
+    let d = p.states_per_follower();
+    let diag = (0..p.followers)
+        .map(|f| spectral_radius(&a.view((d * f, d * f), (d, d)).into_owned()).unwrap())
+        .fold(0.0, f64::max);
+    // (The union is the tree 0→1→2, 0→4→3: every strongly connected block one follower.)
+    assert!(p.blocks().iter().all(|b| b.len() == 1), "{:?}", p.blocks());
+    assert!((v.radius - diag * diag).abs() < 1e-9, "{} vs {}²", v.radius, diag);
+    assert!((v.radius - one_mode * one_mode).abs() < 1e-6 * v.radius, "{} vs {}² (dense)", v.radius, one_mode);
     // The LMI certifies these gains for every delay in [0, 40 s] (§15); the sawtooth is
     // one of them, so the exact test must agree.
     assert!(v.mean_square_stable, "{v:?}");
@@ -193,7 +203,7 @@ fn aloha_joint_survival_matches_the_modem_channel() {
 #[test]
 fn the_verdict_agrees_with_nonlinear_runs() {
     // A lossy TDMA channel (Bernoulli 30 % losses per frame) and a leader on a wide
-    // circle (a tiny forcing): gains with ρ < 1 keep every follower near its slot, gains
+    // circle (a tiny forcing): gains with ρ < 1 bring every follower near its slot, gains
     // with ρ > 1 do not, on three seeds each (formation::sim::run; the 200-seed campaign
     // is scripts/bench-sampled.sh).
     let mut base = scenario("paper-tdma-modem.toml");
@@ -208,21 +218,31 @@ fn the_verdict_agrees_with_nonlinear_runs() {
     base.initial.north = [base.initial.north[0] + shift, base.initial.north[1] + shift];
     base.run.duration = 3000.0;
     base.run.record_every = 200;
-    for (alpha, beta, stable) in [(1e-4, 0.015, true), (2e-3, 0.02, false)] {
+    // Measured radii: (1e-4, 0.015) 0.814, (2e-3, 0.02) 1.675, the paper's (0.0273,
+    // 0.8375) 18.9 per cycle. The nonlinear vehicles saturate, so an unstable loop does
+    // not blow up: it stays on a thrust-limited orbit (measured: 67–84 m at the start,
+    // 73–255 m after 3000 s, never flagged as diverged), while the stable gains end below
+    // 0.8 m. The check is therefore "converges" against "does not converge".
+    for (alpha, beta, stable) in [(1e-4, 0.015, true), (2e-3, 0.02, false), (0.0273, 0.8375, false)] {
         let mut s = base.clone();
         (s.gains.alpha, s.gains.beta) = (alpha, beta);
         let v = problem(&s).verdict().unwrap();
+        eprintln!("({alpha}, {beta}): {v:?}");
         assert_eq!(v.mean_square_stable, stable, "({alpha}, {beta}): {v:?}");
         for seed in [1, 2, 3] {
             s.run.seed = seed;
             let out = formation::sim::run(&s, ControllerKind::Pd, |_, _| {});
             let worst_end = out.errors.iter().map(|e| *e.last().unwrap()).fold(0.0, f64::max);
             let worst_start = out.errors.iter().map(|e| e[0]).fold(0.0, f64::max);
+            eprintln!("({alpha}, {beta}) seed {seed}: {worst_start} → {worst_end}, diverged {:?}", out.diverged);
             if stable {
-                assert!(out.diverged.is_none() && worst_end < worst_start, "seed {seed}: {worst_start} → {worst_end}");
+                assert!(
+                    out.diverged.is_none() && worst_end < 0.1 * worst_start,
+                    "seed {seed}: {worst_start} → {worst_end}"
+                );
             } else {
                 assert!(
-                    out.diverged.is_some() || worst_end > 2.0 * worst_start,
+                    out.diverged.is_some() || worst_end > 0.5 * worst_start,
                     "seed {seed}: {worst_start} → {worst_end}"
                 );
             }
