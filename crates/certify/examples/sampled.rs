@@ -90,7 +90,10 @@ fn crossing(base: &Scenario, bursty: bool, mut lo: f64, mut hi: f64) -> f64 {
     0.5 * (lo + hi)
 }
 
-fn svg(curves: &[(&str, &str, Vec<(f64, f64)>)], marks: &[(f64, &str)]) -> String {
+/// (label, colour, points (loss rate, ρ)) of one curve of the figure.
+type Curve<'a> = (&'a str, &'a str, Vec<(f64, f64)>);
+
+fn svg(curves: &[Curve], marks: &[(f64, &str)]) -> String {
     let (w, h, l, r, t, b) = (640.0, 420.0, 70.0, 20.0, 20.0, 50.0);
     let ymin = curves.iter().flat_map(|c| c.2.iter().map(|p| p.1)).fold(f64::INFINITY, f64::min).min(0.99);
     let ymax = curves.iter().flat_map(|c| c.2.iter().map(|p| p.1)).fold(0.0, f64::max).max(1.01);
