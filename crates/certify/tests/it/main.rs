@@ -8,4 +8,5 @@ mod certificate;
 mod legendre;
 mod lmi_tool_cli;
 mod lmi_tool_limits;
+mod sampled;
 mod simulate;
