@@ -167,7 +167,7 @@ def test_figures_from_the_bag(formation, bag, tmp_path):
     pngs = sorted(p.name for p in (tmp_path / "figures").glob("*.png"))
     assert "fig03_topology.png" in pngs and "fig16_rudders.png" in pngs and "formation_error.png" in pngs, out.stdout
     report = (tmp_path / "figures" / "report.md").read_text()
-    assert "certified with" in report and "| pd | 4 |" in report
+    assert "certified for the pd law with" in report and "| pd | 4 |" in report
 
 
 def test_a_bag_cut_short_is_reindexed_and_opens_with_rosbags(bag, tmp_path):
