@@ -1,9 +1,11 @@
 //! The Foxglove message types the live view publishes, as serde structs in Foxglove's
 //! JSON form (message encoding `json`, schema encoding `jsonschema`): field names and
-//! nesting as in Foxglove's schemas (`foxglove.SceneUpdate`, `foxglove.FrameTransforms`),
-//! restricted to the primitives used here. The JSON schemas sent with the channels are
-//! written from these structs ([`schema`]); Foxglove recognizes the messages by their
-//! schema name.
+//! nesting as in Foxglove's schemas (`foxglove.SceneUpdate`, `foxglove.FrameTransforms`).
+//! Every field the official schema requires is present, including the primitive arrays
+//! this view leaves empty (cylinders, triangles, models). The schemas sent with the
+//! Foxglove channels are Foxglove's own, exported from the `@foxglove/schemas` npm package
+//! (nodes/src/live/schemas/, tests/foxglove/export-schemas.mjs; the conformance test checks
+//! they are still equal to the package's); only the view's own metrics schema is written here.
 
 use serde::{Deserialize, Serialize};
 
@@ -107,6 +109,39 @@ pub struct TextPrimitive {
     pub text: String,
 }
 
+/// `foxglove.CylinderPrimitive` (none drawn here; the entity's array is required).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct CylinderPrimitive {
+    pub pose: Pose,
+    pub size: Vector3,
+    pub bottom_scale: f64,
+    pub top_scale: f64,
+    pub color: Color,
+}
+
+/// `foxglove.TrianglePrimitive` (none drawn here; the entity's array is required).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct TrianglePrimitive {
+    pub pose: Pose,
+    pub points: Vec<Vector3>,
+    pub color: Color,
+    pub colors: Vec<Color>,
+    pub indices: Vec<u32>,
+}
+
+/// `foxglove.ModelPrimitive` (none drawn here; the entity's array is required). `data` is
+/// the model's bytes, base64 in Foxglove's JSON form.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct ModelPrimitive {
+    pub pose: Pose,
+    pub scale: Vector3,
+    pub color: Color,
+    pub override_color: bool,
+    pub url: String,
+    pub media_type: String,
+    pub data: String,
+}
+
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct KeyValuePair {
     pub key: String,
@@ -125,8 +160,11 @@ pub struct SceneEntity {
     pub arrows: Vec<ArrowPrimitive>,
     pub cubes: Vec<ShapePrimitive>,
     pub spheres: Vec<ShapePrimitive>,
+    pub cylinders: Vec<CylinderPrimitive>,
     pub lines: Vec<LinePrimitive>,
+    pub triangles: Vec<TrianglePrimitive>,
     pub texts: Vec<TextPrimitive>,
+    pub models: Vec<ModelPrimitive>,
 }
 
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
@@ -157,8 +195,9 @@ pub struct FrameTransforms {
     pub transforms: Vec<FrameTransform>,
 }
 
-/// JSON schemas of the channels, written here (not copied): what each field is, in the
-/// JSON Schema vocabulary Foxglove reads for `jsonschema` channels.
+/// JSON schemas of the channels. Foxglove's are Foxglove's own (`@foxglove/schemas` 2.1.0,
+/// exported verbatim by tests/foxglove/export-schemas.mjs); the metrics schema is this
+/// view's own.
 pub mod schema {
     fn num() -> &'static str {
         r#"{"type":"number"}"#
@@ -166,83 +205,18 @@ pub mod schema {
     fn time() -> String {
         r#"{"type":"object","properties":{"sec":{"type":"integer","minimum":0},"nsec":{"type":"integer","minimum":0,"maximum":999999999}}}"#.into()
     }
-    fn vector3() -> String {
-        format!(r#"{{"type":"object","properties":{{"x":{n},"y":{n},"z":{n}}}}}"#, n = num())
-    }
-    fn quaternion() -> String {
-        format!(r#"{{"type":"object","properties":{{"x":{n},"y":{n},"z":{n},"w":{n}}}}}"#, n = num())
-    }
-    fn pose() -> String {
-        format!(r#"{{"type":"object","properties":{{"position":{},"orientation":{}}}}}"#, vector3(), quaternion())
-    }
-    fn color() -> String {
-        format!(r#"{{"type":"object","properties":{{"r":{n},"g":{n},"b":{n},"a":{n}}}}}"#, n = num())
-    }
     fn array(items: &str) -> String {
         format!(r#"{{"type":"array","items":{items}}}"#)
     }
 
+    /// `foxglove.SceneUpdate`, as published in `@foxglove/schemas`.
     pub fn scene_update() -> String {
-        let arrow = format!(
-            r#"{{"type":"object","properties":{{"pose":{},"shaft_length":{n},"shaft_diameter":{n},"head_length":{n},"head_diameter":{n},"color":{}}}}}"#,
-            pose(),
-            color(),
-            n = num()
-        );
-        let shape = format!(
-            r#"{{"type":"object","properties":{{"pose":{},"size":{},"color":{}}}}}"#,
-            pose(),
-            vector3(),
-            color()
-        );
-        let line = format!(
-            r#"{{"type":"object","properties":{{"type":{{"type":"integer","description":"0 line strip, 1 line loop, 2 line list"}},"pose":{},"thickness":{n},"scale_invariant":{{"type":"boolean"}},"points":{},"color":{},"colors":{},"indices":{}}}}}"#,
-            pose(),
-            array(&vector3()),
-            color(),
-            array(&color()),
-            array(r#"{"type":"integer","minimum":0}"#),
-            n = num()
-        );
-        let text = format!(
-            r#"{{"type":"object","properties":{{"pose":{},"billboard":{{"type":"boolean"}},"font_size":{n},"scale_invariant":{{"type":"boolean"}},"color":{},"text":{{"type":"string"}}}}}}"#,
-            pose(),
-            color(),
-            n = num()
-        );
-        let kv = r#"{"type":"object","properties":{"key":{"type":"string"},"value":{"type":"string"}}}"#;
-        let entity = format!(
-            r#"{{"type":"object","properties":{{"timestamp":{t},"frame_id":{{"type":"string"}},"id":{{"type":"string"}},"lifetime":{t},"frame_locked":{{"type":"boolean"}},"metadata":{},"arrows":{},"cubes":{},"spheres":{},"lines":{},"texts":{}}}}}"#,
-            array(kv),
-            array(&arrow),
-            array(&shape),
-            array(&shape),
-            array(&line),
-            array(&text),
-            t = time()
-        );
-        let deletion = format!(
-            r#"{{"type":"object","properties":{{"timestamp":{},"type":{{"type":"integer","description":"0 matching id, 1 all"}},"id":{{"type":"string"}}}}}}"#,
-            time()
-        );
-        format!(
-            r#"{{"title":"foxglove.SceneUpdate","type":"object","properties":{{"deletions":{},"entities":{}}}}}"#,
-            array(&deletion),
-            array(&entity)
-        )
+        include_str!("schemas/foxglove.SceneUpdate.json").trim_end().to_string()
     }
 
+    /// `foxglove.FrameTransforms`, as published in `@foxglove/schemas`.
     pub fn frame_transforms() -> String {
-        let tf = format!(
-            r#"{{"type":"object","properties":{{"timestamp":{},"parent_frame_id":{{"type":"string"}},"child_frame_id":{{"type":"string"}},"translation":{},"rotation":{}}}}}"#,
-            time(),
-            vector3(),
-            quaternion()
-        );
-        format!(
-            r#"{{"title":"foxglove.FrameTransforms","type":"object","properties":{{"transforms":{}}}}}"#,
-            array(&tf)
-        )
+        include_str!("schemas/foxglove.FrameTransforms.json").trim_end().to_string()
     }
 
     /// The plottable values (`auv_formation.LiveMetrics`, [`crate::live::scene::Metrics`]).

@@ -390,8 +390,11 @@ impl LiveState {
             arrows: vec![],
             cubes: vec![],
             spheres: vec![],
+            cylinders: vec![],
             lines: vec![],
+            triangles: vec![],
             texts: vec![],
+            models: vec![],
         };
         let l = self.hull_length;
         let mut entities = Vec::new();

@@ -2,8 +2,10 @@
 //! (tungstenite, client side) decodes the scene of a paced run and compares it with the
 //! in-process run at each message's step; clients that never read or send garbage are
 //! closed while another keeps receiving and the run stays bit-identical to in-process;
-//! a port in use is one `error:` line and exit 2; the built-in page, opened in headless
-//! Chromium during a paced run, draws every vehicle where the odometry says.
+//! a port in use is one `error:` line and exit 2; Foxglove's official client and schemas
+//! (tests/foxglove) validate every message of 30 s; the built-in page, opened in headless
+//! Chromium during a paced run, draws every vehicle where the odometry says, and with the
+//! default fit every vehicle and slot whole, clear of its legend.
 
 use crate::support::*;
 use formation_nodes::live::foxglove::{FrameTransforms, SceneUpdate};
@@ -219,10 +221,12 @@ fn arrow_centre(e: &formation_nodes::live::foxglove::SceneEntity) -> [f64; 3] {
 fn scene_matches_the_odometry_and_bad_clients_do_not_disturb() {
     let _one = serial();
     let dir = TempDir::new("live");
-    // 30 s of simulated time at 2× real time: about 15 s of wall time.
-    let scenario = short_paper(&dir.path, "s.toml", 30.0, 2022);
+    // 64 s of simulated time at 2× real time: about 32 s of wall time, for Foxglove's own
+    // client to judge 30 s of it.
+    let scenario = short_paper(&dir.path, "s.toml", 64.0, 2022);
     let d = domain(0);
     let live = Live::start(&dir.path, &scenario, d);
+    let official = OfficialClient::start(&dir.path, live.port, 30);
     let f = Formation::start(&dir.path, &scenario, d, &Order::Normal, &["--rate", "2"]);
 
     let (ws, _) = foxglove_client(live.port, &["/live/scene", "/live/tf", "/live/metrics"]);
@@ -311,7 +315,7 @@ fn scene_matches_the_odometry_and_bad_clients_do_not_disturb() {
         .collect();
     let full: Vec<&(&Frame, SceneUpdate)> =
         scenes.iter().filter(|(_, u)| u.entities.len() == 2 * v + (v - 1) + 1).collect();
-    assert!(full.len() >= 50, "{} full scenes of {} (≈ 20 per second expected over ~15 s)", full.len(), scenes.len());
+    assert!(full.len() >= 50, "{} full scenes of {} (≈ 20 per second expected over ~32 s)", full.len(), scenes.len());
     let mut checked = 0;
     for (frame, update) in &full {
         let t = frame.log_time;
@@ -394,7 +398,71 @@ fn scene_matches_the_odometry_and_bad_clients_do_not_disturb() {
     let after: Vec<&Instant> = times.iter().filter(|t| **t > stuck_at + Duration::from_secs(3)).collect();
     assert!(after.len() >= 20, "only {} scene frames after the stuck client connected", after.len());
     live.wait_for_log("did not read", 30.0);
+    let judged = official.map(|c| c.verdict(60.0));
     eprintln!("{checked} scenes and {compared} metrics equal the in-process run; {}", live.log());
+    if let Some(judged) = judged {
+        // Every message of 30 s on every channel, validated by Foxglove's own code.
+        let channels = &judged["channels"];
+        for (topic, schema) in [
+            ("/live/scene", "foxglove.SceneUpdate"),
+            ("/live/tf", "foxglove.FrameTransforms"),
+            ("/live/metrics", "auv_formation.LiveMetrics"),
+        ] {
+            assert_eq!(channels[topic]["schemaName"], schema, "{judged}");
+            // ≤ 20 frames a wall second for ~30 s; at least a third of that arrived.
+            let n = channels[topic]["messages"].as_u64().unwrap();
+            assert!(n >= 200, "{topic}: only {n} messages in 30 s: {judged}");
+        }
+        eprintln!("Foxglove's client and schemas: {judged}");
+    }
+}
+
+/// Foxglove's official WebSocket client (`@foxglove/ws-protocol`) validating every message
+/// against Foxglove's official JSON schemas (`@foxglove/schemas`): tests/foxglove/
+/// conformance.mjs, installed by scripts/setup.sh. `None` (SKIPPED) only where Node.js is
+/// not on the PATH.
+struct OfficialClient {
+    child: Child,
+    out: PathBuf,
+}
+
+impl OfficialClient {
+    fn start(dir: &Path, port: u16, seconds: u32) -> Option<OfficialClient> {
+        let root = foxglove_tools()?;
+        let out = dir.join("official-client.json");
+        let child = Command::new("node")
+            .arg(root.join("conformance.mjs"))
+            .args(["--port", &port.to_string(), "--seconds", &seconds.to_string()])
+            .stdin(Stdio::null())
+            .stdout(std::fs::File::create(&out).unwrap())
+            .stderr(std::fs::File::create(dir.join("official-client.log")).unwrap())
+            .spawn()
+            .unwrap();
+        Some(OfficialClient { child, out })
+    }
+
+    /// Waits for the verdict line; panics (with what the client said) unless it passed.
+    fn verdict(mut self, secs: f64) -> serde_json::Value {
+        let deadline = Instant::now() + Duration::from_secs_f64(secs);
+        let status = loop {
+            if let Some(st) = self.child.try_wait().unwrap() {
+                break st;
+            }
+            assert!(Instant::now() < deadline, "Foxglove's client did not finish within {secs} s");
+            std::thread::sleep(Duration::from_millis(100));
+        };
+        let text = std::fs::read_to_string(&self.out).unwrap_or_default();
+        let log = std::fs::read_to_string(self.out.with_file_name("official-client.log")).unwrap_or_default();
+        assert!(status.success(), "Foxglove's client and schemas refused the live view ({status}): {text}{log}");
+        serde_json::from_str(text.trim()).unwrap_or_else(|e| panic!("its verdict is not JSON ({e}): {text}{log}"))
+    }
+}
+
+impl Drop for OfficialClient {
+    fn drop(&mut self) {
+        let _ = self.child.kill();
+        let _ = self.child.wait();
+    }
 }
 
 #[test]
@@ -439,7 +507,8 @@ fn page_in_headless_chromium_draws_the_vehicles_where_the_odometry_says() {
     };
     let _one = serial();
     let dir = TempDir::new("live-page");
-    let scenario = short_paper(&dir.path, "s.toml", 30.0, 2022);
+    // 44 s at 2× real time: the run still goes on while Chromium loads the page twice.
+    let scenario = short_paper(&dir.path, "s.toml", 44.0, 2022);
     let d = domain(1);
     let live = Live::start(&dir.path, &scenario, d);
     // Chromium's start-up takes both cores for a moment: with the paced default (a vehicle
@@ -478,81 +547,30 @@ fn page_in_headless_chromium_draws_the_vehicles_where_the_odometry_says() {
         std::thread::sleep(Duration::from_millis(50));
     }
     let launched = Instant::now();
-    let shot = dir.path.join("live-page.png");
-    let profile = dir.path.join("chromium-profile");
     let url = format!("http://127.0.0.1:{}/?scale={scale}&north={north}&east={east}&until={until}", live.port);
-    let mut child = Command::new(&browser)
-        .args([
-            "--headless",
-            "--no-sandbox",
-            "--disable-gpu",
-            "--disable-quic",
-            "--no-first-run",
-            "--disable-background-networking",
-            "--disable-component-update",
-            "--disable-sync",
-            "--hide-scrollbars",
-            "--force-color-profile=srgb",
-            &format!("--user-data-dir={}", profile.display()),
-            &format!("--window-size={w},{h}"),
-            "--virtual-time-budget=3000",
-            &format!("--screenshot={}", shot.display()),
-            &url,
-        ])
-        .stdin(Stdio::null())
-        .stdout(Stdio::null())
-        .stderr(std::fs::File::create(dir.path.join("chromium.log")).unwrap())
-        .spawn()
-        .unwrap();
-    let deadline = Instant::now() + Duration::from_secs(60);
-    let status = loop {
-        if let Some(st) = child.try_wait().unwrap() {
-            break st;
-        }
-        if Instant::now() > deadline {
-            let _ = child.kill();
-            let _ = child.wait();
-            panic!("chromium did not finish its screenshot within 60 s");
-        }
-        std::thread::sleep(Duration::from_millis(50));
-    };
-    let log = std::fs::read_to_string(dir.path.join("chromium.log")).unwrap_or_default();
-    if !status.success() || !shot.exists() {
-        eprintln!("SKIPPED: chromium could not start or take a screenshot ({status}):\n{log}");
+    let Some((shot, dom)) = chromium_shot(&browser, &dir.path, "live-page", &url, (w, h)) else { return };
+    // The same page fitted by itself (no scale, centre): every vehicle and slot drawn
+    // whole, none under the legend.
+    let fit_url = format!("http://127.0.0.1:{}/?until={until}", live.port);
+    let Some((fit_shot, fit_dom)) = chromium_shot(&browser, &dir.path, "live-page-fit", &fit_url, (w, h)) else {
         return;
+    };
+    // The legend says what a user needs, in words: no query syntax.
+    for d in [&dom, &fit_dom] {
+        let legend = element_text(d, "info");
+        assert!(legend.starts_with("t = ") && legend.contains("(paused)"), "legend: {legend:?}");
+        assert!(legend.contains("formation error max") && legend.contains("links up"), "legend: {legend:?}");
+        assert!(!legend.contains('?') && !legend.contains("until"), "legend shows query syntax: {legend:?}");
     }
     f.expect_success(120.0);
     stop.store(true, std::sync::atomic::Ordering::SeqCst);
     let frames = reader.join().unwrap();
 
-    let decoder = png::Decoder::new(std::fs::File::open(&shot).unwrap());
-    let mut png = decoder.read_info().unwrap();
-    let mut buf = vec![0; png.output_buffer_size()];
-    let info = png.next_frame(&mut buf).unwrap();
-    assert_eq!((info.width as usize, info.height as usize), (w, h));
-    let channels = info.line_size / info.width as usize;
-    let pixel = |x: usize, y: usize| {
-        let at = y * info.line_size + x * channels;
-        [buf[at], buf[at + 1], buf[at + 2]]
-    };
-    // Where each vehicle is drawn: the centroid of its exact colour (only its disc has
-    // it; tick, trail and slot are translucent, labels grey).
-    let centroid = |c: [u8; 3]| {
-        let (mut sx, mut sy, mut n) = (0.0, 0.0, 0usize);
-        for y in 0..h {
-            for x in 0..w {
-                let p = pixel(x, y);
-                if (0..3).all(|k| (p[k] as i32 - c[k] as i32).abs() <= 6) {
-                    sx += x as f64;
-                    sy += y as f64;
-                    n += 1;
-                }
-            }
-        }
-        (n > 0).then(|| (sx / n as f64, sy / n as f64, n))
-    };
+    let png = decode_png(&shot, (w, h));
     let drawn: Vec<(f64, f64, usize)> = (0..v)
-        .map(|id| centroid(PALETTE[id]).unwrap_or_else(|| panic!("auv{id}'s colour is nowhere in {}", shot.display())))
+        .map(|id| {
+            png.centroid(PALETTE[id]).unwrap_or_else(|| panic!("auv{id}'s colour is nowhere in {}", shot.display()))
+        })
         .collect();
     for (id, d) in drawn.iter().enumerate() {
         assert!(d.2 >= 100, "auv{id}: only {} pixels of its colour (a disc of radius 7 has ~150)", d.2);
@@ -584,13 +602,136 @@ fn page_in_headless_chromium_draws_the_vehicles_where_the_odometry_says() {
     let (worst, t) = best.expect("scenes after chromium started");
     assert!(worst <= 1.5, "no scene matches the screenshot: best is {worst:.1} px off (t = {} s)", t as f64 * 1e-9);
     assert!(t as f64 * 1e-9 >= until, "the page froze at {} s, before ?until={until}", t as f64 * 1e-9);
+    // The fitted page: each vehicle's disc whole (≥ 100 of its ~150 px, radius 7: a disc
+    // clipped by the frame or under the legend's translucent box loses its exact colour),
+    // and each follower's slot outline drawn (≥ 20 px of its colour at the page's 0.9
+    // alpha over the background: a whole 12-px square with its 1.5-px stroke has 25–48
+    // such pixels, by its sub-pixel alignment; less than half of one has fewer).
+    let fitted = decode_png(&fit_shot, (w, h));
+    for id in 0..v {
+        let (x, y, n) = fitted.centroid(PALETTE[id]).unwrap_or_else(|| panic!("fitted page: auv{id} is not drawn"));
+        assert!(n >= 100, "fitted page: auv{id} has only {n} px of its disc at ({x:.0}, {y:.0}): clipped or covered");
+        if id > 0 {
+            let bg = [14.0, 26.0, 36.0];
+            let slot: [u8; 3] = std::array::from_fn(|k| (0.9 * PALETTE[id][k] as f64 + 0.1 * bg[k]).round() as u8);
+            let (sx, sy, m) =
+                fitted.centroid(slot).unwrap_or_else(|| panic!("fitted page: slot of auv{id} is not drawn"));
+            assert!(m >= 20, "fitted page: slot of auv{id} has only {m} px at ({sx:.0}, {sy:.0}): clipped or covered");
+        }
+    }
     let keep = Path::new(env!("CARGO_TARGET_TMPDIR")).join("live-page.png");
     std::fs::copy(&shot, &keep).unwrap();
+    std::fs::copy(&fit_shot, keep.with_file_name("live-page-fit.png")).unwrap();
     eprintln!(
         "page screenshot: every vehicle within {worst:.2} px of its odometry at t = {:.2} s (scale {scale} px/m); kept in {}",
         t as f64 * 1e-9,
         keep.display()
     );
+}
+
+/// One headless Chromium load of `url` at `size`: its screenshot and its DOM once the page
+/// has run (`--virtual-time-budget`). `None` (SKIPPED, said) when Chromium cannot start.
+fn chromium_shot(
+    browser: &str,
+    dir: &Path,
+    name: &str,
+    url: &str,
+    (w, h): (usize, usize),
+) -> Option<(PathBuf, String)> {
+    let shot = dir.join(format!("{name}.png"));
+    let profile = dir.join(format!("{name}-profile"));
+    let log = dir.join(format!("{name}-chromium.log"));
+    let mut child = Command::new(browser)
+        .args([
+            "--headless",
+            "--no-sandbox",
+            "--disable-gpu",
+            "--disable-quic",
+            "--no-first-run",
+            "--disable-background-networking",
+            "--disable-component-update",
+            "--disable-sync",
+            "--hide-scrollbars",
+            "--force-color-profile=srgb",
+            &format!("--user-data-dir={}", profile.display()),
+            &format!("--window-size={w},{h}"),
+            "--virtual-time-budget=3000",
+            &format!("--screenshot={}", shot.display()),
+            "--dump-dom",
+            url,
+        ])
+        .stdin(Stdio::null())
+        .stdout(std::fs::File::create(dir.join(format!("{name}.html"))).unwrap())
+        .stderr(std::fs::File::create(&log).unwrap())
+        .spawn()
+        .unwrap();
+    let deadline = Instant::now() + Duration::from_secs(60);
+    let status = loop {
+        if let Some(st) = child.try_wait().unwrap() {
+            break st;
+        }
+        if Instant::now() > deadline {
+            let _ = child.kill();
+            let _ = child.wait();
+            panic!("chromium did not finish its screenshot of {url} within 60 s");
+        }
+        std::thread::sleep(Duration::from_millis(50));
+    };
+    if !status.success() || !shot.exists() {
+        let log = std::fs::read_to_string(&log).unwrap_or_default();
+        eprintln!("SKIPPED: chromium could not start or take a screenshot ({status}):\n{log}");
+        return None;
+    }
+    Some((shot, std::fs::read_to_string(dir.join(format!("{name}.html"))).unwrap()))
+}
+
+/// The text of the element with this id in a dumped DOM (entities decoded).
+fn element_text(dom: &str, id: &str) -> String {
+    let open = format!("id=\"{id}\"");
+    let at = dom.find(&open).unwrap_or_else(|| panic!("no element #{id} in the page's DOM"));
+    let body = &dom[at + dom[at..].find('>').unwrap() + 1..];
+    let text = &body[..body.find("</").unwrap()];
+    text.replace("&lt;", "<").replace("&gt;", ">").replace("&quot;", "\"").replace("&amp;", "&")
+}
+
+/// A decoded screenshot, RGB(A) rows.
+struct Screenshot {
+    buf: Vec<u8>,
+    line: usize,
+    channels: usize,
+    size: (usize, usize),
+}
+
+fn decode_png(path: &Path, size: (usize, usize)) -> Screenshot {
+    let decoder = png::Decoder::new(std::fs::File::open(path).unwrap());
+    let mut png = decoder.read_info().unwrap();
+    let mut buf = vec![0; png.output_buffer_size()];
+    let info = png.next_frame(&mut buf).unwrap();
+    assert_eq!((info.width as usize, info.height as usize), size, "{}", path.display());
+    Screenshot { channels: info.line_size / info.width as usize, line: info.line_size, buf, size }
+}
+
+impl Screenshot {
+    fn pixel(&self, x: usize, y: usize) -> [u8; 3] {
+        let at = y * self.line + x * self.channels;
+        [self.buf[at], self.buf[at + 1], self.buf[at + 2]]
+    }
+    /// Where a vehicle is drawn: the centroid of its exact colour (only its disc has it;
+    /// tick, trail and slot are translucent, labels grey), and how many pixels have it.
+    fn centroid(&self, c: [u8; 3]) -> Option<(f64, f64, usize)> {
+        let (mut sx, mut sy, mut n) = (0.0, 0.0, 0usize);
+        for y in 0..self.size.1 {
+            for x in 0..self.size.0 {
+                let p = self.pixel(x, y);
+                if (0..3).all(|k| (p[k] as i32 - c[k] as i32).abs() <= 6) {
+                    sx += x as f64;
+                    sy += y as f64;
+                    n += 1;
+                }
+            }
+        }
+        (n > 0).then(|| (sx / n as f64, sy / n as f64, n))
+    }
 }
 
 #[test]
@@ -688,6 +829,47 @@ fn formation_bag_foxglove_writes_the_live_scene_of_a_recording() {
     assert_eq!(scenes, slots.len() as u64, "{by_topic:?}");
     assert_eq!(by_topic["/live/tf"], scenes);
     assert_eq!(by_topic["/live/metrics"], scenes);
+    // The same file read by Foxglove's own MCAP reader, every message validated against
+    // Foxglove's own schemas.
+    if let Some(judged) = validate_mcap(&out) {
+        for topic in ["/live/scene", "/live/tf", "/live/metrics"] {
+            assert_eq!(judged["channels"][topic]["messages"], scenes, "{topic}: {judged}");
+        }
+        assert_eq!(judged["channels"]["/live/scene"]["schemaName"], "foxglove.SceneUpdate");
+        eprintln!("Foxglove's MCAP reader and schemas: {judged}");
+    }
+}
+
+/// tests/foxglove/validate-mcap.mjs on `file`: Foxglove's `@mcap/core` reader and
+/// `@foxglove/schemas`; panics unless every message is valid. `None` (SKIPPED) only where
+/// Node.js is not on the PATH.
+fn validate_mcap(file: &Path) -> Option<serde_json::Value> {
+    let root = foxglove_tools()?;
+    let out = Command::new("node").arg(root.join("validate-mcap.mjs")).arg(file).output().unwrap();
+    let text = String::from_utf8_lossy(&out.stdout);
+    assert!(
+        out.status.success(),
+        "Foxglove's MCAP reader and schemas refused {}: {text}{}",
+        file.display(),
+        String::from_utf8_lossy(&out.stderr)
+    );
+    Some(serde_json::from_str(text.trim()).unwrap_or_else(|e| panic!("its verdict is not JSON ({e}): {text}")))
+}
+
+/// tests/foxglove with its npm packages installed (scripts/setup.sh runs `npm ci` there);
+/// `None`, said, only where Node.js is not on the PATH.
+fn foxglove_tools() -> Option<PathBuf> {
+    let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("../tests/foxglove");
+    if Command::new("node").arg("--version").stdout(Stdio::null()).status().is_err() {
+        eprintln!("SKIPPED Foxglove's official client and schemas: no `node` on the PATH (Node.js ≥ 18 runs them)");
+        return None;
+    }
+    assert!(
+        root.join("node_modules/@foxglove/ws-protocol").is_dir() && root.join("node_modules/@mcap/core").is_dir(),
+        "{}/node_modules is missing or stale: run `bash scripts/setup.sh` (it runs npm ci there)",
+        root.display()
+    );
+    Some(root)
 }
 
 /// Runs `cmd` to its end, killed after `secs`; returns (exit code, stdout + stderr).
