@@ -24,6 +24,7 @@
 
 pub mod cascade;
 pub mod check;
+pub mod design;
 pub mod functional;
 pub mod legendre;
 pub mod margin;
