@@ -123,7 +123,9 @@ pub enum DesignError {
     MeanUnstable(f64),
     #[error("no gains found with ρ < 1 (best ρ = {radius:.6} at α = {alpha:.4e}, β = {beta:.4e}, γ = {gamma:.4}): nothing is returned as designed; the channel delivers too little for this law")]
     NotStable { radius: f64, alpha: f64, beta: f64, gamma: f64 },
-    #[error("no gains found with ρ ≤ {bound} (smallest ρ found {radius:.6}): raise the bound or design for the radius")]
+    #[error(
+        "no gains found with ρ ≤ {bound} (smallest ρ found {radius:.6}): raise the bound or design for the radius"
+    )]
     Infeasible { bound: f64, radius: f64 },
 }
 
@@ -133,6 +135,17 @@ pub const MAX_MEAN: usize = 2048;
 /// [D1]: the steady error of the mean to `helix`, `samples` points per cycle.
 pub fn steady_error(p: &SampledProblem, helix: Helix, samples: usize) -> Result<SteadyError, DesignError> {
     p.validate()?;
+    let stable = p.verdict()?.mean_square_stable;
+    steady_error_of(p, helix, samples, stable)
+}
+
+/// [`steady_error`] with the mean-square verdict already known.
+fn steady_error_of(
+    p: &SampledProblem,
+    helix: Helix,
+    samples: usize,
+    mean_square_stable: bool,
+) -> Result<SteadyError, DesignError> {
     if !(helix.radius.is_finite() && helix.radius >= 0.0 && helix.angular_rate.is_finite()) {
         return Err(DesignError::BadOption { what: "helix", value: helix.radius, want: "finite, radius ≥ 0" });
     }
@@ -210,9 +223,15 @@ pub fn steady_error(p: &SampledProblem, helix: Helix, samples: usize) -> Result<
             }
         }
     }
-    let rho_mean = crate::sampled::spectral_radius(&big)?;
-    if rho_mean >= 1.0 {
-        return Err(DesignError::MeanUnstable(rho_mean));
+    // Mean-square stability implies stability of the mean (Costa, Fragoso & Marques
+    // 2005, Prop. 3.6): the cheap, reliable test first; only otherwise the first-moment
+    // operator's own radius (its Schur form does not always converge at a few hundred
+    // dimensions: it is then an error, not a guess).
+    if !mean_square_stable {
+        let rho_mean = crate::sampled::spectral_radius(&big)?;
+        if rho_mean >= 1.0 {
+            return Err(DesignError::MeanUnstable(rho_mean));
+        }
     }
     let (t, r, w) = (p.cycle, helix.radius, helix.angular_rate);
     let theta = w * t;
@@ -231,7 +250,7 @@ pub fn steady_error(p: &SampledProblem, helix: Helix, samples: usize) -> Result<
         let z = if a == b { ei(theta) } else { Complex::new(0.0, 0.0) };
         z - Complex::new(big[(a, b)], 0.0)
     });
-    let q = lhs.lu().solve(&rhs).ok_or(DesignError::MeanUnstable(rho_mean))?;
+    let q = lhs.lu().solve(&rhs).ok_or(DesignError::MeanUnstable(1.0))?;
     let mut z = DVector::<Complex<f64>>::zeros(n);
     for h in 0..modes {
         z += q.rows(h * n, n);
@@ -302,7 +321,7 @@ impl Search<'_> {
                 if rho > max_radius {
                     1e9 + rho
                 } else {
-                    match steady_error(&p, helix, SAMPLES) {
+                    match steady_error_of(&p, helix, SAMPLES, rho < 1.0) {
                         Ok(e) => e.worst,
                         Err(DesignError::MeanUnstable(_)) => 1e9 + rho,
                         Err(e) => return Err(e),
@@ -313,7 +332,13 @@ impl Search<'_> {
     }
 
     /// Nelder–Mead (standard coefficients 1, 2, ½, ½) from x0 with initial steps `step`.
-    fn nelder_mead(&mut self, x0: &[f64], f0: f64, step: &[f64], budget: usize) -> Result<(Vec<f64>, f64), DesignError> {
+    fn nelder_mead(
+        &mut self,
+        x0: &[f64],
+        f0: f64,
+        step: &[f64],
+        budget: usize,
+    ) -> Result<(Vec<f64>, f64), DesignError> {
         let k = x0.len();
         let mut simplex: Vec<(Vec<f64>, f64)> = vec![(x0.to_vec(), f0)];
         for j in 0..k {
@@ -588,7 +613,9 @@ mod tests {
                 let up = rng.next() < 0.9 && rng.next() >= loss;
                 let a = if up { &a_up } else { &a0 };
                 let ph = th * j as f64;
-                let dp = Complex::new(ph.cos(), ph.sin()) * (Complex::new(th.cos(), th.sin()) - 1.0 - Complex::new(0.0, th)) * 60.0;
+                let dp = Complex::new(ph.cos(), ph.sin())
+                    * (Complex::new(th.cos(), th.sin()) - 1.0 - Complex::new(0.0, th))
+                    * 60.0;
                 let dv = Complex::new(ph.cos(), ph.sin())
                     * Complex::new(0.0, HELIX.angular_rate)
                     * (Complex::new(th.cos(), th.sin()) - 1.0)

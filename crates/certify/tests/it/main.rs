@@ -5,6 +5,7 @@
 
 mod cascade;
 mod certificate;
+mod design;
 mod legendre;
 mod lmi_tool_cli;
 mod lmi_tool_limits;

@@ -70,6 +70,42 @@ enum Cmd {
     },
     /// Exact constant-delay margin of the fixed union topology (frequency sweep).
     ExactMargin(Common),
+    /// Design gains for a modem scenario (docs §18.1): minimise the exact mean-square
+    /// spectral radius ρ, or the steady error to the turning leader subject to ρ ≤ a bound.
+    Design(DesignArgs),
+}
+
+#[derive(Args)]
+struct DesignArgs {
+    /// Modem scenario file (TOML): links, cycle, arrival process and the leader's circle.
+    #[arg(long)]
+    scenario: PathBuf,
+    /// Follower law: pd (α, β, γ searched) or baseline (α, β). Default: the scenario's
+    /// first controller.
+    #[arg(long)]
+    law: Option<ControlLaw>,
+    /// radius (ρ of the second-moment operator) or steady-error (the worst follower's
+    /// steady error of the mean to the leader's circle, with ρ ≤ --max-radius).
+    #[arg(long, value_enum, default_value_t = DesignObjective::Radius)]
+    objective: DesignObjective,
+    /// The bound on ρ for --objective steady-error (0 < bound < 1).
+    #[arg(long, default_value_t = 0.95, allow_negative_numbers = true)]
+    max_radius: f64,
+    /// Most objective evaluations (4 … 100000).
+    #[arg(long, default_value_t = 600, allow_negative_numbers = true)]
+    max_evaluations: i64,
+    /// Grid points per axis of α T² ∈ [1e-4, 1] and β T ∈ [1e-3, 10] (2 … 64).
+    #[arg(long, default_value_t = 9, allow_negative_numbers = true)]
+    grid: i64,
+    /// Print JSON instead of lines.
+    #[arg(long)]
+    json: bool,
+}
+
+#[derive(Clone, Copy, ValueEnum)]
+enum DesignObjective {
+    Radius,
+    SteadyError,
 }
 
 #[derive(Clone, Copy, ValueEnum)]
@@ -842,7 +878,112 @@ fn run(cli: Cli) -> Result<ExitCode> {
             }
             Ok(if m.stable_at_zero && m.tau > p.h_d { ExitCode::SUCCESS } else { ExitCode::from(1) })
         }
+        Cmd::Design(d) => design_gains(&d),
     }
+}
+
+/// `lmi-tool design`: the library's search (`certify::design`), printed.
+fn design_gains(d: &DesignArgs) -> Result<ExitCode> {
+    use certify::design::{design, DesignError, DesignOptions, Helix, Objective};
+    let s = formation::files::load_scenario(&d.scenario).map_err(|e| BadInput(e.to_string()))?;
+    let law = d.law.unwrap_or(s.run.controllers[0]);
+    let Some(base) = certify::scenario::sampled_problem(&s, certify::scenario::law_form(law)) else {
+        return Err(BadInput(format!(
+            "{}: not a modem channel; `design` designs for the sampled modem loop (docs §18.1)",
+            d.scenario.display()
+        ))
+        .into());
+    };
+    let helix = Helix { radius: s.leader.path.radius, angular_rate: s.leader.path.angular_rate };
+    let objective = match d.objective {
+        DesignObjective::Radius => Objective::Radius,
+        DesignObjective::SteadyError => Objective::SteadyError { helix, max_radius: d.max_radius },
+    };
+    let o = DesignOptions {
+        grid: usize::try_from(d.grid).unwrap_or(0),
+        max_evaluations: usize::try_from(d.max_evaluations).unwrap_or(0),
+        ..DesignOptions::new(objective)
+    };
+    // The scenario's own gains, for comparison.
+    let shipped = base.verdict().map_err(|e| BadInput(format!("sampled verdict: {e}")))?;
+    let shipped_error = certify::design::steady_error(&base, helix, certify::design::SAMPLES).ok();
+    let designed = match design(&base, &o) {
+        Ok(x) => x,
+        Err(e @ (DesignError::NotStable { .. } | DesignError::Infeasible { .. })) => {
+            if d.json {
+                println!("{}", serde_json::json!({ "designed": null, "why": e.to_string() }));
+            } else {
+                println!("no design      {e}");
+            }
+            return Ok(ExitCode::from(1));
+        }
+        Err(e) => return Err(BadInput(format!("design: {e}")).into()),
+    };
+    let designed_error = certify::design::steady_error(
+        &certify::sampled::SampledProblem {
+            alpha: designed.alpha,
+            beta: designed.beta,
+            gamma: designed.gamma,
+            ..base.clone()
+        },
+        helix,
+        certify::design::SAMPLES,
+    )
+    .ok();
+    if d.json {
+        println!(
+            "{}",
+            serde_json::to_string_pretty(&serde_json::json!({
+                "law": law.name(), "objective": o.objective, "designed": designed,
+                "designed_steady_error": designed_error,
+                "shipped": { "alpha": base.alpha, "beta": base.beta, "gamma": base.gamma,
+                             "verdict": shipped, "steady_error": shipped_error },
+            }))?
+        );
+    } else {
+        let err = |e: &Option<certify::design::SteadyError>| match e {
+            Some(e) => format!(
+                "steady error of the mean {:.3} m (worst follower; per follower {}){}",
+                e.worst,
+                e.rms.iter().map(|x| format!("{x:.2}")).collect::<Vec<_>>().join(", "),
+                if e.deterministic { "" } else { ", a lower bound on the RMS error" }
+            ),
+            None => "steady error: none (the mean system is not stable)".into(),
+        };
+        println!(
+            "shipped        law {}: α = {:.4e}, β = {:.4e}, γ = {:.4}: ρ = {:.6}; {}",
+            law.name(),
+            base.alpha,
+            base.beta,
+            base.gamma,
+            shipped.radius,
+            err(&shipped_error)
+        );
+        let v = &designed.verdict;
+        println!(
+            "designed       law {}: α = {:.4e}, β = {:.4e}, γ = {:.4}: ρ = {:.6} per cycle ({} s), × {:.6} per second; {}",
+            law.name(),
+            designed.alpha,
+            designed.beta,
+            designed.gamma,
+            v.radius,
+            v.cycle,
+            v.per_second,
+            if v.mean_square_stable { "mean-square stable" } else { "NOT mean-square stable" }
+        );
+        println!("               {}", err(&designed_error));
+        println!(
+            "search         objective {} = {:.6}; {} evaluations, {:.2} s",
+            match d.objective {
+                DesignObjective::Radius => "ρ".to_string(),
+                DesignObjective::SteadyError => format!("steady error (m) with ρ ≤ {}", d.max_radius),
+            },
+            designed.objective_value,
+            designed.evaluations,
+            designed.seconds
+        );
+    }
+    Ok(ExitCode::SUCCESS)
 }
 
 /// Gives SIGPIPE back its default disposition, which Rust's runtime sets to "ignore":
