@@ -144,3 +144,51 @@ fn designed_gains_against_the_nonlinear_vehicles() {
     // closer than the shipped ones.
     assert!(nonlinear_worst[1] < nonlinear_worst[0], "{nonlinear_worst:?}");
 }
+
+fn lmi_tool(args: &[&str]) -> std::process::Output {
+    std::process::Command::new(env!("CARGO_BIN_EXE_lmi-tool")).args(args).output().unwrap()
+}
+
+fn scenario_path(name: &str) -> String {
+    format!("{}/../../scenarios/{name}", env!("CARGO_MANIFEST_DIR"))
+}
+
+#[test]
+fn lmi_tool_design_prints_stable_gains_as_data() {
+    let tdma = scenario_path("paper-tdma-modem.toml");
+    let out = lmi_tool(&["design", "--scenario", &tdma, "--law", "baseline", "--json"]);
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(0), "{stderr}");
+    let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    let d = &v["designed"];
+    let rho = d["verdict"]["radius"].as_f64().unwrap();
+    assert_eq!(d["verdict"]["mean_square_stable"], true);
+    assert!(rho < v["shipped"]["verdict"]["radius"].as_f64().unwrap(), "{v}");
+    assert!(d["evaluations"].as_u64().unwrap() <= 600);
+    // The printed gains are the gains of that radius.
+    let s = scenario("paper-tdma-modem.toml");
+    let mut p = certify::scenario::sampled_problem(&s, LawForm::Baseline).unwrap();
+    (p.alpha, p.beta) = (d["alpha"].as_f64().unwrap(), d["beta"].as_f64().unwrap());
+    assert!((p.verdict().unwrap().radius - rho).abs() < 1e-12);
+}
+
+#[test]
+fn lmi_tool_design_refuses_bad_input_in_one_line() {
+    let tdma = scenario_path("paper-tdma-modem.toml");
+    let paper = scenario_path("paper.toml");
+    for (args, needle) in [
+        (vec!["design", "--scenario", paper.as_str()], "not a modem channel"),
+        (
+            vec!["design", "--scenario", tdma.as_str(), "--objective", "steady-error", "--max-radius", "1.5"],
+            "max_radius",
+        ),
+        (vec!["design", "--scenario", tdma.as_str(), "--grid", "1000"], "grid"),
+        (vec!["design", "--scenario", tdma.as_str(), "--max-evaluations", "-3"], "max_evaluations"),
+    ] {
+        let out = lmi_tool(&args);
+        let stderr = String::from_utf8_lossy(&out.stderr);
+        assert_eq!(out.status.code(), Some(2), "{args:?}: {stderr}");
+        assert_eq!(stderr.lines().count(), 1, "{args:?}: {stderr}");
+        assert!(stderr.starts_with("error: ") && stderr.contains(needle), "{args:?}: {stderr}");
+    }
+}
