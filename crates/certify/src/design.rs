@@ -296,8 +296,8 @@ impl Search<'_> {
     }
 
     fn clamp(&self, x: &mut [f64]) {
-        for k in 0..x.len() {
-            x[k] = x[k].clamp(self.lo[k], self.hi[k]);
+        for (k, v) in x.iter_mut().enumerate() {
+            *v = v.clamp(self.lo[k], self.hi[k]);
         }
     }
 
@@ -552,8 +552,8 @@ mod tests {
         let rhs = [p, w, Complex::new(0.0, 0.0)];
         let col = |c: usize| {
             let mut mc = m;
-            for r in 0..3 {
-                mc[r][c] = rhs[r];
+            for (row, v) in mc.iter_mut().zip(rhs) {
+                row[c] = v;
             }
             det3(&mc) / d
         };
