@@ -180,8 +180,10 @@ fn expand(file: &str, key: &str, spec: &toml::Value) -> Result<Vec<toml::Value>,
 /// Parses and validates a campaign file (`file` names it in errors).
 pub fn parse_campaign(file: &str, text: &str) -> Result<Campaign, CampaignError> {
     let raw: RawCampaign = toml::from_str(text).map_err(|e| {
-        let line = e.span().map_or(0, |s| text[..s.start.min(text.len())].lines().count().max(1));
-        CampaignError::Syntax { file: file.into(), line, message: e.message().replace('\n', " ") }
+        // The scenario's count of lines: `lines()` of the text before the span would be
+        // one short when the span starts a line (nothing of that line is before it).
+        let (line, message) = crate::scenario::toml_error_line(text, &e);
+        CampaignError::Syntax { file: file.into(), line, message }
     })?;
     let controller = match raw.controller.as_deref() {
         None => ControlLaw::Pd,
@@ -530,6 +532,35 @@ scenario = "paper.toml"
         }
         let e = parse_campaign("c.toml", "name = \"x\"\nscenario = \"p\"\nbogus = 1\n").unwrap_err();
         assert!(matches!(e, CampaignError::Syntax { .. }), "{e}");
+    }
+
+    /// The line a text editor shows for `needle`: counted here by splitting on line
+    /// feeds, independently of the parser's span arithmetic.
+    fn editor_line(text: &str, needle: &str) -> usize {
+        text.split('\n').position(|l| l.contains(needle)).expect("needle in text") + 1
+    }
+
+    #[test]
+    fn a_bad_line_is_reported_where_an_editor_shows_it_in_campaign_and_scenario() {
+        // A bad key at the start of a line (the case `lines()` counted one short) and a
+        // bad value in the middle of one.
+        let campaign = "name = \"x\"\nscenario = \"p\"\nbogus = 1\n";
+        let broken_value = "name = \"x\"\n\nscenario = p\n";
+        for (text, needle) in [(campaign, "bogus"), (broken_value, "scenario")] {
+            match parse_campaign("c.toml", text).unwrap_err() {
+                CampaignError::Syntax { line, .. } => assert_eq!(line, editor_line(text, needle), "{text:?}"),
+                other => panic!("not a syntax error: {other}"),
+            }
+        }
+        let scenario = std::fs::read_to_string(concat!(env!("CARGO_MANIFEST_DIR"), "/../../scenarios/paper.toml"))
+            .unwrap()
+            .replacen("alpha", "bogus = 1\nalpha", 1);
+        let vehicle = crate::scenario::vehicle_file_text(&crate::scenario::paper_hull());
+        let vehicle = crate::scenario::parse_vehicle("v.toml", &vehicle).unwrap();
+        match parse_scenario("s.toml", &scenario, vehicle).unwrap_err() {
+            ScenarioError::Syntax { line, .. } => assert_eq!(line, editor_line(&scenario, "bogus")),
+            other => panic!("not a syntax error: {other}"),
+        }
     }
 
     #[test]

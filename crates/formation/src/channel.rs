@@ -242,20 +242,11 @@ impl AcousticChannel {
         Self { timing, histories: (0..vehicles).map(|_| PacketHistory::new(cap)).collect(), modem: None }
     }
 
-    /// The scenario's channel: the paper's, or its modems listening over the union graph.
-    pub fn for_scenario(s: &crate::scenario::Scenario) -> Self {
-        let mut channel = Self::new(s.channel, s.vehicles());
-        if let (Some(spec), Some(c)) = (&s.modem, s.channel.cycle_steps()) {
-            let modem = crate::modem::ModemChannel::new(
-                spec.clone(),
-                s.run.control_period,
-                c,
-                s.topology.union.clone(),
-                s.run.seed,
-            );
-            channel.modem = Some(modem);
-        }
-        channel
+    /// This channel with its modems deciding which links are up (the scenario's
+    /// `AcousticChannel::for_scenario`, in `crate::scenario`, builds them).
+    pub(crate) fn with_modems(mut self, modem: crate::modem::ModemChannel) -> Self {
+        self.modem = Some(modem);
+        self
     }
 
     pub fn modem(&self) -> Option<&crate::modem::ModemChannel> {

@@ -13,6 +13,7 @@ pub mod channel;
 pub mod control;
 pub mod files;
 pub mod generate;
+pub mod graph;
 pub mod integrate;
 pub mod linearization;
 pub mod metrics;

@@ -6,7 +6,7 @@
 //! error over the final window. Heading error: ψ_i − ψ_0 wrapped, at the end.
 
 use crate::scenario::Scenario;
-use crate::sim::StepRecord;
+use crate::record::StepRecord;
 use crate::Vector5;
 use serde::Serialize;
 

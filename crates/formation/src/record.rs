@@ -2,9 +2,30 @@
 //! callers own the files). Numbers use Rust's shortest round-trip form, so a reader
 //! gets back the exact f64 and two runs can be compared to the last bit.
 
-use crate::sim::StepRecord;
+use crate::model::Actuators;
 use crate::topology::ActiveTopology;
+use crate::Vector5;
 use std::io::{self, Write};
+
+/// What one agent did at one step.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct StepRecord {
+    pub step: u64,
+    pub time: f64,
+    pub eta: Vector5,
+    pub eta_dot: Vector5,
+    pub eta_ddot: Vector5,
+    /// Body velocity ν.
+    pub nu: Vector5,
+    /// Linearized control input U.
+    pub u_cmd: Vector5,
+    /// Applied actuator inputs (T_u, T_v, T_w in N; δ_s, δ_r in rad).
+    pub actuators: Actuators,
+    pub saturated: u8,
+    pub authority: u8,
+    /// Deliveries used (links heard) at this step.
+    pub heard: u8,
+}
 
 /// Column names, in order; angles in rad except the rudder columns (deg).
 pub const COLUMNS: &str = "t,x,y,z,theta,psi,x_dot,y_dot,z_dot,theta_dot,psi_dot,x_ddot,y_ddot,z_ddot,theta_ddot,psi_ddot,\

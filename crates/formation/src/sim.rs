@@ -13,30 +13,14 @@ use crate::control::{tracking_command, ControlLaw};
 use crate::integrate::rk4_step;
 use crate::linearization::{invert, output_acceleration};
 use crate::metrics::{Metrics, MetricsAccumulator};
-use crate::model::{kinematics, Actuators, State, Vehicle};
+use crate::model::{kinematics, State, Vehicle};
 use crate::rng::{Rng, Stream};
 use crate::scenario::Scenario;
 use crate::Vector5;
 
-/// What one agent did at one step.
-#[derive(Clone, Copy, Debug, PartialEq)]
-pub struct StepRecord {
-    pub step: u64,
-    pub time: f64,
-    pub eta: Vector5,
-    pub eta_dot: Vector5,
-    pub eta_ddot: Vector5,
-    /// Body velocity ν.
-    pub nu: Vector5,
-    /// Linearized control input U.
-    pub u_cmd: Vector5,
-    /// Applied actuator inputs (T_u, T_v, T_w in N; δ_s, δ_r in rad).
-    pub actuators: Actuators,
-    pub saturated: u8,
-    pub authority: u8,
-    /// Deliveries used (links heard) at this step.
-    pub heard: u8,
-}
+/// Re-exported: the record lives in [`crate::record`], below both this module and
+/// [`crate::metrics`], so that neither imports the other for it.
+pub use crate::record::StepRecord;
 
 #[derive(Clone, Debug)]
 enum Role {

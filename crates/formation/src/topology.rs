@@ -60,20 +60,9 @@ impl Topology {
         self.links.iter().filter(move |l| l.to == receiver)
     }
 
-    /// Followers that hear the leader through a directed path (breadth-first from 0).
+    /// Followers that hear the leader through a directed path ([`crate::graph::reached_from_leader`]).
     pub fn reached_from_leader(&self) -> Vec<bool> {
-        let mut reached = vec![false; self.followers + 1];
-        reached[0] = true;
-        let mut frontier = vec![0usize];
-        while let Some(v) = frontier.pop() {
-            for link in self.links.iter().filter(|l| l.from == v) {
-                if !reached[link.to] {
-                    reached[link.to] = true;
-                    frontier.push(link.to);
-                }
-            }
-        }
-        reached
+        crate::graph::reached_from_leader(self.followers, self.links.iter().map(|l| (l.from, l.to)))
     }
 
     /// Fewest links from the leader to each vehicle (index 0, the leader, is 0); `None`
@@ -223,14 +212,10 @@ impl SwitchingSchedule {
     }
 }
 
-/// Λ with the same rate between any two of n modes.
-pub fn uniform_rates(n: usize, rate: f64) -> DMatrix<f64> {
-    DMatrix::from_fn(n, n, |i, j| if i == j { -(n as f64 - 1.0) * rate } else { rate })
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::graph::uniform_rates;
 
     fn graph(links: &[(usize, usize)]) -> Topology {
         Topology { followers: 4, links: links.iter().map(|&(from, to)| Link { from, to, weight: 1.0 }).collect() }

@@ -403,7 +403,7 @@ impl DeliveryGate {
         let topology = s.topology.get(active);
         // The modem channel's lists may lack any link (its losses depend on positions a
         // receiver does not have): only the links themselves are checked.
-        let lossy = s.modem.is_some();
+        let lossy = s.modem().is_some();
         check_deliveries_of(
             &self.bounds,
             &s.channel,
