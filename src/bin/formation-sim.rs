@@ -203,7 +203,7 @@ fn run_cli(cli: Cli) -> Result<ExitCode> {
                 s.run.controllers.iter().map(|k| k.name()).collect::<Vec<_>>()
             );
             print!("{}", topology_and_offsets(&s));
-            if let Some(m) = &s.modem {
+            if let Some(m) = s.modem() {
                 println!(
                     "modem channel: {:?}; frame {} B = {:.3} s ({} s preamble + {} bit/s); cycle {} s; c = {} m/s, range {} m\n\
                      epoch delay: the samples of one cycle are used over the next, so {} s ≤ τ < {} s (slope 1); certificate bound h_d = {} s",
@@ -375,7 +375,7 @@ impl CsvSink {
             vehicles.push(w);
         }
         // Exactly when the run has a modem channel (`AcousticChannel::for_scenario`).
-        let frames = match (&s.modem, s.channel.cycle_steps()) {
+        let frames = match (s.modem(), s.channel.cycle_steps()) {
             (Some(m), Some(_)) => {
                 let mut w = open("frames.csv".into())?;
                 // received_at: the end of the frame's arrival (+ the frame duration F).

@@ -31,23 +31,23 @@ fn radius(s: &Scenario) -> f64 {
 /// mean 2 frames (Gilbert: q = 0.5, p = qε/(1 − ε)).
 fn with_loss(base: &Scenario, eps: f64, bursty: bool) -> Scenario {
     let mut s = base.clone();
-    let mut m = s.modem.clone().unwrap();
+    let mut m = s.modem().cloned().unwrap();
     m.loss = Some(if bursty {
         let q = 0.5;
         GilbertElliott { good_to_bad: (q * eps / (1.0 - eps)).min(1.0), bad_to_good: q, loss_good: 0.0, loss_bad: 1.0 }
     } else {
         GilbertElliott { good_to_bad: 0.5, bad_to_good: 0.5, loss_good: eps, loss_bad: eps }
     });
-    s.modem = Some(m);
+    s.channel_model = formation::scenario::ChannelModel::Modem(m);
     s
 }
 
 /// The modems of `from` over the formation of `to` (every vehicle in the TDMA order).
 fn modems_over(to: &Scenario, from: &Scenario) -> Scenario {
     let mut s = to.clone();
-    let mut m = from.modem.clone().unwrap();
+    let mut m = from.modem().cloned().unwrap();
     m.order = (0..s.vehicles()).collect();
-    s.modem = Some(m);
+    s.channel_model = formation::scenario::ChannelModel::Modem(m);
     s.gains = from.gains;
     s
 }

@@ -259,10 +259,9 @@ pub fn mode_from_edges(n_followers: usize, edges: &[(usize, usize)]) -> Topology
     laplacian_from_adjacency(&adj, &pin)
 }
 
-/// Uniform generator: rate `q` between any two of `n` modes (diagonal `−(n−1)q`).
-pub fn uniform_rates(n: usize, q: f64) -> DMatrix<f64> {
-    DMatrix::from_fn(n, n, |i, j| if i == j { -(n as f64 - 1.0) * q } else { q })
-}
+/// Uniform generator: rate `q` between any two of `n` modes (diagonal `−(n−1)q`); the
+/// one of `formation::graph`, which holds the graph maths of both crates.
+pub use formation::graph::uniform_rates;
 
 /// The issue's default sets (leader 0, followers 1..4).
 pub mod sets {
@@ -298,23 +297,11 @@ fn finite_matrix(m: &DMatrix<f64>) -> bool {
 }
 
 /// `true` iff every follower is reachable from the leader in the given mode
-/// (the directed graph has a spanning tree rooted at the leader).
+/// (the directed graph has a spanning tree rooted at the leader):
+/// [`formation::graph::has_spanning_tree`] over the mode's links.
 pub fn has_spanning_tree(mode: &TopologyMode) -> bool {
-    let n = mode.l1.nrows();
-    let mut reached: Vec<bool> = (0..n).map(|i| mode.l2[(i, i)] > 0.0).collect();
-    loop {
-        let mut grew = false;
-        for i in 0..n {
-            if !reached[i] && (0..n).any(|j| j != i && reached[j] && mode.l1[(i, j)] < 0.0) {
-                reached[i] = true;
-                grew = true;
-            }
-        }
-        if !grew {
-            break;
-        }
-    }
-    reached.iter().all(|&r| r)
+    use formation::graph::{has_spanning_tree, links_of_laplacians};
+    has_spanning_tree(mode.l1.nrows(), links_of_laplacians(&mode.l1, &mode.l2))
 }
 
 impl CertifyProblem {
@@ -337,35 +324,7 @@ impl CertifyProblem {
             return Err(CertifyError::TooLarge { followers: n, max: MAX_FOLLOWERS });
         }
         for (k, m) in self.modes.iter().enumerate() {
-            for (name, mat) in [("l1", &m.l1), ("l2", &m.l2)] {
-                if mat.nrows() != n || mat.ncols() != n {
-                    return Err(CertifyError::Dimension {
-                        what: format!("mode {k} {name}"),
-                        expected: n,
-                        got: if mat.nrows() != n { mat.nrows() } else { mat.ncols() },
-                    });
-                }
-                if !finite_matrix(mat) {
-                    return Err(CertifyError::NotFinite(format!("mode {k} {name}")));
-                }
-            }
-            let scale = m.l1.amax().max(1.0);
-            for i in 0..n {
-                for j in 0..n {
-                    if i != j && m.l1[(i, j)] > 0.0 {
-                        return Err(CertifyError::NotLaplacian { mode: k, row: i, why: "positive off-diagonal" });
-                    }
-                    if i != j && m.l2[(i, j)] != 0.0 {
-                        return Err(CertifyError::PinningNotDiagonal { mode: k });
-                    }
-                }
-                if m.l1.row(i).sum().abs() > 1e-9 * scale {
-                    return Err(CertifyError::NotLaplacian { mode: k, row: i, why: "row does not sum to 0" });
-                }
-                if m.l2[(i, i)] < 0.0 {
-                    return Err(CertifyError::NegativePinning { mode: k, follower: i });
-                }
-            }
+            validate_mode(k, m, n)?;
         }
         let nm = self.modes.len();
         if self.rates.nrows() != nm || self.rates.ncols() != nm {
@@ -375,21 +334,16 @@ impl CertifyProblem {
                 got: if self.rates.nrows() != nm { self.rates.nrows() } else { self.rates.ncols() },
             });
         }
-        if !finite_matrix(&self.rates) {
-            return Err(CertifyError::NotFinite("rates Λ".into()));
-        }
-        let scale = self.rates.amax().max(1.0);
-        for k in 0..nm {
-            for j in 0..nm {
-                if k != j && self.rates[(k, j)] < 0.0 {
-                    return Err(CertifyError::NegativeRate { from: k, to: j, value: self.rates[(k, j)] });
-                }
+        use formation::graph::{check_rates, RatesError};
+        check_rates(&self.rates).map_err(|e| match e {
+            RatesError::NotFinite { .. } => CertifyError::NotFinite("rates Λ".into()),
+            RatesError::Negative { from, to, value } => CertifyError::NegativeRate { from, to, value },
+            RatesError::RowSum { row, sum } => CertifyError::RatesRowSum { row, sum },
+            // Checked above against the modes.
+            RatesError::NotSquare { rows, .. } => {
+                CertifyError::Dimension { what: "rates Λ".into(), expected: nm, got: rows }
             }
-            let s = self.rates.row(k).sum();
-            if s.abs() > 1e-9 * scale {
-                return Err(CertifyError::RatesRowSum { row: k, sum: s });
-            }
-        }
+        })?;
         let g = self.gains;
         for (name, v) in [("alpha", g.alpha), ("beta", g.beta), ("gamma", g.gamma)] {
             if !v.is_finite() || v < 0.0 {
@@ -411,6 +365,41 @@ impl CertifyProblem {
     }
 }
 
+/// Mode k over n followers: n × n, finite, L₁ a Laplacian (off-diagonal ≤ 0, rows
+/// summing to 0), L₂ diagonal and ≥ 0.
+fn validate_mode(k: usize, m: &TopologyMode, n: usize) -> Result<(), CertifyError> {
+    for (name, mat) in [("l1", &m.l1), ("l2", &m.l2)] {
+        if mat.nrows() != n || mat.ncols() != n {
+            return Err(CertifyError::Dimension {
+                what: format!("mode {k} {name}"),
+                expected: n,
+                got: if mat.nrows() != n { mat.nrows() } else { mat.ncols() },
+            });
+        }
+        if !finite_matrix(mat) {
+            return Err(CertifyError::NotFinite(format!("mode {k} {name}")));
+        }
+    }
+    let scale = m.l1.amax().max(1.0);
+    for i in 0..n {
+        for j in 0..n {
+            if i != j && m.l1[(i, j)] > 0.0 {
+                return Err(CertifyError::NotLaplacian { mode: k, row: i, why: "positive off-diagonal" });
+            }
+            if i != j && m.l2[(i, j)] != 0.0 {
+                return Err(CertifyError::PinningNotDiagonal { mode: k });
+            }
+        }
+        if m.l1.row(i).sum().abs() > 1e-9 * scale {
+            return Err(CertifyError::NotLaplacian { mode: k, row: i, why: "row does not sum to 0" });
+        }
+        if m.l2[(i, i)] < 0.0 {
+            return Err(CertifyError::NegativePinning { mode: k, follower: i });
+        }
+    }
+    Ok(())
+}
+
 #[cfg(test)]
 mod size_tests {
     use super::*;
@@ -427,5 +416,44 @@ mod size_tests {
         assert_eq!(e, CertifyError::TooLarge { followers: MAX_FOLLOWERS + 1, max: MAX_FOLLOWERS });
         assert!(e.to_string().contains("--allow-uncertified"), "{e}");
         assert!(matches!(chain(1024).validate(), Err(CertifyError::TooLarge { followers: 1024, .. })));
+    }
+}
+
+#[cfg(test)]
+mod graph_tests {
+    use super::*;
+
+    #[test]
+    fn spanning_tree_of_the_issue_sets_by_hand() {
+        // Set A: no mode alone reaches all four followers ({0→1} reaches 1 only), the
+        // union {0→1, 1→2, 0→4, 4→3} reaches all.
+        let tdma = sets::tdma();
+        assert!(tdma.iter().all(|m| !has_spanning_tree(m)));
+        assert!(has_spanning_tree(&union_mode(&tdma)));
+        // Set B's G4 = {3→2, 2→1} never hears the leader; the union does.
+        let pairs = sets::pairs();
+        assert!(!has_spanning_tree(&pairs[3]));
+        assert!(has_spanning_tree(&union_mode(&pairs)));
+        // A cycle 1 ⇄ 2 hears the leader only once pinned.
+        assert!(!has_spanning_tree(&mode_from_edges(2, &[(1, 2), (2, 1)])));
+        assert!(has_spanning_tree(&mode_from_edges(2, &[(1, 2), (2, 1), (0, 2)])));
+    }
+
+    #[test]
+    fn the_rates_checks_keep_their_certify_errors() {
+        let mut p = sets::paper_problem(sets::tdma());
+        assert!(p.validate().is_ok());
+        // Row 2 of the uniform Λ (−1.5, 0.5, 0.5, 0.5) with −1.0 on the diagonal sums to 0.5.
+        p.rates[(2, 2)] = -1.0;
+        assert_eq!(p.validate(), Err(CertifyError::RatesRowSum { row: 2, sum: 0.5 }));
+        p.rates = uniform_rates(4, 0.5);
+        p.rates[(0, 1)] = -0.5;
+        p.rates[(0, 0)] = -0.5;
+        assert_eq!(p.validate(), Err(CertifyError::NegativeRate { from: 0, to: 1, value: -0.5 }));
+        p.rates[(3, 3)] = f64::NAN;
+        assert!(matches!(p.validate(), Err(CertifyError::NegativeRate { .. })), "row 0 first, row by row");
+        p.rates = uniform_rates(4, 0.5);
+        p.rates[(3, 3)] = f64::INFINITY;
+        assert_eq!(p.validate(), Err(CertifyError::NotFinite("rates Λ".into())));
     }
 }

@@ -54,7 +54,7 @@ pub fn phases(s: &Scenario) -> Vec<Phase> {
 /// links on cycle boundaries: a discrete-time chain, not the continuous-time Markov
 /// switching of the certificate, and no sound bound of one by the other is known here.
 pub fn channel_refusal(s: &Scenario) -> Option<String> {
-    let m = s.modem.as_ref()?;
+    let m = s.modem()?;
     let d_max = formation_diameter(s) + m.separation_margin;
     if let formation::modem::Mac::Aloha { .. } = m.mac {
         return Some("the ALOHA channel loses frames to random collisions, so links switch at random on cycle boundaries: a discrete-time chain the continuous-time Markov certificate does not cover (docs/certification.md §15); use TDMA without losses".into());
@@ -103,7 +103,7 @@ pub fn channel_refusal(s: &Scenario) -> Option<String> {
 /// What the certificate takes from a modem channel, in one line (`None`: the paper's
 /// channel): the cycle, the frame and d_max, h_d and the rate (docs/certification.md §15).
 pub fn channel_derivation(s: &Scenario) -> Option<String> {
-    let m = s.modem.as_ref()?;
+    let m = s.modem()?;
     let size = formation_diameter(s);
     let d_max = size + m.separation_margin;
     let mac = match &m.mac {
@@ -127,7 +127,7 @@ pub fn channel_derivation(s: &Scenario) -> Option<String> {
 pub fn sampled_problem(s: &Scenario, law: crate::sampled::LawForm) -> Option<crate::sampled::SampledProblem> {
     use crate::sampled::{Arrivals, BurstChain, MacGeometry, MacTiming, SampledLink, SampledProblem};
     use formation::modem::Mac;
-    let m = s.modem.as_ref()?;
+    let m = s.modem()?;
     let links: Vec<SampledLink> =
         s.topology.union.links.iter().map(|l| SampledLink { from: l.from, to: l.to, weight: l.weight }).collect();
     let positions: Vec<[f64; 3]> = s.offsets.iter().map(|o| [o[0], o[1], o[2]]).collect();
@@ -215,7 +215,7 @@ pub fn closed_loop_of(law: ControlLaw, g: Gains) -> Gains {
 /// channel: the union graph alone (fixed, Λ = 0), h_d = two cycles, an unbounded rate
 /// ([`channel_refusal`] says whether that describes the channel).
 pub fn problem(s: &Scenario, law: ControlLaw) -> CertifyProblem {
-    if s.modem.is_some() {
+    if s.modem().is_some() {
         let u = &s.topology.union;
         return CertifyProblem {
             modes: vec![TopologyMode { l1: u.follower_laplacian(), l2: u.leader_pinning() }],
@@ -395,7 +395,7 @@ mod tests {
         // TDMA with a Gilbert–Elliott chain, or with SNR errors that can strike at d_max.
         let (t, _) = shipped("paper-tdma-modem");
         let mut lossy = t.clone();
-        let m = lossy.modem.as_mut().unwrap();
+        let m = lossy.modem_mut().unwrap();
         m.loss = Some(formation::modem::GilbertElliott {
             good_to_bad: 0.1,
             bad_to_good: 0.5,
@@ -404,7 +404,7 @@ mod tests {
         });
         assert!(channel_refusal(&lossy).unwrap().contains("Gilbert–Elliott"));
         let mut noisy = t.clone();
-        noisy.modem.as_mut().unwrap().snr = Some(formation::modem::SnrModel {
+        noisy.modem_mut().unwrap().snr = Some(formation::modem::SnrModel {
             source_level_db: 150.0,
             frequency_khz: 25.0,
             noise_level_db: 90.0,
@@ -414,14 +414,14 @@ mod tests {
         assert!(channel_refusal(&noisy).unwrap().contains("SNR"));
         // A slot too short for the frame plus propagation over d_max; a range below d_max.
         let mut far = t.clone();
-        far.modem.as_mut().unwrap().separation_margin = 5000.0;
+        far.modem_mut().unwrap().separation_margin = 5000.0;
         assert!(channel_refusal(&far).unwrap().contains("max_range"));
         let mut tight = t.clone();
-        tight.modem.as_mut().unwrap().separation_margin = 1500.0;
+        tight.modem_mut().unwrap().separation_margin = 1500.0;
         assert!(channel_refusal(&tight).unwrap().contains("slot"), "{:?}", channel_refusal(&tight));
         // A sender without a slot.
         let mut silent = t;
-        silent.modem.as_mut().unwrap().order = vec![0, 1, 2, 3];
+        silent.modem_mut().unwrap().order = vec![0, 1, 2, 3];
         assert!(channel_refusal(&silent).unwrap().contains("vehicle 4 has no TDMA slot"));
         // The diameter: offsets from −20 to +20 m north.
         assert!((formation_diameter(&silent) - 40.0).abs() < 1e-12);

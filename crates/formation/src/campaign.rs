@@ -109,63 +109,7 @@ fn number(v: &toml::Value) -> Option<f64> {
 fn expand(file: &str, key: &str, spec: &toml::Value) -> Result<Vec<toml::Value>, CampaignError> {
     let values = match spec {
         toml::Value::Array(list) => list.clone(),
-        toml::Value::Table(t) => {
-            let kinds: Vec<&String> =
-                t.keys().filter(|k| ["range", "linspace", "uniform"].contains(&k.as_str())).collect();
-            if kinds.len() != 1 {
-                return Err(invalid(
-                    file,
-                    key,
-                    "needs a list of values or exactly one of `range`, `linspace`, `uniform`",
-                ));
-            }
-            let nums = |name: &str, len: usize| -> Result<Vec<f64>, CampaignError> {
-                let arr = t.get(name).and_then(|v| v.as_array()).filter(|a| a.len() == len);
-                let arr = arr.ok_or_else(|| invalid(file, key, format!("`{name}` must be a list of {len} numbers")))?;
-                arr.iter()
-                    .map(|v| number(v).filter(|x| x.is_finite()))
-                    .collect::<Option<Vec<f64>>>()
-                    .ok_or_else(|| invalid(file, key, format!("`{name}` must hold finite numbers")))
-            };
-            let count = |n: f64| -> Result<u64, CampaignError> {
-                if !(n >= 1.0 && n <= MAX_VALUES as f64 && n.fract() == 0.0) {
-                    return Err(invalid(file, key, format!("count {n} must be a whole number from 1 to {MAX_VALUES}")));
-                }
-                Ok(n as u64)
-            };
-            match kinds[0].as_str() {
-                "range" => {
-                    let arr = t.get("range").and_then(|v| v.as_array()).filter(|a| a.len() == 2);
-                    let ints: Option<Vec<i64>> = arr.map(|a| a.iter().filter_map(|v| v.as_integer()).collect());
-                    let (lo, hi) = match ints.as_deref() {
-                        Some(&[lo, hi]) if lo <= hi => (lo, hi),
-                        _ => return Err(invalid(file, key, "`range` must be [lo, hi], integers with lo ≤ hi")),
-                    };
-                    count((hi - lo + 1) as f64)?;
-                    (lo..=hi).map(toml::Value::Integer).collect()
-                }
-                "linspace" => {
-                    let v = nums("linspace", 3)?;
-                    let n = count(v[2])?;
-                    if n == 1 {
-                        vec![toml::Value::Float(v[0])]
-                    } else {
-                        (0..n).map(|i| toml::Value::Float(v[0] + (v[1] - v[0]) * i as f64 / (n - 1) as f64)).collect()
-                    }
-                }
-                _ => {
-                    let v = nums("uniform", 2)?;
-                    let n = count(t.get("count").and_then(number).unwrap_or(f64::NAN))?;
-                    let seed = t.get("seed").and_then(|s| s.as_integer()).filter(|s| *s >= 0);
-                    let seed = seed.ok_or_else(|| invalid(file, key, "`uniform` needs `seed`, an integer ≥ 0"))?;
-                    if !(v[0] <= v[1]) {
-                        return Err(invalid(file, key, "`uniform` must be [lo, hi] with lo ≤ hi"));
-                    }
-                    let mut rng = Rng::new(seed as u64, Stream::Campaign);
-                    (0..n).map(|_| toml::Value::Float(rng.range(v[0], v[1]))).collect()
-                }
-            }
-        }
+        toml::Value::Table(t) => expand_table(file, key, t)?,
         _ => return Err(invalid(file, key, "needs a list of values or a table (`range`, `linspace`, `uniform`)")),
     };
     if values.is_empty() {
@@ -175,6 +119,60 @@ fn expand(file: &str, key: &str, spec: &toml::Value) -> Result<Vec<toml::Value>,
         return Err(invalid(file, key, format!("has {} values, more than {MAX_VALUES}", values.len())));
     }
     Ok(values)
+}
+
+/// A `[vary]` table: exactly one of `range`, `linspace`, `uniform`, expanded.
+fn expand_table(file: &str, key: &str, t: &toml::Table) -> Result<Vec<toml::Value>, CampaignError> {
+    let kinds: Vec<&String> = t.keys().filter(|k| ["range", "linspace", "uniform"].contains(&k.as_str())).collect();
+    if kinds.len() != 1 {
+        return Err(invalid(file, key, "needs a list of values or exactly one of `range`, `linspace`, `uniform`"));
+    }
+    let nums = |name: &str, len: usize| -> Result<Vec<f64>, CampaignError> {
+        let arr = t.get(name).and_then(|v| v.as_array()).filter(|a| a.len() == len);
+        let arr = arr.ok_or_else(|| invalid(file, key, format!("`{name}` must be a list of {len} numbers")))?;
+        arr.iter()
+            .map(|v| number(v).filter(|x| x.is_finite()))
+            .collect::<Option<Vec<f64>>>()
+            .ok_or_else(|| invalid(file, key, format!("`{name}` must hold finite numbers")))
+    };
+    let count = |n: f64| -> Result<u64, CampaignError> {
+        if !(n >= 1.0 && n <= MAX_VALUES as f64 && n.fract() == 0.0) {
+            return Err(invalid(file, key, format!("count {n} must be a whole number from 1 to {MAX_VALUES}")));
+        }
+        Ok(n as u64)
+    };
+    Ok(match kinds[0].as_str() {
+        "range" => {
+            let arr = t.get("range").and_then(|v| v.as_array()).filter(|a| a.len() == 2);
+            let ints: Option<Vec<i64>> = arr.map(|a| a.iter().filter_map(|v| v.as_integer()).collect());
+            let (lo, hi) = match ints.as_deref() {
+                Some(&[lo, hi]) if lo <= hi => (lo, hi),
+                _ => return Err(invalid(file, key, "`range` must be [lo, hi], integers with lo ≤ hi")),
+            };
+            count((hi - lo + 1) as f64)?;
+            (lo..=hi).map(toml::Value::Integer).collect()
+        }
+        "linspace" => {
+            let v = nums("linspace", 3)?;
+            let n = count(v[2])?;
+            if n == 1 {
+                vec![toml::Value::Float(v[0])]
+            } else {
+                (0..n).map(|i| toml::Value::Float(v[0] + (v[1] - v[0]) * i as f64 / (n - 1) as f64)).collect()
+            }
+        }
+        _ => {
+            let v = nums("uniform", 2)?;
+            let n = count(t.get("count").and_then(number).unwrap_or(f64::NAN))?;
+            let seed = t.get("seed").and_then(|s| s.as_integer()).filter(|s| *s >= 0);
+            let seed = seed.ok_or_else(|| invalid(file, key, "`uniform` needs `seed`, an integer ≥ 0"))?;
+            if !(v[0] <= v[1]) {
+                return Err(invalid(file, key, "`uniform` must be [lo, hi] with lo ≤ hi"));
+            }
+            let mut rng = Rng::new(seed as u64, Stream::Campaign);
+            (0..n).map(|_| toml::Value::Float(rng.range(v[0], v[1]))).collect()
+        }
+    })
 }
 
 /// Parses and validates a campaign file (`file` names it in errors).

@@ -84,7 +84,10 @@ pub fn has_spanning_tree(followers: usize, links: impl IntoIterator<Item = (usiz
 /// The links of a mode given as Laplacians over followers 1..=N (index i is follower
 /// i + 1): (L₂)ᵢᵢ = c_i0 > 0 is the link 0 → i + 1, (L₁)ᵢⱼ = −aᵢⱼ < 0 (i ≠ j) the link
 /// j + 1 → i + 1 (receiver i hears sender j).
-pub fn links_of_laplacians<'a>(l1: &'a DMatrix<f64>, l2: &'a DMatrix<f64>) -> impl Iterator<Item = (usize, usize)> + 'a {
+pub fn links_of_laplacians<'a>(
+    l1: &'a DMatrix<f64>,
+    l2: &'a DMatrix<f64>,
+) -> impl Iterator<Item = (usize, usize)> + 'a {
     let n = l1.nrows();
     let pinned = (0..n).filter(move |&i| l2[(i, i)] > 0.0).map(|i| (0, i + 1));
     let between = (0..n)

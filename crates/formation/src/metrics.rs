@@ -5,8 +5,8 @@
 //! time is the same for the coarser gathering threshold. Steady-state error: RMS of the
 //! error over the final window. Heading error: ψ_i − ψ_0 wrapped, at the end.
 
-use crate::scenario::Scenario;
 use crate::record::StepRecord;
+use crate::scenario::Scenario;
 use crate::Vector5;
 use serde::Serialize;
 

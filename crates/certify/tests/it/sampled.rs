@@ -94,7 +94,7 @@ fn monte_carlo_of_the_modem_fates_agrees_with_the_second_moment() {
         predicted.push(trace(&y));
     }
     // Monte Carlo over the whole formation (followers 3 and 4 interfere at the receivers).
-    let m = s.modem.clone().unwrap();
+    let m = s.modem().cloned().unwrap();
     let c = s.channel.cycle_steps().unwrap();
     let slots: Vec<[f64; 3]> = s.offsets.iter().map(|o| [o[0], o[1], o[2]]).collect();
     let links = &s.topology.union.links;
@@ -166,10 +166,10 @@ fn aloha_joint_survival_matches_the_modem_channel() {
     // The MAC's pair moments (exact for one sender, quadrature for two) against the
     // frequencies of the modem channel itself over 2·10⁵ cycles (no losses, no SNR).
     let mut s = scenario("paper-aloha-modem.toml");
-    let mut m = s.modem.clone().unwrap();
+    let mut m = s.modem().cloned().unwrap();
     m.loss = None;
     m.snr = None;
-    s.modem = Some(m.clone());
+    s.channel_model = formation::scenario::ChannelModel::Modem(m.clone());
     let p = problem(&s);
     let c = s.channel.cycle_steps().unwrap();
     let slots: Vec<[f64; 3]> = s.offsets.iter().map(|o| [o[0], o[1], o[2]]).collect();
@@ -207,10 +207,10 @@ fn the_verdict_agrees_with_nonlinear_runs() {
     // with ρ > 1 do not, on three seeds each (formation::sim::run; the 200-seed campaign
     // is scripts/bench-sampled.sh).
     let mut base = scenario("paper-tdma-modem.toml");
-    let mut m = base.modem.clone().unwrap();
+    let mut m = base.modem().cloned().unwrap();
     m.loss =
         Some(formation::modem::GilbertElliott { good_to_bad: 0.3, bad_to_good: 0.7, loss_good: 0.3, loss_bad: 0.3 });
-    base.modem = Some(m);
+    base.channel_model = formation::scenario::ChannelModel::Modem(m);
     // Same speed on a circle 100 times wider: the centripetal forcing 100 times smaller.
     base.leader.path.radius *= 100.0;
     base.leader.path.angular_rate /= 100.0;

@@ -56,7 +56,12 @@ impl ChannelModel {
 impl RawChannel {
     /// The channel of vehicles 0..=n on a control grid of `period` s: its timing and
     /// its model.
-    pub(super) fn check(&self, file: &str, n: usize, period: f64) -> Result<(ChannelTiming, ChannelModel), ScenarioError> {
+    pub(super) fn check(
+        &self,
+        file: &str,
+        n: usize,
+        period: f64,
+    ) -> Result<(ChannelTiming, ChannelModel), ScenarioError> {
         let (delay, model) = match self.model {
             ModelKey::Paper => (self.paper_delay(file)?, ChannelModel::Paper),
             ModelKey::Modem => {
@@ -87,7 +92,8 @@ impl RawChannel {
             return Err(invalid(
                 file,
                 "channel.modem",
-                "is set, but channel.model is \"paper\"; add model = \"modem\" to [channel] or remove [channel.modem]".into(),
+                "is set, but channel.model is \"paper\"; add model = \"modem\" to [channel] or remove [channel.modem]"
+                    .into(),
             ));
         }
         self.delay.ok_or_else(|| {
@@ -119,7 +125,8 @@ impl RawChannel {
             return Err(invalid(
                 file,
                 "channel.acceleration_playout_steps",
-                "is set, but a modem frame carries one epoch's sample, not the history a playout needs; remove it".into(),
+                "is set, but a modem frame carries one epoch's sample, not the history a playout needs; remove it"
+                    .into(),
             ));
         }
         m.check(file, n, period)

@@ -117,7 +117,9 @@ impl RawFormation {
             return Err(invalid(
                 file,
                 "formation.spacing",
-                format!("is {spacing:e} m: the farthest of {n} slots would not be a finite offset; give a smaller spacing"),
+                format!(
+                    "is {spacing:e} m: the farthest of {n} slots would not be a finite offset; give a smaller spacing"
+                ),
             ));
         }
         Ok(offsets)
@@ -146,12 +148,16 @@ mod tests {
         }
     }
 
-    const TWO: &str = "[[followers]]\nid = 2\noffset = [0.0, -5.0, 1.0]\n[[followers]]\nid = 1\noffset = [-5.0, 0.0, 0.0]\n";
+    const TWO: &str =
+        "[[followers]]\nid = 2\noffset = [0.0, -5.0, 1.0]\n[[followers]]\nid = 1\noffset = [-5.0, 0.0, 0.0]\n";
 
     #[test]
     fn listed_followers_land_at_their_ids_in_any_order() {
         let o = offsets_of(TWO).unwrap();
-        assert_eq!(o, [Vector5::zeros(), Vector5::new(-5.0, 0.0, 0.0, 0.0, 0.0), Vector5::new(0.0, -5.0, 1.0, 0.0, 0.0)]);
+        assert_eq!(
+            o,
+            [Vector5::zeros(), Vector5::new(-5.0, 0.0, 0.0, 0.0, 0.0), Vector5::new(0.0, -5.0, 1.0, 0.0, 0.0)]
+        );
     }
 
     #[test]
@@ -173,8 +179,14 @@ mod tests {
     fn a_formation_gives_n_slots_and_refuses_a_second_description() {
         let f = "[formation]\nshape = \"column\"\nspacing = 10.0\nfollowers = 3\n";
         assert_eq!(offsets_of(f).unwrap().len(), 4, "leader + 3");
-        assert_eq!(key_of(offsets_of(&f.replace("followers = 3", "followers = 0")).unwrap_err()), "formation.followers");
-        assert_eq!(key_of(offsets_of(&f.replace("spacing = 10.0", "spacing = -1.0")).unwrap_err()), "formation.spacing");
+        assert_eq!(
+            key_of(offsets_of(&f.replace("followers = 3", "followers = 0")).unwrap_err()),
+            "formation.followers"
+        );
+        assert_eq!(
+            key_of(offsets_of(&f.replace("spacing = 10.0", "spacing = -1.0")).unwrap_err()),
+            "formation.spacing"
+        );
         assert_eq!(key_of(offsets_of(&format!("{TWO}{f}")).unwrap_err()), "formation");
     }
 }

@@ -77,7 +77,10 @@ mod tests {
         assert!(check(INITIAL).is_ok());
         assert!(check(&INITIAL.replace("[0.0, 0.5]", "[0.5, 0.5]")).is_ok(), "a single value");
         assert_eq!(key_of(check(&INITIAL.replace("[0.0, 60.0]", "[60.0, 0.0]")).unwrap_err()), "initial.north");
-        assert_eq!(key_of(check(&INITIAL.replace("[-180.0, 180.0]", "[-inf, 180.0]")).unwrap_err()), "initial.heading_deg");
+        assert_eq!(
+            key_of(check(&INITIAL.replace("[-180.0, 180.0]", "[-inf, 180.0]")).unwrap_err()),
+            "initial.heading_deg"
+        );
     }
 
     #[test]

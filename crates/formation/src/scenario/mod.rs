@@ -139,8 +139,13 @@ pub fn parse_scenario(file: &str, text: &str, vehicle: VehicleFile) -> Result<Sc
     let topology = raw.topology.check(file, n, modem)?;
     raw.initial.check(file)?;
     raw.metrics.check(file)?;
-    let size =
-        budget::RunSize { run: &run, followers: n, channel: &channel, model: &channel_model, topology: &topology.topology };
+    let size = budget::RunSize {
+        run: &run,
+        followers: n,
+        channel: &channel,
+        model: &channel_model,
+        topology: &topology.topology,
+    };
     size.check(file)?;
     Ok(Scenario {
         name: raw.name,

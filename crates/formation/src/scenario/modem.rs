@@ -278,7 +278,11 @@ mod tests {
             ("[0, 1, 2, 3, 4]", "[0, 1, 1]", "channel.modem.mac.order"),
             ("[0, 1, 2, 3, 4]", "[]", "channel.modem.mac.order"),
             // 4 slots of 4.01 s: a cycle of 16.04 s is 320.8 periods of 0.05 s.
-            ("slot = 4.0, guard = 0.75, order = [0, 1, 2, 3, 4]", "slot = 4.01, guard = 0.75, order = [0, 1, 2, 3]", "channel.modem.mac"),
+            (
+                "slot = 4.0, guard = 0.75, order = [0, 1, 2, 3, 4]",
+                "slot = 4.01, guard = 0.75, order = [0, 1, 2, 3]",
+                "channel.modem.mac",
+            ),
         ] {
             assert_eq!(key_of(check(&TDMA.replace(from, to)).unwrap_err()), key, "{to}");
         }
@@ -286,7 +290,12 @@ mod tests {
 
     #[test]
     fn aloha_needs_a_window_to_send_in() {
-        let aloha = |cycle: f64| TDMA.replace("kind = \"tdma\", slot = 4.0, guard = 0.75, order = [0, 1, 2, 3, 4]", &format!("kind = \"aloha\", cycle = {cycle:?}"));
+        let aloha = |cycle: f64| {
+            TDMA.replace(
+                "kind = \"tdma\", slot = 4.0, guard = 0.75, order = [0, 1, 2, 3, 4]",
+                &format!("kind = \"aloha\", cycle = {cycle:?}"),
+            )
+        };
         // F + max_range / c = 3.154 + 1.333 s: a 4 s cycle leaves no window, 5 s does.
         assert_eq!(key_of(check(&aloha(4.0)).unwrap_err()), "channel.modem.mac.cycle");
         assert_eq!(check(&aloha(5.0)).unwrap().order, [0, 1, 2, 3, 4]);
@@ -298,9 +307,18 @@ mod tests {
         let g = check(&with("good_to_bad = 0.1\nmean_burst = 4.0")).unwrap().loss.unwrap();
         assert_eq!((g.bad_to_good, g.loss_good, g.loss_bad), (0.25, 0.0, 1.0), "1 / 4 frames, defaults");
         assert_eq!(key_of(check(&with("good_to_bad = 0.1")).unwrap_err()), "channel.modem.loss");
-        assert_eq!(key_of(check(&with("good_to_bad = 0.1\nbad_to_good = 0.5\nmean_burst = 2.0")).unwrap_err()), "channel.modem.loss");
-        assert_eq!(key_of(check(&with("good_to_bad = 0.1\nmean_burst = 0.5")).unwrap_err()), "channel.modem.loss.mean_burst");
-        assert_eq!(key_of(check(&with("good_to_bad = 1.5\nbad_to_good = 0.5")).unwrap_err()), "channel.modem.loss.good_to_bad");
+        assert_eq!(
+            key_of(check(&with("good_to_bad = 0.1\nbad_to_good = 0.5\nmean_burst = 2.0")).unwrap_err()),
+            "channel.modem.loss"
+        );
+        assert_eq!(
+            key_of(check(&with("good_to_bad = 0.1\nmean_burst = 0.5")).unwrap_err()),
+            "channel.modem.loss.mean_burst"
+        );
+        assert_eq!(
+            key_of(check(&with("good_to_bad = 1.5\nbad_to_good = 0.5")).unwrap_err()),
+            "channel.modem.loss.good_to_bad"
+        );
         assert_eq!(key_of(check(&with("good_to_bad = 0.0\nbad_to_good = 0.0")).unwrap_err()), "channel.modem.loss");
     }
 }

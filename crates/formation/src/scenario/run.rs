@@ -107,7 +107,11 @@ impl RawRun {
     fn check_controllers(&self, file: &str) -> Result<(), ScenarioError> {
         let laws = &self.controllers;
         if laws.is_empty() {
-            return Err(invalid(file, "run.controllers", format!("is empty; list one or more of {}", ControlLaw::names())));
+            return Err(invalid(
+                file,
+                "run.controllers",
+                format!("is empty; list one or more of {}", ControlLaw::names()),
+            ));
         }
         for (i, law) in laws.iter().enumerate() {
             if laws[..i].contains(law) {

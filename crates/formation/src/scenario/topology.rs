@@ -107,7 +107,8 @@ impl RawTopology {
     /// Markov chain: Λ = 0 and the union from t = 0).
     pub(super) fn check(&self, file: &str, n: usize, modem: bool) -> Result<CheckedTopology, ScenarioError> {
         let modes = self.modes(file, n)?;
-        let topology = TopologySet::new(modes).map_err(|problem| ScenarioError::Topology { file: file.into(), problem })?;
+        let topology =
+            TopologySet::new(modes).map_err(|problem| ScenarioError::Topology { file: file.into(), problem })?;
         let m = topology.modes.len();
         if modem {
             self.no_switching_keys(file)?;
@@ -186,7 +187,9 @@ impl RawTopology {
                     RatesError::RowSum { row, sum } => bad(format!(
                         "row {row} sums to {sum}; each row of Λ must sum to 0 (diagonal = −sum of the others)"
                     )),
-                    RatesError::NotSquare { .. } => bad(format!("must be a {m}×{m} matrix, one row and column per mode")),
+                    RatesError::NotSquare { .. } => {
+                        bad(format!("must be a {m}×{m} matrix, one row and column per mode"))
+                    }
                 })?;
                 Ok(lam)
             }
@@ -325,11 +328,9 @@ fn tree_branching(file: &str, branching: Option<i64>) -> Result<usize, ScenarioE
     match branching {
         Some(b) if b >= 1 => Ok(usize::try_from(b).unwrap_or(usize::MAX)),
         Some(b) => Err(invalid(file, key, format!("is {b}; give the children per vehicle, a whole number ≥ 1"))),
-        None => Err(invalid(
-            file,
-            key,
-            "is missing; kind = \"tree\" needs branching = b ≥ 1 (children per vehicle)".into(),
-        )),
+        None => {
+            Err(invalid(file, key, "is missing; kind = \"tree\" needs branching = b ≥ 1 (children per vehicle)".into()))
+        }
     }
 }
 
@@ -441,7 +442,8 @@ mod tests {
 
     #[test]
     fn generated_graphs_take_only_their_keys() {
-        let g = |graph: &str, modes: &str| format!("graph = {graph}\nmodes = {modes}\nrate = 1.0\nswitching_ends = 1.0\n");
+        let g =
+            |graph: &str, modes: &str| format!("graph = {graph}\nmodes = {modes}\nrate = 1.0\nswitching_ends = 1.0\n");
         let all = "{ kind = \"all-in-one\" }";
         for (text, key) in [
             (g("{ kind = \"chain\", branching = 2 }", all), "topology.graph.branching"),

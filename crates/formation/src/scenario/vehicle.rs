@@ -131,4 +131,3 @@ pub fn vehicle_file_text(hull: &HullSpec) -> String {
         toml::to_string(&vf).expect("vehicle serializes")
     )
 }
-

@@ -645,7 +645,7 @@ fn run(cli: Cli) -> Result<ExitCode> {
             }
             // A modem channel: the exact mean-square verdict of the sampled loop (§18).
             let sampled = match &scenario {
-                Some(s) if s.modem.is_some() => Some(sampled_verdicts(s, c.json)?),
+                Some(s) if s.modem().is_some() => Some(sampled_verdicts(s, c.json)?),
                 _ => None,
             };
             if let Some(why) = scenario.as_ref().and_then(certify::scenario::channel_refusal) {
