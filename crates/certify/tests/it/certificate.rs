@@ -303,29 +303,13 @@ mod cli {
             tool(&["certify", "--scenario", path.to_str().unwrap(), "--law", "pd", "--variant", "markov", "--json"]);
         assert_eq!(c, 0, "{out}");
         let v: serde_json::Value = serde_json::from_str(&out).unwrap();
-        assert_eq!(
-            (&v["verdict"]["verdict"], &v["law"]),
-            (&serde_json::json!("certified"), &serde_json::json!("pd")),
-            "{out}"
-        );
+        assert_eq!((&v["verdict"]["verdict"], &v["law"]), (&serde_json::json!("certified"), &serde_json::json!("pd")), "{out}");
         // Without --law: each law the scenario runs (pd and baseline), each its own loop;
         // the baseline's without the γ term (γ = 0 in its certificate).
         let (_, out) = tool(&["certify", "--scenario", path.to_str().unwrap(), "--variant", "markov", "--json"]);
         let v: serde_json::Value = serde_json::from_str(&out).unwrap();
-        let laws: Vec<_> = v["certificates"]
-            .as_array()
-            .unwrap()
-            .iter()
-            .map(|c| (c["law"].clone(), c["gains"]["gamma"].clone()))
-            .collect();
-        assert_eq!(
-            laws,
-            [
-                (serde_json::json!("pd"), serde_json::json!(0.0848)),
-                (serde_json::json!("baseline"), serde_json::json!(0.0))
-            ],
-            "{out}"
-        );
+        let laws: Vec<_> = v["certificates"].as_array().unwrap().iter().map(|c| (c["law"].clone(), c["gains"]["gamma"].clone())).collect();
+        assert_eq!(laws, [(serde_json::json!("pd"), serde_json::json!(0.0848)), (serde_json::json!("baseline"), serde_json::json!(0.0))], "{out}");
         // --gamma means nothing to the baseline: a one-line error.
         let (c, out) = tool(&["certify", "--scenario", path.to_str().unwrap(), "--law", "baseline", "--gamma", "0.1"]);
         assert_eq!(c, 2, "{out}");
