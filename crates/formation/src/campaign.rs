@@ -109,63 +109,7 @@ fn number(v: &toml::Value) -> Option<f64> {
 fn expand(file: &str, key: &str, spec: &toml::Value) -> Result<Vec<toml::Value>, CampaignError> {
     let values = match spec {
         toml::Value::Array(list) => list.clone(),
-        toml::Value::Table(t) => {
-            let kinds: Vec<&String> =
-                t.keys().filter(|k| ["range", "linspace", "uniform"].contains(&k.as_str())).collect();
-            if kinds.len() != 1 {
-                return Err(invalid(
-                    file,
-                    key,
-                    "needs a list of values or exactly one of `range`, `linspace`, `uniform`",
-                ));
-            }
-            let nums = |name: &str, len: usize| -> Result<Vec<f64>, CampaignError> {
-                let arr = t.get(name).and_then(|v| v.as_array()).filter(|a| a.len() == len);
-                let arr = arr.ok_or_else(|| invalid(file, key, format!("`{name}` must be a list of {len} numbers")))?;
-                arr.iter()
-                    .map(|v| number(v).filter(|x| x.is_finite()))
-                    .collect::<Option<Vec<f64>>>()
-                    .ok_or_else(|| invalid(file, key, format!("`{name}` must hold finite numbers")))
-            };
-            let count = |n: f64| -> Result<u64, CampaignError> {
-                if !(n >= 1.0 && n <= MAX_VALUES as f64 && n.fract() == 0.0) {
-                    return Err(invalid(file, key, format!("count {n} must be a whole number from 1 to {MAX_VALUES}")));
-                }
-                Ok(n as u64)
-            };
-            match kinds[0].as_str() {
-                "range" => {
-                    let arr = t.get("range").and_then(|v| v.as_array()).filter(|a| a.len() == 2);
-                    let ints: Option<Vec<i64>> = arr.map(|a| a.iter().filter_map(|v| v.as_integer()).collect());
-                    let (lo, hi) = match ints.as_deref() {
-                        Some(&[lo, hi]) if lo <= hi => (lo, hi),
-                        _ => return Err(invalid(file, key, "`range` must be [lo, hi], integers with lo ≤ hi")),
-                    };
-                    count((hi - lo + 1) as f64)?;
-                    (lo..=hi).map(toml::Value::Integer).collect()
-                }
-                "linspace" => {
-                    let v = nums("linspace", 3)?;
-                    let n = count(v[2])?;
-                    if n == 1 {
-                        vec![toml::Value::Float(v[0])]
-                    } else {
-                        (0..n).map(|i| toml::Value::Float(v[0] + (v[1] - v[0]) * i as f64 / (n - 1) as f64)).collect()
-                    }
-                }
-                _ => {
-                    let v = nums("uniform", 2)?;
-                    let n = count(t.get("count").and_then(number).unwrap_or(f64::NAN))?;
-                    let seed = t.get("seed").and_then(|s| s.as_integer()).filter(|s| *s >= 0);
-                    let seed = seed.ok_or_else(|| invalid(file, key, "`uniform` needs `seed`, an integer ≥ 0"))?;
-                    if !(v[0] <= v[1]) {
-                        return Err(invalid(file, key, "`uniform` must be [lo, hi] with lo ≤ hi"));
-                    }
-                    let mut rng = Rng::new(seed as u64, Stream::Campaign);
-                    (0..n).map(|_| toml::Value::Float(rng.range(v[0], v[1]))).collect()
-                }
-            }
-        }
+        toml::Value::Table(t) => expand_table(file, key, t)?,
         _ => return Err(invalid(file, key, "needs a list of values or a table (`range`, `linspace`, `uniform`)")),
     };
     if values.is_empty() {
@@ -177,11 +121,67 @@ fn expand(file: &str, key: &str, spec: &toml::Value) -> Result<Vec<toml::Value>,
     Ok(values)
 }
 
+/// A `[vary]` table: exactly one of `range`, `linspace`, `uniform`, expanded.
+fn expand_table(file: &str, key: &str, t: &toml::Table) -> Result<Vec<toml::Value>, CampaignError> {
+    let kinds: Vec<&String> = t.keys().filter(|k| ["range", "linspace", "uniform"].contains(&k.as_str())).collect();
+    if kinds.len() != 1 {
+        return Err(invalid(file, key, "needs a list of values or exactly one of `range`, `linspace`, `uniform`"));
+    }
+    let nums = |name: &str, len: usize| -> Result<Vec<f64>, CampaignError> {
+        let arr = t.get(name).and_then(|v| v.as_array()).filter(|a| a.len() == len);
+        let arr = arr.ok_or_else(|| invalid(file, key, format!("`{name}` must be a list of {len} numbers")))?;
+        arr.iter()
+            .map(|v| number(v).filter(|x| x.is_finite()))
+            .collect::<Option<Vec<f64>>>()
+            .ok_or_else(|| invalid(file, key, format!("`{name}` must hold finite numbers")))
+    };
+    let count = |n: f64| -> Result<u64, CampaignError> {
+        if !(n >= 1.0 && n <= MAX_VALUES as f64 && n.fract() == 0.0) {
+            return Err(invalid(file, key, format!("count {n} must be a whole number from 1 to {MAX_VALUES}")));
+        }
+        Ok(n as u64)
+    };
+    Ok(match kinds[0].as_str() {
+        "range" => {
+            let arr = t.get("range").and_then(|v| v.as_array()).filter(|a| a.len() == 2);
+            let ints: Option<Vec<i64>> = arr.map(|a| a.iter().filter_map(|v| v.as_integer()).collect());
+            let (lo, hi) = match ints.as_deref() {
+                Some(&[lo, hi]) if lo <= hi => (lo, hi),
+                _ => return Err(invalid(file, key, "`range` must be [lo, hi], integers with lo ≤ hi")),
+            };
+            count((hi - lo + 1) as f64)?;
+            (lo..=hi).map(toml::Value::Integer).collect()
+        }
+        "linspace" => {
+            let v = nums("linspace", 3)?;
+            let n = count(v[2])?;
+            if n == 1 {
+                vec![toml::Value::Float(v[0])]
+            } else {
+                (0..n).map(|i| toml::Value::Float(v[0] + (v[1] - v[0]) * i as f64 / (n - 1) as f64)).collect()
+            }
+        }
+        _ => {
+            let v = nums("uniform", 2)?;
+            let n = count(t.get("count").and_then(number).unwrap_or(f64::NAN))?;
+            let seed = t.get("seed").and_then(|s| s.as_integer()).filter(|s| *s >= 0);
+            let seed = seed.ok_or_else(|| invalid(file, key, "`uniform` needs `seed`, an integer ≥ 0"))?;
+            if !(v[0] <= v[1]) {
+                return Err(invalid(file, key, "`uniform` must be [lo, hi] with lo ≤ hi"));
+            }
+            let mut rng = Rng::new(seed as u64, Stream::Campaign);
+            (0..n).map(|_| toml::Value::Float(rng.range(v[0], v[1]))).collect()
+        }
+    })
+}
+
 /// Parses and validates a campaign file (`file` names it in errors).
 pub fn parse_campaign(file: &str, text: &str) -> Result<Campaign, CampaignError> {
     let raw: RawCampaign = toml::from_str(text).map_err(|e| {
-        let line = e.span().map_or(0, |s| text[..s.start.min(text.len())].lines().count().max(1));
-        CampaignError::Syntax { file: file.into(), line, message: e.message().replace('\n', " ") }
+        // The scenario's count of lines: `lines()` of the text before the span would be
+        // one short when the span starts a line (nothing of that line is before it).
+        let (line, message) = crate::scenario::toml_error_line(text, &e);
+        CampaignError::Syntax { file: file.into(), line, message }
     })?;
     let controller = match raw.controller.as_deref() {
         None => ControlLaw::Pd,
@@ -530,6 +530,35 @@ scenario = "paper.toml"
         }
         let e = parse_campaign("c.toml", "name = \"x\"\nscenario = \"p\"\nbogus = 1\n").unwrap_err();
         assert!(matches!(e, CampaignError::Syntax { .. }), "{e}");
+    }
+
+    /// The line a text editor shows for `needle`: counted here by splitting on line
+    /// feeds, independently of the parser's span arithmetic.
+    fn editor_line(text: &str, needle: &str) -> usize {
+        text.split('\n').position(|l| l.contains(needle)).expect("needle in text") + 1
+    }
+
+    #[test]
+    fn a_bad_line_is_reported_where_an_editor_shows_it_in_campaign_and_scenario() {
+        // A bad key at the start of a line (the case `lines()` counted one short) and a
+        // bad value in the middle of one.
+        let campaign = "name = \"x\"\nscenario = \"p\"\nbogus = 1\n";
+        let broken_value = "name = \"x\"\n\nscenario = p\n";
+        for (text, needle) in [(campaign, "bogus"), (broken_value, "scenario")] {
+            match parse_campaign("c.toml", text).unwrap_err() {
+                CampaignError::Syntax { line, .. } => assert_eq!(line, editor_line(text, needle), "{text:?}"),
+                other => panic!("not a syntax error: {other}"),
+            }
+        }
+        let scenario = std::fs::read_to_string(concat!(env!("CARGO_MANIFEST_DIR"), "/../../scenarios/paper.toml"))
+            .unwrap()
+            .replacen("alpha", "bogus = 1\nalpha", 1);
+        let vehicle = crate::scenario::vehicle_file_text(&crate::scenario::paper_hull());
+        let vehicle = crate::scenario::parse_vehicle("v.toml", &vehicle).unwrap();
+        match parse_scenario("s.toml", &scenario, vehicle).unwrap_err() {
+            ScenarioError::Syntax { line, .. } => assert_eq!(line, editor_line(&scenario, "bogus")),
+            other => panic!("not a syntax error: {other}"),
+        }
     }
 
     #[test]
