@@ -636,7 +636,7 @@ pub fn max_delay(
         solves += 1;
         let q = CertifyProblem { h_d: h, ..p.clone() };
         let c = certify(&q, o, spec)?;
-        if std::env::var_os("SWEEP_TRACE").is_some() {
+        if o.trace {
             eprintln!("TRACE legendre {spec:?} h {h} ok {} t {:e} {:.3}s", c.is_certified(), c.margin, c.wall_time);
         }
         Ok(c.is_certified())

@@ -137,6 +137,10 @@ pub struct Options {
     pub chordal: bool,
     /// Print Clarabel's iteration log.
     pub verbose: bool,
+    /// Print every point a sweep evaluates to stderr (`lmi-tool --trace`); not part of
+    /// a problem's identity, so not serialised.
+    #[serde(default, skip_serializing)]
+    pub trace: bool,
     /// Bound of the integral term: Jensen (smaller LMI, default) or reciprocally
     /// convex (docs §4.3).
     pub form: LmiForm,
@@ -199,6 +203,7 @@ impl Default for Options {
             solver_threads: 1,
             chordal: true,
             verbose: false,
+            trace: false,
             form: LmiForm::default(),
             symmetry: true,
             method: Method::Auto,

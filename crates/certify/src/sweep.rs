@@ -31,14 +31,14 @@ fn eval(x: f64, p: &CertifyProblem, o: &Options) -> Result<Pt, CertifyError> {
     eval_labelled("", x, p, o)
 }
 
-/// [`eval`] with a label for `SWEEP_TRACE` output.
+/// [`eval`] with a label for the trace line ([`Options::trace`]).
 fn eval_labelled(label: &str, x: f64, p: &CertifyProblem, o: &Options) -> Result<Pt, CertifyError> {
     let c = certify(p, o)?;
     let g = match &c.check {
         Some(k) if c.status == SolverStatus::Solved && c.margin.is_finite() => c.margin + k.lmi_threshold,
         _ => f64::NAN,
     };
-    if std::env::var_os("SWEEP_TRACE").is_some() {
+    if o.trace {
         eprintln!(
             "TRACE {label} x {x} ok {} g {g:e} t {:e} status {} {:.3}s",
             c.is_certified(),

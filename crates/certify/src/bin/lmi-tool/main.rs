@@ -137,6 +137,10 @@ struct Common {
     /// Print Clarabel's iteration log (to stdout).
     #[arg(long)]
     verbose: bool,
+    /// Print every point a search evaluates (max-delay, ranges, the region map) to
+    /// stderr, one "TRACE" line each: parameter, verdict, margin, solver status, time.
+    #[arg(long)]
+    trace: bool,
     /// The acceleration term is delivered with a constant delay (playout
     /// buffer) while positions/velocities keep τ(t) (docs §5.1).
     #[arg(long)]
@@ -408,6 +412,7 @@ impl Common {
             },
             kkt,
             verbose: self.verbose,
+            trace: self.trace,
             chordal: !self.no_chordal,
             neutral_constant_delay: self.neutral_constant_delay,
             form: match self.form.unwrap_or(Form::Jensen) {
