@@ -36,6 +36,9 @@
 #   --batch                batched lockstep: the channel sends every go of a step in one
 #                          message and each vehicle process its packets in one
 #                          (docs/distributed.md "Fleet scale"); needs --insecure
+#   --lockstep-qos Q       reliability of the lockstep topics, best-effort (default) or
+#                          reliable, given to the channel, the vehicles and the recorder
+#                          alike (docs/distributed.md "Lockstep QoS")
 #   --live                 also start formation-live: the run in Foxglove (open connection
 #                          ws://localhost:8765) and in a browser (http://localhost:8765/);
 #                          it only reads telemetry, without DDS Security; started first
@@ -66,13 +69,14 @@ seconds_arg() { # flag value
 
 only="" only_vehicles="" keystore=""
 run_dir="" controller=() rate=() timeouts=(--timeout 30) uncertified=0 record=1 insecure=0
-scenario_given="" domain_from=ROS_DOMAIN_ID per_process=1 batch=() live=0 live_port=8765
+scenario_given="" domain_from=ROS_DOMAIN_ID per_process=1 batch=() live=0 live_port=8765 lockstep_qos=()
 declare -A value_of_flag=([--run-dir]="a folder" [--domain]="a DDS domain id 0..232"
     [--controller]="a follower law (auv-node --list-laws)" [--rate]="a number from 0.001 to 1e6"
     [--timeout]="seconds > 0" [--startup-timeout]="seconds > 0"
     [--followers-per-process]="a whole number of followers ≥ 1"
     [--only]="parts from recorder,lmi-tool,channel,vehicles" [--vehicles]="vehicle ids and ranges, e.g. 0-2,4"
-    [--keystore]="a keystore folder" [--live-port]="a TCP port 1..65535")
+    [--keystore]="a keystore folder" [--live-port]="a TCP port 1..65535"
+    [--lockstep-qos]="best-effort or reliable")
 while [[ $# -gt 0 ]]; do
     [[ $1 == --*=* ]] && set -- "${1%%=*}" "${1#*=}" "${@:2}"
     if [[ -n ${value_of_flag[$1]:-} ]] && [[ $# -lt 2 || $2 == --* ]]; then
@@ -114,6 +118,12 @@ while [[ $# -gt 0 ]]; do
         --no-record) record=0 && shift ;;
         --insecure) insecure=1 && shift ;;
         --batch) batch=(--batch) && shift ;;
+        --lockstep-qos)
+            [[ $2 == best-effort || $2 == reliable ]] ||
+                usage_error "--lockstep-qos must be best-effort or reliable, got '$2'"
+            lockstep_qos=(--lockstep-qos "$2")
+            shift 2
+            ;;
         --live) live=1 && shift ;;
         --live-port)
             [[ $2 =~ ^[1-9][0-9]{0,4}$ ]] && (($2 <= 65535)) || usage_error "--live-port must be a TCP port 1..65535, got '$2'"
@@ -246,11 +256,11 @@ here=("${vehicles[@]}")
 # every node.
 # Every node ends with this launcher, kill -9 of it included (nodes/src/supervision.rs).
 supervised=(--launcher-pid $$)
-vehicle_args=(--scenario "$SCENARIO" --run-dir "$run_dir" "${timeouts[@]}" "${controller[@]}" "${batch[@]}")
+vehicle_args=(--scenario "$SCENARIO" --run-dir "$run_dir" "${timeouts[@]}" "${controller[@]}" "${batch[@]}" "${lockstep_qos[@]}")
 ((uncertified)) && vehicle_args+=(--allow-uncertified)
 node_command() { # key → the array cmd
     case $1 in
-        recorder) cmd=("$BIN_DIR/formation-recorder" --scenario "$SCENARIO" --out "$run_dir/bag" "${batch[@]}" "${recorder_lockstep[@]}") ;;
+        recorder) cmd=("$BIN_DIR/formation-recorder" --scenario "$SCENARIO" --out "$run_dir/bag" "${batch[@]}" "${lockstep_qos[@]}" "${recorder_lockstep[@]}") ;;
         lmi-tool) cmd=("$BIN_DIR/lmi-tool-node" --scenario "$SCENARIO") ;;
         # Reads plain-text telemetry only: no enclave needed (docs/security.md, docs/live.md).
         live)
@@ -258,7 +268,7 @@ node_command() { # key → the array cmd
             return
             ;;
         acoustic-channel)
-            cmd=("$BIN_DIR/acoustic-channel" --scenario "$SCENARIO" --run-dir "$run_dir" "${timeouts[@]}" "${rate[@]}" "${batch[@]}" "${channel_waits[@]}")
+            cmd=("$BIN_DIR/acoustic-channel" --scenario "$SCENARIO" --run-dir "$run_dir" "${timeouts[@]}" "${rate[@]}" "${batch[@]}" "${lockstep_qos[@]}" "${channel_waits[@]}")
             ;;
         auv0) cmd=("$BIN_DIR/auv-node" --role leader --id 0 "${vehicle_args[@]}") ;;
         auv*-*) cmd=("$BIN_DIR/auv-node" --ids "${1#auv}" "${vehicle_args[@]}") ;;

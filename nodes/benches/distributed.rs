@@ -51,16 +51,17 @@ fn main() {
     );
 
     for (k, qos) in ["reliable", "best-effort"].iter().enumerate() {
-        std::env::set_var("AUV_LOCKSTEP_QOS", qos);
         let run_dir = dir.path.join(format!("run-{qos}"));
         let _ = std::fs::remove_dir_all(dir.path.join("run"));
         let t = Instant::now();
-        let f = support::Formation::start(
+        let f = support::Formation::start_with(
             &dir.path,
             &scenario,
             support::domain(6 + k as u16),
             &support::Order::Normal,
             &[],
+            &[],
+            &["--lockstep-qos", qos],
         );
         let channel_log = f.expect_success(600.0);
         let total = t.elapsed().as_secs_f64();
@@ -101,5 +102,4 @@ fn main() {
         }
         support::assert_equal_to_in_process(&scenario, &run_dir);
     }
-    std::env::remove_var("AUV_LOCKSTEP_QOS");
 }

@@ -9,6 +9,7 @@
 
 use anyhow::{Context as _, Result};
 use clap::Parser;
+use formation::scenario::Scenario;
 use formation_nodes::channel_node::{ChannelNode, ChannelOutcome, ChannelTimes};
 use formation_nodes::link::{Poll, TimedChannelLink, WallClock};
 use formation_nodes::lockstep::Reject;
@@ -75,6 +76,8 @@ struct Args {
     #[arg(long, default_value_t = ros::RECORDER_WINDOW, value_parser = clap::value_parser!(u64).range(1..=1000), requires = "wait_for_recorder")]
     recorder_window: u64,
     #[command(flatten)]
+    lockstep: formation_nodes::ros::LockstepArgs,
+    #[command(flatten)]
     security: formation_nodes::ros::SecurityArgs,
     #[command(flatten)]
     launcher: formation_nodes::supervision::LauncherArgs,
@@ -100,56 +103,15 @@ fn main() -> ExitCode {
 
 fn run(args: Args) -> Result<u8> {
     let me = format!("/{}", names::CHANNEL_NODE);
-    let scenario = match formation_nodes::load_scenario(&args.scenario) {
-        Ok(s) => s,
-        Err(e) => {
-            log(&me, &format!("{e}"));
-            return Ok(exit::BAD_INPUT);
-        }
-    };
-    let times = match channel_times(&args) {
-        Ok(t) => t,
-        Err(e) => {
-            log(&me, &format!("error: {e}"));
-            return Ok(exit::BAD_INPUT);
-        }
-    };
-    if args.stats_every == 0 {
-        log(&me, "error: --stats-every must be ≥ 1");
-        return Ok(exit::BAD_INPUT);
-    }
-    if args.batch && args.security.keystore().is_some() {
-        log(&me, "error: --batch with --keystore: the batch topics are shared by every vehicle, so DDS Security's per-topic permissions cannot tell the vehicles apart; run secured without --batch, or batched without --keystore");
-        return Ok(exit::BAD_INPUT);
-    }
-    let domain = match ros::domain_id(args.domain) {
-        Ok(d) => d,
-        Err(e) => {
-            log(&me, &format!("error: {e}"));
-            return Ok(exit::BAD_INPUT);
-        }
+    let (scenario, times, domain) = match check_arguments(&args, &me) {
+        Ok(plan) => plan,
+        Err(code) => return Ok(code),
     };
     let vehicles = scenario.vehicles();
     let steps = scenario.run.steps();
 
-    let mut node = RosNode::new_secured(
-        args.security.keystore(),
-        domain,
-        "/",
-        names::CHANNEL_NODE,
-        &[
-            ("scenario", ParameterValue::String(args.scenario.display().to_string())),
-            ("vehicles", ParameterValue::Integer(vehicles as i64)),
-            ("steps", ParameterValue::Integer(steps as i64)),
-            ("timeout", ParameterValue::Double(args.timeout)),
-            ("rate", ParameterValue::Double(args.rate.unwrap_or(0.0))),
-        ],
-    )?;
-    let mut waiter = Waiter::new()?;
-    let mut link = TimedChannelLink::new(DdsChannelLink::new(&mut node, vehicles, args.batch, &mut waiter)?);
-    if args.wait_for_recorder {
-        link.inner.wait_for_recorder(&mut node, &mut waiter, scenario.run.control_period)?;
-    }
+    // The node is kept alive: it owns the link's endpoints.
+    let (_node, mut waiter, mut link) = set_up(&args, &scenario, domain)?;
     log(
         &me,
         &format!(
@@ -172,39 +134,7 @@ fn run(args: Args) -> Result<u8> {
         channel.wait_for_recorder(args.recorder_window);
     }
     channel.start(&mut link, clock.now());
-    // Where the lockstep's time goes: in `poll` (of which the link's publishing and
-    // taking are the middleware's share), and waiting. Summed from step 0's start.
-    let (mut polling, mut waiting, mut timing) = (Duration::ZERO, Duration::ZERO, false);
-    let mut published_before = 0;
-    let outcome = loop {
-        let taken = link.taken;
-        let t0 = std::time::Instant::now();
-        let poll = channel.poll(&mut link, clock.now());
-        polling += t0.elapsed();
-        if !timing && channel.started_at.is_some() {
-            (timing, polling, waiting) = (true, Duration::ZERO, Duration::ZERO);
-            published_before = link.inner.published;
-            link.reset();
-        }
-        if link.taken != taken {
-            waiter.progress();
-        }
-        match poll {
-            Poll::Ready(o) => break o,
-            Poll::Pending { until } => {
-                // A pacing hold is slept through exactly (a mio poll timeout has 1 ms
-                // resolution); waits for messages block on the topics.
-                let t1 = std::time::Instant::now();
-                let left = until.saturating_sub(clock.now());
-                if channel.is_holding() && left <= Duration::from_millis(2) {
-                    std::thread::sleep(left);
-                } else {
-                    waiter.idle(clock.instant(until));
-                }
-                waiting += t1.elapsed();
-            }
-        }
-    };
+    let (outcome, spent) = step_loop(&mut channel, &mut link, &mut waiter, &clock);
     // END / ABORT again a few times over 0.15 s, so a vehicle whose copy got lost hears it.
     for _ in 0..3 {
         std::thread::sleep(Duration::from_millis(50));
@@ -217,24 +147,7 @@ fn run(args: Args) -> Result<u8> {
         ChannelOutcome::Complete => {
             let wall = channel.started_at.map_or(0.0, |t| clock.now().saturating_sub(t).as_secs_f64());
             report(&channel, steps, wall);
-            if link.inner.refused_batches() > 0 {
-                println!(
-                    "acoustic-channel: refused {} batches on {} holding more packets than a vehicle process sends",
-                    link.inner.refused_batches(),
-                    names::TX_BATCH
-                );
-            }
-            let per_step = |d: Duration| d.as_secs_f64() * 1e6 / steps as f64;
-            let middleware = link.publishing + link.taking;
-            println!(
-                "acoustic-channel: per step (mean): channel work {:.1} µs (library, checks, building messages), publishing {:.1} µs ({:.1} messages: serialise + DDS write), taking {:.1} µs ({:.1} packets: DDS read + deserialise, empty reads included), waiting {:.1} µs",
-                per_step(polling.saturating_sub(middleware)),
-                per_step(link.publishing),
-                (link.inner.published - published_before) as f64 / steps as f64,
-                per_step(link.taking),
-                link.taken as f64 / steps as f64,
-                per_step(waiting),
-            );
+            report_time(&link, steps, spent);
             // Linger: a reliable reader that is behind (the recorder under load) still
             // needs the last statistics repaired from this participant. A fixed sleep
             // because ros2-client 0.12's Publisher does not expose RustDDS's
@@ -244,6 +157,143 @@ fn run(args: Args) -> Result<u8> {
         }
         ChannelOutcome::Aborted { .. } => Ok(exit::TIMEOUT),
     }
+}
+
+/// The channel node on `domain` with its lockstep link (and, with `--wait-for-recorder`,
+/// the recorder's topic), registered with the waiter.
+fn set_up(
+    args: &Args,
+    scenario: &Scenario,
+    domain: u16,
+) -> Result<(RosNode, Waiter, TimedChannelLink<DdsChannelLink>)> {
+    let (vehicles, steps) = (scenario.vehicles(), scenario.run.steps());
+    let mut node = RosNode::new_secured(
+        args.security.keystore(),
+        domain,
+        "/",
+        names::CHANNEL_NODE,
+        &[
+            ("scenario", ParameterValue::String(args.scenario.display().to_string())),
+            ("vehicles", ParameterValue::Integer(vehicles as i64)),
+            ("steps", ParameterValue::Integer(steps as i64)),
+            ("timeout", ParameterValue::Double(args.timeout)),
+            ("rate", ParameterValue::Double(args.rate.unwrap_or(0.0))),
+        ],
+    )?;
+    let mut waiter = Waiter::with(args.lockstep.waiter())?;
+    let dds = DdsChannelLink::new(&mut node, vehicles, args.batch, args.lockstep.lockstep_qos, &mut waiter)?;
+    let mut link = TimedChannelLink::new(dds);
+    if args.wait_for_recorder {
+        link.inner.wait_for_recorder(&mut node, &mut waiter, scenario.run.control_period)?;
+    }
+    Ok((node, waiter, link))
+}
+
+/// The scenario, the channel's times and the domain, checked before any DDS participant
+/// exists; Err(exit code) after one line naming the flag.
+fn check_arguments(args: &Args, me: &str) -> std::result::Result<(Scenario, ChannelTimes, u16), u8> {
+    let scenario = match formation_nodes::load_scenario(&args.scenario) {
+        Ok(s) => s,
+        Err(e) => {
+            log(me, &format!("{e}"));
+            return Err(exit::BAD_INPUT);
+        }
+    };
+    let times = match channel_times(args) {
+        Ok(t) => t,
+        Err(e) => {
+            log(me, &format!("error: {e}"));
+            return Err(exit::BAD_INPUT);
+        }
+    };
+    if args.stats_every == 0 {
+        log(me, "error: --stats-every must be ≥ 1");
+        return Err(exit::BAD_INPUT);
+    }
+    if args.batch && args.security.keystore().is_some() {
+        log(me, "error: --batch with --keystore: the batch topics are shared by every vehicle, so DDS Security's per-topic permissions cannot tell the vehicles apart; run secured without --batch, or batched without --keystore");
+        return Err(exit::BAD_INPUT);
+    }
+    match ros::domain_id(args.domain) {
+        Ok(d) => Ok((scenario, times, d)),
+        Err(e) => {
+            log(me, &format!("error: {e}"));
+            Err(exit::BAD_INPUT)
+        }
+    }
+}
+
+/// Where the lockstep's time went, summed from step 0's start: in `poll` (of which the
+/// link's publishing and taking are the middleware's share), and waiting.
+struct Spent {
+    polling: Duration,
+    waiting: Duration,
+    /// Messages the link had published before step 0 started.
+    published_before: u64,
+}
+
+/// Polls the channel until the run ends; between polls, waits on the topics (or sleeps
+/// through a pacing hold).
+fn step_loop(
+    channel: &mut ChannelNode,
+    link: &mut TimedChannelLink<DdsChannelLink>,
+    waiter: &mut Waiter,
+    clock: &WallClock,
+) -> (ChannelOutcome, Spent) {
+    let mut spent = Spent { polling: Duration::ZERO, waiting: Duration::ZERO, published_before: 0 };
+    let mut timing = false;
+    loop {
+        let taken = link.taken;
+        let t0 = std::time::Instant::now();
+        let poll = channel.poll(link, clock.now());
+        spent.polling += t0.elapsed();
+        if !timing && channel.started_at.is_some() {
+            timing = true;
+            (spent.polling, spent.waiting) = (Duration::ZERO, Duration::ZERO);
+            spent.published_before = link.inner.published;
+            link.reset();
+        }
+        if link.taken != taken {
+            waiter.progress();
+        }
+        match poll {
+            Poll::Ready(o) => return (o, spent),
+            Poll::Pending { until } => {
+                // A pacing hold is slept through exactly (a mio poll timeout has 1 ms
+                // resolution); waits for messages block on the topics.
+                let t1 = std::time::Instant::now();
+                let left = until.saturating_sub(clock.now());
+                if channel.is_holding() && left <= Duration::from_millis(2) {
+                    std::thread::sleep(left);
+                } else {
+                    waiter.idle(clock.instant(until));
+                }
+                spent.waiting += t1.elapsed();
+            }
+        }
+    }
+}
+
+/// The summary lines of where a complete run's time went (and refused batches).
+fn report_time(link: &TimedChannelLink<DdsChannelLink>, steps: u64, spent: Spent) {
+    if link.inner.refused_batches() > 0 {
+        println!(
+            "acoustic-channel: refused {} batches on {} holding more packets than a vehicle process sends",
+            link.inner.refused_batches(),
+            names::TX_BATCH
+        );
+    }
+    let per_step = |d: Duration| d.as_secs_f64() * 1e6 / steps as f64;
+    let middleware = link.publishing + link.taking;
+    println!(
+        "acoustic-channel: per step (mean): channel work {:.1} µs (library, checks, building messages), publishing {:.1} µs ({:.1} messages: serialise + DDS write), taking {:.1} µs ({:.1} packets: DDS read + deserialise, empty reads included), waiting {:.1} µs",
+        per_step(spent.polling.saturating_sub(middleware)),
+        per_step(link.publishing),
+        (link.inner.published - spent.published_before) as f64 / steps as f64,
+        per_step(link.taking),
+        link.taken as f64 / steps as f64,
+        per_step(spent.waiting),
+    );
 }
 
 /// The time flags, checked (one line naming the flag when one is not a time).
@@ -338,7 +388,7 @@ fn report(channel: &ChannelNode, steps: u64, wall: f64) {
     println!("acoustic-channel: final formation error: {}", fe.join(", "));
 }
 
-fn write_errors(dir: &std::path::Path, s: &formation::scenario::Scenario, rows: &[(f64, Vec<f64>)]) -> Result<()> {
+fn write_errors(dir: &std::path::Path, s: &Scenario, rows: &[(f64, Vec<f64>)]) -> Result<()> {
     std::fs::create_dir_all(dir).with_context(|| format!("cannot create {}", dir.display()))?;
     let path = dir.join("formation_errors.csv");
     let mut w = std::io::BufWriter::new(

@@ -11,13 +11,15 @@
 use anyhow::{Context as _, Result};
 use clap::{Parser, ValueEnum};
 use formation::control::{ControlLaw, Gains};
+use formation::model::Vehicle;
 use formation::record::ChannelState;
+use formation::scenario::Scenario;
 use formation::sim::{Agent, StepRecord};
 use formation_nodes::link::{Poll, WallClock};
 use formation_nodes::msg;
 use formation_nodes::ros::links::{DdsVehicleLink, VehicleBatch};
 use formation_nodes::ros::{self, log, RosNode, Waiter};
-use formation_nodes::vehicle_node::{VehicleNode, VehicleOutcome, VehicleTimes};
+use formation_nodes::vehicle_node::{Stepped, VehicleNode, VehicleOutcome, VehicleTimes};
 use formation_nodes::{convert, exit, names, percentile};
 use ros2_client::{ParameterValue, Publisher};
 use std::cell::RefCell;
@@ -87,6 +89,8 @@ struct Args {
     #[arg(long)]
     batch: bool,
     #[command(flatten)]
+    lockstep: formation_nodes::ros::LockstepArgs,
+    #[command(flatten)]
     security: formation_nodes::ros::SecurityArgs,
     #[command(flatten)]
     launcher: formation_nodes::supervision::LauncherArgs,
@@ -146,12 +150,19 @@ fn hosted_ids(args: &Args, vehicles: usize, followers: usize) -> std::result::Re
 }
 
 /// One vehicle of this process: its node (kept alive: it owns the endpoints), links,
-/// telemetry publishers, protocol state machine and records.
+/// what its steps leave behind, and how its run ended.
 struct Hosted {
     id: usize,
     me: String,
     node: RosNode,
     link: DdsVehicleLink,
+    trail: Trail,
+    outcome: Option<VehicleOutcome>,
+}
+
+/// What a hosted vehicle's steps leave behind: its telemetry publishers, the records of
+/// its CSV, and where the time of a step goes.
+struct Trail {
     odometry: Publisher<msg::Odometry>,
     wrench: Publisher<msg::WrenchStamped>,
     actuators: Publisher<msg::ActuatorState>,
@@ -159,7 +170,64 @@ struct Hosted {
     channel_states: Vec<ChannelState>,
     timing: Timing,
     cycle_start: Option<Instant>,
-    outcome: Option<VehicleOutcome>,
+}
+
+/// How often a step is published and recorded.
+#[derive(Clone, Copy)]
+struct Every {
+    /// `--telemetry-every`.
+    telemetry: u64,
+    /// The scenario's `record_every` when a run folder is written (`--run-dir`), else None.
+    record: Option<u64>,
+}
+
+impl Trail {
+    /// Vehicle `id`'s telemetry publishers on `node`, nothing recorded yet.
+    fn new(node: &mut RosNode, id: usize) -> Result<Self> {
+        Ok(Trail {
+            odometry: node.publisher::<msg::Odometry>(&names::odometry(id), ros::telemetry_qos())?,
+            wrench: node.publisher::<msg::WrenchStamped>(&names::wrench(id), ros::telemetry_qos())?,
+            actuators: node.publisher::<msg::ActuatorState>(&names::actuators(id), ros::telemetry_qos())?,
+            records: Vec::new(),
+            channel_states: Vec::new(),
+            timing: Timing::default(),
+            cycle_start: None,
+        })
+    }
+
+    /// After step `step` of vehicle `id`: its telemetry (every `every.telemetry` steps),
+    /// its record (every `every.record`) and its timing.
+    fn on_step(&mut self, id: usize, step: Stepped<'_>, actuator_model: &Vehicle, every: Every) {
+        let t0 = Instant::now();
+        let r = step.record;
+        if r.step % every.telemetry == 0 {
+            ros::publish(&self.odometry, convert::odometry(id, r));
+            let tau = actuator_model.actuator_force(&r.nu, &r.actuators);
+            ros::publish(&self.wrench, convert::wrench(id, r, &tau));
+            ros::publish(&self.actuators, convert::actuator_state(id, r));
+        }
+        if every.record.is_some_and(|k| r.step % k == 0) {
+            self.records.push(*r);
+            self.channel_states
+                .push(ChannelState { active: convert::active_from_number(step.list.topology), delay: step.list.delay });
+        }
+        self.timing.telemetry.push(t0.elapsed().as_micros() as u32);
+        if let Some(c) = self.cycle_start {
+            self.timing.cycle.push(t0.duration_since(c).as_micros() as u32);
+        }
+        self.cycle_start = Some(t0);
+    }
+}
+
+/// The arguments once checked: what this process runs.
+struct Plan {
+    scenario_path: PathBuf,
+    scenario: Scenario,
+    ids: Vec<usize>,
+    law: ControlLaw,
+    domain: u16,
+    timeout: Duration,
+    startup_timeout: Duration,
 }
 
 fn run(args: Args, me: &str) -> Result<u8> {
@@ -170,277 +238,41 @@ fn run(args: Args, me: &str) -> Result<u8> {
         }
         return Ok(0);
     };
-    let scenario = match formation_nodes::load_scenario(&scenario_path) {
-        Ok(s) => s,
-        Err(e) => {
-            log(me, &format!("{e}"));
-            return Ok(exit::BAD_INPUT);
-        }
+    let plan = match check_arguments(&args, scenario_path, me) {
+        Ok(plan) => plan,
+        Err(code) => return Ok(code),
     };
-    let ids = match hosted_ids(&args, scenario.vehicles(), scenario.followers()) {
-        Ok(ids) => ids,
-        Err(e) => {
-            log(me, &e);
-            return Ok(exit::BAD_INPUT);
-        }
-    };
-    if ids.len() > 1 && args.security.keystore().is_some() {
-        // The keystore (scripts/make-keystore.sh) has one enclave per vehicle node, and
-        // each enclave's permissions let it write only its own vehicle's topics; a DDS
-        // participant authenticates as exactly one enclave.
-        log(me, "error: --keystore with several --ids: DDS Security gives a participant one enclave, and the keystore grants each vehicle node only its own topics, so vehicles cannot share a secured participant; run one vehicle per process (--id) when secured, or pass no --keystore");
-        return Ok(exit::BAD_INPUT);
-    }
-    if args.batch && args.security.keystore().is_some() {
-        log(me, "error: --batch with --keystore: the batch topics are shared by every vehicle, so DDS Security's per-topic permissions cannot tell the vehicles apart; run secured without --batch, or batched without --keystore");
-        return Ok(exit::BAD_INPUT);
-    }
-    let (timeout, startup_timeout) = match (
-        formation_nodes::seconds("--timeout", args.timeout),
-        formation_nodes::seconds("--startup-timeout", args.startup_timeout),
-    ) {
-        (Ok(t), Ok(s)) => (t, s),
-        (Err(e), _) | (_, Err(e)) => {
-            log(me, &format!("error: {e}"));
-            return Ok(exit::BAD_INPUT);
-        }
-    };
-    if args.telemetry_every == 0 {
-        log(me, "error: --telemetry-every must be ≥ 1 (1 = every step)");
-        return Ok(exit::BAD_INPUT);
-    }
-    let kind = args.controller.unwrap_or(scenario.run.controllers[0]);
-    let domain = match ros::domain_id(args.domain) {
-        Ok(d) => d,
-        Err(e) => {
-            log(me, &format!("error: {e}"));
-            return Ok(exit::BAD_INPUT);
-        }
-    };
-    let steps = scenario.run.steps();
-
+    let steps = plan.scenario.run.steps();
     // One participant for every hosted vehicle (secured as the one vehicle's enclave).
-    let context = ros::participant(args.security.keystore(), domain, &names::vehicle_node(ids[0]))?;
-    let mut waiter = Waiter::new()?;
-    let mut hosted = Vec::with_capacity(ids.len());
-    // With --batch, the first vehicle's node owns the process's batch topics.
-    let mut batch: Option<Rc<RefCell<VehicleBatch>>> = None;
-    for (k, &id) in ids.iter().enumerate() {
-        let role = if id == 0 { "leader" } else { "follower" };
-        let mut node = RosNode::on_context(
-            &context,
-            k == 0,
-            &names::vehicle_namespace(id),
-            names::VEHICLE_NODE,
-            &[
-                ("id", ParameterValue::Integer(id as i64)),
-                ("role", ParameterValue::String(role.into())),
-                ("controller", ParameterValue::String(kind.name().into())),
-                ("scenario", ParameterValue::String(scenario_path.display().to_string())),
-                // α, β, γ in use; empty until a follower holds its gains (the leader uses none).
-                ("gains", ParameterValue::DoubleArray(Vec::new())),
-                ("gains_certified", ParameterValue::Boolean(false)),
-            ],
-        )?;
-        let link = if args.batch {
-            if batch.is_none() {
-                let b = VehicleBatch::new(&mut node, &ids, scenario.vehicles(), &mut waiter)?;
-                batch = Some(Rc::new(RefCell::new(b)));
-            }
-            DdsVehicleLink::batched(batch.as_ref().context("made above")?, id).context("a hosted id")?
-        } else {
-            DdsVehicleLink::new(&mut node, id, &mut waiter)?
-        };
-        let odometry = node.publisher::<msg::Odometry>(&names::odometry(id), ros::telemetry_qos())?;
-        let wrench = node.publisher::<msg::WrenchStamped>(&names::wrench(id), ros::telemetry_qos())?;
-        let actuators = node.publisher::<msg::ActuatorState>(&names::actuators(id), ros::telemetry_qos())?;
-        let me = names::vehicle_node(id);
-        let hosts =
-            if ids.len() > 1 { format!(", one of {} vehicles in this process", ids.len()) } else { String::new() };
-        log(
-            &me,
-            &format!(
-                "domain {domain}, {role}{hosts}, controller {}, scenario {:?} ({steps} steps)",
-                kind.name(),
-                scenario.name
-            ),
-        );
-        hosted.push(Hosted {
-            id,
-            me,
-            node,
-            link,
-            odometry,
-            wrench,
-            actuators,
-            records: Vec::new(),
-            channel_states: Vec::new(),
-            timing: Timing::default(),
-            cycle_start: None,
-            outcome: None,
-        });
-    }
-
-    // Followers move only with certified gains, each checked by its own node (one
-    // after the other: the formation waits at step 0 for all of them anyway).
-    let mut gains = None;
-    for h in hosted.iter_mut().filter(|h| h.id != 0) {
-        match obtain_gains(&mut h.node, &scenario, kind, &args, &h.me)? {
-            // Always the scenario's own gains (nodes/src/gains.rs refuses others).
-            Ok(g) => gains = Some(g),
-            Err(code) => return Ok(code),
-        }
-    }
-    let mut scenario = scenario;
-    if let Some(g) = gains {
-        scenario.gains = g;
-    }
-    let scenario = Arc::new(scenario);
-
+    let context = ros::participant(args.security.keystore(), plan.domain, &names::vehicle_node(plan.ids[0]))?;
+    let mut waiter = Waiter::with(args.lockstep.waiter())?;
+    let (mut hosted, batch) = host_vehicles(&args, &plan, &context, &mut waiter)?;
+    let law = plan.law;
+    let (timeout, startup_timeout, domain, in_process) =
+        (plan.timeout, plan.startup_timeout, plan.domain, plan.ids.len());
+    let scenario = match wait_for_gains(&mut hosted, plan.scenario, law, &args)? {
+        Ok(s) => Arc::new(s),
+        Err(code) => return Ok(code),
+    };
     let clock = WallClock::new();
     let times = VehicleTimes {
         startup_silence: startup_timeout.mul_f64(1.5) + Duration::from_secs(1),
         running_silence: timeout.mul_f64(1.5) + Duration::from_secs(1),
         resend_every: Duration::from_millis(20),
     };
-    let mut vehicles = Vec::with_capacity(hosted.len());
-    for h in &hosted {
-        let agent = Agent::new(scenario.clone(), h.id, kind).context("vehicle id checked above")?;
-        let actuator_model = agent.vehicle().clone();
-        let logger = h.me.clone();
-        vehicles
-            .push((VehicleNode::new(agent, times, clock.now(), Box::new(move |m| log(&logger, m))), actuator_model));
-        log(&h.me, "waiting for the channel's go for step 0");
-    }
-    let record_every = scenario.run.record_every;
-
-    // Where the process's time goes once every hosted vehicle has started: polling
-    // (taking, checks, Agent::step, the packet, telemetry) and waiting.
-    let (mut polling, mut waiting, mut timing) = (Duration::ZERO, Duration::ZERO, false);
-    // One loop polls every hosted vehicle; each steps only on its own go, so the
-    // order in which they are polled changes nothing but latency.
-    loop {
-        if !timing && vehicles.iter().all(|(v, _)| v.started_at.is_some()) {
-            (timing, polling, waiting) = (true, Duration::ZERO, Duration::ZERO);
-        }
-        let t0 = Instant::now();
-        let now = clock.now();
-        let mut until: Option<Duration> = None;
-        let mut progressed = false;
-        if let Some(b) = &batch {
-            progressed |= b.borrow_mut().pump(me) > 0;
-        }
-        for (h, (vehicle, actuator_model)) in hosted.iter_mut().zip(vehicles.iter_mut()) {
-            if h.outcome.is_some() {
-                continue;
-            }
-            let Hosted { id, link, odometry, wrench, actuators, records, channel_states, timing, cycle_start, .. } =
-                &mut *h;
-            let id = *id;
-            let taken = link.taken;
-            let poll = vehicle.poll(link, now, |step| {
-                let t0 = Instant::now();
-                let r = step.record;
-                if r.step % args.telemetry_every == 0 {
-                    ros::publish(odometry, convert::odometry(id, r));
-                    let tau = actuator_model.actuator_force(&r.nu, &r.actuators);
-                    ros::publish(wrench, convert::wrench(id, r, &tau));
-                    ros::publish(actuators, convert::actuator_state(id, r));
-                }
-                if args.run_dir.is_some() && r.step % record_every == 0 {
-                    records.push(*r);
-                    channel_states.push(ChannelState {
-                        active: convert::active_from_number(step.list.topology),
-                        delay: step.list.delay,
-                    });
-                }
-                timing.telemetry.push(t0.elapsed().as_micros() as u32);
-                if let Some(c) = *cycle_start {
-                    timing.cycle.push(t0.duration_since(c).as_micros() as u32);
-                }
-                *cycle_start = Some(t0);
-            });
-            progressed |= link.taken != taken;
-            match poll {
-                Poll::Ready(o) => h.outcome = Some(o),
-                Poll::Pending { until: u } => until = Some(until.map_or(u, |t| t.min(u))),
-            }
-        }
-        if let Some(b) = &batch {
-            b.borrow_mut().flush();
-        }
-        if progressed {
-            waiter.progress();
-        }
-        polling += t0.elapsed();
-        match until {
-            None => break,
-            Some(u) => {
-                let t1 = Instant::now();
-                waiter.idle(clock.instant(u));
-                waiting += t1.elapsed();
-            }
-        }
-    }
+    let mut vehicles = start_vehicles(&hosted, &scenario, law, times, &clock)?;
+    let every =
+        Every { telemetry: args.telemetry_every, record: args.run_dir.is_some().then_some(scenario.run.record_every) };
+    let (polling, waiting) = step_loop(&mut hosted, &mut vehicles, batch.as_ref(), &mut waiter, &clock, every, me);
     if hosted.iter().all(|h| matches!(h.outcome, Some(VehicleOutcome::Complete))) {
-        let per_step = |d: Duration| d.as_secs_f64() * 1e6 / steps as f64;
-        let telemetry: u64 = hosted.iter().flat_map(|h| h.timing.telemetry.iter()).map(|&us| us as u64).sum();
-        let telemetry = Duration::from_micros(telemetry);
-        println!(
-            "{me}: per step (mean, this process's {} vehicle(s)): vehicle work {:.1} µs (taking, checks, Agent::step, the packet), telemetry {:.1} µs (odometry, wrench, actuators), waiting {:.1} µs",
-            hosted.len(),
-            per_step(polling.saturating_sub(telemetry)),
-            per_step(telemetry),
-            per_step(waiting),
-        );
+        report_time(me, &hosted, steps, polling, waiting);
     }
-
+    let ended = Ended { steps, law, domain, hosted: in_process, clock: &clock };
     let mut code = 0;
     let mut complete = false;
     for (h, (vehicle, _)) in hosted.iter_mut().zip(&vehicles) {
-        let (id, me) = (h.id, h.me.as_str());
-        if vehicle.refused.total() > 0 {
-            log(me, &format!("refused delivery lists: {}", vehicle.refused.summary()));
-        }
-        if vehicle.ignored.total() > 0 {
-            log(me, &format!("ignored delivery lists: {}", vehicle.ignored.summary()));
-        }
-        let (refused, ignored) = (vehicle.refused.total(), vehicle.ignored.total());
-        let this = match h.outcome.take().context("every vehicle ends with an outcome")? {
-            VehicleOutcome::Complete => {
-                let wall = vehicle.started_at.map_or(0.0, |t| clock.now().saturating_sub(t).as_secs_f64());
-                if let Some(dir) = &args.run_dir {
-                    write_csv(dir, id, &h.records, &h.channel_states)?;
-                }
-                report(me, steps, wall, &mut h.timing, vehicle.rejoins, ids.len(), (refused, ignored));
-                if id != 0 {
-                    let certificate = if args.allow_uncertified {
-                        "UNCERTIFIED gains (--allow-uncertified)".to_string()
-                    } else {
-                        format!("gains certified for the {kind} law (proof verified by this follower)")
-                    };
-                    log(me, &format!("ran the {kind} law with {certificate}"));
-                }
-                complete = true;
-                0
-            }
-            VehicleOutcome::Aborted { at, reason } => {
-                log(me, &format!("the channel aborted the run at step {at}: {reason}"));
-                exit::ABORTED
-            }
-            VehicleOutcome::Silent { next, waited } => {
-                log(
-                    me,
-                    &format!(
-                        "no go for step {next} on {} from /{} within {:.1} s: is the acoustic-channel node running on domain {domain}?",
-                        h.link.rx_topic(),
-                        names::CHANNEL_NODE,
-                        waited.as_secs_f64()
-                    ),
-                );
-                exit::TIMEOUT
-            }
-        };
+        let this = summarize(h, vehicle, &args, &ended)?;
+        complete |= this == 0;
         // The process's code: the first hosted vehicle's failure, in --ids order.
         if code == 0 {
             code = this;
@@ -456,12 +288,297 @@ fn run(args: Args, me: &str) -> Result<u8> {
     Ok(code)
 }
 
+/// The protocol state machine of every hosted vehicle, each with its vehicle model (for
+/// the wrench it publishes), waiting for its go for step 0.
+fn start_vehicles(
+    hosted: &[Hosted],
+    scenario: &Arc<Scenario>,
+    law: ControlLaw,
+    times: VehicleTimes,
+    clock: &WallClock,
+) -> Result<Vec<(VehicleNode, Vehicle)>> {
+    let mut vehicles = Vec::with_capacity(hosted.len());
+    for h in hosted {
+        let agent = Agent::new(scenario.clone(), h.id, law).context("vehicle id checked above")?;
+        let actuator_model = agent.vehicle().clone();
+        let logger = h.me.clone();
+        vehicles
+            .push((VehicleNode::new(agent, times, clock.now(), Box::new(move |m| log(&logger, m))), actuator_model));
+        log(&h.me, "waiting for the channel's go for step 0");
+    }
+    Ok(vehicles)
+}
+
+/// Where a complete run's time went in this process, per step.
+fn report_time(me: &str, hosted: &[Hosted], steps: u64, polling: Duration, waiting: Duration) {
+    let per_step = |d: Duration| d.as_secs_f64() * 1e6 / steps as f64;
+    let telemetry: u64 = hosted.iter().flat_map(|h| h.trail.timing.telemetry.iter()).map(|&us| us as u64).sum();
+    let telemetry = Duration::from_micros(telemetry);
+    println!(
+        "{me}: per step (mean, this process's {} vehicle(s)): vehicle work {:.1} µs (taking, checks, Agent::step, the packet), telemetry {:.1} µs (odometry, wrench, actuators), waiting {:.1} µs",
+        hosted.len(),
+        per_step(polling.saturating_sub(telemetry)),
+        per_step(telemetry),
+        per_step(waiting),
+    );
+}
+
+/// Checks the arguments against the scenario, before any DDS participant exists.
+/// Err(exit code) after one line naming the flag.
+fn check_arguments(args: &Args, scenario_path: PathBuf, me: &str) -> std::result::Result<Plan, u8> {
+    let scenario = match formation_nodes::load_scenario(&scenario_path) {
+        Ok(s) => s,
+        Err(e) => {
+            log(me, &format!("{e}"));
+            return Err(exit::BAD_INPUT);
+        }
+    };
+    let ids = match hosted_ids(args, scenario.vehicles(), scenario.followers()) {
+        Ok(ids) => ids,
+        Err(e) => {
+            log(me, &e);
+            return Err(exit::BAD_INPUT);
+        }
+    };
+    if ids.len() > 1 && args.security.keystore().is_some() {
+        // The keystore (scripts/make-keystore.sh) has one enclave per vehicle node, and
+        // each enclave's permissions let it write only its own vehicle's topics; a DDS
+        // participant authenticates as exactly one enclave.
+        log(me, "error: --keystore with several --ids: DDS Security gives a participant one enclave, and the keystore grants each vehicle node only its own topics, so vehicles cannot share a secured participant; run one vehicle per process (--id) when secured, or pass no --keystore");
+        return Err(exit::BAD_INPUT);
+    }
+    if args.batch && args.security.keystore().is_some() {
+        log(me, "error: --batch with --keystore: the batch topics are shared by every vehicle, so DDS Security's per-topic permissions cannot tell the vehicles apart; run secured without --batch, or batched without --keystore");
+        return Err(exit::BAD_INPUT);
+    }
+    let (timeout, startup_timeout) = match (
+        formation_nodes::seconds("--timeout", args.timeout),
+        formation_nodes::seconds("--startup-timeout", args.startup_timeout),
+    ) {
+        (Ok(t), Ok(s)) => (t, s),
+        (Err(e), _) | (_, Err(e)) => {
+            log(me, &format!("error: {e}"));
+            return Err(exit::BAD_INPUT);
+        }
+    };
+    if args.telemetry_every == 0 {
+        log(me, "error: --telemetry-every must be ≥ 1 (1 = every step)");
+        return Err(exit::BAD_INPUT);
+    }
+    let law = args.controller.unwrap_or(scenario.run.controllers[0]);
+    let domain = match ros::domain_id(args.domain) {
+        Ok(d) => d,
+        Err(e) => {
+            log(me, &format!("error: {e}"));
+            return Err(exit::BAD_INPUT);
+        }
+    };
+    Ok(Plan { scenario_path, scenario, ids, law, domain, timeout, startup_timeout })
+}
+
+/// One node per hosted vehicle on `context`, with its links and telemetry publishers;
+/// with `--batch`, also the process's batch topics (owned by the first vehicle's node).
+fn host_vehicles(
+    args: &Args,
+    plan: &Plan,
+    context: &ros2_client::Context,
+    waiter: &mut Waiter,
+) -> Result<(Vec<Hosted>, Option<Rc<RefCell<VehicleBatch>>>)> {
+    let (ids, scenario, law) = (&plan.ids, &plan.scenario, plan.law);
+    let qos = args.lockstep.lockstep_qos;
+    let mut hosted = Vec::with_capacity(ids.len());
+    let mut batch: Option<Rc<RefCell<VehicleBatch>>> = None;
+    for (k, &id) in ids.iter().enumerate() {
+        let role = if id == 0 { "leader" } else { "follower" };
+        let mut node = RosNode::on_context(
+            context,
+            k == 0,
+            &names::vehicle_namespace(id),
+            names::VEHICLE_NODE,
+            &[
+                ("id", ParameterValue::Integer(id as i64)),
+                ("role", ParameterValue::String(role.into())),
+                ("controller", ParameterValue::String(law.name().into())),
+                ("scenario", ParameterValue::String(plan.scenario_path.display().to_string())),
+                // α, β, γ in use; empty until a follower holds its gains (the leader uses none).
+                ("gains", ParameterValue::DoubleArray(Vec::new())),
+                ("gains_certified", ParameterValue::Boolean(false)),
+            ],
+        )?;
+        let link = if args.batch {
+            if batch.is_none() {
+                let b = VehicleBatch::new(&mut node, ids, scenario.vehicles(), qos, waiter)?;
+                batch = Some(Rc::new(RefCell::new(b)));
+            }
+            DdsVehicleLink::batched(batch.as_ref().context("made above")?, id).context("a hosted id")?
+        } else {
+            DdsVehicleLink::new(&mut node, id, qos, waiter)?
+        };
+        let trail = Trail::new(&mut node, id)?;
+        let me = names::vehicle_node(id);
+        let hosts =
+            if ids.len() > 1 { format!(", one of {} vehicles in this process", ids.len()) } else { String::new() };
+        log(
+            &me,
+            &format!(
+                "domain {}, {role}{hosts}, controller {}, scenario {:?} ({} steps)",
+                plan.domain,
+                law.name(),
+                scenario.name,
+                scenario.run.steps()
+            ),
+        );
+        hosted.push(Hosted { id, me, node, link, trail, outcome: None });
+    }
+    Ok((hosted, batch))
+}
+
+/// Followers move only with certified gains, each checked by its own node (one after
+/// the other: the formation waits at step 0 for all of them anyway). The scenario with
+/// the gains to run, or Err(exit code).
+fn wait_for_gains(
+    hosted: &mut [Hosted],
+    scenario: Scenario,
+    law: ControlLaw,
+    args: &Args,
+) -> Result<std::result::Result<Scenario, u8>> {
+    let mut gains = None;
+    for h in hosted.iter_mut().filter(|h| h.id != 0) {
+        match obtain_gains(&mut h.node, &scenario, law, args, &h.me)? {
+            // Always the scenario's own gains (nodes/src/gains.rs refuses others).
+            Ok(g) => gains = Some(g),
+            Err(code) => return Ok(Err(code)),
+        }
+    }
+    let mut scenario = scenario;
+    if let Some(g) = gains {
+        scenario.gains = g;
+    }
+    Ok(Ok(scenario))
+}
+
+/// The lockstep: one loop polls every hosted vehicle until each has an outcome; each
+/// steps only on its own go, so the order in which they are polled changes nothing but
+/// latency. Returns where the process's time went once every hosted vehicle had
+/// started: polling (taking, checks, `Agent::step`, the packet, telemetry) and waiting.
+fn step_loop(
+    hosted: &mut [Hosted],
+    vehicles: &mut [(VehicleNode, Vehicle)],
+    batch: Option<&Rc<RefCell<VehicleBatch>>>,
+    waiter: &mut Waiter,
+    clock: &WallClock,
+    every: Every,
+    me: &str,
+) -> (Duration, Duration) {
+    let (mut polling, mut waiting, mut timing) = (Duration::ZERO, Duration::ZERO, false);
+    loop {
+        if !timing && vehicles.iter().all(|(v, _)| v.started_at.is_some()) {
+            (timing, polling, waiting) = (true, Duration::ZERO, Duration::ZERO);
+        }
+        let t0 = Instant::now();
+        let now = clock.now();
+        let mut until: Option<Duration> = None;
+        let mut progressed = false;
+        if let Some(b) = batch {
+            progressed |= b.borrow_mut().pump(me) > 0;
+        }
+        for (h, (vehicle, actuator_model)) in hosted.iter_mut().zip(vehicles.iter_mut()) {
+            if h.outcome.is_some() {
+                continue;
+            }
+            let Hosted { id, link, trail, .. } = &mut *h;
+            let id = *id;
+            let taken = link.taken;
+            let poll = vehicle.poll(link, now, |step| trail.on_step(id, step, actuator_model, every));
+            progressed |= link.taken != taken;
+            match poll {
+                Poll::Ready(o) => h.outcome = Some(o),
+                Poll::Pending { until: u } => until = Some(until.map_or(u, |t| t.min(u))),
+            }
+        }
+        if let Some(b) = batch {
+            b.borrow_mut().flush();
+        }
+        if progressed {
+            waiter.progress();
+        }
+        polling += t0.elapsed();
+        match until {
+            None => return (polling, waiting),
+            Some(u) => {
+                let t1 = Instant::now();
+                waiter.idle(clock.instant(u));
+                waiting += t1.elapsed();
+            }
+        }
+    }
+}
+
+/// What every hosted vehicle's summary needs to know of the run.
+struct Ended<'a> {
+    steps: u64,
+    law: ControlLaw,
+    domain: u16,
+    /// Vehicles in this process.
+    hosted: usize,
+    clock: &'a WallClock,
+}
+
+/// Says how vehicle `h`'s run ended (writing its CSV when complete) and returns its
+/// exit code.
+fn summarize(h: &mut Hosted, vehicle: &VehicleNode, args: &Args, run: &Ended) -> Result<u8> {
+    let (id, me) = (h.id, h.me.as_str());
+    if vehicle.refused.total() > 0 {
+        log(me, &format!("refused delivery lists: {}", vehicle.refused.summary()));
+    }
+    if vehicle.ignored.total() > 0 {
+        log(me, &format!("ignored delivery lists: {}", vehicle.ignored.summary()));
+    }
+    let (refused, ignored) = (vehicle.refused.total(), vehicle.ignored.total());
+    Ok(match h.outcome.take().context("every vehicle ends with an outcome")? {
+        VehicleOutcome::Complete => {
+            let wall = vehicle.started_at.map_or(0.0, |t| run.clock.now().saturating_sub(t).as_secs_f64());
+            if let Some(dir) = &args.run_dir {
+                write_csv(dir, id, &h.trail.records, &h.trail.channel_states)?;
+            }
+            report(me, run.steps, wall, &mut h.trail.timing, vehicle.rejoins, run.hosted, (refused, ignored));
+            if id != 0 {
+                let law = run.law;
+                let certificate = if args.allow_uncertified {
+                    "UNCERTIFIED gains (--allow-uncertified)".to_string()
+                } else {
+                    format!("gains certified for the {law} law (proof verified by this follower)")
+                };
+                log(me, &format!("ran the {law} law with {certificate}"));
+            }
+            0
+        }
+        VehicleOutcome::Aborted { at, reason } => {
+            log(me, &format!("the channel aborted the run at step {at}: {reason}"));
+            exit::ABORTED
+        }
+        VehicleOutcome::Silent { next, waited } => {
+            log(
+                me,
+                &format!(
+                    "no go for step {next} on {} from /{} within {:.1} s: is the acoustic-channel node running on domain {}?",
+                    h.link.rx_topic(),
+                    names::CHANNEL_NODE,
+                    waited.as_secs_f64(),
+                    run.domain
+                ),
+            );
+            exit::TIMEOUT
+        }
+    })
+}
+
 /// A follower's gains: certified ones from the lmi-tool topic whose proof verifies for
 /// this scenario (`formation_nodes::gains`), or (with `--allow-uncertified`) the
 /// scenario's. Err(exit code) when it must not move.
 fn obtain_gains(
     node: &mut RosNode,
-    scenario: &formation::scenario::Scenario,
+    scenario: &Scenario,
     law: ControlLaw,
     args: &Args,
     me: &str,

@@ -32,7 +32,7 @@ use formation_nodes::msg::{self, RosMessage};
 use formation_nodes::ros::{self, log, RosNode, Waiter};
 use formation_nodes::{exit, names};
 use ros2_client::qos::{Durability, History, WhenFull};
-use ros2_client::{ParameterValue, QosProfile, Subscription};
+use ros2_client::{ParameterValue, Publisher, QosProfile, Subscription};
 use std::path::PathBuf;
 use std::process::ExitCode;
 use std::sync::atomic::{AtomicBool, Ordering};
@@ -72,6 +72,10 @@ struct Args {
     /// for it, so no sample is lost (docs/distributed.md, Recording).
     #[arg(long)]
     lockstep: bool,
+    // `--lockstep-qos`: the offer of the run's lockstep topics (as given to every node);
+    // `--spin-us`: this recorder's waits.
+    #[command(flatten)]
+    transport: formation_nodes::ros::LockstepArgs,
     #[command(flatten)]
     security: formation_nodes::ros::SecurityArgs,
     #[command(flatten)]
@@ -309,128 +313,13 @@ impl Recorder {
 }
 
 fn run(args: Args, me: &str) -> Result<u8> {
-    let scenario = match formation_nodes::load_scenario(&args.scenario) {
-        Ok(s) => s,
-        Err(e) => {
-            log(me, &format!("{e}"));
-            return Ok(exit::BAD_INPUT);
-        }
-    };
-    let domain = match ros::domain_id(args.domain) {
-        Ok(d) => d,
-        Err(e) => {
-            log(me, &format!("error: {e}"));
-            return Ok(exit::BAD_INPUT);
-        }
+    let (scenario, domain, bag) = match check_arguments(&args, me) {
+        Ok(x) => x,
+        Err(code) => return Ok(code),
     };
     let vehicles = scenario.followers() + 1;
-    let bag = match BagWriter::create(&args.out) {
-        Ok(b) => b,
-        Err(e) => {
-            log(me, &format!("{e:#}"));
-            return Ok(exit::BAD_INPUT);
-        }
-    };
-    let node = RosNode::new_secured(
-        args.security.keystore(),
-        domain,
-        "/",
-        NODE,
-        &[
-            ("scenario", ParameterValue::String(args.scenario.display().to_string())),
-            ("out", ParameterValue::String(args.out.display().to_string())),
-        ],
-    )?;
-    let last_step_ns =
-        (scenario.run.steps().saturating_sub(1) as f64 * scenario.run.control_period * 1e9).round() as u64;
-    let mut r = Recorder {
-        node,
-        bag,
-        waiter: Waiter::new()?,
-        topics: Vec::new(),
-        last_step_ns,
-        covered: Vec::new(),
-        lockstep: args.lockstep,
-        awaited_publishers: Vec::new(),
-    };
-
-    let added = (|| -> Result<()> {
-        // The offers of docs/distributed.md (topics table).
-        let lockstep = OfferedQos {
-            reliable: std::env::var("AUV_LOCKSTEP_QOS").as_deref() == Ok("reliable"),
-            transient_local: false,
-            depth: 32,
-        };
-        let telemetry = OfferedQos { reliable: true, transient_local: true, depth: ros::TELEMETRY_DEPTH as u32 };
-        let latched = OfferedQos { reliable: true, transient_local: true, depth: 1 };
-        let clock = OfferedQos { reliable: false, transient_local: false, depth: 1 };
-        for id in 0..vehicles {
-            if !args.batch {
-                r.add::<msg::AcousticPacket>(&names::tx(id), lockstep, |m| ns(&m.header.stamp), ignore, Awaited::No)?;
-                r.add::<msg::DeliveryList>(
-                    &names::rx(id),
-                    lockstep,
-                    |m| ns(&m.header.stamp),
-                    |m, run| {
-                        run.dropouts_seen |= !m.absent.is_empty();
-                        if m.status == msg::DeliveryList::STATUS_END && run.ended.is_none() {
-                            run.ended = Some(Instant::now());
-                        }
-                        if m.status == msg::DeliveryList::STATUS_ABORT && run.aborted.is_none() {
-                            run.aborted = Some(m.reason.clone());
-                            run.ended = Some(Instant::now());
-                        }
-                    },
-                    Awaited::No,
-                )?;
-            }
-            let high = Awaited::PerStepHighRate;
-            r.add::<msg::Odometry>(&names::odometry(id), telemetry, |m| ns(&m.header.stamp), ignore, high)?;
-            r.add::<msg::WrenchStamped>(&names::wrench(id), telemetry, |m| ns(&m.header.stamp), ignore, high)?;
-            r.add::<msg::ActuatorState>(&names::actuators(id), telemetry, |m| ns(&m.header.stamp), ignore, high)?;
-        }
-        // Batched lockstep (`--batch`): the same lists and packets, grouped per step.
-        if args.batch {
-            r.add::<msg::PacketBatch>(
-                names::TX_BATCH,
-                lockstep,
-                |m| m.packets.first().and_then(|p| ns(&p.header.stamp)),
-                ignore,
-                Awaited::No,
-            )?;
-            r.add::<msg::DeliveryBatch>(
-                names::RX_BATCH,
-                lockstep,
-                |m| m.lists.first().and_then(|l| ns(&l.header.stamp)),
-                |m, run| {
-                    for l in &m.lists {
-                        run.dropouts_seen |= !l.absent.is_empty();
-                        if l.status == msg::DeliveryList::STATUS_END && run.ended.is_none() {
-                            run.ended = Some(Instant::now());
-                        }
-                        if l.status == msg::DeliveryList::STATUS_ABORT && run.aborted.is_none() {
-                            run.aborted = Some(l.reason.clone());
-                            run.ended = Some(Instant::now());
-                        }
-                    }
-                },
-                Awaited::No,
-            )?;
-        }
-        // Gains are stamped with wall time (certified before the run): log them at the
-        // simulation time they arrive.
-        // One latched sample per law the lmi-tool certifies (it offers that depth).
-        let certificates = OfferedQos { depth: scenario.run.controllers.len() as u32, ..latched };
-        r.add::<msg::CertifiedGains>(names::CERTIFIED_GAINS, certificates, |_| None, ignore, Awaited::No)?;
-        r.add::<msg::TopologyState>(names::TOPOLOGY, latched, |m| ns(&m.header.stamp), ignore, Awaited::No)?;
-        // The channel's last statistics come after the last step: awaited like the telemetry,
-        // but low-rate, so read reliably.
-        let stats = names::LINK_STATISTICS;
-        r.add::<msg::LinkStatistics>(stats, telemetry, |m| ns(&m.header.stamp), ignore, Awaited::PerStep)?;
-        r.add::<msg::Clock>(names::CLOCK, clock, |m| ns(&m.clock), ignore, Awaited::No)?;
-        Ok(())
-    })();
-    if let Err(e) = added {
+    let mut r = Recorder::new(&args, &scenario, domain, bag)?;
+    if let Err(e) = r.add_run_topics(&scenario, &args) {
         // Schemas and channels go into the file as topics are added: a write can fail here.
         return match e.downcast::<BagError>() {
             Ok(stop) => Ok(bag_stopped(r.bag, stop, me, &RunState::new(0, Vec::new(), 1.0))),
@@ -445,76 +334,253 @@ fn run(args: Args, me: &str) -> Result<u8> {
     }
     log(me, &format!("recording {} topics of {vehicles} vehicles into {}", r.topics.len(), args.out.display()));
     // `--lockstep`: what it tells the channel (latched: a channel started later hears it).
-    let stored_topic = match args.lockstep {
+    let stored = match args.lockstep {
         true => Some(r.node.publisher::<msg::Clock>(names::RECORDER_STORED, ros::recorder_stored_qos())?),
         false => None,
     };
-    let period = scenario.run.control_period;
-    let mut ready = false;
-    let mut told: Option<(u64, Instant)> = None;
-    let steps = scenario.run.steps();
-
+    let mut telling = stored.map(|topic| Telling {
+        topic,
+        ready: false,
+        told: None,
+        steps: scenario.run.steps(),
+        period: scenario.run.control_period,
+    });
     let mut state = RunState::new(scenario.run.steps(), r.covered.clone(), scenario.run.control_period);
-    let mut last_message: Option<Instant> = None;
-    let idle = Duration::from_secs_f64(args.idle_timeout);
-    let grace = Duration::from_secs_f64(args.end_grace);
-    let end_timeout = Duration::from_secs_f64(args.end_timeout);
-    let why = 'recording: loop {
-        let mut took = 0;
-        for t in r.topics.iter_mut() {
-            match t.drain(&mut r.bag, &mut state) {
-                Ok(n) => took += n,
-                Err(stop) => break 'recording Err(stop),
+    let limits = Limits {
+        idle: Duration::from_secs_f64(args.idle_timeout),
+        idle_seconds: args.idle_timeout,
+        grace: Duration::from_secs_f64(args.end_grace),
+        end_timeout: Duration::from_secs_f64(args.end_timeout),
+    };
+    match r.record(&mut state, telling.as_mut(), limits, me) {
+        Ok(why) => r.finish(&state, &why, me),
+        Err(stop) => Ok(bag_stopped(r.bag, stop, me, &state)),
+    }
+}
+
+/// The scenario, the domain and the new bag, before any DDS participant exists;
+/// Err(exit code) after one line naming what is wrong.
+fn check_arguments(args: &Args, me: &str) -> std::result::Result<(formation::scenario::Scenario, u16, BagWriter), u8> {
+    let scenario = match formation_nodes::load_scenario(&args.scenario) {
+        Ok(s) => s,
+        Err(e) => {
+            log(me, &format!("{e}"));
+            return Err(exit::BAD_INPUT);
+        }
+    };
+    let domain = match ros::domain_id(args.domain) {
+        Ok(d) => d,
+        Err(e) => {
+            log(me, &format!("error: {e}"));
+            return Err(exit::BAD_INPUT);
+        }
+    };
+    match BagWriter::create(&args.out) {
+        Ok(b) => Ok((scenario, domain, b)),
+        Err(e) => {
+            log(me, &format!("{e:#}"));
+            Err(exit::BAD_INPUT)
+        }
+    }
+}
+
+/// When the recording stops (the flags of the same names).
+#[derive(Clone, Copy)]
+struct Limits {
+    idle: Duration,
+    /// `--idle-timeout` as given (s), for the line that names it.
+    idle_seconds: f64,
+    grace: Duration,
+    end_timeout: Duration,
+}
+
+/// `--lockstep`: what the recorder tells the channel on /formation/recorder/stored —
+/// once every topic it records has a publisher, how many steps of every vehicle it holds.
+struct Telling {
+    topic: Publisher<msg::Clock>,
+    /// Every awaited topic has a publisher.
+    ready: bool,
+    /// The last prefix told, and when.
+    told: Option<(u64, Instant)>,
+    steps: u64,
+    period: f64,
+}
+
+impl Telling {
+    /// Tells the channel the steps held (`prefix`), when due.
+    fn tell(&mut self, r: &Recorder, prefix: u64, now: Instant, me: &str) {
+        if !self.ready {
+            // Discovered writers (SEDP): a sample a writer sends before it matched this
+            // reader is still in its transient-local history, and the run cannot lead by more.
+            let missing: Vec<&String> =
+                r.awaited_publishers.iter().filter(|t| r.node.node.publisher_count(t) == 0).collect();
+            if missing.is_empty() {
+                self.ready = true;
+                log(me, "every topic it records has a publisher: the run may start");
             }
         }
-        let now = Instant::now();
-        if took > 0 {
-            r.waiter.progress();
-            last_message = Some(now);
-        }
-        if let Some(p) = &stored_topic {
-            if !ready {
-                // Discovered writers (SEDP): a sample a writer sends before it matched this
-                // reader is still in its transient-local history, and the run cannot lead by more.
-                let missing: Vec<&String> =
-                    r.awaited_publishers.iter().filter(|t| r.node.node.publisher_count(t) == 0).collect();
-                if missing.is_empty() {
-                    ready = true;
-                    log(me, "every topic it records has a publisher: the run may start");
-                }
+        // Told every 16 steps, at the end, or 10 ms after a smaller gain: a few messages
+        // a window (the channel's is 200 steps), not one a step.
+        let k = prefix;
+        let due = match self.told {
+            None => true,
+            Some((t, at)) => {
+                k != t && (k >= t + 16 || k == self.steps || now.duration_since(at) >= Duration::from_millis(10))
             }
-            // Told every 16 steps, at the end, or 10 ms after a smaller gain: a few messages
-            // a window (the channel's is 200 steps), not one a step.
-            let k = state.coverage.prefix();
-            let due = match told {
-                None => true,
-                Some((t, at)) => {
-                    k != t && (k >= t + 16 || k == steps || now.duration_since(at) >= Duration::from_millis(10))
-                }
-            };
-            if ready && due {
-                let clock = msg::Clock { clock: msg::Time::from_seconds(k as f64 * period) };
-                if p.publish(clock).is_ok() {
-                    told = Some((k, now));
-                }
+        };
+        if self.ready && due {
+            let clock = msg::Clock { clock: msg::Time::from_seconds(k as f64 * self.period) };
+            if self.topic.publish(clock).is_ok() {
+                self.told = Some((k, now));
             }
         }
+    }
+
+    /// How soon to wake to tell of a smaller gain than the last told, if one is waiting.
+    fn wake(&self, prefix: u64, now: Instant) -> Option<Duration> {
+        match self.told {
+            Some((t, at)) if prefix != t => Some(Duration::from_millis(10).saturating_sub(now.duration_since(at))),
+            _ => None,
+        }
+    }
+}
+
+impl Recorder {
+    /// The recorder's node on `domain`, writing into `bag`, no topic yet.
+    fn new(args: &Args, scenario: &formation::scenario::Scenario, domain: u16, bag: BagWriter) -> Result<Self> {
+        let node = RosNode::new_secured(
+            args.security.keystore(),
+            domain,
+            "/",
+            NODE,
+            &[
+                ("scenario", ParameterValue::String(args.scenario.display().to_string())),
+                ("out", ParameterValue::String(args.out.display().to_string())),
+            ],
+        )?;
+        let last_step_ns =
+            (scenario.run.steps().saturating_sub(1) as f64 * scenario.run.control_period * 1e9).round() as u64;
+        Ok(Recorder {
+            node,
+            bag,
+            waiter: Waiter::with(args.transport.waiter())?,
+            topics: Vec::new(),
+            last_step_ns,
+            covered: Vec::new(),
+            lockstep: args.lockstep,
+            awaited_publishers: Vec::new(),
+        })
+    }
+
+    /// Every topic of the run (docs/distributed.md, topics table), with the offers its
+    /// publishers make.
+    fn add_run_topics(&mut self, scenario: &formation::scenario::Scenario, args: &Args) -> Result<()> {
+        let lockstep =
+            OfferedQos { reliable: args.transport.lockstep_qos.is_reliable(), transient_local: false, depth: 32 };
+        let telemetry = OfferedQos { reliable: true, transient_local: true, depth: ros::TELEMETRY_DEPTH as u32 };
+        let latched = OfferedQos { reliable: true, transient_local: true, depth: 1 };
+        let clock = OfferedQos { reliable: false, transient_local: false, depth: 1 };
+        for id in 0..scenario.followers() + 1 {
+            if !args.batch {
+                self.add::<msg::AcousticPacket>(
+                    &names::tx(id),
+                    lockstep,
+                    |m| ns(&m.header.stamp),
+                    ignore,
+                    Awaited::No,
+                )?;
+                let rx = names::rx(id);
+                self.add::<msg::DeliveryList>(&rx, lockstep, |m| ns(&m.header.stamp), observe_list, Awaited::No)?;
+            }
+            let high = Awaited::PerStepHighRate;
+            self.add::<msg::Odometry>(&names::odometry(id), telemetry, |m| ns(&m.header.stamp), ignore, high)?;
+            self.add::<msg::WrenchStamped>(&names::wrench(id), telemetry, |m| ns(&m.header.stamp), ignore, high)?;
+            self.add::<msg::ActuatorState>(&names::actuators(id), telemetry, |m| ns(&m.header.stamp), ignore, high)?;
+        }
+        // Batched lockstep (`--batch`): the same lists and packets, grouped per step.
+        if args.batch {
+            self.add::<msg::PacketBatch>(
+                names::TX_BATCH,
+                lockstep,
+                |m| m.packets.first().and_then(|p| ns(&p.header.stamp)),
+                ignore,
+                Awaited::No,
+            )?;
+            self.add::<msg::DeliveryBatch>(
+                names::RX_BATCH,
+                lockstep,
+                |m| m.lists.first().and_then(|l| ns(&l.header.stamp)),
+                |m, run| m.lists.iter().for_each(|l| observe_list(l, run)),
+                Awaited::No,
+            )?;
+        }
+        // Gains are stamped with wall time (certified before the run): log them at the
+        // simulation time they arrive.
+        // One latched sample per law the lmi-tool certifies (it offers that depth).
+        let certificates = OfferedQos { depth: scenario.run.controllers.len() as u32, ..latched };
+        self.add::<msg::CertifiedGains>(names::CERTIFIED_GAINS, certificates, |_| None, ignore, Awaited::No)?;
+        self.add::<msg::TopologyState>(names::TOPOLOGY, latched, |m| ns(&m.header.stamp), ignore, Awaited::No)?;
+        // The channel's last statistics come after the last step: awaited like the telemetry,
+        // but low-rate, so read reliably.
+        let stats = names::LINK_STATISTICS;
+        self.add::<msg::LinkStatistics>(stats, telemetry, |m| ns(&m.header.stamp), ignore, Awaited::PerStep)?;
+        self.add::<msg::Clock>(names::CLOCK, clock, |m| ns(&m.clock), ignore, Awaited::No)?;
+        Ok(())
+    }
+
+    /// Records until the run is over (or a signal, or silence): Ok(why it stopped), or
+    /// Err when the bag takes no more messages.
+    fn record(
+        &mut self,
+        state: &mut RunState,
+        mut telling: Option<&mut Telling>,
+        limits: Limits,
+        me: &str,
+    ) -> Result<String, BagError> {
+        let mut last_message: Option<Instant> = None;
+        loop {
+            let mut took = 0;
+            for t in self.topics.iter_mut() {
+                took += t.drain(&mut self.bag, state)?;
+            }
+            let now = Instant::now();
+            if took > 0 {
+                self.waiter.progress();
+                last_message = Some(now);
+            }
+            if let Some(t) = telling.as_deref_mut() {
+                t.tell(self, state.coverage.prefix(), now, me);
+            }
+            if let Some(why) = self.stop(state, last_message, now, limits) {
+                return Ok(why);
+            }
+            // Waiting to tell the channel of a smaller gain (above): wake for it.
+            let wake = telling
+                .as_deref()
+                .and_then(|t| t.wake(state.coverage.prefix(), now))
+                .unwrap_or(Duration::from_millis(50));
+            self.waiter.idle(now + wake.max(Duration::from_millis(1)));
+        }
+    }
+
+    /// Why the recording stops now, if it does.
+    fn stop(&self, state: &RunState, last_message: Option<Instant>, now: Instant, limits: Limits) -> Option<String> {
         if STOP.load(Ordering::SeqCst) {
-            break Ok("stopped by a signal".to_string());
+            return Some("stopped by a signal".to_string());
         }
         if let Some(t) = state.ended {
             if let Some(reason) = &state.aborted {
-                if now.duration_since(t) >= grace {
-                    break Ok(format!("the channel aborted the run ({reason})"));
+                if now.duration_since(t) >= limits.grace {
+                    return Some(format!("the channel aborted the run ({reason})"));
                 }
             } else {
-                let behind: Vec<&str> = r.topics.iter().filter(|t| t.behind(&state)).map(|t| t.topic().0).collect();
-                let quiet = last_message.is_some_and(|m| now.duration_since(m) >= grace);
+                let behind: Vec<&str> = self.topics.iter().filter(|t| t.behind(state)).map(|t| t.topic().0).collect();
+                let quiet = last_message.is_some_and(|m| now.duration_since(m) >= limits.grace);
                 if behind.is_empty() {
-                    break Ok("the run ended and every per-step topic holds every step".to_string());
+                    return Some("the run ended and every per-step topic holds every step".to_string());
                 }
-                if quiet || now.duration_since(t) >= end_timeout {
-                    break Ok(format!(
+                if quiet || now.duration_since(t) >= limits.end_timeout {
+                    return Some(format!(
                         "the run ended; still without some step after {:.1} s: {}",
                         now.duration_since(t).as_secs_f64(),
                         behind.join(", ")
@@ -522,72 +588,82 @@ fn run(args: Args, me: &str) -> Result<u8> {
                 }
             }
         }
-        if last_message.is_some_and(|t| now.duration_since(t) >= idle) {
-            break Ok(format!("nothing arrived for {:.0} s", args.idle_timeout));
+        if last_message.is_some_and(|t| now.duration_since(t) >= limits.idle) {
+            return Some(format!("nothing arrived for {:.0} s", limits.idle_seconds));
         }
-        // Waiting to tell the channel of a smaller gain (above): wake for it.
-        let wake = match (&stored_topic, told) {
-            (Some(_), Some((t, at))) if state.coverage.prefix() != t => {
-                Duration::from_millis(10).saturating_sub(now.duration_since(at))
-            }
-            _ => Duration::from_millis(50),
-        };
-        r.waiter.idle(now + wake.max(Duration::from_millis(1)));
-    };
-    let why = match why {
-        Ok(why) => why,
-        Err(stop) => return Ok(bag_stopped(r.bag, stop, me, &state)),
-    };
-    let undecodable: Vec<String> =
-        r.topics.iter().filter(|t| t.topic().2 > 0).map(|t| format!("{} on {}", t.topic().2, t.topic().0)).collect();
-    let covered = match (state.ended, &state.aborted) {
-        (Some(_), None) if state.coverage.complete() => format!(
-            "; every step of every vehicle is in the bag ({} steps × {} telemetry topics)",
-            state.coverage.steps(),
-            r.covered.len()
-        ),
-        (Some(_), None) => {
-            format!("; {} of {} steps incomplete", state.coverage.incomplete_steps(), state.coverage.steps())
-        }
-        _ => String::new(),
-    };
-    let summary = r.bag.finish()?;
-    log(
-        me,
-        &format!(
-            "done: {why}; {} messages on {} topics, simulation time {:.3}–{:.3} s, in {}{covered}",
-            summary.messages,
-            summary.topics.len(),
-            summary.start_ns as f64 * 1e-9,
-            summary.end_ns as f64 * 1e-9,
-            summary.file.display(),
-        ),
-    );
-    if !undecodable.is_empty() {
-        log(me, &format!("samples that did not decode (not recorded): {}", undecodable.join(", ")));
+        None
     }
-    // A complete run's bag must hold every step of every vehicle: anything less is not
-    // the run, and says so (exit 7) instead of leaving `formation-bag export` to skip it.
-    let incomplete = state.aborted.is_none() && state.ended.is_some() && !state.coverage.complete();
-    if incomplete {
+
+    /// Finishes the bag, says what it holds, and returns the exit code: a complete run
+    /// whose bag lacks a step is exit 7.
+    fn finish(self, state: &RunState, why: &str, me: &str) -> Result<u8> {
+        let undecodable: Vec<String> = self
+            .topics
+            .iter()
+            .filter(|t| t.topic().2 > 0)
+            .map(|t| format!("{} on {}", t.topic().2, t.topic().0))
+            .collect();
+        let covered = match (state.ended, &state.aborted) {
+            (Some(_), None) if state.coverage.complete() => format!(
+                "; every step of every vehicle is in the bag ({} steps × {} telemetry topics)",
+                state.coverage.steps(),
+                self.covered.len()
+            ),
+            (Some(_), None) => {
+                format!("; {} of {} steps incomplete", state.coverage.incomplete_steps(), state.coverage.steps())
+            }
+            _ => String::new(),
+        };
+        let summary = self.bag.finish()?;
         log(
             me,
             &format!(
-                "error: the bag is incomplete: {}{}",
-                state.coverage.describe_missing(8),
-                if state.dropouts_seen {
-                    " (the channel marked vehicles absent in this paced run: a dropped-out vehicle takes no steps until it rejoins)"
-                } else {
-                    ""
-                }
+                "done: {why}; {} messages on {} topics, simulation time {:.3}–{:.3} s, in {}{covered}",
+                summary.messages,
+                summary.topics.len(),
+                summary.start_ns as f64 * 1e-9,
+                summary.end_ns as f64 * 1e-9,
+                summary.file.display(),
             ),
         );
+        if !undecodable.is_empty() {
+            log(me, &format!("samples that did not decode (not recorded): {}", undecodable.join(", ")));
+        }
+        // A complete run's bag must hold every step of every vehicle: anything less is not
+        // the run, and says so (exit 7) instead of leaving `formation-bag export` to skip it.
+        let incomplete = state.aborted.is_none() && state.ended.is_some() && !state.coverage.complete();
+        if incomplete {
+            log(
+                me,
+                &format!(
+                    "error: the bag is incomplete: {}{}",
+                    state.coverage.describe_missing(8),
+                    if state.dropouts_seen {
+                        " (the channel marked vehicles absent in this paced run: a dropped-out vehicle takes no steps until it rejoins)"
+                    } else {
+                        ""
+                    }
+                ),
+            );
+        }
+        Ok(match (&state.aborted, state.ended) {
+            (Some(_), _) => exit::ABORTED,
+            _ if incomplete => exit::INCOMPLETE,
+            _ => 0,
+        })
     }
-    Ok(match (&state.aborted, state.ended) {
-        (Some(_), _) => exit::ABORTED,
-        _ if incomplete => exit::INCOMPLETE,
-        _ => 0,
-    })
+}
+
+/// What a delivery list tells of the run: dropouts, its END or ABORT.
+fn observe_list(m: &msg::DeliveryList, run: &mut RunState) {
+    run.dropouts_seen |= !m.absent.is_empty();
+    if m.status == msg::DeliveryList::STATUS_END && run.ended.is_none() {
+        run.ended = Some(Instant::now());
+    }
+    if m.status == msg::DeliveryList::STATUS_ABORT && run.aborted.is_none() {
+        run.aborted = Some(m.reason.clone());
+        run.ended = Some(Instant::now());
+    }
 }
 
 /// The bag took no more messages: finish what can be finished, say it in one `error:`

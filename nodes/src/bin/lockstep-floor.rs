@@ -47,6 +47,16 @@ struct Args {
     /// one with each echo process's answers (every process of a floor alike).
     #[arg(long, global = true)]
     batch: bool,
+    #[command(flatten)]
+    lockstep: ros::LockstepArgs,
+}
+
+/// The flags of both roles, checked.
+struct Floor {
+    domain: Option<u16>,
+    startup: Duration,
+    batch: bool,
+    lockstep: ros::LockstepArgs,
 }
 
 #[derive(Subcommand, Debug)]
@@ -79,9 +89,10 @@ fn main() -> ExitCode {
             return ExitCode::from(exit::BAD_INPUT);
         }
     };
+    let floor = Floor { domain: args.domain, startup, batch: args.batch, lockstep: args.lockstep };
     let r = match args.role {
-        Role::Hub { vehicles, steps } => hub(args.domain, startup, args.batch, vehicles, steps),
-        Role::Echo { ref ids } => echo(args.domain, startup, args.batch, ids),
+        Role::Hub { vehicles, steps } => hub(&floor, vehicles, steps),
+        Role::Echo { ref ids } => echo(&floor, ids),
     };
     match r {
         Ok(code) => ExitCode::from(code),
@@ -102,6 +113,26 @@ enum HubRoute {
 }
 
 impl HubRoute {
+    /// The hub's topics for `vehicles`, registered with `waiter`.
+    fn new(node: &mut RosNode, vehicles: usize, floor: &Floor, waiter: &mut Waiter) -> Result<Self> {
+        let qos = ros::lockstep_qos(floor.lockstep.lockstep_qos);
+        Ok(if floor.batch {
+            let mut answers = node.subscription::<PacketBatch>(TX_BATCH, qos.clone())?;
+            waiter.register(&mut answers, 0)?;
+            HubRoute::Batched { answers, goes: node.publisher::<DeliveryBatch>(RX_BATCH, qos)? }
+        } else {
+            let mut answers: Vec<Subscription<AcousticPacket>> = Vec::with_capacity(vehicles);
+            for v in 0..vehicles {
+                let mut s = node.subscription::<AcousticPacket>(&tx(v), qos.clone())?;
+                waiter.register(&mut s, v)?;
+                answers.push(s);
+            }
+            let goes =
+                (0..vehicles).map(|v| node.publisher::<DeliveryList>(&rx(v), qos.clone())).collect::<Result<_>>()?;
+            HubRoute::PerVehicle { answers, goes }
+        })
+    }
+
     /// Sends the go of step n (or END/ABORT) to the vehicles `to`.
     fn send(&self, to: impl Iterator<Item = usize>, step: u64, status: u8) {
         match self {
@@ -115,6 +146,14 @@ impl HubRoute {
             }
         }
     }
+    /// Sends the go of step n again to the vehicles not `answered`; returns how many.
+    fn resend(&self, answered: &[bool], n: u64) -> u64 {
+        let late: Vec<usize> = (0..answered.len()).filter(|&v| !answered[v]).collect();
+        let resent = late.len() as u64;
+        self.send(late.into_iter(), n, DeliveryList::STATUS_GO);
+        resent
+    }
+
     /// Every answer waiting, as (vehicle of its topic or claimed, step).
     fn take(&self, mut f: impl FnMut(usize, u64)) {
         match self {
@@ -160,7 +199,7 @@ fn go(v: usize, step: u64, status: u8) -> DeliveryList {
     }
 }
 
-fn hub(domain: Option<u16>, startup: Duration, batch: bool, vehicles: usize, steps: u64) -> Result<u8> {
+fn hub(floor: &Floor, vehicles: usize, steps: u64) -> Result<u8> {
     let me = "/lockstep_floor/hub";
     if vehicles == 0 || vehicles > MAX_VEHICLES {
         log(me, &format!("error: --vehicles {vehicles}: give 1 to {MAX_VEHICLES}"));
@@ -170,7 +209,7 @@ fn hub(domain: Option<u16>, startup: Duration, batch: bool, vehicles: usize, ste
         log(me, &format!("error: --steps {steps}: give 1 to {MAX_STEPS}"));
         return Ok(exit::BAD_INPUT);
     }
-    let domain = match ros::domain_id(domain) {
+    let domain = match ros::domain_id(floor.domain) {
         Ok(d) => d,
         Err(e) => {
             log(me, &format!("error: {e}"));
@@ -178,23 +217,9 @@ fn hub(domain: Option<u16>, startup: Duration, batch: bool, vehicles: usize, ste
         }
     };
     let mut node = RosNode::new(domain, "/lockstep_floor", "hub", &[])?;
-    let mut waiter = Waiter::new()?;
-    let route = if batch {
-        let mut answers = node.subscription::<PacketBatch>(TX_BATCH, ros::lockstep_qos())?;
-        waiter.register(&mut answers, 0)?;
-        HubRoute::Batched { answers, goes: node.publisher::<DeliveryBatch>(RX_BATCH, ros::lockstep_qos())? }
-    } else {
-        let mut answers: Vec<Subscription<AcousticPacket>> = Vec::with_capacity(vehicles);
-        for v in 0..vehicles {
-            let mut s = node.subscription::<AcousticPacket>(&tx(v), ros::lockstep_qos())?;
-            waiter.register(&mut s, v)?;
-            answers.push(s);
-        }
-        let goes = (0..vehicles)
-            .map(|v| node.publisher::<DeliveryList>(&rx(v), ros::lockstep_qos()))
-            .collect::<Result<_>>()?;
-        HubRoute::PerVehicle { answers, goes }
-    };
+    let mut waiter = Waiter::with(floor.lockstep.waiter())?;
+    let route = HubRoute::new(&mut node, vehicles, floor, &mut waiter)?;
+    let batch = floor.batch;
     log(
         me,
         &format!(
@@ -202,11 +227,73 @@ fn hub(domain: Option<u16>, startup: Duration, batch: bool, vehicles: usize, ste
             if batch { ", batched" } else { "" }
         ),
     );
+    let run = match hub_loop(&route, &mut waiter, vehicles, steps, floor.startup) {
+        Ok(run) => run,
+        Err(failure) => {
+            log(me, &failure.line(floor, domain));
+            end(&route, vehicles, failure.step, DeliveryList::STATUS_ABORT);
+            return Ok(exit::TIMEOUT);
+        }
+    };
+    let wall = run.started.map_or(0.0, |t| t.elapsed().as_secs_f64());
+    end(&route, vehicles, steps, DeliveryList::STATUS_END);
+    let mut step_us = run.step_us;
+    step_us.sort_unstable();
+    println!(
+        "lockstep-floor: {steps} steps in {wall:.3} s wall, {:.2} s CPU ({:.0} µs/step; median {} µs, p99 {} µs); {vehicles} vehicles{}; resends {}",
+        formation_nodes::cpu_seconds(),
+        wall * 1e6 / steps as f64,
+        percentile(&step_us, 50.0),
+        percentile(&step_us, 99.0),
+        if batch { ", batched" } else { "" },
+        run.resends,
+    );
+    Ok(0)
+}
 
+/// A hub's timed run: when step 0 was answered, each later step's time, resends.
+struct HubRun {
+    started: Option<Instant>,
+    step_us: Vec<u32>,
+    resends: u64,
+}
+
+/// Vehicles that did not answer step `step` in time.
+struct HubFailure {
+    step: u64,
+    missing: Vec<usize>,
+}
+
+impl HubFailure {
+    /// The `error:` line naming the vehicles and what to do.
+    fn line(&self, floor: &Floor, domain: u16) -> String {
+        let (when, fix) = match self.step {
+            0 => (
+                format!("within {} s", floor.startup.as_secs_f64()),
+                format!(
+                    "; start their echo processes on domain {domain}{}",
+                    if floor.batch { " with --batch" } else { "" }
+                ),
+            ),
+            n => (format!("step {n} within {} s", RUNNING_TIMEOUT.as_secs()), "; aborting".to_string()),
+        };
+        let who: Vec<String> = self.missing.iter().map(|v| v.to_string()).collect();
+        format!("error: vehicles {} did not answer {when}{fix}", who.join(","))
+    }
+}
+
+/// The lockstep of the floor: the goes of step n to every vehicle, resent to the late
+/// ones, until every vehicle answered n; then n + 1, up to `steps`.
+fn hub_loop(
+    route: &HubRoute,
+    waiter: &mut Waiter,
+    vehicles: usize,
+    steps: u64,
+    startup: Duration,
+) -> std::result::Result<HubRun, HubFailure> {
+    let me = "/lockstep_floor/hub";
     let mut answered = vec![false; vehicles];
-    let mut step_us: Vec<u32> = Vec::with_capacity(steps as usize);
-    let mut resends = 0u64;
-    let mut started = None;
+    let mut run = HubRun { started: None, step_us: Vec::with_capacity(steps as usize), resends: 0 };
     let (mut n, mut missing) = (0u64, vehicles);
     let began = Instant::now();
     // The first go of the step in flight (its time), and its last (re)send.
@@ -225,15 +312,15 @@ fn hub(domain: Option<u16>, startup: Duration, batch: bool, vehicles: usize, ste
         }
         let now = Instant::now();
         if missing == 0 {
-            match started {
+            match run.started {
                 None => {
                     log(me, "every vehicle answered step 0: timing starts");
-                    started = Some(now);
+                    run.started = Some(now);
                 }
-                Some(_) => step_us.push(now.duration_since(go_at).as_micros().min(u32::MAX as u128) as u32),
+                Some(_) => run.step_us.push(now.duration_since(go_at).as_micros().min(u32::MAX as u128) as u32),
             }
             if n == steps {
-                break;
+                return Ok(run);
             }
             n += 1;
             answered.iter_mut().for_each(|a| *a = false);
@@ -245,53 +332,17 @@ fn hub(domain: Option<u16>, startup: Duration, batch: bool, vehicles: usize, ste
         // The protocol's resend (the lockstep's 20 ms; 200 ms while nodes start).
         let interval = Duration::from_millis(if n == 0 { 200 } else { 20 });
         if now.duration_since(sent_at) >= interval {
-            let late: Vec<usize> = (0..vehicles).filter(|&v| !answered[v]).collect();
-            resends += late.len() as u64;
-            route.send(late.into_iter(), n, DeliveryList::STATUS_GO);
+            run.resends += route.resend(&answered, n);
             sent_at = now;
         }
         // Running: an echo gone for the lockstep's default timeout ends the floor.
-        if n > 0 && now.duration_since(go_at) > RUNNING_TIMEOUT {
-            let who: Vec<String> = (0..vehicles).filter(|&v| !answered[v]).map(|v| v.to_string()).collect();
-            log(
-                me,
-                &format!(
-                    "error: vehicles {} did not answer step {n} within {} s; aborting",
-                    who.join(","),
-                    RUNNING_TIMEOUT.as_secs()
-                ),
-            );
-            end(&route, vehicles, n, DeliveryList::STATUS_ABORT);
-            return Ok(exit::TIMEOUT);
-        }
-        if n == 0 && now.duration_since(began) > startup {
-            let who: Vec<String> = (0..vehicles).filter(|&v| !answered[v]).map(|v| v.to_string()).collect();
-            log(
-                me,
-                &format!(
-                    "error: vehicles {} did not answer within {} s; start their echo processes on domain {domain}{}",
-                    who.join(","),
-                    startup.as_secs_f64(),
-                    if batch { " with --batch" } else { "" }
-                ),
-            );
-            end(&route, vehicles, n, DeliveryList::STATUS_ABORT);
-            return Ok(exit::TIMEOUT);
+        let late =
+            (n > 0 && now.duration_since(go_at) > RUNNING_TIMEOUT) || (n == 0 && now.duration_since(began) > startup);
+        if late {
+            return Err(HubFailure { step: n, missing: (0..vehicles).filter(|&v| !answered[v]).collect() });
         }
         waiter.idle(sent_at + interval);
     }
-    let wall = started.map_or(0.0, |t| t.elapsed().as_secs_f64());
-    end(&route, vehicles, n, DeliveryList::STATUS_END);
-    step_us.sort_unstable();
-    println!(
-        "lockstep-floor: {steps} steps in {wall:.3} s wall, {:.2} s CPU ({:.0} µs/step; median {} µs, p99 {} µs); {vehicles} vehicles{}; resends {resends}",
-        formation_nodes::cpu_seconds(),
-        wall * 1e6 / steps as f64,
-        percentile(&step_us, 50.0),
-        percentile(&step_us, 99.0),
-        if batch { ", batched" } else { "" },
-    );
-    Ok(0)
 }
 
 /// END (or ABORT) a few times over 0.15 s, so an echo whose copy got lost hears it.
@@ -302,7 +353,7 @@ fn end(route: &HubRoute, vehicles: usize, n: u64, status: u8) {
     }
 }
 
-fn echo(domain: Option<u16>, startup: Duration, batch: bool, list: &ids::List) -> Result<u8> {
+fn echo(floor: &Floor, list: &ids::List) -> Result<u8> {
     let me = "/lockstep_floor/echo";
     let vehicles = match ids::expand(&list.0, MAX_VEHICLES) {
         Ok(v) => v,
@@ -311,7 +362,7 @@ fn echo(domain: Option<u16>, startup: Duration, batch: bool, list: &ids::List) -
             return Ok(exit::BAD_INPUT);
         }
     };
-    let domain = match ros::domain_id(domain) {
+    let domain = match ros::domain_id(floor.domain) {
         Ok(d) => d,
         Err(e) => {
             log(me, &format!("error: {e}"));
@@ -319,77 +370,16 @@ fn echo(domain: Option<u16>, startup: Duration, batch: bool, list: &ids::List) -
         }
     };
     let context = ros::participant(None, domain, me)?;
-    let mut waiter = Waiter::new()?;
-    // Per vehicle: its node (kept alive), and its own topics unless batched.
-    let mut hosted = Vec::with_capacity(vehicles.len());
-    let mut slot = vec![None; MAX_VEHICLES];
-    let mut batch_topics = None;
-    for (k, &v) in vehicles.iter().enumerate() {
-        let mut node = RosNode::on_context(&context, k == 0, &format!("/lockstep_floor/auv{v}"), "echo", &[])?;
-        slot[v] = Some(k);
-        let own = if batch {
-            if batch_topics.is_none() {
-                let mut goes = node.subscription::<DeliveryBatch>(RX_BATCH, ros::lockstep_qos())?;
-                waiter.register(&mut goes, 0)?;
-                batch_topics = Some((goes, node.publisher::<PacketBatch>(TX_BATCH, ros::lockstep_qos())?));
-            }
-            None
-        } else {
-            let mut goes = node.subscription::<DeliveryList>(&rx(v), ros::lockstep_qos())?;
-            waiter.register(&mut goes, k)?;
-            Some((goes, node.publisher::<AcousticPacket>(&tx(v), ros::lockstep_qos())?))
-        };
-        hosted.push((v, node, own));
-    }
+    let mut waiter = Waiter::with(floor.lockstep.waiter())?;
+    let topics = EchoTopics::new(&context, &vehicles, floor, &mut waiter)?;
+    let batch = floor.batch;
     log(me, &format!("domain {domain}: answering for vehicles {:?}{}", list.0, if batch { ", batched" } else { "" }));
-    let answer = |g: &DeliveryList, v: usize| AcousticPacket {
-        header: g.header.clone(),
-        sender: v as u32,
-        step: g.step,
-        eta: [0.0; 5],
-        eta_dot: [0.0; 5],
-        eta_ddot: [0.0; 5],
-    };
-    let mut done = vec![false; hosted.len()];
+    let mut done = vec![false; topics.hosted.len()];
     let mut aborted = false;
     let mut last = Instant::now();
-    let silence = startup.max(Duration::from_secs(10));
+    let silence = floor.startup.max(Duration::from_secs(10));
     while done.iter().any(|d| !d) {
-        let mut progressed = false;
-        if let Some((goes, answers)) = &batch_topics {
-            let mut out = Vec::new();
-            while let Ok(Some((b, _))) = goes.take() {
-                progressed = true;
-                for g in &b.lists {
-                    let Some(k) = slot.get(g.receiver as usize).copied().flatten() else { continue };
-                    if g.status == DeliveryList::STATUS_ABORT {
-                        aborted = true;
-                    }
-                    if g.status != DeliveryList::STATUS_GO {
-                        done[k] = true;
-                    } else {
-                        out.push(answer(g, hosted[k].0));
-                    }
-                }
-            }
-            if !out.is_empty() {
-                ros::publish(answers, PacketBatch { packets: out });
-            }
-        }
-        for (k, (v, _, own)) in hosted.iter().enumerate() {
-            let Some((goes, answers)) = own else { continue };
-            while let Ok(Some((g, _))) = goes.take() {
-                progressed = true;
-                if g.status == DeliveryList::STATUS_ABORT {
-                    aborted = true;
-                }
-                if g.status != DeliveryList::STATUS_GO {
-                    done[k] = true;
-                    continue;
-                }
-                ros::publish(answers, answer(&g, *v));
-            }
-        }
+        let progressed = topics.answer(&mut done, &mut aborted);
         let now = Instant::now();
         if progressed {
             waiter.progress();
@@ -408,4 +398,88 @@ fn echo(domain: Option<u16>, startup: Duration, batch: bool, list: &ids::List) -
         return Ok(exit::ABORTED);
     }
     Ok(0)
+}
+
+/// An echo process's vehicles: per vehicle its id, its node (kept alive) and its own
+/// topics unless batched; the process's batch topics when batched.
+struct EchoTopics {
+    hosted: Vec<(usize, RosNode, Option<(Subscription<DeliveryList>, Publisher<AcousticPacket>)>)>,
+    /// Hosted slot of each vehicle id.
+    slot: Vec<Option<usize>>,
+    batch: Option<(Subscription<DeliveryBatch>, Publisher<PacketBatch>)>,
+}
+
+impl EchoTopics {
+    fn new(context: &ros2_client::Context, vehicles: &[usize], floor: &Floor, waiter: &mut Waiter) -> Result<Self> {
+        let qos = ros::lockstep_qos(floor.lockstep.lockstep_qos);
+        let mut topics =
+            EchoTopics { hosted: Vec::with_capacity(vehicles.len()), slot: vec![None; MAX_VEHICLES], batch: None };
+        for (k, &v) in vehicles.iter().enumerate() {
+            let mut node = RosNode::on_context(context, k == 0, &format!("/lockstep_floor/auv{v}"), "echo", &[])?;
+            topics.slot[v] = Some(k);
+            let own = if floor.batch {
+                if topics.batch.is_none() {
+                    let mut goes = node.subscription::<DeliveryBatch>(RX_BATCH, qos.clone())?;
+                    waiter.register(&mut goes, 0)?;
+                    topics.batch = Some((goes, node.publisher::<PacketBatch>(TX_BATCH, qos.clone())?));
+                }
+                None
+            } else {
+                let mut goes = node.subscription::<DeliveryList>(&rx(v), qos.clone())?;
+                waiter.register(&mut goes, k)?;
+                Some((goes, node.publisher::<AcousticPacket>(&tx(v), qos.clone())?))
+            };
+            topics.hosted.push((v, node, own));
+        }
+        Ok(topics)
+    }
+
+    /// Answers every go waiting; marks the hosted vehicles told END or ABORT `done`
+    /// (and `aborted` on an ABORT). Returns whether anything was taken.
+    fn answer(&self, done: &mut [bool], aborted: &mut bool) -> bool {
+        let answer = |g: &DeliveryList, v: usize| AcousticPacket {
+            header: g.header.clone(),
+            sender: v as u32,
+            step: g.step,
+            eta: [0.0; 5],
+            eta_dot: [0.0; 5],
+            eta_ddot: [0.0; 5],
+        };
+        let mut progressed = false;
+        if let Some((goes, answers)) = &self.batch {
+            let mut out = Vec::new();
+            while let Ok(Some((b, _))) = goes.take() {
+                progressed = true;
+                for g in &b.lists {
+                    let Some(k) = self.slot.get(g.receiver as usize).copied().flatten() else { continue };
+                    if g.status == DeliveryList::STATUS_ABORT {
+                        *aborted = true;
+                    }
+                    if g.status != DeliveryList::STATUS_GO {
+                        done[k] = true;
+                    } else {
+                        out.push(answer(g, self.hosted[k].0));
+                    }
+                }
+            }
+            if !out.is_empty() {
+                ros::publish(answers, PacketBatch { packets: out });
+            }
+        }
+        for (k, (v, _, own)) in self.hosted.iter().enumerate() {
+            let Some((goes, answers)) = own else { continue };
+            while let Ok(Some((g, _))) = goes.take() {
+                progressed = true;
+                if g.status == DeliveryList::STATUS_ABORT {
+                    *aborted = true;
+                }
+                if g.status != DeliveryList::STATUS_GO {
+                    done[k] = true;
+                    continue;
+                }
+                ros::publish(answers, answer(&g, *v));
+            }
+        }
+        progressed
+    }
 }

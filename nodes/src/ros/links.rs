@@ -13,7 +13,7 @@
 //! a vehicle of the formation); batching is therefore refused with DDS Security, whose
 //! per-topic permissions are what makes a topic an identity.
 
-use super::{log, publish, RosNode, Waiter};
+use super::{log, publish, LockstepQos, RosNode, Waiter};
 use crate::link::{ChannelLink, VehicleLink};
 use crate::msg::{self, AcousticPacket, DeliveryBatch, DeliveryList, PacketBatch};
 use crate::names;
@@ -43,11 +43,11 @@ enum VehicleRoute {
 }
 
 impl DdsVehicleLink {
-    /// Vehicle `id` on its own topics /auvN/acoustic/{rx,tx}.
-    pub fn new(node: &mut RosNode, id: usize, waiter: &mut Waiter) -> Result<Self> {
-        let mut rx = node.subscription::<DeliveryList>(&names::rx(id), super::lockstep_qos())?;
+    /// Vehicle `id` on its own topics /auvN/acoustic/{rx,tx}, of reliability `qos`.
+    pub fn new(node: &mut RosNode, id: usize, qos: LockstepQos, waiter: &mut Waiter) -> Result<Self> {
+        let mut rx = node.subscription::<DeliveryList>(&names::rx(id), super::lockstep_qos(qos))?;
         waiter.register(&mut rx, 0)?;
-        let tx = node.publisher::<AcousticPacket>(&names::tx(id), super::lockstep_qos())?;
+        let tx = node.publisher::<AcousticPacket>(&names::tx(id), super::lockstep_qos(qos))?;
         Ok(Self { route: VehicleRoute::Own { rx, tx, rx_topic: names::rx(id) }, me: names::vehicle_node(id), taken: 0 })
     }
 
@@ -114,11 +114,18 @@ pub struct VehicleBatch {
 
 impl VehicleBatch {
     /// For the vehicles `hosted` (ids < `vehicles`, checked by the caller) of a
-    /// formation of `vehicles`, on `node` (one node of the process owns the topics).
-    pub fn new(node: &mut RosNode, hosted: &[usize], vehicles: usize, waiter: &mut Waiter) -> Result<Self> {
-        let mut rx = node.subscription::<DeliveryBatch>(names::RX_BATCH, super::lockstep_qos())?;
+    /// formation of `vehicles`, on `node` (one node of the process owns the topics), of
+    /// reliability `qos`.
+    pub fn new(
+        node: &mut RosNode,
+        hosted: &[usize],
+        vehicles: usize,
+        qos: LockstepQos,
+        waiter: &mut Waiter,
+    ) -> Result<Self> {
+        let mut rx = node.subscription::<DeliveryBatch>(names::RX_BATCH, super::lockstep_qos(qos))?;
         waiter.register(&mut rx, 0)?;
-        let tx = node.publisher::<PacketBatch>(names::TX_BATCH, super::lockstep_qos())?;
+        let tx = node.publisher::<PacketBatch>(names::TX_BATCH, super::lockstep_qos(qos))?;
         let mut slot = vec![None; vehicles];
         for (k, &id) in hosted.iter().enumerate() {
             slot[id] = Some(k);
@@ -215,14 +222,21 @@ enum ChannelRoute {
 }
 
 impl DdsChannelLink {
-    /// `batch`: the batch topics instead of one pair per vehicle (`--batch`).
-    pub fn new(node: &mut RosNode, vehicles: usize, batch: bool, waiter: &mut Waiter) -> Result<Self> {
+    /// `batch`: the batch topics instead of one pair per vehicle (`--batch`); `qos`: the
+    /// lockstep topics' reliability (`--lockstep-qos`).
+    pub fn new(
+        node: &mut RosNode,
+        vehicles: usize,
+        batch: bool,
+        qos: LockstepQos,
+        waiter: &mut Waiter,
+    ) -> Result<Self> {
         let route = if batch {
-            let mut tx = node.subscription::<PacketBatch>(names::TX_BATCH, super::batch_reader_qos(vehicles))?;
+            let mut tx = node.subscription::<PacketBatch>(names::TX_BATCH, super::batch_reader_qos(qos, vehicles))?;
             waiter.register(&mut tx, 0)?;
             ChannelRoute::Batched {
                 tx,
-                rx: node.publisher::<DeliveryBatch>(names::RX_BATCH, super::lockstep_qos())?,
+                rx: node.publisher::<DeliveryBatch>(names::RX_BATCH, super::lockstep_qos(qos))?,
                 vehicles,
                 inbox: VecDeque::with_capacity(2 * vehicles),
                 refused: 0,
@@ -231,12 +245,12 @@ impl DdsChannelLink {
         } else {
             let mut tx = Vec::new();
             for v in 0..vehicles {
-                let mut s = node.subscription::<AcousticPacket>(&names::tx(v), super::lockstep_qos())?;
+                let mut s = node.subscription::<AcousticPacket>(&names::tx(v), super::lockstep_qos(qos))?;
                 waiter.register(&mut s, v)?;
                 tx.push(s);
             }
             let rx = (0..vehicles)
-                .map(|v| node.publisher::<DeliveryList>(&names::rx(v), super::lockstep_qos()))
+                .map(|v| node.publisher::<DeliveryList>(&names::rx(v), super::lockstep_qos(qos)))
                 .collect::<Result<_>>()?;
             ChannelRoute::PerVehicle { tx, rx, cursor: 0 }
         };

@@ -36,20 +36,37 @@ pub fn domain_id(arg: Option<u16>) -> std::result::Result<u16, String> {
     }
 }
 
-/// QoS of the lockstep topics (/auvN/acoustic/tx, /auvN/acoustic/rx).
+/// Reliability of the lockstep topics (/auvN/acoustic/{tx,rx} and the batch topics),
+/// `--lockstep-qos`: every node of a run must be given the same (a reliable reader does
+/// not match a best-effort writer, and a mixed run would not be the reliable one it
+/// claims; docs/distributed.md, "Lockstep QoS").
 ///
 /// BestEffort by default: the step protocol resends on a timeout and its messages are
 /// idempotent (see `lockstep`), so a lost sample (about 1 in 10⁵) costs one resend
 /// interval, and BestEffort needs about 30 % less CPU per step than Reliable (no
 /// heartbeats and acknowledgements), which is what bounds the lockstep on two cores.
-/// `AUV_LOCKSTEP_QOS=reliable` (every node alike) switches to Reliable. The depth covers
-/// a few resends in flight; the protocol never has more than one step outstanding.
-pub fn lockstep_qos() -> QosProfile {
+#[derive(clap::ValueEnum, Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub enum LockstepQos {
+    #[default]
+    BestEffort,
+    Reliable,
+}
+
+impl LockstepQos {
+    /// Whether the lockstep writers offer Reliable (what a recorder reads them with).
+    pub fn is_reliable(self) -> bool {
+        self == LockstepQos::Reliable
+    }
+}
+
+/// QoS of the lockstep topics, of the given reliability. The depth covers a few resends
+/// in flight; the protocol never has more than one step outstanding.
+pub fn lockstep_qos(reliability: LockstepQos) -> QosProfile {
     let base =
         QosProfile::subscription_default().durability(Durability::Volatile).history(History::KeepLast { depth: 32 });
-    match std::env::var("AUV_LOCKSTEP_QOS").as_deref() {
-        Ok("reliable") => base.reliability_reliable(WhenFull::DEFAULT),
-        _ => base.reliability_best_effort(),
+    match reliability {
+        LockstepQos::Reliable => base.reliability_reliable(WhenFull::DEFAULT),
+        LockstepQos::BestEffort => base.reliability_best_effort(),
     }
 }
 
@@ -57,8 +74,43 @@ pub fn lockstep_qos() -> QosProfile {
 /// writes there, and a keyless topic's keep-last depth is shared by all its writers, so
 /// the depth grows with the formation (at least two samples per vehicle, as if each had
 /// its own topic's resends in flight).
-pub fn batch_reader_qos(vehicles: usize) -> QosProfile {
-    lockstep_qos().history(History::KeepLast { depth: (2 * vehicles).max(32) })
+pub fn batch_reader_qos(reliability: LockstepQos, vehicles: usize) -> QosProfile {
+    lockstep_qos(reliability).history(History::KeepLast { depth: (2 * vehicles).max(32) })
+}
+
+/// The longest yield phase `--spin-us` takes (1 s): longer only burns the cores.
+pub const MAX_SPIN_US: u64 = 1_000_000;
+
+/// `--lockstep-qos` and `--spin-us`, flattened into the arguments of every node on the
+/// lockstep topics or waiting like them: auv-node, acoustic-channel, lockstep-floor, and
+/// formation-recorder (which reads the lockstep topics with the offer it is told).
+/// Global: lockstep-floor takes them before or after its subcommand.
+#[derive(clap::Args, Debug, Clone, Copy)]
+pub struct LockstepArgs {
+    /// Reliability of the lockstep topics; every node of a run alike (docs/distributed.md,
+    /// "Lockstep QoS"). best-effort needs about 30 % less CPU per step; a lost sample
+    /// costs one resend interval.
+    #[arg(long, global = true, value_enum, value_name = "QOS", default_value_t = LockstepQos::BestEffort)]
+    pub lockstep_qos: LockstepQos,
+    /// How long (µs) a waiting node yields its thread after the last message before it
+    /// blocks on the sockets (`Waiter`): a message that comes sooner is taken with no
+    /// wake-up latency. 0 blocks at once. For experiments; 0 to 1000000.
+    #[arg(long, global = true, value_name = "MICROSECONDS", default_value_t = DEFAULT_SPIN_US, allow_negative_numbers = true,
+          value_parser = clap::value_parser!(u64).range(0..=MAX_SPIN_US))]
+    pub spin_us: u64,
+}
+
+impl LockstepArgs {
+    /// The waiter of the lockstep loop.
+    pub fn waiter(&self) -> WaiterConfig {
+        WaiterConfig { spin: Duration::from_micros(self.spin_us) }
+    }
+}
+
+impl Default for LockstepArgs {
+    fn default() -> Self {
+        Self { lockstep_qos: LockstepQos::default(), spin_us: DEFAULT_SPIN_US }
+    }
 }
 
 /// "Latched": reliable, transient-local, depth 1 — late joiners get the last sample.
@@ -214,10 +266,6 @@ fn full_name(namespace: &str, name: &str) -> String {
 /// One DDS participant on `domain`; with `keystore`, secured as the enclave of node
 /// `enclave_node` ("/auv1/auv_node"): DDS Security gives a participant one identity.
 pub fn participant(keystore: Option<&Path>, domain: u16, enclave_node: &str) -> Result<Context> {
-    if std::env::var_os("ROS_DISTRO").is_none() {
-        // ros2-client compares it with its compiled distribution and logs otherwise.
-        std::env::set_var("ROS_DISTRO", "kilted");
-    }
     match keystore {
         None => Context::with_options(ContextOptions::new().domain_id(domain))
             .with_context(|| format!("cannot create the DDS participant on domain {domain}")),
@@ -307,6 +355,22 @@ pub fn log(node: &str, message: &str) {
 
 static START: std::sync::OnceLock<Instant> = std::sync::OnceLock::new();
 
+/// The yield phase of a [`Waiter`] by default (µs; `--spin-us`).
+pub const DEFAULT_SPIN_US: u64 = 200;
+
+/// How a [`Waiter`] waits: `spin`, the time it yields the thread after the last
+/// progress before it blocks on the subscriptions (`--spin-us`, [`LockstepArgs`]).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct WaiterConfig {
+    pub spin: Duration,
+}
+
+impl Default for WaiterConfig {
+    fn default() -> Self {
+        Self { spin: Duration::from_micros(DEFAULT_SPIN_US) }
+    }
+}
+
 /// Waiting without burning the cores: after the last progress, yield the thread for up
 /// to `spin` (a message that comes soon is taken with no wake-up latency), then block
 /// on the subscriptions' mio readiness with a timeout. A busy loop without yielding
@@ -321,13 +385,19 @@ pub struct Waiter {
 use ros2_client::dds::rustdds::mio1 as rustdds_mio;
 
 impl Waiter {
+    /// A waiter with the default yield phase ([`DEFAULT_SPIN_US`]): the start-up waits
+    /// (certified gains), where a wake-up's latency does not matter.
     pub fn new() -> Result<Self> {
+        Self::with(WaiterConfig::default())
+    }
+
+    /// A waiter of the given config (the lockstep loops: [`LockstepArgs::waiter`]).
+    pub fn with(config: WaiterConfig) -> Result<Self> {
         Ok(Self {
             poll: rustdds_mio::Poll::new().context("cannot create a mio poll")?,
             events: rustdds_mio::Events::with_capacity(16),
             idle_since: Instant::now(),
-            // AUV_SPIN_US overrides the yield phase (µs) for experiments.
-            spin: Duration::from_micros(std::env::var("AUV_SPIN_US").ok().and_then(|s| s.parse().ok()).unwrap_or(200)),
+            spin: config.spin,
         })
     }
 

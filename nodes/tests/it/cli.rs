@@ -112,6 +112,29 @@ fn batching_with_dds_security_and_bad_floor_flags_are_refused() {
     refused(floor, &["--startup-timeout", "inf", "hub", "--vehicles", "5", "--steps", "10"], "--startup-timeout");
 }
 
+#[test]
+fn lockstep_flags_that_are_not_a_qos_or_a_spin_are_refused_naming_the_flag() {
+    // Issue 20: the lockstep QoS and the waiter's yield phase are flags (they were the
+    // AUV_LOCKSTEP_QOS and AUV_SPIN_US variables, read silently).
+    let s = paper();
+    let dir = std::env::temp_dir().join(format!("auv-nodes-cli-lockstep-{}", std::process::id()));
+    let out = dir.join("bag").display().to_string();
+    let nodes: [(&str, Vec<&str>); 4] = [
+        (env!("CARGO_BIN_EXE_auv-node"), vec!["--role", "follower", "--id", "1", "--scenario", &s]),
+        (env!("CARGO_BIN_EXE_acoustic-channel"), vec!["--scenario", &s]),
+        (env!("CARGO_BIN_EXE_formation-recorder"), vec!["--scenario", &s, "--out", &out]),
+        (env!("CARGO_BIN_EXE_lockstep-floor"), vec!["hub", "--vehicles", "5", "--steps", "10"]),
+    ];
+    for (bin, args) in &nodes {
+        for (flag, value) in [("--lockstep-qos", "sometimes"), ("--spin-us", "2000000"), ("--spin-us", "-1")] {
+            let mut a = args.clone();
+            a.extend([flag, value]);
+            refused(bin, &a, flag);
+        }
+    }
+    assert!(!dir.join("bag").exists(), "nothing recorded");
+}
+
 /// Every node binary with the arguments it needs to get as far as its domain check.
 fn every_node(dir: &std::path::Path) -> Vec<(&'static str, Vec<String>)> {
     let s = paper();

@@ -3,7 +3,6 @@
 //! bit, as the one-process-per-vehicle runs do (nodes/tests/it/distributed.rs). Each test on its
 //! own private ROS_DOMAIN_ID, every process killed when the test ends, every wait bounded.
 
-
 use crate::support::*;
 
 #[test]
@@ -92,8 +91,12 @@ fn batched_lockstep_equals_the_in_process_run_under_forged_batches() {
     );
     let forger = std::thread::spawn(move || {
         let mut node = ros::RosNode::new(d, "/test", "batch_forger", &[]).unwrap();
-        let tx = node.publisher::<msg::PacketBatch>(names::TX_BATCH, ros::lockstep_qos()).unwrap();
-        let rx = node.publisher::<msg::DeliveryBatch>(names::RX_BATCH, ros::lockstep_qos()).unwrap();
+        let tx = node
+            .publisher::<msg::PacketBatch>(names::TX_BATCH, ros::lockstep_qos(ros::LockstepQos::BestEffort))
+            .unwrap();
+        let rx = node
+            .publisher::<msg::DeliveryBatch>(names::RX_BATCH, ros::lockstep_qos(ros::LockstepQos::BestEffort))
+            .unwrap();
         let header = || msg::Header { stamp: msg::Time::default(), frame_id: "world_ned".into() };
         let packet = |sender: u32, step: u64, x: f64| msg::AcousticPacket {
             header: header(),

@@ -25,6 +25,19 @@ fn distributed_paper_run_equals_in_process_run() {
 }
 
 #[test]
+fn a_reliable_lockstep_equals_the_in_process_run() {
+    // Issue 20: the lockstep QoS is a flag given to every node (`--lockstep-qos`), no
+    // longer the AUV_LOCKSTEP_QOS variable; reliable topics give the same numbers.
+    let _one = serial();
+    let dir = TempDir::new("reliable");
+    let scenario = short_paper(&dir.path, "s.toml", 20.0, 2022);
+    let every_node = ["--lockstep-qos", "reliable", "--spin-us", "100"];
+    let f = Formation::start_with(&dir.path, &scenario, domain(2), &Order::Normal, &[], &[], &every_node);
+    f.expect_success(120.0);
+    assert!(assert_equal_to_in_process(&scenario, &dir.path.join("run")), "bit for bit");
+}
+
+#[test]
 fn the_baseline_runs_on_its_own_certificate_and_equals_the_in_process_run() {
     // Issue 20: the lmi-tool certifies the baseline's own closed loop (γ = 0, no γ term
     // between followers); the followers verify that proof, run the baseline, and say so.

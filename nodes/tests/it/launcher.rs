@@ -167,6 +167,7 @@ fn bad_arguments_are_refused_at_once_with_one_error_line() {
         (&["--vehicles", "1,1"], "--vehicles"),
         (&["--only", "vehicles", "--vehicles", "1"], "--vehicles"),
         (&["--keystore", "/nonexistent"], "--keystore"),
+        (&["--lockstep-qos", "sometimes"], "--lockstep-qos"),
         // Without a value, last on the line.
         (&["--domain"], "--domain"),
         (&["--rate"], "--rate"),

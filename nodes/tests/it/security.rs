@@ -65,8 +65,10 @@ fn packet(sender: u32, step: u64, eta: [f64; 5]) -> msg::AcousticPacket {
 /// /auv1/odometry and /clock (open to it), which also tell it the step and η.
 fn forge(domain: u16, period: f64, ready: Arc<AtomicBool>, stop: Arc<AtomicBool>) -> Forged {
     let mut node = ros::RosNode::new(domain, "/", "forger", &[]).unwrap();
-    let rx = node.publisher::<msg::DeliveryList>(&names::rx(1), ros::lockstep_qos()).unwrap();
-    let tx = node.publisher::<msg::AcousticPacket>(&names::tx(1), ros::lockstep_qos()).unwrap();
+    let rx =
+        node.publisher::<msg::DeliveryList>(&names::rx(1), ros::lockstep_qos(ros::LockstepQos::BestEffort)).unwrap();
+    let tx =
+        node.publisher::<msg::AcousticPacket>(&names::tx(1), ros::lockstep_qos(ros::LockstepQos::BestEffort)).unwrap();
     let gains = node.publisher::<msg::CertifiedGains>(names::CERTIFIED_GAINS, ros::latched_qos()).unwrap();
     let clock = node.subscription::<msg::Clock>(names::CLOCK, ros::clock_qos()).unwrap();
     let odometry = node.subscription::<msg::Odometry>(&names::odometry(1), ros::telemetry_qos()).unwrap();

@@ -150,7 +150,8 @@ impl Formation {
     }
 
     /// As [`Formation::start_some`], with `every_node` added to every node's arguments
-    /// (`--keystore DIR`); `--allow-uncertified` among them goes to the followers only.
+    /// (`--keystore DIR`); `--allow-uncertified` among them goes to the followers only,
+    /// `--lockstep-qos Q` and `--spin-us US` to the channel and the vehicles only.
     pub fn start_with(
         dir: &Path,
         scenario: &Path,
@@ -198,7 +199,15 @@ impl Formation {
         place: impl Fn(&str) -> Vec<String>,
     ) -> Self {
         let uncertified = every_node.contains(&"--allow-uncertified");
-        let every_node: Vec<&str> = every_node.iter().copied().filter(|a| *a != "--allow-uncertified").collect();
+        let mut every_node: Vec<&str> = every_node.iter().copied().filter(|a| *a != "--allow-uncertified").collect();
+        // `--lockstep-qos Q` and `--spin-us US` go to the nodes on the lockstep topics
+        // (channel, vehicles), not to the lmi-tool.
+        let mut lockstep_qos: Vec<String> = Vec::new();
+        for flag in ["--lockstep-qos", "--spin-us"] {
+            if let Some(k) = every_node.iter().position(|a| *a == flag) {
+                lockstep_qos.extend(every_node.drain(k..k + 2).map(String::from));
+            }
+        }
         let run = dir.join("run");
         let sc = scenario.display().to_string();
         let rd = run.display().to_string();
@@ -211,6 +220,7 @@ impl Formation {
             ch.extend(["--timeout".into(), "3".into()]);
         }
         ch.extend(channel_extra.iter().map(|s| s.to_string()));
+        ch.extend(lockstep_qos.iter().cloned());
         specs.push(("acoustic-channel".into(), CHANNEL.into(), ch));
         for group in groups {
             let (name, mut a): (String, Vec<String>) = match group[..] {
@@ -224,6 +234,7 @@ impl Formation {
                 }
             };
             a.extend(["--scenario", &sc, "--run-dir", &rd, "--timeout", "10"].iter().map(|s| s.to_string()));
+            a.extend(lockstep_qos.iter().cloned());
             if (LMI.is_none() || uncertified) && group.iter().any(|&id| id > 0) {
                 a.push("--allow-uncertified".into());
             }
@@ -418,7 +429,8 @@ pub fn assert_equal_to_in_process(scenario: &Path, run_dir: &Path) -> bool {
 pub fn inject_bad_packets(domain: u16, v: usize, how_long: Duration) -> usize {
     use formation_nodes::{names, ros};
     let mut node = ros::RosNode::new(domain, "/test", "injector", &[]).unwrap();
-    let p = node.publisher::<msg::AcousticPacket>(&names::tx(v), ros::lockstep_qos()).unwrap();
+    let p =
+        node.publisher::<msg::AcousticPacket>(&names::tx(v), ros::lockstep_qos(ros::LockstepQos::BestEffort)).unwrap();
     std::thread::sleep(Duration::from_millis(500)); // matching
     let packet = |sender: u32, step: u64, x: f64| msg::AcousticPacket {
         header: msg::Header { stamp: msg::Time::default(), frame_id: "world_ned".into() },
@@ -453,9 +465,13 @@ pub fn inject_bad_packets(domain: u16, v: usize, how_long: Duration) -> usize {
 pub fn inject_forgeries(domain: u16, v: usize, how_long: Duration) -> (usize, usize) {
     use formation_nodes::{names, ros};
     let mut node = ros::RosNode::new(domain, "/test", "forger", &[]).unwrap();
-    let rx = node.publisher::<msg::DeliveryList>(&names::rx(v), ros::lockstep_qos()).unwrap();
-    let tx = node.publisher::<msg::AcousticPacket>(&names::tx(v), ros::lockstep_qos()).unwrap();
-    let watch = node.subscription::<msg::AcousticPacket>(&names::tx(v), ros::lockstep_qos()).unwrap();
+    let rx =
+        node.publisher::<msg::DeliveryList>(&names::rx(v), ros::lockstep_qos(ros::LockstepQos::BestEffort)).unwrap();
+    let tx =
+        node.publisher::<msg::AcousticPacket>(&names::tx(v), ros::lockstep_qos(ros::LockstepQos::BestEffort)).unwrap();
+    let watch = node
+        .subscription::<msg::AcousticPacket>(&names::tx(v), ros::lockstep_qos(ros::LockstepQos::BestEffort))
+        .unwrap();
     std::thread::sleep(Duration::from_millis(500)); // matching
     let header = || msg::Header { stamp: msg::Time::default(), frame_id: "world_ned".into() };
     let end = Instant::now() + how_long;
