@@ -392,6 +392,11 @@ impl ChannelNode {
         }
     }
 
+    /// Takes what arrived, steps the run when every present vehicle's packet of the step
+    /// in flight is in, and says when to be polled again. In order: go 0 once the
+    /// recorder is ready; the packets; dropouts of silent vehicles (paced runs); the end
+    /// of a step; the next go once its pacing and the recorder allow; resends and the
+    /// timeout.
     pub fn poll(&mut self, link: &mut impl ChannelLink, now: Duration) -> Poll<ChannelOutcome> {
         if self.start_pending {
             match self.recorder_holds(link, 0, now) {
@@ -403,8 +408,26 @@ impl ChannelNode {
                 Some(Err(reason)) => return self.abort(link, reason),
             }
         }
-        // A bounded batch per poll (a flood of forged packets cannot stall the stepping):
-        // a few per vehicle and step; what is left is taken in the next poll.
+        let flooded = match self.take_packets(link, now) {
+            Ok(flooded) => flooded,
+            Err(reason) => return self.abort(link, reason),
+        };
+        if let Err(reason) = self.drop_silent(now) {
+            return self.abort(link, reason);
+        }
+        if self.held.is_none() && self.hub.complete() {
+            self.end_step(now);
+        }
+        if let Some(poll) = self.release_held(link, now) {
+            return poll;
+        }
+        self.resend_or_time_out(link, now, flooded)
+    }
+
+    /// Offers what arrived to the hub, a bounded batch per poll (a flood of forged
+    /// packets cannot stall the stepping): a few per vehicle and step; what is left is
+    /// taken in the next poll. Ok(whether the budget ran out), or Err(the reason to abort).
+    fn take_packets(&mut self, link: &mut impl ChannelLink, now: Duration) -> Result<bool, String> {
         let mut budget = 4 * self.vehicles() + 16;
         let mut flooded = false;
         while let Some((v, m)) = link.take() {
@@ -412,116 +435,152 @@ impl ChannelNode {
             if budget == 0 {
                 flooded = true;
             }
-            let was_present = self.hub.is_present(v);
-            match self.hub.offer(v, &m) {
-                Ok(p) => {
-                    if !self.channel.push(p) {
-                        // A vehicle back from a dropout starts a new history.
-                        self.channel.restart(v);
-                        self.channel.push(p);
-                    }
-                    self.current[v] = Some(p);
-                    self.last_accepted[v] = Some(p);
-                    self.progress_at = now;
-                    if !was_present {
-                        self.rejoins += 1;
-                        (self.log)(&format!(
-                            "vehicle {v} ({}) is back at step {}; its links come up once its packets are old enough",
-                            crate::names::vehicle_node(v),
-                            p.step
-                        ));
-                    }
-                }
-                Err(Reject::Restarted) => {
-                    if self.times.dropout.is_none() {
-                        let reason = format!(
-                            "vehicle {v} ({}) restarted at step {}: a lockstep run cannot take a vehicle back without breaking its equality with the in-process run; aborting (pace the run with --rate to let vehicles rejoin)",
-                            crate::names::vehicle_node(v),
-                            self.hub.step()
-                        );
-                        return self.abort(link, reason);
-                    }
-                    if self.hub.is_present(v) {
-                        self.mark_absent(v, "restarted");
-                    }
-                }
-                Err(Reject::LateRejoin) => {
-                    self.rejoins += 1;
-                    (self.log)(&format!(
-                        "vehicle {v} ({}) answered its rejoin offer one step late; it is awaited from step {} on",
-                        crate::names::vehicle_node(v),
-                        self.hub.step()
-                    ));
-                }
-                Err(r) if self.hub.rejected.get(r) == 1 => (self.log)(&format!(
-                    "rejected a {} on {} (sender {}, step {}); further ones are only counted",
-                    r.describe(),
-                    link.source(v),
-                    m.sender,
-                    m.step
-                )),
-                Err(_) => {}
-            }
+            self.offer(link, v, &m, now)?;
             if flooded {
                 break;
             }
         }
+        Ok(flooded)
+    }
 
+    /// One packet from vehicle `v`'s topic: accepted into the channel, or counted (and
+    /// logged the first time of its cause); Err(the reason to abort) for a vehicle that
+    /// restarted in a lockstep run.
+    fn offer(
+        &mut self,
+        link: &impl ChannelLink,
+        v: usize,
+        m: &msg::AcousticPacket,
+        now: Duration,
+    ) -> Result<(), String> {
+        let was_present = self.hub.is_present(v);
+        match self.hub.offer(v, m) {
+            Ok(p) => {
+                if !self.channel.push(p) {
+                    // A vehicle back from a dropout starts a new history.
+                    self.channel.restart(v);
+                    self.channel.push(p);
+                }
+                self.current[v] = Some(p);
+                self.last_accepted[v] = Some(p);
+                self.progress_at = now;
+                if !was_present {
+                    self.rejoins += 1;
+                    (self.log)(&format!(
+                        "vehicle {v} ({}) is back at step {}; its links come up once its packets are old enough",
+                        crate::names::vehicle_node(v),
+                        p.step
+                    ));
+                }
+            }
+            Err(Reject::Restarted) => {
+                if self.times.dropout.is_none() {
+                    return Err(format!(
+                        "vehicle {v} ({}) restarted at step {}: a lockstep run cannot take a vehicle back without breaking its equality with the in-process run; aborting (pace the run with --rate to let vehicles rejoin)",
+                        crate::names::vehicle_node(v),
+                        self.hub.step()
+                    ));
+                }
+                if self.hub.is_present(v) {
+                    self.mark_absent(v, "restarted");
+                }
+            }
+            Err(Reject::LateRejoin) => {
+                self.rejoins += 1;
+                (self.log)(&format!(
+                    "vehicle {v} ({}) answered its rejoin offer one step late; it is awaited from step {} on",
+                    crate::names::vehicle_node(v),
+                    self.hub.step()
+                ));
+            }
+            Err(r) if self.hub.rejected.get(r) == 1 => (self.log)(&format!(
+                "rejected a {} on {} (sender {}, step {}); further ones are only counted",
+                r.describe(),
+                link.source(v),
+                m.sender,
+                m.step
+            )),
+            Err(_) => {}
+        }
+        Ok(())
+    }
+
+    /// Paced runs: a vehicle silent for the dropout time since the go is left behind.
+    /// Err(the reason to abort) when every vehicle is.
+    fn drop_silent(&mut self, now: Duration) -> Result<(), String> {
         let n = self.hub.step();
-        // Paced runs: a vehicle silent for the dropout time since the go is left behind.
         if let (Some(dropout), None) = (self.times.dropout, self.held) {
             if n > 0 && now.saturating_sub(self.go_at) >= dropout {
                 for v in self.hub.missing() {
                     self.mark_absent(v, "silent");
                 }
                 if self.hub.absent().len() == self.vehicles() {
-                    return self.abort(link, "every vehicle is silent; aborting the run".into());
+                    return Err("every vehicle is silent; aborting the run".into());
                 }
             }
         }
+        Ok(())
+    }
 
-        if self.held.is_none() && self.hub.complete() {
-            if n == 0 {
-                (self.log)("every vehicle sent packet 0: lockstep started");
-                self.started_at = Some(now);
-            } else {
-                self.step_us.push(now.saturating_sub(self.go_at).as_micros().min(u32::MAX as u128) as u32);
-            }
-            if n % self.scenario.run.record_every == 0 {
-                self.errors.push((n as f64 * self.period, formation_errors(&self.scenario, &self.current)));
-            }
-            self.hub.advance();
-            let next = n + 1;
-            let due = match self.times.rate {
-                // The END goes at once (the recorder may still hold it back).
-                _ if next == self.steps => now,
-                Some(rate) => {
-                    *self.paced_from.get_or_insert(now) + Duration::from_secs_f64(next as f64 * self.period / rate)
-                }
-                None => now,
-            };
-            self.held = Some((next, due));
+    /// Every packet of the step in flight is in: its time and formation errors are
+    /// kept, the hub moves on, and the next go is held until the pacing lets it out.
+    fn end_step(&mut self, now: Duration) {
+        let n = self.hub.step();
+        if n == 0 {
+            (self.log)("every vehicle sent packet 0: lockstep started");
+            self.started_at = Some(now);
+        } else {
+            self.step_us.push(now.saturating_sub(self.go_at).as_micros().min(u32::MAX as u128) as u32);
         }
-        if let Some((next, due)) = self.held {
-            if now < due {
-                return Poll::Pending { until: due };
-            }
-            match self.recorder_holds(link, next, now) {
-                None => {}
-                Some(Ok(until)) => return Poll::Pending { until },
-                Some(Err(reason)) => return self.abort(link, reason),
-            }
-            self.held = None;
-            if next == self.steps {
-                self.final_lists =
-                    final_lists(self.vehicles(), self.steps, DeliveryList::STATUS_END, "run complete", self.period);
-                self.resend_final(link);
-                link.statistics(&self.statistics(self.steps));
-                return Poll::Ready(ChannelOutcome::Complete);
-            }
-            self.send_step(link, next, now);
+        if n % self.scenario.run.record_every == 0 {
+            self.errors.push((n as f64 * self.period, formation_errors(&self.scenario, &self.current)));
         }
+        self.hub.advance();
+        let next = n + 1;
+        let due = match self.times.rate {
+            // The END goes at once (the recorder may still hold it back).
+            _ if next == self.steps => now,
+            Some(rate) => {
+                *self.paced_from.get_or_insert(now) + Duration::from_secs_f64(next as f64 * self.period / rate)
+            }
+            None => now,
+        };
+        self.held = Some((next, due));
+    }
 
+    /// Sends the held go once it is due and the recorder allows it (the END: the run is
+    /// complete). Some(what `poll` returns) when it must return now.
+    fn release_held(&mut self, link: &mut impl ChannelLink, now: Duration) -> Option<Poll<ChannelOutcome>> {
+        let (next, due) = self.held?;
+        if now < due {
+            return Some(Poll::Pending { until: due });
+        }
+        match self.recorder_holds(link, next, now) {
+            None => {}
+            Some(Ok(until)) => return Some(Poll::Pending { until }),
+            Some(Err(reason)) => return Some(self.abort(link, reason)),
+        }
+        self.held = None;
+        if next == self.steps {
+            self.final_lists =
+                final_lists(self.vehicles(), self.steps, DeliveryList::STATUS_END, "run complete", self.period);
+            self.resend_final(link);
+            link.statistics(&self.statistics(self.steps));
+            return Some(Poll::Ready(ChannelOutcome::Complete));
+        }
+        self.send_step(link, next, now);
+        None
+    }
+
+    /// While packets of the step in flight are missing: resends the goes of the late
+    /// vehicles, names them while the run starts, aborts after the timeout; else says
+    /// when to be polled again (at once after a flood).
+    fn resend_or_time_out(
+        &mut self,
+        link: &mut impl ChannelLink,
+        now: Duration,
+        flooded: bool,
+    ) -> Poll<ChannelOutcome> {
         let n = self.hub.step();
         let interval = if n == 0 { self.times.startup_resend } else { self.times.resend_after };
         if now.saturating_sub(self.sent_at) >= interval {

@@ -17,6 +17,7 @@ use crate::convert;
 use crate::link::{Poll, VehicleLink};
 use crate::lockstep::{decide, Go, Ignored, IgnoredCounts, Refused};
 use crate::msg::{AcousticPacket, DeliveryList};
+use formation::channel::Packet;
 use formation::sim::{Agent, StepRecord};
 use formation::validation::{DeliveryGate, Refusal};
 use std::time::Duration;
@@ -190,6 +191,12 @@ impl VehicleNode {
                 return Poll::Pending { until: now };
             }
         }
+        self.wait(now)
+    }
+
+    /// Nothing more to take: silent for too long (the outcome), or when to be polled
+    /// again (naming what it waits for while the run starts).
+    fn wait(&mut self, now: Duration) -> Poll<VehicleOutcome> {
         let next = self.agent.next_step();
         let silence = if next <= 1 { self.times.startup_silence } else { self.times.running_silence };
         let waited = now.saturating_sub(self.heard_at);
@@ -242,6 +249,26 @@ impl VehicleNode {
         }
     }
 
+    /// The state a vehicle not at step `n` resumes from: only a REJOIN may move it to
+    /// another step, and only with its own state. Ok(None): it is at step n already.
+    fn resume_from(&self, n: u64, resume: Option<&AcousticPacket>) -> Result<Option<Packet>, Refusal> {
+        if self.agent.next_step() == n {
+            return Ok(None);
+        }
+        let p = resume.map(convert::packet_from_msg).ok_or(Refusal::WrongDeliveries)?;
+        let vehicles = self.agent.scenario().vehicles();
+        self.gate.bounds.check_packet(&p, vehicles)?;
+        if p.sender != self.id || p.step >= n {
+            return Err(Refusal::UnknownVehicle);
+        }
+        // A process that has stepped knows its own states: it resumes only from one of
+        // them. (A fresh process cannot check; docs/distributed.md says so.)
+        if self.agent.next_step() > 0 && !self.sent.contains(&p) {
+            return Err(Refusal::Discontinuous);
+        }
+        Ok(Some(p))
+    }
+
     /// Checks and takes step n of list `m`, resuming first from `resume` when this
     /// vehicle is not at step n (a rejoin). Returns whether the list was used.
     fn try_step(
@@ -261,34 +288,18 @@ impl VehicleNode {
             self.refuse(Refusal::WrongDeliveries, m);
             return false;
         }
-        let resuming = self.agent.next_step() != n;
-        if resuming {
-            // Only a REJOIN may move a vehicle to another step, and only with its own state.
-            let Some(p) = resume.map(convert::packet_from_msg) else {
-                self.refuse(Refusal::WrongDeliveries, m);
-                return false;
-            };
-            if let Err(r) = self.gate.bounds.check_packet(&p, vehicles) {
+        let resume = match self.resume_from(n, resume) {
+            Ok(p) => p,
+            Err(r) => {
                 self.refuse(r, m);
                 return false;
             }
-            if p.sender != self.id || p.step >= n {
-                self.refuse(Refusal::UnknownVehicle, m);
-                return false;
-            }
-            // A process that has stepped knows its own states: it resumes only from one
-            // of them. (A fresh process cannot check; docs/distributed.md says so.)
-            if self.agent.next_step() > 0 && !self.sent.contains(&p) {
-                self.refuse(Refusal::Discontinuous, m);
-                return false;
-            }
-        }
+        };
         if let Err(r) = self.gate.admit(n, m.topology as u64, &absent, &deliveries) {
             self.refuse(r, m);
             return false;
         }
-        if resuming {
-            let p = convert::packet_from_msg(resume.expect("checked above"));
+        if let Some(p) = resume {
             if self.agent.resume(n, &p).is_err() {
                 self.refuse(Refusal::OutOfBounds, m);
                 return false;
@@ -307,6 +318,13 @@ impl VehicleNode {
                 return false;
             }
         };
+        self.answer(link, now, packet);
+        on_step(Stepped { record: &record, list: m });
+        true
+    }
+
+    /// Sends the packet of the step just taken, and remembers it (for resends and rejoins).
+    fn answer(&mut self, link: &mut impl VehicleLink, now: Duration, packet: Packet) {
         if self.started_at.is_none() {
             self.started_at = Some(now);
         }
@@ -319,7 +337,5 @@ impl VehicleNode {
         link.send(&pm);
         self.last_packet = Some(pm);
         self.resent_at = Some(now);
-        on_step(Stepped { record: &record, list: m });
-        true
     }
 }
