@@ -176,157 +176,22 @@ fn export(bag: &Path, scenario_path: &Path, out: &Path, controller: &str, allow_
     let vehicles = s.followers() + 1;
     let steps = s.run.steps() as usize;
     let period = s.run.control_period;
-    let vehicle = formation::model::Vehicle::new(s.vehicle.clone());
     let (file, bytes) = read_bag(bag)?;
-
-    let mut odometry: Vec<Vec<Option<msg::Odometry>>> = vec![vec![None; steps]; vehicles];
-    let mut actuators: Vec<Vec<Option<msg::ActuatorState>>> = vec![vec![None; steps]; vehicles];
-    let mut topology: Vec<(u64, u32)> = Vec::new();
-    let mut gains: Option<msg::CertifiedGains> = None;
-    let odometry_topics: Vec<String> = (0..vehicles).map(names::odometry).collect();
-    let actuator_topics: Vec<String> = (0..vehicles).map(names::actuators).collect();
-    for m in mcap::MessageStream::new(&bytes).with_context(|| format!("{} is not an MCAP file", file.display()))? {
-        let m = m.with_context(|| format!("{} is damaged", file.display()))?;
-        let topic = m.channel.topic.as_str();
-        let schema = m.channel.schema.as_ref().map(|s| s.name.as_str()).unwrap_or("");
-        if let Some(id) = odometry_topics.iter().position(|t| t == topic) {
-            let o: msg::Odometry = decode(topic, schema, &m.data)?;
-            let n = (o.header.stamp.seconds() / period).round() as usize;
-            if n < steps {
-                odometry[id][n] = Some(o);
-            }
-        } else if let Some(id) = actuator_topics.iter().position(|t| t == topic) {
-            let a: msg::ActuatorState = decode(topic, schema, &m.data)?;
-            let n = a.step as usize;
-            if n < steps {
-                actuators[id][n] = Some(a);
-            }
-        } else if topic == names::TOPOLOGY {
-            let t: msg::TopologyState = decode(topic, schema, &m.data)?;
-            topology.push((t.step, t.mode));
-        } else if topic == names::CERTIFIED_GAINS {
-            // The certificate of the law these followers ran (one per law is published).
-            let g: msg::CertifiedGains = decode(topic, schema, &m.data)?;
-            if g.law == controller {
-                gains = Some(g);
-            }
-        }
-    }
-    // Every vehicle's odometry and actuator state of every step, or the bag is not the run.
-    let mut coverage = StepCoverage::new(steps as u64, odometry_topics.iter().chain(&actuator_topics).cloned());
-    for id in 0..vehicles {
-        for n in 0..steps {
-            if odometry[id][n].is_some() {
-                coverage.mark(id, n as u64);
-            }
-            if actuators[id][n].is_some() {
-                coverage.mark(vehicles + id, n as u64);
-            }
-        }
-    }
-    if !coverage.complete() && !allow_incomplete {
-        bail!(
-            "{}: the bag is incomplete, not the run: {}; export it anyway, without those steps, with --allow-incomplete",
-            file.display(),
-            coverage.describe_missing(8)
-        );
-    }
-    topology.sort();
-    topology.dedup();
-    if topology.first().map(|t| t.0) != Some(0) {
-        bail!(
-            "{}: /formation/topology does not start at step 0; was the recorder started before the run?",
-            file.display()
-        );
-    }
-
-    // Every step all vehicles reported in full; metrics over those, CSV rows every
-    // record_every-th one, as the in-process run keeps them.
-    let mut metrics = MetricsAccumulator::new(&s);
-    let mut rows: Vec<Vec<StepRecord>> = vec![Vec::new(); vehicles];
-    let mut errors: Vec<Vec<f64>> = vec![Vec::new(); vehicles - 1];
-    let mut channel: Vec<ChannelState> = Vec::new();
-    let mut missing = 0usize;
-    let mut active = 0usize;
-    // The quaternion gives ψ in (−π, π]; the simulation's ψ is continuous (the helix
-    // turns many times). Unwrap against the previous step (|Δψ| per step ≪ π).
-    let mut last_psi: Vec<Option<f64>> = vec![None; vehicles];
-    for n in 0..steps {
-        let step: Option<Vec<StepRecord>> = (0..vehicles)
-            .map(|id| match (&odometry[id][n], &actuators[id][n]) {
-                (Some(o), Some(a)) => Some(convert::record_from_telemetry(&vehicle, period, o, a)),
-                _ => None,
-            })
-            .collect();
-        let Some(mut records) = step else {
-            missing += 1;
-            continue;
-        };
-        for (r, last) in records.iter_mut().zip(last_psi.iter_mut()) {
-            if let Some(prev) = *last {
-                r.eta[4] = prev + formation::wrap_angle(r.eta[4] - prev);
-            }
-            *last = Some(r.eta[4]);
-        }
-        let e = metrics.add(&records);
-        if n as u64 % s.run.record_every == 0 {
-            while active + 1 < topology.len() && topology[active + 1].0 <= n as u64 {
-                active += 1;
-            }
-            let t = n as f64 * period;
-            channel.push(ChannelState {
-                active: convert::active_from_number(topology[active].1),
-                delay: s.channel.delay.at(t),
-            });
-            for (id, r) in records.into_iter().enumerate() {
-                rows[id].push(r);
-            }
-            for (k, x) in e.into_iter().enumerate() {
-                errors[k].push(x);
-            }
-        }
-    }
-    if missing == steps {
+    let mut recorded = Recorded::read(&file, &bytes, vehicles, steps, period, controller)?;
+    let coverage = recorded.check(&file, allow_incomplete)?;
+    let run = rebuild(&s, &recorded);
+    if run.missing == steps {
         bail!(
             "{}: no step has odometry and actuator state of every vehicle; is it a bag of {}?",
             file.display(),
             s.name
         );
     }
-
     let dir = out.join(controller);
-    std::fs::create_dir_all(&dir).with_context(|| format!("cannot create {}", dir.display()))?;
-    for (id, records) in rows.iter().enumerate() {
-        let path = dir.join(format!("auv{id}.csv"));
-        let mut w = std::io::BufWriter::new(
-            std::fs::File::create(&path).with_context(|| format!("cannot write {}", path.display()))?,
-        );
-        let e = if id == 0 { None } else { Some(errors[id - 1].as_slice()) };
-        write_vehicle_csv(&mut w, records, &channel, e)?;
-    }
-    let mut w = std::io::BufWriter::new(std::fs::File::create(dir.join("switches.csv"))?);
-    writeln!(w, "t,mode")?;
-    for (step, mode) in &topology {
-        writeln!(w, "{:.6},{mode}", *step as f64 * period)?;
-    }
-    let m = metrics.finish();
-    let certificate = gains.map(|g| {
-        format!(
-            "{} for the {} law with α = {}, β = {}, γ = {}: h_d = {} s, r = {}, {} modes of {}, variant {}, margin {:e}{}\n",
-            if g.certified { "certified" } else { "NOT certified" },
-            g.law,
-            g.alpha,
-            g.beta,
-            g.gamma,
-            g.h_d,
-            if g.rate_bounded { g.r.to_string() } else { "unbounded".into() },
-            g.modes,
-            g.topology_set,
-            g.variant,
-            g.margin,
-            if g.reason.is_empty() { String::new() } else { format!(" ({})", g.reason) }
-        )
-    });
+    write_run_folder(&dir, &run, &recorded.topology, period)?;
+    let missing = run.missing;
+    let m = run.metrics.finish();
+    let certificate = recorded.gains.take().map(|g| certificate_text(&g));
     let mut summary = summary_markdown(&s, &[(controller, &m, None)]);
     summary += &format!(
         "\nFrom the bag {} ({} steps of {steps} with telemetry of every vehicle).\n",
@@ -361,6 +226,267 @@ fn export(bag: &Path, scenario_path: &Path, out: &Path, controller: &str, allow_
     Ok(())
 }
 
+/// What an export takes from a bag: every vehicle's odometry and actuator state by
+/// step, the topology switches, and the certificate of the exported law.
+struct Recorded {
+    odometry: Vec<Vec<Option<msg::Odometry>>>,
+    actuators: Vec<Vec<Option<msg::ActuatorState>>>,
+    /// (step, mode) of every topology message, sorted and deduplicated by `check`.
+    topology: Vec<(u64, u32)>,
+    gains: Option<msg::CertifiedGains>,
+    odometry_topics: Vec<String>,
+    actuator_topics: Vec<String>,
+}
+
+impl Recorded {
+    /// Reads the MCAP `bytes` of `file` for a formation of `vehicles` over `steps`.
+    fn read(file: &Path, bytes: &[u8], vehicles: usize, steps: usize, period: f64, controller: &str) -> Result<Self> {
+        let mut r = Recorded {
+            odometry: vec![vec![None; steps]; vehicles],
+            actuators: vec![vec![None; steps]; vehicles],
+            topology: Vec::new(),
+            gains: None,
+            odometry_topics: (0..vehicles).map(names::odometry).collect(),
+            actuator_topics: (0..vehicles).map(names::actuators).collect(),
+        };
+        for m in mcap::MessageStream::new(bytes).with_context(|| format!("{} is not an MCAP file", file.display()))? {
+            let m = m.with_context(|| format!("{} is damaged", file.display()))?;
+            let topic = m.channel.topic.as_str();
+            let schema = m.channel.schema.as_ref().map(|s| s.name.as_str()).unwrap_or("");
+            if let Some(id) = r.odometry_topics.iter().position(|t| t == topic) {
+                let o: msg::Odometry = decode(topic, schema, &m.data)?;
+                let n = (o.header.stamp.seconds() / period).round() as usize;
+                if n < steps {
+                    r.odometry[id][n] = Some(o);
+                }
+            } else if let Some(id) = r.actuator_topics.iter().position(|t| t == topic) {
+                let a: msg::ActuatorState = decode(topic, schema, &m.data)?;
+                let n = a.step as usize;
+                if n < steps {
+                    r.actuators[id][n] = Some(a);
+                }
+            } else if topic == names::TOPOLOGY {
+                let t: msg::TopologyState = decode(topic, schema, &m.data)?;
+                r.topology.push((t.step, t.mode));
+            } else if topic == names::CERTIFIED_GAINS {
+                // The certificate of the law these followers ran (one per law is published).
+                let g: msg::CertifiedGains = decode(topic, schema, &m.data)?;
+                if g.law == controller {
+                    r.gains = Some(g);
+                }
+            }
+        }
+        Ok(r)
+    }
+
+    /// Every vehicle's odometry and actuator state of every step, or the bag is not the
+    /// run (unless `allow_incomplete`); the topology from step 0. Returns which steps
+    /// are held.
+    fn check(&mut self, file: &Path, allow_incomplete: bool) -> Result<StepCoverage> {
+        let (vehicles, steps) = (self.odometry.len(), self.odometry.first().map_or(0, Vec::len));
+        let topics = self.odometry_topics.iter().chain(&self.actuator_topics).cloned();
+        let mut coverage = StepCoverage::new(steps as u64, topics);
+        for id in 0..vehicles {
+            for n in 0..steps {
+                if self.odometry[id][n].is_some() {
+                    coverage.mark(id, n as u64);
+                }
+                if self.actuators[id][n].is_some() {
+                    coverage.mark(vehicles + id, n as u64);
+                }
+            }
+        }
+        if !coverage.complete() && !allow_incomplete {
+            bail!(
+                "{}: the bag is incomplete, not the run: {}; export it anyway, without those steps, with --allow-incomplete",
+                file.display(),
+                coverage.describe_missing(8)
+            );
+        }
+        self.topology.sort();
+        self.topology.dedup();
+        if self.topology.first().map(|t| t.0) != Some(0) {
+            bail!(
+                "{}: /formation/topology does not start at step 0; was the recorder started before the run?",
+                file.display()
+            );
+        }
+        Ok(coverage)
+    }
+}
+
+/// The run rebuilt from a recording, as the in-process run keeps it.
+struct Rebuilt {
+    metrics: MetricsAccumulator,
+    /// Every `record_every`-th step, per vehicle.
+    rows: Vec<Vec<StepRecord>>,
+    /// Formation errors of those steps, per follower.
+    errors: Vec<Vec<f64>>,
+    channel: Vec<ChannelState>,
+    /// Steps without telemetry of every vehicle (left out).
+    missing: usize,
+}
+
+/// Every step all vehicles reported in full; metrics over those, CSV rows every
+/// record_every-th one, as the in-process run keeps them.
+fn rebuild(s: &formation::scenario::Scenario, recorded: &Recorded) -> Rebuilt {
+    let (odometry, actuators, topology) = (&recorded.odometry, &recorded.actuators, &recorded.topology);
+    let vehicles = s.followers() + 1;
+    let steps = s.run.steps() as usize;
+    let period = s.run.control_period;
+    let vehicle = formation::model::Vehicle::new(s.vehicle.clone());
+    let mut run = Rebuilt {
+        metrics: MetricsAccumulator::new(s),
+        rows: vec![Vec::new(); vehicles],
+        errors: vec![Vec::new(); vehicles - 1],
+        channel: Vec::new(),
+        missing: 0,
+    };
+    let mut active = 0usize;
+    // The quaternion gives ψ in (−π, π]; the simulation's ψ is continuous (the helix
+    // turns many times). Unwrap against the previous step (|Δψ| per step ≪ π).
+    let mut last_psi: Vec<Option<f64>> = vec![None; vehicles];
+    for n in 0..steps {
+        let step: Option<Vec<StepRecord>> = (0..vehicles)
+            .map(|id| match (&odometry[id][n], &actuators[id][n]) {
+                (Some(o), Some(a)) => Some(convert::record_from_telemetry(&vehicle, period, o, a)),
+                _ => None,
+            })
+            .collect();
+        let Some(mut records) = step else {
+            run.missing += 1;
+            continue;
+        };
+        for (r, last) in records.iter_mut().zip(last_psi.iter_mut()) {
+            if let Some(prev) = *last {
+                r.eta[4] = prev + formation::wrap_angle(r.eta[4] - prev);
+            }
+            *last = Some(r.eta[4]);
+        }
+        let e = run.metrics.add(&records);
+        if n as u64 % s.run.record_every == 0 {
+            while active + 1 < topology.len() && topology[active + 1].0 <= n as u64 {
+                active += 1;
+            }
+            let t = n as f64 * period;
+            run.channel.push(ChannelState {
+                active: convert::active_from_number(topology[active].1),
+                delay: s.channel.delay.at(t),
+            });
+            for (id, r) in records.into_iter().enumerate() {
+                run.rows[id].push(r);
+            }
+            for (k, x) in e.into_iter().enumerate() {
+                run.errors[k].push(x);
+            }
+        }
+    }
+    run
+}
+
+/// auvN.csv of every vehicle and switches.csv into `dir` (created).
+fn write_run_folder(dir: &Path, run: &Rebuilt, topology: &[(u64, u32)], period: f64) -> Result<()> {
+    std::fs::create_dir_all(dir).with_context(|| format!("cannot create {}", dir.display()))?;
+    for (id, records) in run.rows.iter().enumerate() {
+        let path = dir.join(format!("auv{id}.csv"));
+        let mut w = std::io::BufWriter::new(
+            std::fs::File::create(&path).with_context(|| format!("cannot write {}", path.display()))?,
+        );
+        let e = if id == 0 { None } else { Some(run.errors[id - 1].as_slice()) };
+        write_vehicle_csv(&mut w, records, &run.channel, e)?;
+    }
+    let mut w = std::io::BufWriter::new(std::fs::File::create(dir.join("switches.csv"))?);
+    writeln!(w, "t,mode")?;
+    for (step, mode) in topology {
+        writeln!(w, "{:.6},{mode}", *step as f64 * period)?;
+    }
+    Ok(())
+}
+
+/// The recorded certificate in one line (certificate.txt, summary.md).
+fn certificate_text(g: &msg::CertifiedGains) -> String {
+    format!(
+        "{} for the {} law with α = {}, β = {}, γ = {}: h_d = {} s, r = {}, {} modes of {}, variant {}, margin {:e}{}\n",
+        if g.certified { "certified" } else { "NOT certified" },
+        g.law,
+        g.alpha,
+        g.beta,
+        g.gamma,
+        g.h_d,
+        if g.rate_bounded { g.r.to_string() } else { "unbounded".into() },
+        g.modes,
+        g.topology_set,
+        g.variant,
+        g.margin,
+        if g.reason.is_empty() { String::new() } else { format!(" ({})", g.reason) }
+    )
+}
+
+/// What the live view draws from a recording, in log-time order.
+enum LiveInput {
+    Pose(usize, Box<msg::Odometry>),
+    Topology(msg::TopologyState),
+}
+
+impl LiveInput {
+    /// Into the live state, checked as `formation-live` checks it.
+    fn apply(
+        &self,
+        state: &mut formation_nodes::live::scene::LiveState,
+        s: &formation::scenario::Scenario,
+        bounds: &formation::validation::PhysicalBounds,
+    ) {
+        use formation_nodes::live::scene;
+        let vehicles = s.vehicles();
+        match self {
+            LiveInput::Pose(id, o) => match scene::pose_from_odometry(*id, o, vehicles, bounds, s.run.control_period) {
+                Ok(p) => state.pose(*id, p),
+                Err(why) => state.refuse(why),
+            },
+            LiveInput::Topology(t) => {
+                if let Some(t) = scene::TopologyView::from_msg(t, vehicles, s.topology.modes.len() as u32) {
+                    state.topology(t);
+                }
+            }
+        }
+    }
+}
+
+/// Every odometry and topology message of the MCAP `bytes` of `file`, by log time.
+fn live_inputs(file: &Path, bytes: &[u8], vehicles: usize) -> Result<Vec<(u64, LiveInput)>> {
+    let odometry_topics: Vec<String> = (0..vehicles).map(names::odometry).collect();
+    let mut inputs: Vec<(u64, LiveInput)> = Vec::new();
+    for m in mcap::MessageStream::new(bytes).with_context(|| format!("{} is not an MCAP file", file.display()))? {
+        let m = m.with_context(|| format!("{} is damaged", file.display()))?;
+        let topic = m.channel.topic.as_str();
+        let schema = m.channel.schema.as_ref().map(|s| s.name.as_str()).unwrap_or("");
+        if let Some(id) = odometry_topics.iter().position(|t| t == topic) {
+            inputs.push((m.log_time, LiveInput::Pose(id, Box::new(decode(topic, schema, &m.data)?))));
+        } else if topic == names::TOPOLOGY {
+            inputs.push((m.log_time, LiveInput::Topology(decode(topic, schema, &m.data)?)));
+        }
+    }
+    inputs.sort_by_key(|(t, _)| *t);
+    Ok(inputs)
+}
+
+/// The companion MCAP at `out` (a new file) with the live view's channels; their ids.
+fn create_companion(out: &Path) -> Result<(mcap::Writer<std::io::BufWriter<std::fs::File>>, BTreeMap<u32, u16>)> {
+    let writer_file = std::fs::File::create_new(out).with_context(|| format!("cannot create {}", out.display()))?;
+    let mut w = mcap::WriteOptions::new()
+        .profile("")
+        .library(concat!("auv-formation ", env!("CARGO_PKG_VERSION")))
+        .compression(None)
+        .create(std::io::BufWriter::new(writer_file))
+        .with_context(|| format!("cannot write {}", out.display()))?;
+    let mut ids = BTreeMap::new();
+    for c in formation_nodes::live::channels() {
+        let schema = w.add_schema(&c.schema_name, "jsonschema", c.schema.as_bytes())?;
+        ids.insert(c.id, w.add_channel(schema, &c.topic, "json", &BTreeMap::new())?);
+    }
+    Ok((w, ids))
+}
+
 /// The live view of a recording: odometry and topology in log-time order through
 /// `live::scene` (the checks and the composition of `formation-live`), one frame per
 /// 1/`frame_rate` s of simulation time, at a step every vehicle has reported.
@@ -376,55 +502,17 @@ fn foxglove(bag: &Path, scenario_path: &Path, out: &Path, frame_rate: f64) -> Re
     }
     let s = formation_nodes::load_scenario(scenario_path)?;
     let vehicles = s.vehicles();
-    let period = s.run.control_period;
     let bounds = formation::validation::PhysicalBounds::for_scenario(&s);
     let (file, bytes) = read_bag(bag)?;
-    enum Input {
-        Pose(usize, Box<msg::Odometry>),
-        Topology(msg::TopologyState),
-    }
-    let odometry_topics: Vec<String> = (0..vehicles).map(names::odometry).collect();
-    let mut inputs: Vec<(u64, Input)> = Vec::new();
-    for m in mcap::MessageStream::new(&bytes).with_context(|| format!("{} is not an MCAP file", file.display()))? {
-        let m = m.with_context(|| format!("{} is damaged", file.display()))?;
-        let topic = m.channel.topic.as_str();
-        let schema = m.channel.schema.as_ref().map(|s| s.name.as_str()).unwrap_or("");
-        if let Some(id) = odometry_topics.iter().position(|t| t == topic) {
-            inputs.push((m.log_time, Input::Pose(id, Box::new(decode(topic, schema, &m.data)?))));
-        } else if topic == names::TOPOLOGY {
-            inputs.push((m.log_time, Input::Topology(decode(topic, schema, &m.data)?)));
-        }
-    }
-    inputs.sort_by_key(|(t, _)| *t);
+    let inputs = live_inputs(&file, &bytes, vehicles)?;
     let mut state = scene::LiveState::for_scenario(&s, scene::Style::default());
-    let writer_file = std::fs::File::create_new(out).with_context(|| format!("cannot create {}", out.display()))?;
-    let mut w = mcap::WriteOptions::new()
-        .profile("")
-        .library(concat!("auv-formation ", env!("CARGO_PKG_VERSION")))
-        .compression(None)
-        .create(std::io::BufWriter::new(writer_file))
-        .with_context(|| format!("cannot write {}", out.display()))?;
-    let mut ids = BTreeMap::new();
-    for c in live::channels() {
-        let schema = w.add_schema(&c.schema_name, "jsonschema", c.schema.as_bytes())?;
-        ids.insert(c.id, w.add_channel(schema, &c.topic, "json", &BTreeMap::new())?);
-    }
+    let (mut w, ids) = create_companion(out)?;
     let step = 1.0 / frame_rate;
     let mut next = 0.0;
     let mut last_step: Option<u64> = None;
     let (mut frames, mut sequence) = (0u64, 0u32);
     for (_, input) in &inputs {
-        match input {
-            Input::Pose(id, o) => match scene::pose_from_odometry(*id, o, vehicles, &bounds, period) {
-                Ok(p) => state.pose(*id, p),
-                Err(why) => state.refuse(why),
-            },
-            Input::Topology(t) => {
-                if let Some(t) = scene::TopologyView::from_msg(t, vehicles, s.topology.modes.len() as u32) {
-                    state.topology(t);
-                }
-            }
-        }
+        input.apply(&mut state, &s, &bounds);
         let Some(snap) = state.snapshot() else { continue };
         // A frame once every vehicle has reported the step (all vehicles seen), one per step
         // at most.

@@ -135,27 +135,9 @@ fn run(args: Args, me: &str) -> Result<u8> {
             return Ok(exit::BAD_INPUT);
         }
     };
-    let addr = SocketAddr::new(args.bind, args.port);
-    let logger: Arc<dyn Fn(&str) + Send + Sync> = {
-        let me = me.to_string();
-        Arc::new(move |m: &str| log(&me, m))
-    };
-    let server = match live::server::Server::start(addr, NODE, live::channels(), live::PAGE.to_string(), logger) {
-        Ok(s) => s,
-        Err(e) if e.kind() == std::io::ErrorKind::AddrInUse => {
-            log(
-                me,
-                &format!(
-                    "error: port {} on {} is in use (another formation-live or Foxglove bridge?); pick a free one with --port",
-                    args.port, args.bind
-                ),
-            );
-            return Ok(exit::BAD_INPUT);
-        }
-        Err(e) => {
-            log(me, &format!("error: cannot listen on {addr}: {e}; give another --bind or --port"));
-            return Ok(exit::BAD_INPUT);
-        }
+    let server = match start_server(&args, me) {
+        Ok(server) => server,
+        Err(code) => return Ok(code),
     };
     let vehicles = scenario.vehicles();
     let mut node = RosNode::new_secured(
@@ -169,11 +151,7 @@ fn run(args: Args, me: &str) -> Result<u8> {
             ("display_rate", ParameterValue::Double(args.display_rate)),
         ],
     )?;
-    let mut odometry = Vec::new();
-    for id in 0..vehicles {
-        odometry.push(node.subscription::<msg::Odometry>(&names::odometry(id), odometry_qos())?);
-    }
-    let topology = node.subscription::<msg::TopologyState>(names::TOPOLOGY, ros::latched_qos())?;
+    let mut inputs = Inputs::subscribe(&mut node, &scenario)?;
 
     // SAFETY: the handler only stores to an atomic, which is async-signal-safe.
     unsafe {
@@ -192,65 +170,45 @@ fn run(args: Args, me: &str) -> Result<u8> {
 
     let style = scene::Style { trail_spacing: args.trail_spacing, trail_points: args.trail_points as usize };
     let mut state = scene::LiveState::for_scenario(&scenario, style);
-    let bounds = formation::validation::PhysicalBounds::for_scenario(&scenario);
-    let period = scenario.run.control_period;
-    let modes = scenario.topology.modes.len() as u32;
-    let mut throttle = scene::Throttle::new(args.display_rate);
+    let start = Instant::now();
+    let frames = draw_until_stopped(&mut inputs, &mut state, &server, args.display_rate, me);
+    server.shutdown(Duration::from_millis(500));
+    log_stopped(me, &state, frames, start, inputs.undecodable);
+    Ok(0)
+}
+
+/// Takes what arrives and sends a frame when the scene changed and the throttle lets
+/// it (`--display-rate`), until SIGINT/SIGTERM. Returns the frames sent.
+fn draw_until_stopped(
+    inputs: &mut Inputs,
+    state: &mut scene::LiveState,
+    server: &live::server::Server,
+    display_rate: f64,
+    me: &str,
+) -> u64 {
+    let mut throttle = scene::Throttle::new(display_rate);
     let start = Instant::now();
     let mut changed = false;
     let mut frames: u64 = 0;
-    let mut undecodable: u64 = 0;
-    let mut first_refusal = [true; 6];
     while !STOP.load(Ordering::SeqCst) {
-        for (id, sub) in odometry.iter().enumerate() {
-            loop {
-                match sub.take() {
-                    Ok(Some((m, _))) => match scene::pose_from_odometry(id, &m, vehicles, &bounds, period) {
-                        Ok(p) => {
-                            state.pose(id, p);
-                            changed = true;
-                        }
-                        Err(why) => {
-                            state.refuse(why);
-                            if std::mem::take(&mut first_refusal[why.index()]) {
-                                log(
-                                    me,
-                                    &format!("odometry of auv{id} not drawn: {} (first of its kind)", why.describe()),
-                                );
-                            }
-                        }
-                    },
-                    Ok(None) => break,
-                    Err(_) => undecodable += 1,
-                }
-            }
-        }
-        loop {
-            match topology.take() {
-                Ok(Some((m, _))) => match scene::TopologyView::from_msg(&m, vehicles, modes) {
-                    Some(t) => {
-                        state.topology(t);
-                        changed = true;
-                    }
-                    None => log(me, "a topology message with links or a mode outside the formation: not drawn"),
-                },
-                Ok(None) => break,
-                Err(_) => undecodable += 1,
-            }
-        }
+        changed |= inputs.take(state, me);
         let now = start.elapsed().as_secs_f64();
         if changed && throttle.due(now) {
-            let frame = live::frame(&state);
+            let frame = live::frame(state);
             frames += !frame.is_empty() as u64;
             for (channel, t, payload) in frame {
                 server.publish(channel, t, payload);
             }
             changed = false;
         }
-        let wait = if changed { throttle.wait(now) } else { 1.0 / args.display_rate };
+        let wait = if changed { throttle.wait(now) } else { 1.0 / display_rate };
         std::thread::sleep(Duration::from_secs_f64(wait.clamp(0.001, 0.05)));
     }
-    server.shutdown(Duration::from_millis(500));
+    frames
+}
+
+/// The last line: frames sent, CPU, what was refused or did not decode.
+fn log_stopped(me: &str, state: &scene::LiveState, frames: u64, start: Instant, undecodable: u64) {
     let refused: Vec<String> = scene::Refused::ALL
         .iter()
         .filter(|r| state.refused[r.index()] > 0)
@@ -262,8 +220,109 @@ fn run(args: Args, me: &str) -> Result<u8> {
             "stopped: {frames} frames sent in {:.1} s, {:.2} s of CPU; odometry refused: {}; undecodable samples: {undecodable}",
             start.elapsed().as_secs_f64(),
             formation_nodes::cpu_seconds(),
-            if refused.is_empty() { "none".into() } else { refused.join(", ") }
+            if refused.is_empty() { "none".into() } else { refused.join(", ") },
         ),
     );
-    Ok(0)
+}
+
+/// The page and WebSocket server on `--bind`:`--port`; Err(exit code) after one line
+/// naming the flag when it cannot listen.
+fn start_server(args: &Args, me: &str) -> std::result::Result<live::server::Server, u8> {
+    let addr = SocketAddr::new(args.bind, args.port);
+    let logger: Arc<dyn Fn(&str) + Send + Sync> = {
+        let me = me.to_string();
+        Arc::new(move |m: &str| log(&me, m))
+    };
+    match live::server::Server::start(addr, NODE, live::channels(), live::PAGE.to_string(), logger) {
+        Ok(s) => Ok(s),
+        Err(e) if e.kind() == std::io::ErrorKind::AddrInUse => {
+            log(
+                me,
+                &format!(
+                    "error: port {} on {} is in use (another formation-live or Foxglove bridge?); pick a free one with --port",
+                    args.port, args.bind
+                ),
+            );
+            Err(exit::BAD_INPUT)
+        }
+        Err(e) => {
+            log(me, &format!("error: cannot listen on {addr}: {e}; give another --bind or --port"));
+            Err(exit::BAD_INPUT)
+        }
+    }
+}
+
+/// What the live view reads: every vehicle's odometry and the topology, each checked
+/// (`scene`) before it is drawn.
+struct Inputs {
+    odometry: Vec<ros2_client::Subscription<msg::Odometry>>,
+    topology: ros2_client::Subscription<msg::TopologyState>,
+    bounds: formation::validation::PhysicalBounds,
+    period: f64,
+    modes: u32,
+    undecodable: u64,
+    /// Whether a refusal of each kind is still to be logged (the first of each is).
+    first_refusal: [bool; 6],
+}
+
+impl Inputs {
+    /// Subscribes to the odometry of every vehicle of `scenario` and to the topology.
+    fn subscribe(node: &mut RosNode, scenario: &formation::scenario::Scenario) -> Result<Self> {
+        let mut odometry = Vec::new();
+        for id in 0..scenario.vehicles() {
+            odometry.push(node.subscription::<msg::Odometry>(&names::odometry(id), odometry_qos())?);
+        }
+        Ok(Inputs {
+            odometry,
+            topology: node.subscription::<msg::TopologyState>(names::TOPOLOGY, ros::latched_qos())?,
+            bounds: formation::validation::PhysicalBounds::for_scenario(scenario),
+            period: scenario.run.control_period,
+            modes: scenario.topology.modes.len() as u32,
+            undecodable: 0,
+            first_refusal: [true; scene::Refused::ALL.len()],
+        })
+    }
+
+    /// Takes everything that arrived into `state`; returns whether the scene changed.
+    fn take(&mut self, state: &mut scene::LiveState, me: &str) -> bool {
+        let vehicles = self.odometry.len();
+        let mut changed = false;
+        for (id, sub) in self.odometry.iter().enumerate() {
+            loop {
+                match sub.take() {
+                    Ok(Some((m, _))) => match scene::pose_from_odometry(id, &m, vehicles, &self.bounds, self.period) {
+                        Ok(p) => {
+                            state.pose(id, p);
+                            changed = true;
+                        }
+                        Err(why) => {
+                            state.refuse(why);
+                            if std::mem::take(&mut self.first_refusal[why.index()]) {
+                                log(
+                                    me,
+                                    &format!("odometry of auv{id} not drawn: {} (first of its kind)", why.describe()),
+                                );
+                            }
+                        }
+                    },
+                    Ok(None) => break,
+                    Err(_) => self.undecodable += 1,
+                }
+            }
+        }
+        loop {
+            match self.topology.take() {
+                Ok(Some((m, _))) => match scene::TopologyView::from_msg(&m, vehicles, self.modes) {
+                    Some(t) => {
+                        state.topology(t);
+                        changed = true;
+                    }
+                    None => log(me, "a topology message with links or a mode outside the formation: not drawn"),
+                },
+                Ok(None) => break,
+                Err(_) => self.undecodable += 1,
+            }
+        }
+        changed
+    }
 }

@@ -78,26 +78,9 @@ const MAX_EXIT_AFTER: f64 = 1e9;
 
 fn run(args: Args) -> Result<u8> {
     let me = format!("/{}", names::LMI_NODE);
-    let exit_after = match args.exit_after {
-        Some(s) if !(0.0..=MAX_EXIT_AFTER).contains(&s) => {
-            log(&me, &format!("error: --exit-after {s}: give a number of seconds from 0 to {MAX_EXIT_AFTER:e}"));
-            return Ok(exit::BAD_INPUT);
-        }
-        other => other.map(Duration::from_secs_f64),
-    };
-    let scenario = match formation_nodes::load_scenario(&args.scenario) {
-        Ok(s) => s,
-        Err(e) => {
-            log(&me, &format!("{e}"));
-            return Ok(exit::BAD_INPUT);
-        }
-    };
-    let domain = match ros::domain_id(args.domain) {
-        Ok(d) => d,
-        Err(e) => {
-            log(&me, &format!("error: {e}"));
-            return Ok(exit::BAD_INPUT);
-        }
+    let (scenario, domain, exit_after) = match check_arguments(&args, &me) {
+        Ok(x) => x,
+        Err(code) => return Ok(code),
     };
     let variant = match args.variant {
         VariantArg::Markov => Variant::Markov,
@@ -128,42 +111,9 @@ fn run(args: Args) -> Result<u8> {
     let mut all_certified = true;
     let mut margins = Vec::new();
     for law in laws.iter().copied() {
-        let problem = certify::scenario::problem(&scenario, law);
-        log(
-            &me,
-            &format!(
-                "domain {domain}: certifying the {law} law's closed loop, α={} β={} γ={} over {} modes of {:?}, h_d = {} s, r = {:?}",
-                problem.gains.alpha,
-                problem.gains.beta,
-                problem.gains.gamma,
-                problem.modes.len(),
-                scenario.name,
-                problem.h_d,
-                problem.r
-            ),
-        );
-        let t0 = Instant::now();
-        // The proof (the solved decision matrices) travels with the gains so that every
-        // follower re-checks it for its own scenario (formation_nodes::gains).
-        let (m, proof) = formation_nodes::gains::certificate_message(&scenario, law, variant, msg::Time::now());
-        let (certified, margin, reason) = (m.certified, m.margin, m.reason.clone());
+        let (certified, margin) = certify_and_publish(&me, domain, &scenario, law, variant, &publisher);
         all_certified &= certified;
         margins.push(margin);
-        let verdict = match &proof {
-            Some(p) if certified => format!("CERTIFIED, with a proof of {} scalars", p.witness.len()),
-            _ if certified => "CERTIFIED".to_string(),
-            _ => format!("NOT certified: {reason}"),
-        };
-        log(
-            &me,
-            &format!(
-                "{law} law: {verdict} (margin {margin:.3e}, {:.2} s); publishing on {} (latched)",
-                t0.elapsed().as_secs_f64(),
-                names::CERTIFIED_GAINS
-            ),
-        );
-        println!("lmi-tool-node: {law} law: {verdict}; margin {margin:.3e}; α={} β={} γ={}", m.alpha, m.beta, m.gamma);
-        ros::publish(&publisher, m);
     }
     // The parameters: certified iff every published law is; the smallest margin (NaN if a
     // solver did not run).
@@ -179,4 +129,80 @@ fn run(args: Args) -> Result<u8> {
             return Ok(0);
         }
     }
+}
+
+/// `--exit-after`, the scenario and the domain, checked before any DDS participant
+/// exists; Err(exit code) after one line naming the flag.
+fn check_arguments(
+    args: &Args,
+    me: &str,
+) -> std::result::Result<(formation::scenario::Scenario, u16, Option<Duration>), u8> {
+    let exit_after = match args.exit_after {
+        Some(s) if !(0.0..=MAX_EXIT_AFTER).contains(&s) => {
+            log(me, &format!("error: --exit-after {s}: give a number of seconds from 0 to {MAX_EXIT_AFTER:e}"));
+            return Err(exit::BAD_INPUT);
+        }
+        other => other.map(Duration::from_secs_f64),
+    };
+    let scenario = match formation_nodes::load_scenario(&args.scenario) {
+        Ok(s) => s,
+        Err(e) => {
+            log(me, &format!("{e}"));
+            return Err(exit::BAD_INPUT);
+        }
+    };
+    match ros::domain_id(args.domain) {
+        Ok(d) => Ok((scenario, d, exit_after)),
+        Err(e) => {
+            log(me, &format!("error: {e}"));
+            Err(exit::BAD_INPUT)
+        }
+    }
+}
+
+/// Certifies `law`'s closed loop for the scenario and publishes the message (with its
+/// proof). Returns (certified, margin).
+fn certify_and_publish(
+    me: &str,
+    domain: u16,
+    scenario: &formation::scenario::Scenario,
+    law: ControlLaw,
+    variant: Variant,
+    publisher: &ros2_client::Publisher<CertifiedGains>,
+) -> (bool, f64) {
+    let problem = certify::scenario::problem(scenario, law);
+    log(
+        me,
+        &format!(
+            "domain {domain}: certifying the {law} law's closed loop, α={} β={} γ={} over {} modes of {:?}, h_d = {} s, r = {:?}",
+            problem.gains.alpha,
+            problem.gains.beta,
+            problem.gains.gamma,
+            problem.modes.len(),
+            scenario.name,
+            problem.h_d,
+            problem.r
+        ),
+    );
+    let t0 = Instant::now();
+    // The proof (the solved decision matrices) travels with the gains so that every
+    // follower re-checks it for its own scenario (formation_nodes::gains).
+    let (m, proof) = formation_nodes::gains::certificate_message(scenario, law, variant, msg::Time::now());
+    let (certified, margin, reason) = (m.certified, m.margin, m.reason.clone());
+    let verdict = match &proof {
+        Some(p) if certified => format!("CERTIFIED, with a proof of {} scalars", p.witness.len()),
+        _ if certified => "CERTIFIED".to_string(),
+        _ => format!("NOT certified: {reason}"),
+    };
+    log(
+        me,
+        &format!(
+            "{law} law: {verdict} (margin {margin:.3e}, {:.2} s); publishing on {} (latched)",
+            t0.elapsed().as_secs_f64(),
+            names::CERTIFIED_GAINS
+        ),
+    );
+    println!("lmi-tool-node: {law} law: {verdict}; margin {margin:.3e}; α={} β={} γ={}", m.alpha, m.beta, m.gamma);
+    ros::publish(publisher, m);
+    (certified, margin)
 }
