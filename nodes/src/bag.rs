@@ -643,43 +643,70 @@ pub fn walk(bytes: &[u8]) -> Result<Walk<'_>> {
             w.stop = format!("cut inside a {} record at byte {pos}", opcode_name(opcode));
             break;
         };
-        let data = &bytes[body..end];
-        match opcode {
-            op::HEADER => {
-                if let Ok(records::Record::Header(h)) = mcap::parse_record(opcode, data) {
-                    w.header = Some(h);
-                }
-            }
-            op::SCHEMA | op::CHANNEL | op::MESSAGE => {
-                let parsed = take_item(opcode, data, &mut w, &mut channels)?;
-                if !parsed {
-                    w.stop = format!("a damaged {} record at byte {pos}", opcode_name(opcode));
-                    break;
-                }
-            }
-            op::DATA_END => {
-                w.complete_until = end as u64;
-                // Intact if the summary and footer after it read, and nothing follows.
-                w.intact = matches!(mcap::Summary::read(bytes), Ok(Some(_))) && bytes.ends_with(mcap::MAGIC);
-                w.stop = if w.intact {
-                    "complete file".into()
-                } else {
-                    "the summary after the data section is cut short".into()
-                };
-                return Ok(w);
-            }
-            op::FOOTER => {
-                w.complete_until = end as u64;
-                w.stop = "a footer without data end".into();
-                return Ok(w);
-            }
-            // Message indexes are rebuilt; this crate's writer writes no attachments or metadata.
-            _ => {}
+        match top_record(bytes, opcode, pos, body, end, &mut w, &mut channels)? {
+            Next::Go => {}
+            Next::Stop => break,
+            Next::Done => return Ok(w),
         }
         pos = end;
         w.complete_until = pos as u64;
     }
     Ok(w)
+}
+
+/// What a record outside the chunks means for [`walk`].
+enum Next {
+    /// Read on after it.
+    Go,
+    /// A damaged record: the walk stops before it.
+    Stop,
+    /// The end of the data section (or a footer): the walk is done.
+    Done,
+}
+
+/// Takes the complete record `opcode` at `pos` (body `body..end`) outside the chunks.
+fn top_record<'a>(
+    bytes: &'a [u8],
+    opcode: u8,
+    pos: usize,
+    body: usize,
+    end: usize,
+    w: &mut Walk<'a>,
+    channels: &mut std::collections::BTreeSet<u16>,
+) -> Result<Next> {
+    let data = &bytes[body..end];
+    match opcode {
+        op::HEADER => {
+            if let Ok(records::Record::Header(h)) = mcap::parse_record(opcode, data) {
+                w.header = Some(h);
+            }
+        }
+        op::SCHEMA | op::CHANNEL | op::MESSAGE => {
+            if !take_item(opcode, data, w, channels)? {
+                w.stop = format!("a damaged {} record at byte {pos}", opcode_name(opcode));
+                return Ok(Next::Stop);
+            }
+        }
+        op::DATA_END => {
+            w.complete_until = end as u64;
+            // Intact if the summary and footer after it read, and nothing follows.
+            w.intact = matches!(mcap::Summary::read(bytes), Ok(Some(_))) && bytes.ends_with(mcap::MAGIC);
+            w.stop = if w.intact {
+                "complete file".into()
+            } else {
+                "the summary after the data section is cut short".into()
+            };
+            return Ok(Next::Done);
+        }
+        op::FOOTER => {
+            w.complete_until = end as u64;
+            w.stop = "a footer without data end".into();
+            return Ok(Next::Done);
+        }
+        // Message indexes are rebuilt; this crate's writer writes no attachments or metadata.
+        _ => {}
+    }
+    Ok(Next::Go)
 }
 
 /// Reads the records of the chunk whose body starts at `body`; returns the offset after
@@ -692,31 +719,8 @@ fn walk_chunk<'a>(
     channels: &mut std::collections::BTreeSet<u16>,
 ) -> Result<Option<usize>> {
     let at = body - 9;
-    // message_start_time, message_end_time, uncompressed_size (u64), uncompressed_crc (u32),
-    // compression (u32 length + bytes), records length (u64), records.
-    let Some(compression_len) = le_u32(bytes, body + 28) else {
-        w.stop = format!("cut inside the header of the chunk at byte {at}");
-        return Ok(None);
-    };
-    let compression_at = body + 32;
-    let records_len_at = compression_at + compression_len as usize;
-    let Some(records_len) = le_u64(bytes, records_len_at) else {
-        w.stop = format!("cut inside the header of the chunk at byte {at}");
-        return Ok(None);
-    };
-    let compression = &bytes[compression_at..records_len_at];
-    if !compression.is_empty() {
-        bail!(
-            "the chunk at byte {at} is compressed ({}): this tool reads uncompressed bags (as formation-recorder writes them)",
-            String::from_utf8_lossy(compression)
-        );
-    }
-    let records_start = records_len_at + 8;
-    // The chunk the writer had open holds the placeholder length u64::MAX: its records
-    // run to the end of the file.
+    let Some((records_start, declared_end)) = chunk_records(bytes, body, record_len, w)? else { return Ok(None) };
     let open = record_len == u64::MAX;
-    let declared_end =
-        (!open).then(|| usize::try_from(records_len).ok().and_then(|l| records_start.checked_add(l))).flatten();
     let records_end = declared_end.map_or(bytes.len(), |e| e.min(bytes.len()));
     let mut p = records_start;
     while p < records_end {
@@ -748,6 +752,44 @@ fn walk_chunk<'a>(
             Ok(None)
         }
     }
+}
+
+/// Where the records of the chunk whose body starts at `body` begin, and where they end
+/// by its header (None: the chunk the writer had open, whose records run to the end of
+/// the file). Ok(None) when the file ends inside the header; Err for a compressed chunk.
+fn chunk_records(
+    bytes: &[u8],
+    body: usize,
+    record_len: u64,
+    w: &mut Walk<'_>,
+) -> Result<Option<(usize, Option<usize>)>> {
+    let at = body - 9;
+    // message_start_time, message_end_time, uncompressed_size (u64), uncompressed_crc (u32),
+    // compression (u32 length + bytes), records length (u64), records.
+    let Some(compression_len) = le_u32(bytes, body + 28) else {
+        w.stop = format!("cut inside the header of the chunk at byte {at}");
+        return Ok(None);
+    };
+    let compression_at = body + 32;
+    let records_len_at = compression_at + compression_len as usize;
+    let Some(records_len) = le_u64(bytes, records_len_at) else {
+        w.stop = format!("cut inside the header of the chunk at byte {at}");
+        return Ok(None);
+    };
+    let compression = &bytes[compression_at..records_len_at];
+    if !compression.is_empty() {
+        bail!(
+            "the chunk at byte {at} is compressed ({}): this tool reads uncompressed bags (as formation-recorder writes them)",
+            String::from_utf8_lossy(compression)
+        );
+    }
+    let records_start = records_len_at + 8;
+    // The chunk the writer had open holds the placeholder length u64::MAX: its records
+    // run to the end of the file.
+    let open = record_len == u64::MAX;
+    let declared_end =
+        (!open).then(|| usize::try_from(records_len).ok().and_then(|l| records_start.checked_add(l))).flatten();
+    Ok(Some((records_start, declared_end)))
 }
 
 /// Keeps a schema, channel or message record; false if it does not parse.

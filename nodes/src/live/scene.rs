@@ -379,75 +379,18 @@ impl LiveState {
     /// `slot/auvN` for every follower once the leader is seen, and one `links` entity
     /// (a line per union link, coloured by state) once two vehicles are seen.
     pub fn scene(&self, snap: &Snapshot) -> fg::SceneUpdate {
-        let stamp = fg::Time::from_seconds(snap.time);
-        let entity = |id: String| SceneEntity {
-            timestamp: stamp,
-            frame_id: WORLD_FRAME.into(),
-            id,
-            lifetime: fg::Time::default(),
-            frame_locked: false,
-            metadata: vec![],
-            arrows: vec![],
-            cubes: vec![],
-            spheres: vec![],
-            lines: vec![],
-            texts: vec![],
-        };
-        let l = self.hull_length;
         let mut entities = Vec::new();
         for (id, pose) in snap.poses.iter().enumerate() {
             let Some(p) = pose else { continue };
-            let colour = vehicle_colour(id);
-            let position = Vector3 { x: p.position[0], y: p.position[1], z: p.position[2] };
-            let mut e = entity(format!("auv{id}"));
-            // The arrow's tail is its pose: put it half a hull behind the centre so the
-            // arrow spans the hull.
-            let q = orientation(p.pitch, p.yaw);
-            let (ct, st) = (p.pitch.cos(), p.pitch.sin());
-            let forward = [ct * p.yaw.cos(), ct * p.yaw.sin(), -st];
-            let tail = Vector3 {
-                x: p.position[0] - forward[0] * l / 2.0,
-                y: p.position[1] - forward[1] * l / 2.0,
-                z: p.position[2] - forward[2] * l / 2.0,
-            };
-            e.arrows.push(fg::ArrowPrimitive {
-                pose: Pose { position: tail, orientation: q },
-                shaft_length: 0.7 * l,
-                shaft_diameter: 0.15 * l,
-                head_length: 0.3 * l,
-                head_diameter: 0.3 * l,
-                color: colour,
-            });
-            let error = if id == 0 { None } else { self.formation_error(snap, id) };
-            let text = match error {
-                Some(e) => format!("auv{id}  e = {e:.2} m"),
-                None => format!("auv{id}"),
-            };
-            e.texts.push(fg::TextPrimitive {
-                pose: Pose { position: Vector3 { z: position.z - l, ..position }, orientation: Quaternion::default() },
-                billboard: true,
-                font_size: 14.0,
-                scale_invariant: true,
-                color: Color { r: 1.0, g: 1.0, b: 1.0, a: 1.0 },
-                text,
-            });
-            e.metadata.push(fg::KeyValuePair { key: "step".into(), value: p.step.to_string() });
-            if let Some(err) = error {
-                e.metadata.push(fg::KeyValuePair { key: "formation_error_m".into(), value: format!("{err}") });
-            }
-            entities.push(e);
-            let mut t = entity(format!("trail/auv{id}"));
-            let mut points: Vec<Vector3> =
-                self.trails[id].iter().map(|q| Vector3 { x: q[0], y: q[1], z: q[2] }).collect();
-            points.push(position);
-            t.lines.push(line(fg::LINE_STRIP, points, 0.2 * l, Color { a: 0.6, ..colour }));
-            entities.push(t);
+            entities.push(self.vehicle_entity(snap, id, p));
+            entities.push(self.trail_entity(snap, id, p));
         }
         for id in 1..self.vehicles {
             let Some(s) = self.slot(snap, id) else { continue };
-            let mut e = entity(format!("slot/auv{id}"));
+            let mut e = entity(snap, format!("slot/auv{id}"));
             let ghost = Color { a: 0.3, ..vehicle_colour(id) };
             let leader = snap.poses[0].expect("a slot needs the leader");
+            let l = self.hull_length;
             e.cubes.push(fg::ShapePrimitive {
                 pose: Pose {
                     position: Vector3 { x: s[0], y: s[1], z: s[2] },
@@ -459,25 +402,85 @@ impl LiveState {
             entities.push(e);
         }
         if snap.poses.iter().flatten().count() >= 2 {
-            let mut e = entity("links".into());
-            let delay = self.delay_at(snap.time);
-            let max = self.delay.delay.max().max(self.period);
-            for link in self.links() {
-                let (Some(a), Some(b)) = (snap.poses[link.sender], snap.poses[link.receiver]) else { continue };
-                let colour = link_colour(link.up, delay / max);
-                let pts = vec![
-                    Vector3 { x: a.position[0], y: a.position[1], z: a.position[2] },
-                    Vector3 { x: b.position[0], y: b.position[1], z: b.position[2] },
-                ];
-                e.lines.push(line(fg::LINE_LIST, pts, if link.up { 0.08 * l } else { 0.04 * l }, colour));
-                e.metadata.push(fg::KeyValuePair {
-                    key: format!("{}->{}", link.sender, link.receiver),
-                    value: if link.up { format!("up, delay {delay:.3} s") } else { "dropped".into() },
-                });
-            }
-            entities.push(e);
+            entities.push(self.links_entity(snap));
         }
         fg::SceneUpdate { deletions: vec![], entities }
+    }
+
+    /// `auvN`: a hull-sized arrow at the pose, and a label with the formation error.
+    fn vehicle_entity(&self, snap: &Snapshot, id: usize, p: &VehiclePose) -> SceneEntity {
+        let l = self.hull_length;
+        let colour = vehicle_colour(id);
+        let position = Vector3 { x: p.position[0], y: p.position[1], z: p.position[2] };
+        let mut e = entity(snap, format!("auv{id}"));
+        // The arrow's tail is its pose: put it half a hull behind the centre so the
+        // arrow spans the hull.
+        let q = orientation(p.pitch, p.yaw);
+        let (ct, st) = (p.pitch.cos(), p.pitch.sin());
+        let forward = [ct * p.yaw.cos(), ct * p.yaw.sin(), -st];
+        let tail = Vector3 {
+            x: p.position[0] - forward[0] * l / 2.0,
+            y: p.position[1] - forward[1] * l / 2.0,
+            z: p.position[2] - forward[2] * l / 2.0,
+        };
+        e.arrows.push(fg::ArrowPrimitive {
+            pose: Pose { position: tail, orientation: q },
+            shaft_length: 0.7 * l,
+            shaft_diameter: 0.15 * l,
+            head_length: 0.3 * l,
+            head_diameter: 0.3 * l,
+            color: colour,
+        });
+        let error = if id == 0 { None } else { self.formation_error(snap, id) };
+        let text = match error {
+            Some(e) => format!("auv{id}  e = {e:.2} m"),
+            None => format!("auv{id}"),
+        };
+        e.texts.push(fg::TextPrimitive {
+            pose: Pose { position: Vector3 { z: position.z - l, ..position }, orientation: Quaternion::default() },
+            billboard: true,
+            font_size: 14.0,
+            scale_invariant: true,
+            color: Color { r: 1.0, g: 1.0, b: 1.0, a: 1.0 },
+            text,
+        });
+        e.metadata.push(fg::KeyValuePair { key: "step".into(), value: p.step.to_string() });
+        if let Some(err) = error {
+            e.metadata.push(fg::KeyValuePair { key: "formation_error_m".into(), value: format!("{err}") });
+        }
+        e
+    }
+
+    /// `trail/auvN`: the vehicle's trail up to its pose.
+    fn trail_entity(&self, snap: &Snapshot, id: usize, p: &VehiclePose) -> SceneEntity {
+        let mut t = entity(snap, format!("trail/auv{id}"));
+        let mut points: Vec<Vector3> = self.trails[id].iter().map(|q| Vector3 { x: q[0], y: q[1], z: q[2] }).collect();
+        points.push(Vector3 { x: p.position[0], y: p.position[1], z: p.position[2] });
+        let colour = vehicle_colour(id);
+        t.lines.push(line(fg::LINE_STRIP, points, 0.2 * self.hull_length, Color { a: 0.6, ..colour }));
+        t
+    }
+
+    /// `links`: a line per union link between vehicles seen, coloured by state.
+    fn links_entity(&self, snap: &Snapshot) -> SceneEntity {
+        let l = self.hull_length;
+        let mut e = entity(snap, "links".into());
+        let delay = self.delay_at(snap.time);
+        let max = self.delay.delay.max().max(self.period);
+        for link in self.links() {
+            let (Some(a), Some(b)) = (snap.poses[link.sender], snap.poses[link.receiver]) else { continue };
+            let colour = link_colour(link.up, delay / max);
+            let pts = vec![
+                Vector3 { x: a.position[0], y: a.position[1], z: a.position[2] },
+                Vector3 { x: b.position[0], y: b.position[1], z: b.position[2] },
+            ];
+            e.lines.push(line(fg::LINE_LIST, pts, if link.up { 0.08 * l } else { 0.04 * l }, colour));
+            e.metadata.push(fg::KeyValuePair {
+                key: format!("{}->{}", link.sender, link.receiver),
+                value: if link.up { format!("up, delay {delay:.3} s") } else { "dropped".into() },
+            });
+        }
+        e
     }
 
     /// `world_ned → auvN/base_link_frd` for every vehicle seen, and `map` (ENU) →
@@ -503,6 +506,23 @@ impl LiveState {
             });
         }
         fg::FrameTransforms { transforms }
+    }
+}
+
+/// An empty entity `id` of the snapshot's time in the world frame.
+fn entity(snap: &Snapshot, id: String) -> SceneEntity {
+    SceneEntity {
+        timestamp: fg::Time::from_seconds(snap.time),
+        frame_id: WORLD_FRAME.into(),
+        id,
+        lifetime: fg::Time::default(),
+        frame_locked: false,
+        metadata: vec![],
+        arrows: vec![],
+        cubes: vec![],
+        spheres: vec![],
+        lines: vec![],
+        texts: vec![],
     }
 }
 

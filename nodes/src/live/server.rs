@@ -341,7 +341,38 @@ fn set_send_buffer(stream: &TcpStream) {
     }
 }
 
+/// Serves one Foxglove client until it goes or the server stops: the queued frames out,
+/// its requests in. Returns why it ended, when not normally.
 fn websocket(stream: TcpStream, client: &Client, shared: &Shared) -> Option<String> {
+    let mut ws = match handshake(stream, shared) {
+        Ok(ws) => ws,
+        Err(why) => return Some(why),
+    };
+    let mut reported_drops = 0;
+    loop {
+        if let Err(why) = send_queued(&mut ws, client) {
+            return Some(why);
+        }
+        let dropped = client.dropped.load(Ordering::Relaxed);
+        if dropped >= reported_drops + 100 {
+            (shared.log)(&format!("client {}: reads slowly, {dropped} frames dropped so far", client.peer));
+            reported_drops = dropped;
+        }
+        if shared.stop.load(Ordering::SeqCst) {
+            let _ = ws.close(None);
+            let _ = ws.flush();
+            return None;
+        }
+        match read_once(&mut ws, client, shared) {
+            Heard::Going => {}
+            Heard::Ended(why) => return why,
+            Heard::Broke(code, why) => return Some(close_failed(ws, code, why)),
+        }
+    }
+}
+
+/// The WebSocket handshake (the Foxglove subprotocol required) and the server's hello.
+fn handshake(stream: TcpStream, shared: &Shared) -> Result<WebSocket<TcpStream>, String> {
     let config = WebSocketConfig::default()
         .max_message_size(Some(MAX_MESSAGE))
         .max_frame_size(Some(MAX_MESSAGE))
@@ -365,87 +396,85 @@ fn websocket(stream: TcpStream, client: &Client, shared: &Shared) -> Option<Stri
     let _ = stream.set_read_timeout(Some(REQUEST_TIMEOUT));
     let mut ws = match tungstenite::accept_hdr_with_config(stream, choose, Some(config)) {
         Ok(ws) => ws,
-        Err(e) => return Some(format!("WebSocket handshake failed: {e}")),
+        Err(e) => return Err(format!("WebSocket handshake failed: {e}")),
     };
     let _ = ws.get_ref().set_read_timeout(Some(Duration::from_millis(20)));
     let hello = [server_info(shared), advertise(&shared.channels)];
     for text in hello {
         if let Err(e) = ws.send(Message::text(text)) {
-            return Some(format!("cannot send the server info: {e}"));
+            return Err(format!("cannot send the server info: {e}"));
         }
     }
-    let mut reported_drops = 0;
-    loop {
-        // Outgoing: everything queued, then one flush.
-        let batch: Vec<Out> = lock(&client.queue).drain(..).collect();
-        if !batch.is_empty() {
-            for out in batch {
-                let Some(sub) = lock(&client.subscriptions).get(&out.channel).copied() else { continue };
-                if let Err(e) = ws.write(Message::binary(message_data(sub, out.log_time, &out.payload))) {
-                    return Some(write_failure(e));
-                }
-            }
-            if let Err(e) = ws.flush() {
-                return Some(write_failure(e));
-            }
-        }
-        let dropped = client.dropped.load(Ordering::Relaxed);
-        if dropped >= reported_drops + 100 {
-            (shared.log)(&format!("client {}: reads slowly, {dropped} frames dropped so far", client.peer));
-            reported_drops = dropped;
-        }
-        if shared.stop.load(Ordering::SeqCst) {
-            let _ = ws.close(None);
-            let _ = ws.flush();
-            return None;
-        }
-        // Incoming: the client's requests (a read timeout of 20 ms bounds the latency of
-        // the queue above).
-        match ws.read() {
-            Ok(Message::Text(t)) => {
-                if let Err(why) = request(&mut ws, client, shared, t.as_str()) {
-                    let status = serde_json::json!({"op": "status", "level": 2, "message": why}).to_string();
-                    let _ = ws.send(Message::text(status));
-                    let _ = ws.close(None);
-                    let _ = ws.flush();
-                    return Some(why);
-                }
-            }
-            Ok(Message::Binary(_)) => {
-                let why = "sent a binary message (client publishing is not offered)".to_string();
+    Ok(ws)
+}
+
+/// Outgoing: everything queued for the client's subscriptions, then one flush.
+fn send_queued(ws: &mut WebSocket<TcpStream>, client: &Client) -> Result<(), String> {
+    let batch: Vec<Out> = lock(&client.queue).drain(..).collect();
+    if batch.is_empty() {
+        return Ok(());
+    }
+    for out in batch {
+        let Some(sub) = lock(&client.subscriptions).get(&out.channel).copied() else { continue };
+        ws.write(Message::binary(message_data(sub, out.log_time, &out.payload))).map_err(write_failure)?;
+    }
+    ws.flush().map_err(write_failure)
+}
+
+/// What one read from a client leads to.
+enum Heard {
+    /// Nothing, or a request answered: go on.
+    Going,
+    /// The connection ended: normally (None) or why.
+    Ended(Option<String>),
+    /// The client broke the protocol or a limit: close with this code and reason.
+    Broke(CloseCode, String),
+}
+
+/// Incoming: the client's requests (a read timeout of 20 ms bounds the latency of the
+/// queue, [`send_queued`]).
+fn read_once(ws: &mut WebSocket<TcpStream>, client: &Client, shared: &Shared) -> Heard {
+    match ws.read() {
+        Ok(Message::Text(t)) => {
+            if let Err(why) = request(ws, client, shared, t.as_str()) {
                 let status = serde_json::json!({"op": "status", "level": 2, "message": why}).to_string();
                 let _ = ws.send(Message::text(status));
                 let _ = ws.close(None);
-                return Some(why);
-            }
-            Ok(Message::Close(_)) => {
                 let _ = ws.flush();
-                return None;
+                return Heard::Ended(Some(why));
             }
-            Ok(_) => {} // ping / pong (tungstenite answers pings)
-            Err(tungstenite::Error::Io(e))
-                if matches!(e.kind(), io::ErrorKind::WouldBlock | io::ErrorKind::TimedOut) => {}
-            Err(tungstenite::Error::ConnectionClosed) | Err(tungstenite::Error::AlreadyClosed) => return None,
-            // A viewer that just went away (a tab closed, a killed client): a normal end.
-            Err(tungstenite::Error::Protocol(tungstenite::error::ProtocolError::ResetWithoutClosingHandshake)) => {
-                return None
-            }
-            Err(tungstenite::Error::Capacity(e)) => {
-                let why = format!("sent a message over the limit of {MAX_MESSAGE} bytes ({e})");
-                return Some(close_failed(ws, CloseCode::Size, why));
-            }
-            Err(tungstenite::Error::Protocol(e)) => {
-                return Some(close_failed(ws, CloseCode::Protocol, format!("broke the WebSocket protocol: {e}")))
-            }
-            Err(tungstenite::Error::Utf8(e)) => {
-                return Some(close_failed(
-                    ws,
-                    CloseCode::Invalid,
-                    format!("sent a text message that is not UTF-8: {e}"),
-                ))
-            }
-            Err(e) => return Some(format!("read failed: {e}")),
+            Heard::Going
         }
+        Ok(Message::Binary(_)) => {
+            let why = "sent a binary message (client publishing is not offered)".to_string();
+            let status = serde_json::json!({"op": "status", "level": 2, "message": why}).to_string();
+            let _ = ws.send(Message::text(status));
+            let _ = ws.close(None);
+            Heard::Ended(Some(why))
+        }
+        Ok(Message::Close(_)) => {
+            let _ = ws.flush();
+            Heard::Ended(None)
+        }
+        Ok(_) => Heard::Going, // ping / pong (tungstenite answers pings)
+        Err(tungstenite::Error::Io(e)) if matches!(e.kind(), io::ErrorKind::WouldBlock | io::ErrorKind::TimedOut) => {
+            Heard::Going
+        }
+        Err(tungstenite::Error::ConnectionClosed) | Err(tungstenite::Error::AlreadyClosed) => Heard::Ended(None),
+        // A viewer that just went away (a tab closed, a killed client): a normal end.
+        Err(tungstenite::Error::Protocol(tungstenite::error::ProtocolError::ResetWithoutClosingHandshake)) => {
+            Heard::Ended(None)
+        }
+        Err(tungstenite::Error::Capacity(e)) => {
+            Heard::Broke(CloseCode::Size, format!("sent a message over the limit of {MAX_MESSAGE} bytes ({e})"))
+        }
+        Err(tungstenite::Error::Protocol(e)) => {
+            Heard::Broke(CloseCode::Protocol, format!("broke the WebSocket protocol: {e}"))
+        }
+        Err(tungstenite::Error::Utf8(e)) => {
+            Heard::Broke(CloseCode::Invalid, format!("sent a text message that is not UTF-8: {e}"))
+        }
+        Err(e) => Heard::Ended(Some(format!("read failed: {e}"))),
     }
 }
 

@@ -141,97 +141,15 @@ impl Announcer {
 /// Creates the six services and answers them on a thread until the process ends;
 /// `announcer`: the participant's re-announcements, if this node makes them.
 pub fn serve(node: &mut Node, full_name: &str, store: Store, mut announcer: Option<Announcer>) -> Result<()> {
-    let mut get =
-        server::<GetParametersRequest, GetParametersResponse>(node, full_name, "get_parameters", "GetParameters")?;
-    let mut types = server::<GetParameterTypesRequest, GetParameterTypesResponse>(
-        node,
-        full_name,
-        "get_parameter_types",
-        "GetParameterTypes",
-    )?;
-    let mut set =
-        server::<SetParametersRequest, SetParametersResponse>(node, full_name, "set_parameters", "SetParameters")?;
-    let mut atomic = server::<SetParametersRequest, SetParametersAtomicallyResponse>(
-        node,
-        full_name,
-        "set_parameters_atomically",
-        "SetParametersAtomically",
-    )?;
-    let mut list =
-        server::<ListParametersRequest, ListParametersResponse>(node, full_name, "list_parameters", "ListParameters")?;
-    let mut describe = server::<DescribeParametersRequest, DescribeParametersResponse>(
-        node,
-        full_name,
-        "describe_parameters",
-        "DescribeParameters",
-    )?;
+    let mut services = Services::create(node, full_name)?;
     let mut poll = mio::Poll::new().context("cannot create a mio poll")?;
-    for (k, s) in [&mut get as &mut dyn mio::event::Source, &mut types, &mut set, &mut atomic, &mut list, &mut describe]
-        .into_iter()
-        .enumerate()
-    {
-        poll.registry()
-            .register(s, mio::Token(k), mio::Interest::READABLE)
-            .context("cannot poll a parameter service")?;
-    }
+    services.register(&poll)?;
     std::thread::Builder::new()
         .name("parameters".into())
         .spawn(move || {
             let mut events = mio::Events::with_capacity(8);
             loop {
-                while let Ok(Some((id, req))) = get.receive_request() {
-                    let values = req
-                        .names
-                        .iter()
-                        .map(|n| raw::ParameterValue::from(store.get(n).unwrap_or(ParameterValue::NotSet)))
-                        .collect();
-                    let _ = get.send_response(id, GetParametersResponse { values });
-                }
-                while let Ok(Some((id, req))) = types.receive_request() {
-                    let values = req
-                        .names
-                        .iter()
-                        .map(|n| ParameterValue::to_parameter_type_raw(&store.get(n).unwrap_or(ParameterValue::NotSet)))
-                        .collect();
-                    let _ = types.send_response(id, GetParameterTypesResponse { values });
-                }
-                while let Ok(Some((id, req))) = set.receive_request() {
-                    let results = req.parameter.iter().map(|p| store.refuse(&p.name)).collect();
-                    let _ = set.send_response(id, SetParametersResponse { results });
-                }
-                while let Ok(Some((id, req))) = atomic.receive_request() {
-                    let name = req.parameter.first().map(|p| p.name.clone()).unwrap_or_default();
-                    let _ = atomic.send_response(id, SetParametersAtomicallyResponse { result: store.refuse(&name) });
-                }
-                while let Ok(Some((id, req))) = list.receive_request() {
-                    let names = store
-                        .names()
-                        .into_iter()
-                        .filter(|n| {
-                            req.prefixes.is_empty()
-                                || req.prefixes.iter().any(|p| n == p || n.starts_with(&format!("{p}.")))
-                        })
-                        .collect();
-                    let _ = list.send_response(
-                        id,
-                        ListParametersResponse { result: ListParametersResult { names, prefixes: vec![] } },
-                    );
-                }
-                while let Ok(Some((id, req))) = describe.receive_request() {
-                    let values = req
-                        .names
-                        .iter()
-                        .map(|n| match store.get(n) {
-                            Some(v) => {
-                                let mut d: raw::ParameterDescriptor = ParameterDescriptor::from_value(n, &v).into();
-                                d.read_only = true;
-                                d
-                            }
-                            None => ParameterDescriptor::unknown(n).into(),
-                        })
-                        .collect();
-                    let _ = describe.send_response(id, DescribeParametersResponse { values });
-                }
+                services.answer(&store);
                 if let Some(a) = announcer.as_mut() {
                     a.tick();
                 }
@@ -240,4 +158,93 @@ pub fn serve(node: &mut Node, full_name: &str, store: Store, mut announcer: Opti
         })
         .context("cannot start the parameter thread")?;
     Ok(())
+}
+
+/// The six `rcl_interfaces` parameter services of one node.
+struct Services {
+    get: Server<GetParametersRequest, GetParametersResponse>,
+    types: Server<GetParameterTypesRequest, GetParameterTypesResponse>,
+    set: Server<SetParametersRequest, SetParametersResponse>,
+    atomic: Server<SetParametersRequest, SetParametersAtomicallyResponse>,
+    list: Server<ListParametersRequest, ListParametersResponse>,
+    describe: Server<DescribeParametersRequest, DescribeParametersResponse>,
+}
+
+impl Services {
+    fn create(node: &mut Node, full_name: &str) -> Result<Self> {
+        Ok(Services {
+            get: server(node, full_name, "get_parameters", "GetParameters")?,
+            types: server(node, full_name, "get_parameter_types", "GetParameterTypes")?,
+            set: server(node, full_name, "set_parameters", "SetParameters")?,
+            atomic: server(node, full_name, "set_parameters_atomically", "SetParametersAtomically")?,
+            list: server(node, full_name, "list_parameters", "ListParameters")?,
+            describe: server(node, full_name, "describe_parameters", "DescribeParameters")?,
+        })
+    }
+
+    /// Registers every service with `poll` (token = its index).
+    fn register(&mut self, poll: &mio::Poll) -> Result<()> {
+        let Services { get, types, set, atomic, list, describe } = self;
+        for (k, s) in [get as &mut dyn mio::event::Source, types, set, atomic, list, describe].into_iter().enumerate() {
+            poll.registry()
+                .register(s, mio::Token(k), mio::Interest::READABLE)
+                .context("cannot poll a parameter service")?;
+        }
+        Ok(())
+    }
+
+    /// Answers every request waiting, from `store` (read-only: a set is refused).
+    fn answer(&mut self, store: &Store) {
+        while let Ok(Some((id, req))) = self.get.receive_request() {
+            let values = req
+                .names
+                .iter()
+                .map(|n| raw::ParameterValue::from(store.get(n).unwrap_or(ParameterValue::NotSet)))
+                .collect();
+            let _ = self.get.send_response(id, GetParametersResponse { values });
+        }
+        while let Ok(Some((id, req))) = self.types.receive_request() {
+            let values = req
+                .names
+                .iter()
+                .map(|n| ParameterValue::to_parameter_type_raw(&store.get(n).unwrap_or(ParameterValue::NotSet)))
+                .collect();
+            let _ = self.types.send_response(id, GetParameterTypesResponse { values });
+        }
+        while let Ok(Some((id, req))) = self.set.receive_request() {
+            let results = req.parameter.iter().map(|p| store.refuse(&p.name)).collect();
+            let _ = self.set.send_response(id, SetParametersResponse { results });
+        }
+        while let Ok(Some((id, req))) = self.atomic.receive_request() {
+            let name = req.parameter.first().map(|p| p.name.clone()).unwrap_or_default();
+            let _ = self.atomic.send_response(id, SetParametersAtomicallyResponse { result: store.refuse(&name) });
+        }
+        while let Ok(Some((id, req))) = self.list.receive_request() {
+            let names = store
+                .names()
+                .into_iter()
+                .filter(|n| {
+                    req.prefixes.is_empty() || req.prefixes.iter().any(|p| n == p || n.starts_with(&format!("{p}.")))
+                })
+                .collect();
+            let result = ListParametersResult { names, prefixes: vec![] };
+            let _ = self.list.send_response(id, ListParametersResponse { result });
+        }
+        while let Ok(Some((id, req))) = self.describe.receive_request() {
+            let values = req.names.iter().map(|n| describe(store, n)).collect();
+            let _ = self.describe.send_response(id, DescribeParametersResponse { values });
+        }
+    }
+}
+
+/// The descriptor of parameter `n`: read-only, or unknown.
+fn describe(store: &Store, n: &str) -> raw::ParameterDescriptor {
+    match store.get(n) {
+        Some(v) => {
+            let mut d: raw::ParameterDescriptor = ParameterDescriptor::from_value(n, &v).into();
+            d.read_only = true;
+            d
+        }
+        None => ParameterDescriptor::unknown(n).into(),
+    }
 }
