@@ -194,6 +194,8 @@ struct Figure {
 }
 
 /// Figs. 6–20 of the paper (and a rudder detail), in order.
+// long-function: a flat table, one entry per figure of the paper in its order; split, the
+// figures' numbers and panels would no longer be read side by side.
 fn time_series_figures() -> Vec<Figure> {
     let fig = |name: &str, title: &str, panels, followers_only| Figure {
         name: name.into(),
@@ -299,61 +301,83 @@ fn draw_panels<DB: DrawingBackend>(
     top.titled(title, ("sans-serif", 24)).map_err(err)?;
     let areas = body.split_evenly((panels.len(), 1));
     for (k, (area, p)) in areas.iter().zip(panels).enumerate() {
-        let mut series = Vec::new();
-        for &id in vehicles {
-            let t = run.vehicles[id].col("t")?;
-            let y = run.vehicles[id].col(p.column)?;
-            let pts: Vec<(f64, f64)> = t.into_iter().zip(y).filter(|(t, _)| t_max.is_none_or(|m| *t <= m)).collect();
-            series.push((id, pts));
-        }
-        let (t0, t1) = range(series.iter().flat_map(|(_, s)| s.iter().map(|p| p.0)));
-        let mut yr = range(series.iter().flat_map(|(_, s)| s.iter().map(|p| p.1)));
-        if let Some(l) = p.limits {
-            yr = (yr.0.min(-l * 1.08), yr.1.max(l * 1.08));
-        }
-        let mut chart = ChartBuilder::on(area)
-            .margin(8)
-            .x_label_area_size(if k + 1 == panels.len() { 36 } else { 22 })
-            .y_label_area_size(78)
-            .build_cartesian_2d(t0.max(0.0)..t1, yr.0..yr.1)
-            .map_err(err)?;
-        let mut mesh = chart.configure_mesh();
-        mesh.y_desc(p.axis).label_style(("sans-serif", 14)).light_line_style(WHITE.mix(0.0));
-        if k + 1 == panels.len() {
-            mesh.x_desc("time t (s)");
-        }
-        mesh.draw().map_err(err)?;
-        if let Some(l) = p.limits {
-            let grey = ShapeStyle::from(&RGBColor(120, 120, 120)).stroke_width(2);
-            chart.draw_series(LineSeries::new(vec![(t0.max(0.0), -l), (t1, -l)], grey)).map_err(err)?;
-            chart
-                .draw_series(LineSeries::new(vec![(t0.max(0.0), l), (t1, l)], grey))
-                .map_err(err)?
-                .label(format!("limit ±{l}"))
-                .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 18, y)], grey));
-        }
-        for (id, pts) in series {
-            let c = colour(id);
-            chart
-                .draw_series(LineSeries::new(pts, ShapeStyle::from(&c).stroke_width(1)))
-                .map_err(err)?
-                .label(label(id))
-                .legend(move |(x, y)| {
-                    PathElement::new(vec![(x, y), (x + 18, y)], ShapeStyle::from(&c).stroke_width(2))
-                });
-        }
-        if k == 0 {
-            chart
-                .configure_series_labels()
-                .position(SeriesLabelPosition::UpperRight)
-                .background_style(WHITE.mix(0.85))
-                .border_style(BLACK)
-                .label_font(("sans-serif", 13))
-                .draw()
-                .map_err(err)?;
-        }
+        draw_panel(area, p, run, vehicles, t_max, (k == 0, k + 1 == panels.len()))?;
     }
     root.present().map_err(err)?;
+    Ok(())
+}
+
+/// Each vehicle's (t, column) points up to `t_max`.
+fn panel_series(
+    run: &Run,
+    vehicles: &[usize],
+    column: &str,
+    t_max: Option<f64>,
+) -> Result<Vec<(usize, Vec<(f64, f64)>)>> {
+    let mut series = Vec::new();
+    for &id in vehicles {
+        let t = run.vehicles[id].col("t")?;
+        let y = run.vehicles[id].col(column)?;
+        series.push((id, t.into_iter().zip(y).filter(|(t, _)| t_max.is_none_or(|m| *t <= m)).collect()));
+    }
+    Ok(series)
+}
+
+/// One panel of [`draw_panels`]: `(first, last)`: the legend goes on the first, the time
+/// axis on the last.
+fn draw_panel<DB: DrawingBackend>(
+    area: &DrawingArea<DB, Shift>,
+    p: &Panel,
+    run: &Run,
+    vehicles: &[usize],
+    t_max: Option<f64>,
+    (first, last): (bool, bool),
+) -> Result<()> {
+    let series = panel_series(run, vehicles, p.column, t_max)?;
+    let (t0, t1) = range(series.iter().flat_map(|(_, s)| s.iter().map(|p| p.0)));
+    let mut yr = range(series.iter().flat_map(|(_, s)| s.iter().map(|p| p.1)));
+    if let Some(l) = p.limits {
+        yr = (yr.0.min(-l * 1.08), yr.1.max(l * 1.08));
+    }
+    let mut chart = ChartBuilder::on(area)
+        .margin(8)
+        .x_label_area_size(if last { 36 } else { 22 })
+        .y_label_area_size(78)
+        .build_cartesian_2d(t0.max(0.0)..t1, yr.0..yr.1)
+        .map_err(err)?;
+    let mut mesh = chart.configure_mesh();
+    mesh.y_desc(p.axis).label_style(("sans-serif", 14)).light_line_style(WHITE.mix(0.0));
+    if last {
+        mesh.x_desc("time t (s)");
+    }
+    mesh.draw().map_err(err)?;
+    if let Some(l) = p.limits {
+        let grey = ShapeStyle::from(&RGBColor(120, 120, 120)).stroke_width(2);
+        chart.draw_series(LineSeries::new(vec![(t0.max(0.0), -l), (t1, -l)], grey)).map_err(err)?;
+        chart
+            .draw_series(LineSeries::new(vec![(t0.max(0.0), l), (t1, l)], grey))
+            .map_err(err)?
+            .label(format!("limit ±{l}"))
+            .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 18, y)], grey));
+    }
+    for (id, pts) in series {
+        let c = colour(id);
+        chart
+            .draw_series(LineSeries::new(pts, ShapeStyle::from(&c).stroke_width(1)))
+            .map_err(err)?
+            .label(label(id))
+            .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 18, y)], ShapeStyle::from(&c).stroke_width(2)));
+    }
+    if first {
+        chart
+            .configure_series_labels()
+            .position(SeriesLabelPosition::UpperRight)
+            .background_style(WHITE.mix(0.85))
+            .border_style(BLACK)
+            .label_font(("sans-serif", 13))
+            .draw()
+            .map_err(err)?;
+    }
     Ok(())
 }
 
@@ -646,12 +670,7 @@ fn run(cli: Cli) -> Result<()> {
         return campaign::run(results, out.as_deref());
     }
     load_font()?;
-    let distributed = read_distributed(&cli.run)?;
-    let (pd, baseline, distributed_switches) = match distributed {
-        Some((run, switches)) if cli.controller == ControlLaw::Baseline => (None, Some(run), Some(switches)),
-        Some((run, switches)) => (Some(run), None, Some(switches)),
-        None => (Run::read(&cli.run.join("pd"))?, Run::read(&cli.run.join("baseline"))?, None),
-    };
+    let (pd, baseline, distributed_switches) = read_runs(&cli.run, cli.controller)?;
     let Some(main) = pd.as_ref().or(baseline.as_ref()) else {
         bail!(
             "{} holds no auv0.csv, pd/auv0.csv or baseline/auv0.csv; run `formation-sim run --out {}` (or the \
@@ -665,14 +684,11 @@ fn run(cli: Cli) -> Result<()> {
         Some(label) => format!("{name}, {label}"),
         None => name.to_string(),
     };
-    let main_name = if pd.is_some() { "PD law (eq. 27)" } else { "baseline (ref. [13])" };
-    let main_name = labelled(main_law, main_name);
+    let main_name = labelled(main_law, if pd.is_some() { "PD law (eq. 27)" } else { "baseline (ref. [13])" });
     let main_name = main_name.as_str();
     let baseline_name = labelled(ControlLaw::Baseline, "baseline controller of ref. [13]");
     let out = cli.out.clone().unwrap_or_else(|| cli.run.join("figures"));
     std::fs::create_dir_all(&out)?;
-    let all: Vec<usize> = (0..main.vehicles.len()).collect();
-    let followers: Vec<usize> = (1..main.vehicles.len()).collect();
     let wide = (1400, 900);
     let mut made = Vec::new();
     let switches_dir = if pd.is_some() { "pd" } else { "baseline" };
@@ -684,27 +700,8 @@ fn run(cli: Cli) -> Result<()> {
     made.push(both!(out, "fig03_topology", (1400, 500), |root| draw_topology(&root, &switches, end)));
     made.push(both!(out, "fig04_tracks_3d", (1200, 1000), |root| draw_tracks_3d(&root, main)));
     made.push(both!(out, "fig05_tracks_top", (1000, 1000), |root| draw_top_view(&root, main)));
-    for spec in time_series_figures() {
-        if spec.baseline && !(pd.is_some() && baseline.is_some()) {
-            continue;
-        }
-        let (run, name) = if spec.baseline {
-            (baseline.as_ref().expect("checked"), baseline_name.as_str())
-        } else {
-            (main, main_name)
-        };
-        let vehicles = if spec.followers_only { &followers } else { &all };
-        let title = format!("{}, {name}", spec.title);
-        let size = if spec.panels.len() == 1 { (1400, 500) } else { wide };
-        made.push(both!(out, &spec.name, size, |root| draw_panels(
-            &root,
-            &title,
-            run,
-            vehicles,
-            &spec.panels,
-            spec.t_max
-        )));
-    }
+    let baseline_run = baseline.as_ref().filter(|_| pd.is_some()).map(|b| (b, baseline_name.as_str()));
+    made.extend(draw_time_series(&out, (main, main_name), baseline_run)?);
     let mut both_runs = Vec::new();
     let (pd_label, baseline_label) = (labelled(ControlLaw::Pd, "PD"), labelled(ControlLaw::Baseline, "baseline"));
     if let Some(p) = &pd {
@@ -727,6 +724,48 @@ fn run(cli: Cli) -> Result<()> {
     write_report(&cli.run, &out, &made)?;
     println!("{} figures (PNG and SVG) and report.md in {}/", made.len(), out.display());
     Ok(())
+}
+
+/// The PD and baseline runs of a run folder, and the switches of a distributed run
+/// folder (one law's, `controller`: an exported bag or a distributed run).
+#[allow(clippy::type_complexity)]
+fn read_runs(dir: &Path, controller: ControlLaw) -> Result<(Option<Run>, Option<Run>, Option<Table>)> {
+    Ok(match read_distributed(dir)? {
+        Some((run, switches)) if controller == ControlLaw::Baseline => (None, Some(run), Some(switches)),
+        Some((run, switches)) => (Some(run), None, Some(switches)),
+        None => (Run::read(&dir.join("pd"))?, Run::read(&dir.join("baseline"))?, None),
+    })
+}
+
+/// Figs. 6–20 (`time_series_figures`) of the main run; those of the baseline (Figs.
+/// 17–20) only when both runs are there (`baseline`). Returns the names drawn.
+fn draw_time_series(
+    out: &Path,
+    (main, main_name): (&Run, &str),
+    baseline: Option<(&Run, &str)>,
+) -> Result<Vec<String>> {
+    let all: Vec<usize> = (0..main.vehicles.len()).collect();
+    let followers: Vec<usize> = (1..main.vehicles.len()).collect();
+    let mut made = Vec::new();
+    for spec in time_series_figures() {
+        let (run, name) = match (spec.baseline, baseline) {
+            (true, None) => continue,
+            (true, Some(b)) => b,
+            (false, _) => (main, main_name),
+        };
+        let vehicles = if spec.followers_only { &followers } else { &all };
+        let title = format!("{}, {name}", spec.title);
+        let size = if spec.panels.len() == 1 { (1400, 500) } else { (1400, 900) };
+        made.push(both!(out, &spec.name, size, |root| draw_panels(
+            &root,
+            &title,
+            run,
+            vehicles,
+            &spec.panels,
+            spec.t_max
+        )));
+    }
+    Ok(made)
 }
 
 /// Which certificate a law's run used, for titles and legends: from the exported bag's

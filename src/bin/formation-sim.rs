@@ -119,130 +119,151 @@ fn run_cli(cli: Cli) -> Result<ExitCode> {
             campaign_runner::merge(&inputs, &out)?;
             Ok(ExitCode::SUCCESS)
         }
-        Command::Run { scenario, out, controller, json, certify } => {
-            let s = formation::files::load_scenario(&scenario)?;
-            let kinds = controller.map(|k| vec![k]).unwrap_or_else(|| s.run.controllers.clone());
-            std::fs::create_dir_all(&out).with_context(|| format!("cannot create run folder {}", out.display()))?;
-            let mut outputs = Vec::new();
-            for kind in kinds {
-                let started = std::time::Instant::now();
-                // The rows go to their CSV files as the run makes them: the run's memory
-                // does not grow with its length (docs/model.md, Scenario limits).
-                let dir = out.join(kind.name());
-                let mut sink = CsvSink::create(&dir, &s)?;
-                let output = run_into(&s, kind, RunOptions::default(), &mut sink, progress_printer(&s, kind))
-                    .with_context(|| format!("cannot write the time series in {}", dir.display()))?;
-                let written =
-                    sink.finish().with_context(|| format!("cannot write the time series in {}", dir.display()));
-                let wall = started.elapsed().as_secs_f64();
-                if let Some((id, t)) = output.diverged {
-                    // No partial time series of a diverged run is left behind.
-                    for path in written? {
-                        let _ = std::fs::remove_file(path);
-                    }
-                    anyhow::bail!(
-                        "{}: vehicle {id}'s state stopped being finite at t = {t} s under the {} law: the integration diverged; reduce run.integration_step or check the vehicle file",
-                        scenario.display(),
-                        kind.name()
-                    );
-                }
-                written?;
-                write_run(&out, &s, &output)?;
-                outputs.push((output, wall));
-            }
-            // The in-process run steps with the scenario's gains; no certificate gates it.
-            let certificates: Vec<Certificate> = outputs
-                .iter()
-                .map(|(o, _)| match certify {
-                    false => Certificate::NotChecked,
-                    true => match campaign_runner::verdict(&s, o.kind) {
-                        Ok(()) => Certificate::Certified,
-                        Err(why) => Certificate::NotCertified(why),
-                    },
-                })
-                .collect();
-            let summary = summary_json(&s, &outputs, &certificates);
-            std::fs::write(out.join("summary.json"), serde_json::to_string_pretty(&summary)?)?;
-            let rows: Vec<_> = outputs.iter().map(|(o, wall)| (o.kind.name(), &o.metrics, Some(*wall))).collect();
-            let mut table = formation::metrics::summary_markdown(&s, &rows);
-            table.push_str("\nCertificates (each law's own closed loop):\n\n");
-            for ((o, _), c) in outputs.iter().zip(&certificates) {
-                table.push_str(&format!("- {} law: {}\n", o.kind, c.describe(o.kind)));
-            }
-            for (o, _) in &outputs {
-                if let Some(stats) = &o.link_stats {
-                    table.push_str(&format!(
-                        "\nModem link statistics, {} law (frames per listening link; frames.csv has each one):\n\n",
-                        o.kind.name()
-                    ));
-                    table.push_str(&formation::modem::stats_markdown(stats));
-                }
-            }
-            std::fs::write(out.join("summary.md"), &table)?;
-            if json {
-                println!("{}", serde_json::to_string_pretty(&summary)?);
-            } else {
-                print!("{table}");
-                println!("\nTime series and summary in {}/", out.display());
-            }
-            Ok(ExitCode::SUCCESS)
+        Command::Run { scenario, out, controller, json, certify } => run(&scenario, &out, controller, json, certify),
+        Command::Check { scenario, laws } => check(&scenario, laws),
+        Command::Vehicle { file, write } => vehicle(&file, write),
+    }
+}
+
+/// `run`: the scenario with each of its laws (or `controller`), the time series of each
+/// into `out/<law>/`, the summary into `out/` and on stdout.
+fn run(scenario: &Path, out: &Path, controller: Option<ControlLaw>, json: bool, certify: bool) -> Result<ExitCode> {
+    let s = formation::files::load_scenario(scenario)?;
+    let kinds = controller.map(|k| vec![k]).unwrap_or_else(|| s.run.controllers.clone());
+    std::fs::create_dir_all(out).with_context(|| format!("cannot create run folder {}", out.display()))?;
+    let mut outputs = Vec::new();
+    for kind in kinds {
+        outputs.push(run_law(scenario, &s, kind, out)?);
+    }
+    // The in-process run steps with the scenario's gains; no certificate gates it.
+    let certificates: Vec<Certificate> = outputs
+        .iter()
+        .map(|(o, _)| match certify {
+            false => Certificate::NotChecked,
+            true => match campaign_runner::verdict(&s, o.kind) {
+                Ok(()) => Certificate::Certified,
+                Err(why) => Certificate::NotCertified(why),
+            },
+        })
+        .collect();
+    let summary = summary_json(&s, &outputs, &certificates);
+    std::fs::write(out.join("summary.json"), serde_json::to_string_pretty(&summary)?)?;
+    let table = summary_table(&s, &outputs, &certificates);
+    std::fs::write(out.join("summary.md"), &table)?;
+    if json {
+        println!("{}", serde_json::to_string_pretty(&summary)?);
+    } else {
+        print!("{table}");
+        println!("\nTime series and summary in {}/", out.display());
+    }
+    Ok(ExitCode::SUCCESS)
+}
+
+/// One law's run: its time series streamed into `out/<law>/` (removed if it diverged:
+/// an error), then the run folder's other files. Returns the output and the wall time.
+fn run_law(scenario: &Path, s: &Scenario, kind: ControlLaw, out: &Path) -> Result<(RunOutput, f64)> {
+    let started = std::time::Instant::now();
+    // The rows go to their CSV files as the run makes them: the run's memory
+    // does not grow with its length (docs/model.md, Scenario limits).
+    let dir = out.join(kind.name());
+    let mut sink = CsvSink::create(&dir, s)?;
+    let output = run_into(s, kind, RunOptions::default(), &mut sink, progress_printer(s, kind))
+        .with_context(|| format!("cannot write the time series in {}", dir.display()))?;
+    let written = sink.finish().with_context(|| format!("cannot write the time series in {}", dir.display()));
+    let wall = started.elapsed().as_secs_f64();
+    if let Some((id, t)) = output.diverged {
+        // No partial time series of a diverged run is left behind.
+        for path in written? {
+            let _ = std::fs::remove_file(path);
         }
-        Command::Check { scenario, laws } => {
-            let s = formation::files::load_scenario(&scenario)?;
-            if laws {
-                s.run.controllers.iter().for_each(|law| println!("{law}"));
-                return Ok(ExitCode::SUCCESS);
-            }
-            println!(
-                "{}: ok — {} followers, {} topology modes, {} steps of {} s, controllers {:?}",
-                scenario.display(),
-                s.followers(),
-                s.topology.modes.len(),
-                s.run.steps(),
-                s.run.control_period,
-                s.run.controllers.iter().map(|k| k.name()).collect::<Vec<_>>()
-            );
-            print!("{}", topology_and_offsets(&s));
-            if let Some(m) = &s.modem {
-                println!(
-                    "modem channel: {:?}; frame {} B = {:.3} s ({} s preamble + {} bit/s); cycle {} s; c = {} m/s, range {} m\n\
-                     epoch delay: the samples of one cycle are used over the next, so {} s ≤ τ < {} s (slope 1); certificate bound h_d = {} s",
-                    m.mac,
-                    m.frame_bytes,
-                    m.frame_duration(),
-                    m.preamble,
-                    m.bit_rate,
-                    m.cycle(),
-                    m.sound_speed,
-                    m.max_range,
-                    m.cycle(),
-                    2.0 * m.cycle(),
-                    s.channel.max_effective_delay()
-                );
-            }
-            Ok(ExitCode::SUCCESS)
-        }
-        Command::Vehicle { file, write } => {
-            let hull = if file.exists() {
-                let text = std::fs::read_to_string(&file)?;
-                let table: toml_hull::HullOnly =
-                    toml_hull::parse(&text).with_context(|| format!("{}: [hull]", file.display()))?;
-                table.hull
-            } else if write {
-                formation::scenario::paper_hull()
-            } else {
-                anyhow::bail!("{} does not exist; pass --write to create the paper vehicle there", file.display());
-            };
-            let text = formation::scenario::vehicle_file_text(&hull);
-            if write {
-                std::fs::write(&file, &text)?;
-                eprintln!("wrote {}", file.display());
-            } else {
-                print!("{text}");
-            }
-            Ok(ExitCode::SUCCESS)
+        anyhow::bail!(
+            "{}: vehicle {id}'s state stopped being finite at t = {t} s under the {} law: the integration diverged; reduce run.integration_step or check the vehicle file",
+            scenario.display(),
+            kind.name()
+        );
+    }
+    written?;
+    write_run(out, s, &output)?;
+    Ok((output, wall))
+}
+
+/// summary.md: the metrics table, each law's certificate, the modem link statistics.
+fn summary_table(s: &Scenario, outputs: &[(RunOutput, f64)], certificates: &[Certificate]) -> String {
+    let rows: Vec<_> = outputs.iter().map(|(o, wall)| (o.kind.name(), &o.metrics, Some(*wall))).collect();
+    let mut table = formation::metrics::summary_markdown(s, &rows);
+    table.push_str("\nCertificates (each law's own closed loop):\n\n");
+    for ((o, _), c) in outputs.iter().zip(certificates) {
+        table.push_str(&format!("- {} law: {}\n", o.kind, c.describe(o.kind)));
+    }
+    for (o, _) in outputs {
+        if let Some(stats) = &o.link_stats {
+            table.push_str(&format!(
+                "\nModem link statistics, {} law (frames per listening link; frames.csv has each one):\n\n",
+                o.kind.name()
+            ));
+            table.push_str(&formation::modem::stats_markdown(stats));
         }
     }
+    table
+}
+
+/// `check`: validates a scenario and says what it holds (`laws`: only its laws).
+fn check(scenario: &Path, laws: bool) -> Result<ExitCode> {
+    let s = formation::files::load_scenario(scenario)?;
+    if laws {
+        s.run.controllers.iter().for_each(|law| println!("{law}"));
+        return Ok(ExitCode::SUCCESS);
+    }
+    println!(
+        "{}: ok — {} followers, {} topology modes, {} steps of {} s, controllers {:?}",
+        scenario.display(),
+        s.followers(),
+        s.topology.modes.len(),
+        s.run.steps(),
+        s.run.control_period,
+        s.run.controllers.iter().map(|k| k.name()).collect::<Vec<_>>()
+    );
+    print!("{}", topology_and_offsets(&s));
+    if let Some(m) = &s.modem {
+        println!(
+            "modem channel: {:?}; frame {} B = {:.3} s ({} s preamble + {} bit/s); cycle {} s; c = {} m/s, range {} m\n\
+             epoch delay: the samples of one cycle are used over the next, so {} s ≤ τ < {} s (slope 1); certificate bound h_d = {} s",
+            m.mac,
+            m.frame_bytes,
+            m.frame_duration(),
+            m.preamble,
+            m.bit_rate,
+            m.cycle(),
+            m.sound_speed,
+            m.max_range,
+            m.cycle(),
+            2.0 * m.cycle(),
+            s.channel.max_effective_delay()
+        );
+    }
+    Ok(ExitCode::SUCCESS)
+}
+
+/// `vehicle`: the coefficients derived from a vehicle file's [hull] (`write`: into it).
+fn vehicle(file: &Path, write: bool) -> Result<ExitCode> {
+    let hull = if file.exists() {
+        let text = std::fs::read_to_string(file)?;
+        let table: toml_hull::HullOnly =
+            toml_hull::parse(&text).with_context(|| format!("{}: [hull]", file.display()))?;
+        table.hull
+    } else if write {
+        formation::scenario::paper_hull()
+    } else {
+        anyhow::bail!("{} does not exist; pass --write to create the paper vehicle there", file.display());
+    };
+    let text = formation::scenario::vehicle_file_text(&hull);
+    if write {
+        std::fs::write(file, &text)?;
+        eprintln!("wrote {}", file.display());
+    } else {
+        print!("{text}");
+    }
+    Ok(ExitCode::SUCCESS)
 }
 
 /// What `check` shows beyond the first line, so that a generated scenario can be read:

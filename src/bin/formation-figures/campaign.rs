@@ -216,6 +216,45 @@ fn parse_results(path: &Path, text: &str) -> Result<Results> {
     let Some((_, header)) = lines.next() else {
         bail!("{file}: line 2: the header line is missing; the file ends after its comment");
     };
+    let (columns, k, keys) = parse_header(path, header)?;
+
+    // A running campaign appends rows as runs finish (in any order) and sorts them when
+    // complete; a kill can leave its last line cut off, without a newline.
+    let last_line = text.split('\n').count();
+    let torn = !text.is_empty() && !text.ends_with('\n');
+    let mut runs: Vec<RunResult> = Vec::new();
+    for (line, row) in lines {
+        if row.is_empty() {
+            continue;
+        }
+        // A last line without its newline may parse and still be cut (`1016,` of
+        // `1016,167`): formation-sim drops it too, and writes it again on resume.
+        if torn && line == last_line {
+            eprintln!("note: {file}: line {line} is cut off (no newline; is the campaign still writing?); left out");
+            continue;
+        }
+        runs.push(parse_row(path, &columns, k, line, row)?);
+    }
+    runs.sort_by_key(|r| r.id);
+    if let Some(w) = runs.windows(2).find(|w| w[0].id == w[1].id) {
+        let (first, second) = if w[0].line < w[1].line { (&w[0], &w[1]) } else { (&w[1], &w[0]) };
+        bail!(
+            "{file}: line {}, column 1 (`run`): run {} again (first on line {}); each run appears once",
+            second.line,
+            second.id,
+            first.line
+        );
+    }
+    if runs.is_empty() {
+        bail!("{file}: holds no runs (only its header); run the campaign first, or wait for its first results");
+    }
+    Ok(Results { name, keys, runs })
+}
+
+/// The header line (line 2): `run`, the varied keys, the metric columns. Returns the
+/// columns, how many keys vary, and the keys.
+fn parse_header<'a>(path: &Path, header: &'a str) -> Result<(Vec<&'a str>, usize, Vec<String>)> {
+    let file = path.display();
     let columns: Vec<&str> = header.split(',').collect();
     let expected = || format!("run,<varied keys>,{}", METRIC_COLUMNS.join(","));
     if columns[0] != "run" {
@@ -257,37 +296,7 @@ fn parse_results(path: &Path, text: &str) -> Result<Results> {
         }
     }
 
-    // A running campaign appends rows as runs finish (in any order) and sorts them when
-    // complete; a kill can leave its last line cut off, without a newline.
-    let last_line = text.split('\n').count();
-    let torn = !text.is_empty() && !text.ends_with('\n');
-    let mut runs: Vec<RunResult> = Vec::new();
-    for (line, row) in lines {
-        if row.is_empty() {
-            continue;
-        }
-        // A last line without its newline may parse and still be cut (`1016,` of
-        // `1016,167`): formation-sim drops it too, and writes it again on resume.
-        if torn && line == last_line {
-            eprintln!("note: {file}: line {line} is cut off (no newline; is the campaign still writing?); left out");
-            continue;
-        }
-        runs.push(parse_row(path, &columns, k, line, row)?);
-    }
-    runs.sort_by_key(|r| r.id);
-    if let Some(w) = runs.windows(2).find(|w| w[0].id == w[1].id) {
-        let (first, second) = if w[0].line < w[1].line { (&w[0], &w[1]) } else { (&w[1], &w[0]) };
-        bail!(
-            "{file}: line {}, column 1 (`run`): run {} again (first on line {}); each run appears once",
-            second.line,
-            second.id,
-            first.line
-        );
-    }
-    if runs.is_empty() {
-        bail!("{file}: holds no runs (only its header); run the campaign first, or wait for its first results");
-    }
-    Ok(Results { name, keys, runs })
+    Ok((columns, k, keys))
 }
 
 /// One data line, checked against the header's `columns` (`k` varied keys).

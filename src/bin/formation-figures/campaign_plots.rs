@@ -170,6 +170,99 @@ fn worst_error(group: &Group) -> Option<f64> {
     group.runs.iter().filter_map(|r| r.steady_state_error_m).filter(|e| e.is_finite()).reduce(f64::max)
 }
 
+/// The data and axes of [`draw_errors`]: each point's worst error, the log error axis,
+/// the x axis (the one numeric varied key, or the points in order) and its labels.
+struct ErrorAxes {
+    worst: Vec<Option<f64>>,
+    e0: f64,
+    e1: f64,
+    caption: String,
+    numeric: bool,
+    x: Vec<f64>,
+    x0: f64,
+    x1: f64,
+    x_desc: String,
+    labels: Vec<String>,
+}
+
+impl ErrorAxes {
+    fn of(results: &Results, point_keys: &[usize], groups: &[Group], seeds: &str) -> Self {
+        let names: Vec<&str> = point_keys.iter().map(|&i| results.keys[i].as_str()).collect();
+        let worst: Vec<Option<f64>> = groups.iter().map(worst_error).collect();
+        let diverged = groups.iter().filter(|g| g.worst_outcome() == Outcome::Diverged).count();
+        let drawn = || worst.iter().flatten().map(|e| e.max(ERROR_FLOOR_M));
+        let (lo, hi) = (drawn().fold(f64::INFINITY, f64::min), drawn().fold(0.0, f64::max));
+        // Padded by factors (a log axis); room at the top for the crosses of diverged points.
+        let headroom = if diverged > 0 { 2.0 } else { 1.25 };
+        let (e0, e1) = if lo.is_finite() { (lo / 1.25, hi * headroom) } else { (ERROR_FLOOR_M, 1.0) };
+        let (e0, e1) = (e0.max(ERROR_FLOOR_M), e1.max(e0 * 2.0));
+        let caption = format!(
+            "Worst steady-state formation error over the {seeds} of each point, campaign {} ({} points, {diverged} with a \
+             diverged run)",
+            results.name,
+            groups.len()
+        );
+        // One numeric varied key: its values on the x axis; otherwise the points in order.
+        let numeric: Option<Vec<f64>> =
+            if names.len() == 1 { groups.iter().map(|g| g.values[0].number()).collect() } else { None };
+        let x: Vec<f64> = numeric.clone().unwrap_or_else(|| (0..groups.len()).map(|k| k as f64).collect());
+        let (x0, x1) = if numeric.is_some() { range(x.iter().copied()) } else { (-0.5, groups.len() as f64 - 0.5) };
+        let x_desc = if numeric.is_some() {
+            names[0].to_string()
+        } else {
+            format!("parameter point, in ascending order of ({})", names.join(", "))
+        };
+        let labels: Vec<String> =
+            groups.iter().map(|g| g.values.iter().map(|v| v.to_string()).collect::<Vec<_>>().join(", ")).collect();
+        ErrorAxes { worst, e0, e1, caption, numeric: numeric.is_some(), x, x0, x1, x_desc, labels }
+    }
+}
+
+/// The worst error of each point, by its worst outcome; a cross at `top` for a point
+/// with a diverged run.
+fn draw_error_points<DB: DrawingBackend, CT: plotters::coord::CoordTranslate<From = (f64, f64)>>(
+    chart: &mut ChartContext<'_, DB, CT>,
+    groups: &[Group],
+    x: &[f64],
+    worst: &[Option<f64>],
+    top: f64,
+) -> Result<()> {
+    let diverged = groups.iter().filter(|g| g.worst_outcome() == Outcome::Diverged).count();
+    for outcome in [Outcome::Converged, Outcome::Bounded] {
+        let c = outcome_colour(outcome);
+        let pts: Vec<(f64, f64)> = groups
+            .iter()
+            .zip(x)
+            .zip(worst)
+            .filter(|((g, _), _)| g.worst_outcome() == outcome)
+            .filter_map(|((_, &x), e)| e.map(|e| (x, e.max(ERROR_FLOOR_M))))
+            .collect();
+        let drawn = pts.len();
+        let series = chart.draw_series(pts.into_iter().map(|p| Circle::new(p, 6, c.filled()))).map_err(err)?;
+        if drawn > 0 {
+            series
+                .label(format!("worst seed {} ({})", outcome.name(), points(drawn)))
+                .legend(move |(x, y)| Circle::new((x + 8, y), 5, c.filled()));
+        }
+    }
+    let c = outcome_colour(Outcome::Diverged);
+    let series = chart
+        .draw_series(
+            groups
+                .iter()
+                .zip(x)
+                .filter(|(g, _)| g.worst_outcome() == Outcome::Diverged)
+                .map(|(_, &x)| Cross::new((x, top), 7, ShapeStyle::from(&c).stroke_width(3))),
+        )
+        .map_err(err)?;
+    if diverged > 0 {
+        series
+            .label(format!("a seed diverged: no steady state ({})", points(diverged)))
+            .legend(move |(x, y)| Cross::new((x + 8, y), 5, ShapeStyle::from(&c).stroke_width(2)));
+    }
+    Ok(())
+}
+
 fn draw_errors<DB: DrawingBackend>(root: &DrawingArea<DB, Shift>, results: &Results) -> Result<()> {
     root.fill(&WHITE).map_err(err)?;
     let point_keys = results.point_keys();
@@ -181,33 +274,8 @@ fn draw_errors<DB: DrawingBackend>(root: &DrawingArea<DB, Shift>, results: &Resu
     if groups.len() == 1 {
         return draw_error_distribution(root, results, seeds);
     }
-    let names: Vec<&str> = point_keys.iter().map(|&i| results.keys[i].as_str()).collect();
-    let worst: Vec<Option<f64>> = groups.iter().map(worst_error).collect();
-    let diverged = groups.iter().filter(|g| g.worst_outcome() == Outcome::Diverged).count();
-    let drawn = || worst.iter().flatten().map(|e| e.max(ERROR_FLOOR_M));
-    let (lo, hi) = (drawn().fold(f64::INFINITY, f64::min), drawn().fold(0.0, f64::max));
-    // Padded by factors (a log axis); room at the top for the crosses of diverged points.
-    let headroom = if diverged > 0 { 2.0 } else { 1.25 };
-    let (e0, e1) = if lo.is_finite() { (lo / 1.25, hi * headroom) } else { (ERROR_FLOOR_M, 1.0) };
-    let (e0, e1) = (e0.max(ERROR_FLOOR_M), e1.max(e0 * 2.0));
-    let caption = format!(
-        "Worst steady-state formation error over the {seeds} of each point, campaign {} ({} points, {diverged} with a \
-         diverged run)",
-        results.name,
-        groups.len()
-    );
-    // One numeric varied key: its values on the x axis; otherwise the points in order.
-    let numeric: Option<Vec<f64>> =
-        if names.len() == 1 { groups.iter().map(|g| g.values[0].number()).collect() } else { None };
-    let x: Vec<f64> = numeric.clone().unwrap_or_else(|| (0..groups.len()).map(|k| k as f64).collect());
-    let (x0, x1) = if numeric.is_some() { range(x.iter().copied()) } else { (-0.5, groups.len() as f64 - 0.5) };
-    let x_desc = if numeric.is_some() {
-        names[0].to_string()
-    } else {
-        format!("parameter point, in ascending order of ({})", names.join(", "))
-    };
-    let labels: Vec<String> =
-        groups.iter().map(|g| g.values.iter().map(|v| v.to_string()).collect::<Vec<_>>().join(", ")).collect();
+    let ErrorAxes { worst, e0, e1, caption, numeric, x, x0, x1, x_desc, labels } =
+        ErrorAxes::of(results, &point_keys, &groups, seeds);
     let mut chart = ChartBuilder::on(root)
         .caption(caption, ("sans-serif", 20))
         .margin(14)
@@ -231,43 +299,11 @@ fn draw_errors<DB: DrawingBackend>(root: &DrawingArea<DB, Shift>, results: &Resu
         .y_desc("worst steady-state error (m)")
         .y_label_formatter(&|e: &f64| short_number(*e))
         .label_style(("sans-serif", 13));
-    if numeric.is_none() {
+    if !numeric {
         mesh.x_labels(groups.len().min(24)).x_label_formatter(&tick_label);
     }
     mesh.draw().map_err(err)?;
-    for outcome in [Outcome::Converged, Outcome::Bounded] {
-        let c = outcome_colour(outcome);
-        let pts: Vec<(f64, f64)> = groups
-            .iter()
-            .zip(&x)
-            .zip(&worst)
-            .filter(|((g, _), _)| g.worst_outcome() == outcome)
-            .filter_map(|((_, &x), e)| e.map(|e| (x, e.max(ERROR_FLOOR_M))))
-            .collect();
-        let drawn = pts.len();
-        let series = chart.draw_series(pts.into_iter().map(|p| Circle::new(p, 6, c.filled()))).map_err(err)?;
-        if drawn > 0 {
-            series
-                .label(format!("worst seed {} ({})", outcome.name(), points(drawn)))
-                .legend(move |(x, y)| Circle::new((x + 8, y), 5, c.filled()));
-        }
-    }
-    let c = outcome_colour(Outcome::Diverged);
-    let top = e1 / 1.3;
-    let series = chart
-        .draw_series(
-            groups
-                .iter()
-                .zip(&x)
-                .filter(|(g, _)| g.worst_outcome() == Outcome::Diverged)
-                .map(|(_, &x)| Cross::new((x, top), 7, ShapeStyle::from(&c).stroke_width(3))),
-        )
-        .map_err(err)?;
-    if diverged > 0 {
-        series
-            .label(format!("a seed diverged: no steady state ({})", points(diverged)))
-            .legend(move |(x, y)| Cross::new((x + 8, y), 5, ShapeStyle::from(&c).stroke_width(2)));
-    }
+    draw_error_points(&mut chart, &groups, &x, &worst, e1 / 1.3)?;
     super::legend(&mut chart, 14)?;
     root.present().map_err(err)?;
     Ok(())
@@ -325,6 +361,27 @@ fn distinct(mut values: Vec<f64>) -> Vec<f64> {
 }
 
 /// Draws the markers of one outcome: filled or hollow.
+/// Each point's worst outcome at `at(point)`: filled when the certificate accepts all its
+/// runs, hollow otherwise.
+fn draw_outcomes<DB: DrawingBackend, CT: plotters::coord::CoordTranslate<From = (f64, f64)>>(
+    chart: &mut ChartContext<'_, DB, CT>,
+    groups: &[Group],
+    at: impl Fn(&Group) -> (f64, f64),
+    size: i32,
+) -> Result<()> {
+    for outcome in Outcome::ALL {
+        for filled in [true, false] {
+            let pts: Vec<(f64, f64)> = groups
+                .iter()
+                .filter(|g| g.worst_outcome() == outcome && (g.certified_runs() == g.runs.len()) == filled)
+                .map(&at)
+                .collect();
+            draw_markers(chart, outcome, pts, filled, size)?;
+        }
+    }
+    Ok(())
+}
+
 fn draw_markers<DB: DrawingBackend, CT: plotters::coord::CoordTranslate<From = (f64, f64)>>(
     chart: &mut ChartContext<'_, DB, CT>,
     outcome: Outcome,
@@ -454,18 +511,22 @@ fn draw_region<DB: DrawingBackend>(root: &DrawingArea<DB, Shift>, results: &Resu
         chart.draw_series(std::iter::once(Rectangle::new([(ax, ay), (bx, by)], style))).map_err(err)?;
     }
     let size = (360 / alphas.len().max(betas.len()) as i32).clamp(3, 8);
-    for outcome in Outcome::ALL {
-        for filled in [true, false] {
-            let pts: Vec<(f64, f64)> = groups
-                .iter()
-                .filter(|g| g.worst_outcome() == outcome && (g.certified_runs() == g.runs.len()) == filled)
-                .map(ab)
-                .collect();
-            draw_markers(&mut chart, outcome, pts, filled, size)?;
-        }
-    }
+    draw_outcomes(&mut chart, &groups, ab, size)?;
 
-    // The legend, beside the map so that it hides no point.
+    draw_region_legend(&side, &groups, &over, (full, partial, partly))?;
+    root.present().map_err(err)?;
+    Ok(())
+}
+
+/// The legend of [`draw_region`], beside the map so that it hides no point: the
+/// outcomes, and what the certificate accepts (`shades`: of all, of some runs; how many
+/// points it accepts in part).
+fn draw_region_legend<DB: DrawingBackend>(
+    side: &DrawingArea<DB, Shift>,
+    groups: &[Group],
+    over: &str,
+    (full, partial, partly): (ShapeStyle, ShapeStyle, usize),
+) -> Result<()> {
     let text = |t: String, y: i32| side.draw(&Text::new(t, (44, y - 9), ("sans-serif", 15.0))).map_err(err);
     let grey = RGBColor(90, 90, 90);
     let mut y = 30;
@@ -512,6 +573,5 @@ fn draw_region<DB: DrawingBackend>(root: &DrawingArea<DB, Shift>, results: &Resu
         draw_marker(&side, Outcome::Converged, (22, y), style, 7)?;
         text(label, y)?;
     }
-    root.present().map_err(err)?;
     Ok(())
 }

@@ -77,8 +77,22 @@ pub fn draw<DB: DrawingBackend>(
         }
     }
     let t_end = run.vehicles[0].col("t")?.last().copied().unwrap_or(1.0);
-    // (a) Delays: the sample age the law uses (from a follower's delay column), and
-    // each delivered frame's travel time.
+    draw_delays(&top, frames, run, law, &links, t_end)?;
+    draw_timeline(&bottom, frames, &links, t_end)?;
+    root.present().map_err(err)?;
+    Ok(())
+}
+
+/// (a) Delays: the sample age the law uses (from a follower's delay column), and each
+/// delivered frame's travel time, per link.
+fn draw_delays<DB: DrawingBackend>(
+    top: &DrawingArea<DB, Shift>,
+    frames: &[FrameRow],
+    run: &Run,
+    law: &str,
+    links: &[(usize, usize)],
+    t_end: f64,
+) -> Result<()> {
     let age = run.vehicles.get(1).map(|v| (v.col("t"), v.col("delay")));
     let age: Vec<(f64, f64)> = match age {
         Some((Ok(t), Ok(d))) => t.into_iter().zip(d).collect(),
@@ -86,7 +100,7 @@ pub fn draw<DB: DrawingBackend>(
     };
     let y_max =
         age.iter().map(|p| p.1).chain(frames.iter().map(|f| f.received_at - f.sent_at)).fold(1.0, f64::max) * 1.08;
-    let mut chart = ChartBuilder::on(&top)
+    let mut chart = ChartBuilder::on(top)
         .caption(format!("Modem channel, {law}: (a) delay of every link"), ("sans-serif", 22))
         .margin(12)
         .x_label_area_size(36)
@@ -119,9 +133,18 @@ pub fn draw<DB: DrawingBackend>(
             .legend(move |(x, y)| Circle::new((x + 9, y), 3, c.filled()));
     }
     legend(&mut chart, 13)?;
-    // (b) Timeline: one row per link, one bar per cycle, coloured by the frame's fate.
+    Ok(())
+}
+
+/// (b) Timeline: one row per link, one bar per cycle, coloured by the frame's fate.
+fn draw_timeline<DB: DrawingBackend>(
+    bottom: &DrawingArea<DB, Shift>,
+    frames: &[FrameRow],
+    links: &[(usize, usize)],
+    t_end: f64,
+) -> Result<()> {
     let rows = links.len().max(1) as f64;
-    let mut chart = ChartBuilder::on(&bottom)
+    let mut chart = ChartBuilder::on(bottom)
         .caption("(b) each link, cycle by cycle: what became of its frame", ("sans-serif", 20))
         .margin(12)
         .x_label_area_size(36)
@@ -162,6 +185,5 @@ pub fn draw<DB: DrawingBackend>(
         }
     }
     legend(&mut chart, 13)?;
-    root.present().map_err(err)?;
     Ok(())
 }
