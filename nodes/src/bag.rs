@@ -682,7 +682,8 @@ fn top_record<'a>(
             }
         }
         op::SCHEMA | op::CHANNEL | op::MESSAGE => {
-            if !take_item(opcode, data, w, channels)? {
+            let parsed = take_item(opcode, data, w, channels)?;
+            if !parsed {
                 w.stop = format!("a damaged {} record at byte {pos}", opcode_name(opcode));
                 return Ok(Next::Stop);
             }

@@ -307,13 +307,11 @@ fn draw_panels<DB: DrawingBackend>(
     Ok(())
 }
 
+/// (t, value) points of one line.
+type Points = Vec<(f64, f64)>;
+
 /// Each vehicle's (t, column) points up to `t_max`.
-fn panel_series(
-    run: &Run,
-    vehicles: &[usize],
-    column: &str,
-    t_max: Option<f64>,
-) -> Result<Vec<(usize, Vec<(f64, f64)>)>> {
+fn panel_series(run: &Run, vehicles: &[usize], column: &str, t_max: Option<f64>) -> Result<Vec<(usize, Points)>> {
     let mut series = Vec::new();
     for &id in vehicles {
         let t = run.vehicles[id].col("t")?;

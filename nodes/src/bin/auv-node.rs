@@ -376,6 +376,9 @@ fn check_arguments(args: &Args, scenario_path: PathBuf, me: &str) -> std::result
     Ok(Plan { scenario_path, scenario, ids, law, domain, timeout, startup_timeout })
 }
 
+/// The batch topics of a process (`--batch`), shared by its hosted vehicles' links.
+type SharedBatch = Rc<RefCell<VehicleBatch>>;
+
 /// One node per hosted vehicle on `context`, with its links and telemetry publishers;
 /// with `--batch`, also the process's batch topics (owned by the first vehicle's node).
 fn host_vehicles(
@@ -383,7 +386,7 @@ fn host_vehicles(
     plan: &Plan,
     context: &ros2_client::Context,
     waiter: &mut Waiter,
-) -> Result<(Vec<Hosted>, Option<Rc<RefCell<VehicleBatch>>>)> {
+) -> Result<(Vec<Hosted>, Option<SharedBatch>)> {
     let (ids, scenario, law) = (&plan.ids, &plan.scenario, plan.law);
     let qos = args.lockstep.lockstep_qos;
     let mut hosted = Vec::with_capacity(ids.len());

@@ -470,8 +470,11 @@ fn live_inputs(file: &Path, bytes: &[u8], vehicles: usize) -> Result<Vec<(u64, L
     Ok(inputs)
 }
 
+/// The companion MCAP file's writer.
+type Companion = mcap::Writer<std::io::BufWriter<std::fs::File>>;
+
 /// The companion MCAP at `out` (a new file) with the live view's channels; their ids.
-fn create_companion(out: &Path) -> Result<(mcap::Writer<std::io::BufWriter<std::fs::File>>, BTreeMap<u32, u16>)> {
+fn create_companion(out: &Path) -> Result<(Companion, BTreeMap<u32, u16>)> {
     let writer_file = std::fs::File::create_new(out).with_context(|| format!("cannot create {}", out.display()))?;
     let mut w = mcap::WriteOptions::new()
         .profile("")

@@ -400,10 +400,13 @@ fn echo(floor: &Floor, list: &ids::List) -> Result<u8> {
     Ok(0)
 }
 
+/// A vehicle's own go and answer topics.
+type OwnTopics = (Subscription<DeliveryList>, Publisher<AcousticPacket>);
+
 /// An echo process's vehicles: per vehicle its id, its node (kept alive) and its own
 /// topics unless batched; the process's batch topics when batched.
 struct EchoTopics {
-    hosted: Vec<(usize, RosNode, Option<(Subscription<DeliveryList>, Publisher<AcousticPacket>)>)>,
+    hosted: Vec<(usize, RosNode, Option<OwnTopics>)>,
     /// Hosted slot of each vehicle id.
     slot: Vec<Option<usize>>,
     batch: Option<(Subscription<DeliveryBatch>, Publisher<PacketBatch>)>,

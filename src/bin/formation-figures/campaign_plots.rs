@@ -545,7 +545,7 @@ fn draw_region_legend<DB: DrawingBackend>(
     }
     for outcome in Outcome::ALL {
         y += 28;
-        draw_marker(&side, outcome, (22, y), outcome_colour(outcome).filled(), 7)?;
+        draw_marker(side, outcome, (22, y), outcome_colour(outcome).filled(), 7)?;
         let n = groups.iter().filter(|g| g.worst_outcome() == outcome).count();
         text(format!("{} ({})", outcome.name(), points(n)), y)?;
     }
@@ -570,7 +570,7 @@ fn draw_region_legend<DB: DrawingBackend>(
             side.draw(&Rectangle::new([(8, y - 13), (36, y + 13)], shade)).map_err(err)?;
         }
         let style = if filled { grey.filled() } else { ShapeStyle::from(&grey).stroke_width(2) };
-        draw_marker(&side, Outcome::Converged, (22, y), style, 7)?;
+        draw_marker(side, Outcome::Converged, (22, y), style, 7)?;
         text(label, y)?;
     }
     Ok(())
