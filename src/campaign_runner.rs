@@ -129,33 +129,12 @@ fn point_key(c: &Campaign, spec: &RunSpec) -> String {
         .join(";")
 }
 
-/// Both phases of a run certified (the switching and the fixed union after it,
-/// `certify::scenario::phases`). A problem the certifier refuses (too large, …) and a
-/// modem channel beyond the certificate (`certify::scenario::channel_refusal`) are not
-/// certified.
-fn certified(s: &Scenario, law: ControlLaw) -> bool {
-    verdict(s, law).is_ok()
-}
-
-/// [`certified`] with the reason when not: `Err` names the phase (or the channel) and why.
-pub fn verdict(s: &Scenario, law: ControlLaw) -> std::result::Result<(), String> {
-    if let Some(why) = certify::scenario::channel_refusal(s) {
-        return Err(format!("the channel is beyond the certificate: {why}"));
-    }
-    let p = certify::scenario::problem(s, law);
-    for phase in certify::scenario::phases(s) {
-        let o = certify::scenario::options(s, certify::Options { variant: phase.variant, ..Default::default() });
-        match certify::certify(&p, &o) {
-            Ok(c) => match c.verdict {
-                certify::Verdict::Certified => {}
-                certify::Verdict::NotCertified(why) => {
-                    return Err(format!("{} phase ({} – {} s) not certified: {why}", phase.name, phase.from, phase.to))
-                }
-            },
-            Err(e) => return Err(format!("{} phase: certification failed: {e}", phase.name)),
-        }
-    }
-    Ok(())
+/// The verdict on a run (`certify::scenario::run_verdict`): its channel, then both
+/// phases (the switching and the fixed union after it, `certify::scenario::phases`). A
+/// problem the certifier refuses (too large, …) and a modem channel beyond the
+/// certificate (`certify::scenario::channel_refusal`) are not certified.
+pub fn verdict(s: &Scenario, law: ControlLaw) -> certify::RunVerdict {
+    certify::scenario::run_verdict(s, law, certify::Options::default())
 }
 
 /// Runs `jobs` on `threads` workers, handing each finished item to `done` on this
@@ -284,7 +263,7 @@ pub fn run_campaign(args: &CampaignArgs) -> Result<u8> {
         args.threads,
         |(key, spec)| {
             let s = c.scenario(&base_file, &files.base_text, &files.vehicle, spec).expect("checked above");
-            (key.clone(), certified(&s, c.controller))
+            (key.clone(), verdict(&s, c.controller))
         },
         |(key, v)| {
             verdicts.lock().expect("not poisoned").insert(key, v);
@@ -303,7 +282,8 @@ pub fn run_campaign(args: &CampaignArgs) -> Result<u8> {
         |spec| {
             let s = c.scenario(&base_file, &files.base_text, &files.vehicle, spec).expect("checked above");
             let out = run_with(&s, c.controller, options, |_, _| {});
-            campaign::result(spec, verdicts[&point_key(c, spec)], &out)
+            let v: &certify::RunVerdict = &verdicts[&point_key(c, spec)];
+            campaign::result(spec, v.refusal().map(|r| r.reason.kind()), &out)
         },
         |r| {
             // One write per line, flushed: a kill loses at most the line being written.
@@ -353,6 +333,7 @@ fn summarize(path: &Path, c: &Campaign, rows: &BTreeMap<u64, String>, out: &Path
             run: 0,
             values: vec![],
             certified,
+            refusal: None,
             outcome,
             convergence_time: None,
             steady_state_error: None,

@@ -30,8 +30,13 @@ uint32 modes
 string variant
 # True only when the solver solved, the margin is > 0 and the independent check passed.
 bool certified
-# Why not certified (empty when certified).
+# Why not certified, in one line (empty when certified).
 string reason
+# The same as data: the verdict's reason kind, snake_case (crates/certify verdict.rs
+# Reason::kind: infeasible, solver_status, check_failed, neutral_unstable,
+# neutral_unbounded_rate, channel_not_covered, certification_failed, ...; empty when
+# certified). Scripts and tests match this, not the prose.
+string reason_kind
 
 # The proof: what a follower needs to re-check the certificate itself.
 # Witness format version (1 = crates/certify proof.rs PROOF_VERSION 1); 0 = no proof

@@ -30,6 +30,7 @@ use formation::scenario::Scenario;
 use ros2_client::qos::History;
 use ros2_client::ParameterValue;
 
+use crate::counts::{self, CauseCounts};
 use crate::msg::CertifiedGains;
 use crate::ros::{self, log, RosNode, Waiter};
 use crate::{exit, names};
@@ -71,6 +72,13 @@ impl Cause {
     ];
 
     pub fn name(self) -> &'static str {
+        counts::Cause::describe(self)
+    }
+}
+
+impl counts::Cause for Cause {
+    const ALL: &'static [Self] = &Cause::ALL;
+    fn describe(self) -> &'static str {
         match self {
             Cause::OtherLaw => "other law",
             Cause::BadGains => "bad gains",
@@ -90,8 +98,21 @@ pub enum Judgement {
     Use(Gains, String),
     /// Not used; keep waiting.
     Reject(Cause, String),
-    /// Not certified, and the follower's own certification agrees: do not move.
-    NotCertified(String),
+    /// Not certified, and the follower's own certification agrees: do not move. `line`
+    /// says what the message and the own check said; `kind` is the own check's verdict
+    /// as data (`certify::Reason::kind`, e.g. `neutral_unstable`; empty when this build
+    /// has no certifier and believes the message).
+    NotCertified { line: String, kind: &'static str },
+}
+
+/// The follower's own check: `Ok` certified, `Err((line, kind))` not, with the verdict's
+/// one line and its kind (`certify::Reason::kind`; empty without the certifier).
+type OwnCheck = std::result::Result<(), (String, &'static str)>;
+
+/// A verdict as an [`OwnCheck`].
+#[cfg(feature = "lmi")]
+fn own_check(v: certify::RunVerdict) -> OwnCheck {
+    v.into_result().map_err(|r| (r.to_string(), r.reason.kind()))
 }
 
 /// The follower's side of the certificate: its own problem and options (from its
@@ -106,11 +127,11 @@ pub struct Gate {
     /// The scenario, for the fixed-union phase the proof does not cover.
     #[cfg(feature = "lmi")]
     scenario: Scenario,
-    own_verdict: Option<std::result::Result<(), String>>,
+    own_verdict: Option<OwnCheck>,
     #[cfg(feature = "lmi")]
-    union_verdict: Option<std::result::Result<(), String>>,
+    union_verdict: Option<OwnCheck>,
     scenario_gains: Gains,
-    rejected: [u64; Cause::ALL.len()],
+    rejected: CauseCounts<Cause>,
 }
 
 fn usable(g: Gains) -> bool {
@@ -131,7 +152,7 @@ impl Gate {
             #[cfg(feature = "lmi")]
             union_verdict: None,
             scenario_gains: scenario.gains,
-            rejected: [0; Cause::ALL.len()],
+            rejected: CauseCounts::default(),
         }
     }
 
@@ -162,10 +183,13 @@ impl Gate {
                         g.alpha, g.beta, g.gamma, m.reason, self.scenario_gains.alpha, self.scenario_gains.beta, self.scenario_gains.gamma
                     ),
                 ),
-                Err(own) => Judgement::NotCertified(format!(
-                    "the gains α={} β={} γ={} are NOT certified ({}); this follower's own check agrees ({own})",
-                    g.alpha, g.beta, g.gamma, m.reason
-                )),
+                Err((own, kind)) => Judgement::NotCertified {
+                    line: format!(
+                        "the gains α={} β={} γ={} are NOT certified ({}); this follower's own check agrees ({own})",
+                        g.alpha, g.beta, g.gamma, m.reason
+                    ),
+                    kind,
+                },
             };
         }
         if !usable(g) {
@@ -201,10 +225,15 @@ impl Gate {
         // The closed loop of the law this follower runs, with the received gains.
         let cg = certify::scenario::law_gains(self.law, &g);
         match certify::proof::verify(&self.problem, &self.opts, self.law, cg, &proof) {
-            Ok(_) if self.union_verdict().is_err() => Judgement::NotCertified(format!(
-                "the proof verifies for the switching phase, but this follower's own check of the rest of the run says: {}",
-                self.union_verdict().err().unwrap_or_default()
-            )),
+            Ok(_) if self.union_verdict().is_err() => {
+                let (why, kind) = self.union_verdict().err().unwrap_or_default();
+                Judgement::NotCertified {
+                    line: format!(
+                        "the proof verifies for the switching phase, but this follower's own check of the rest of the run says: {why}"
+                    ),
+                    kind,
+                }
+            }
             Ok(v) => Judgement::Use(
                 g,
                 format!(
@@ -236,7 +265,7 @@ impl Gate {
     }
 
     /// The follower's own verdict on its scenario's gains, computed once.
-    fn own_verdict(&mut self) -> std::result::Result<(), String> {
+    fn own_verdict(&mut self) -> OwnCheck {
         if self.own_verdict.is_none() {
             self.own_verdict = Some(self.certify_own());
         }
@@ -245,29 +274,31 @@ impl Gate {
 
     /// The fixed-union phase (after the switching), computed once.
     #[cfg(feature = "lmi")]
-    fn union_verdict(&mut self) -> std::result::Result<(), String> {
+    fn union_verdict(&mut self) -> OwnCheck {
         if self.union_verdict.is_none() {
-            self.union_verdict = Some(union_phase_verdict(&self.scenario, &self.problem));
+            let v = certify::scenario::beyond_proof_verdict(&self.scenario, &self.problem, certify::Options::default());
+            self.union_verdict = Some(own_check(v));
         }
         self.union_verdict.clone().unwrap_or(Ok(()))
     }
 
     #[cfg(feature = "lmi")]
-    fn certify_own(&mut self) -> std::result::Result<(), String> {
-        match certify::certify(&self.problem, &self.opts) {
-            Ok(c) => match c.verdict {
-                certify::Verdict::Certified => self.union_verdict(),
-                certify::Verdict::NotCertified(why) => Err(format!("not certified: {why}")),
-            },
-            Err(e) => Err(format!("certification failed: {e}")),
+    fn certify_own(&mut self) -> OwnCheck {
+        let v = match certify::certify(&self.problem, &self.opts) {
+            Ok(c) => c.verdict,
+            Err(e) => certify::Reason::CertificationFailed { error: e.to_string() }.into(),
+        };
+        match v {
+            certify::RunVerdict::Certified => self.union_verdict(),
+            certify::RunVerdict::NotCertified(r) => Err((format!("not certified: {r}"), r.reason.kind())),
         }
     }
 
     /// Without the certifier the follower cannot tell: it believes the refusal (the
     /// behaviour before proofs; a forged refusal can then stop it).
     #[cfg(not(feature = "lmi"))]
-    fn certify_own(&mut self) -> std::result::Result<(), String> {
-        Err("built without the `lmi` feature: own check not available".into())
+    fn certify_own(&mut self) -> OwnCheck {
+        Err(("built without the `lmi` feature: own check not available".into(), ""))
     }
 
     fn reject(&mut self, cause: Cause, why: String) -> Judgement {
@@ -276,25 +307,21 @@ impl Gate {
     }
 
     fn count(&mut self, cause: Cause) {
-        self.rejected[cause as usize] += 1;
+        self.rejected.count(cause);
     }
 
     /// How many messages were rejected for `cause`.
     pub fn rejected(&self, cause: Cause) -> u64 {
-        self.rejected[cause as usize]
+        self.rejected.get(cause)
     }
 
     /// "rejected 3 messages (bad gains 1, proof failed 2)", or "" when none was.
     pub fn summary(&self) -> String {
-        let total: u64 = self.rejected.iter().sum();
+        let total = self.rejected.total();
         if total == 0 {
             return String::new();
         }
-        let parts: Vec<String> = Cause::ALL
-            .iter()
-            .filter(|&&c| self.rejected(c) > 0)
-            .map(|&c| format!("{} {}", c.name(), self.rejected(c)))
-            .collect();
+        let parts: Vec<String> = self.rejected.nonzero().map(|(c, n)| format!("{} {n}", c.name())).collect();
         format!("rejected {total} message{} ({})", if total == 1 { "" } else { "s" }, parts.join(", "))
     }
 }
@@ -339,29 +366,6 @@ pub fn proof_of(m: &CertifiedGains) -> std::result::Result<certify::proof::Proof
     })
 }
 
-/// The verdict on what a proof of the LMI does not cover: a modem channel beyond the
-/// certificate (`certify::scenario::channel_refusal`), and the scenario's fixed-union
-/// phase (after `topology.switching_ends`), if its run has one. `Err` says why.
-#[cfg(feature = "lmi")]
-pub fn union_phase_verdict(scenario: &Scenario, problem: &certify::CertifyProblem) -> std::result::Result<(), String> {
-    if let Some(why) = certify::scenario::channel_refusal(scenario) {
-        return Err(format!("the modem channel is beyond the certificate: {why}"));
-    }
-    let Some((phase, result)) =
-        certify::scenario::union_phase_certificate(scenario, problem, certify::Options::default())
-    else {
-        return Ok(());
-    };
-    let why = match result {
-        Ok(c) => match c.verdict {
-            certify::Verdict::Certified => return Ok(()),
-            certify::Verdict::NotCertified(why) => why,
-        },
-        Err(e) => format!("certification failed: {e}"),
-    };
-    Err(format!("the fixed union topology after {} s is not certified: {why}", phase.from))
-}
-
 /// Writes a proof into a message (the lmi-tool node's side of [`proof_of`]).
 /// What the lmi-tool node publishes for a scenario: its certificate of the scenario's
 /// gains under `variant`, stamped `stamp`, with the proof when certified (also returned,
@@ -375,22 +379,20 @@ pub fn certificate_message(
 ) -> (CertifiedGains, Option<certify::proof::Proof>) {
     let problem = certify::scenario::problem(scenario, law);
     let opts = certify::scenario::options(scenario, certify::Options { variant, ..certify::Options::default() });
-    let (mut certified, margin, mut reason, mut proof) = match certify::proof::certify_with_proof(&problem, &opts, law)
-    {
+    let (mut verdict, margin, mut proof) = match certify::proof::certify_with_proof(&problem, &opts, law) {
         Ok((c, proof)) => {
-            let reason = match &c.verdict {
-                certify::Verdict::Certified => String::new(),
-                certify::Verdict::NotCertified(why) => why.clone(),
-            };
-            (c.is_certified(), c.margin, reason, proof.filter(|_| c.is_certified()))
+            let proof = proof.filter(|_| c.is_certified());
+            (c.verdict, c.margin, proof)
         }
-        Err(e) => (false, f64::NAN, format!("certification failed: {e}"), None),
+        Err(e) => (certify::Reason::CertificationFailed { error: e.to_string() }.into(), f64::NAN, None),
     };
-    // The proof covers the switching phase; the fixed union after it is certified here
-    // (and by every follower itself), and the gains are certified only if both are.
-    if certified && matches!(variant, certify::Variant::Markov | certify::Variant::Common) {
-        if let Err(why) = union_phase_verdict(scenario, &problem) {
-            (certified, reason, proof) = (false, why, None);
+    // The proof covers the switching phase; the channel and the fixed union after it are
+    // certified here (and by every follower itself), and the gains are certified only if
+    // all are.
+    if verdict.is_certified() && matches!(variant, certify::Variant::Markov | certify::Variant::Common) {
+        let beyond = certify::scenario::beyond_proof_verdict(scenario, &problem, certify::Options::default());
+        if !beyond.is_certified() {
+            (verdict, proof) = (beyond, None);
         }
     }
     let (r, rate_bounded) = match problem.r {
@@ -412,8 +414,9 @@ pub fn certificate_message(
         topology_set: scenario.name.clone(),
         modes: problem.modes.len() as u32,
         variant: certify::proof::variant_name(variant),
-        certified,
-        reason,
+        certified: verdict.is_certified(),
+        reason: verdict.reason_line(),
+        reason_kind: verdict.kind().into(),
         proof_version: 0,
         lmi_form: certify::proof::form_name(opts.form).into(),
         acceleration_constant_delay: opts.neutral_constant_delay,
@@ -521,8 +524,8 @@ pub fn await_certified_gains(
                         );
                     }
                 }
-                Judgement::NotCertified(why) => {
-                    log(me, &format!("{why}; not moving. Pass --allow-uncertified to run anyway"));
+                Judgement::NotCertified { line, .. } => {
+                    log(me, &format!("{line}; not moving. Pass --allow-uncertified to run anyway"));
                     return Ok(Err(exit::NOT_CERTIFIED));
                 }
             }
@@ -621,6 +624,7 @@ mod tests {
             variant: String::new(),
             certified,
             reason: String::new(),
+            reason_kind: String::new(),
             proof_version: 0,
             lmi_form: String::new(),
             acceleration_constant_delay: false,
@@ -643,7 +647,8 @@ mod tests {
             // A scaling the proof was not made for fails the follower's check.
             let wrong = CertifiedGains { cascade_scaling: 1.0, ..m.clone() };
             assert!(matches!(gate.judge(&wrong), Judgement::Reject(Cause::ProofFailed, _)));
-            assert_eq!(union_phase_verdict(&s, &certify::scenario::problem(&s, ControlLaw::Pd)), Ok(()));
+            let p = certify::scenario::problem(&s, ControlLaw::Pd);
+            assert_eq!(certify::scenario::beyond_proof_verdict(&s, &p, certify::Options::default()), certify::RunVerdict::Certified);
         }
     }
 
@@ -689,7 +694,13 @@ mod tests {
         s.gains.gamma = 2.0; // γ·ρ(L1) ≥ 1: refused before solving
         let mut gate = Gate::new(&s, ControlLaw::Pd);
         let refusal = blank(s.gains, false);
-        assert!(matches!(gate.judge(&refusal), Judgement::NotCertified(_)));
+        let judged = gate.judge(&refusal);
+        assert!(matches!(judged, Judgement::NotCertified { kind: "neutral_unstable", .. }), "{judged:?}");
+        // The lmi-tool node's message says the same, as data beside the line.
+        let (m, proof) = certificate_message(&s, ControlLaw::Pd, certify::Variant::Markov, crate::msg::Time::default());
+        assert!(!m.certified && proof.is_none());
+        assert_eq!(m.reason_kind, "neutral_unstable", "{}", m.reason);
+        assert!(m.reason.starts_with("neutral difference operator unstable"), "{}", m.reason);
     }
 
     #[test]

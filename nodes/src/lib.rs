@@ -20,6 +20,7 @@
 pub mod bag;
 pub mod channel_node;
 pub mod convert;
+pub mod counts;
 pub mod coverage;
 pub mod gains;
 pub mod ids;

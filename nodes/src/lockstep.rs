@@ -11,6 +11,7 @@
 //! sending the same packet again (never by stepping again): messages are idempotent,
 //! so resending them on a timeout cannot change the run.
 
+use crate::counts::{Cause, CauseCounts};
 use crate::msg::{AcousticPacket, DeliveryList};
 use formation::channel::Packet;
 use formation::validation::{PacketGate, Refusal};
@@ -82,65 +83,20 @@ impl Reject {
         }
     }
 
-    fn index(self) -> usize {
-        Reject::ALL.iter().position(|&r| r == self).expect("listed")
+}
+
+impl Cause for Reject {
+    const ALL: &'static [Self] = &Reject::ALL;
+    fn describe(self) -> &'static str {
+        Reject::describe(self)
     }
 }
 
 /// Counts of rejected packets by kind.
-#[derive(Clone, Debug, Default, PartialEq, Eq)]
-pub struct Rejected {
-    counts: [u64; Reject::ALL.len()],
-}
-
-impl Rejected {
-    /// Counts one; returns true the first time this kind occurs (log it then).
-    pub fn count(&mut self, r: Reject) -> bool {
-        let c = &mut self.counts[r.index()];
-        *c += 1;
-        *c == 1
-    }
-    pub fn get(&self, r: Reject) -> u64 {
-        self.counts[r.index()]
-    }
-    pub fn total(&self) -> u64 {
-        self.counts.iter().sum()
-    }
-}
+pub type Rejected = CauseCounts<Reject>;
 
 /// A vehicle's counts of refused delivery lists, by cause (`formation::validation`).
-#[derive(Clone, Debug, Default, PartialEq, Eq)]
-pub struct Refused {
-    counts: [u64; Refusal::ALL.len()],
-}
-
-impl Refused {
-    /// Counts one; returns true the first time this cause occurs (log it then).
-    pub fn count(&mut self, r: Refusal) -> bool {
-        let c = &mut self.counts[r.index()];
-        *c += 1;
-        *c == 1
-    }
-    pub fn get(&self, r: Refusal) -> u64 {
-        self.counts[r.index()]
-    }
-    pub fn total(&self) -> u64 {
-        self.counts.iter().sum()
-    }
-    /// "n (cause a, …)" for the node's final report.
-    pub fn summary(&self) -> String {
-        let parts: Vec<String> = Refusal::ALL
-            .iter()
-            .filter(|&&r| self.get(r) > 0)
-            .map(|&r| format!("{}: {}", r.describe(), self.get(r)))
-            .collect();
-        if parts.is_empty() {
-            "0".into()
-        } else {
-            format!("{} ({})", self.total(), parts.join("; "))
-        }
-    }
-}
+pub type Refused = CauseCounts<Refusal>;
 
 /// Why a vehicle did not act on a delivery list that passed no gate (counted, never used;
 /// the refusals of the gates are [`Refused`]).
@@ -168,44 +124,17 @@ impl Ignored {
         }
     }
 
-    fn index(self) -> usize {
-        Ignored::ALL.iter().position(|&r| r == self).expect("listed")
+}
+
+impl Cause for Ignored {
+    const ALL: &'static [Self] = &Ignored::ALL;
+    fn describe(self) -> &'static str {
+        Ignored::describe(self)
     }
 }
 
 /// A vehicle's counts of ignored delivery lists, by [`Ignored`] cause.
-#[derive(Clone, Debug, Default, PartialEq, Eq)]
-pub struct IgnoredCounts {
-    counts: [u64; Ignored::ALL.len()],
-}
-
-impl IgnoredCounts {
-    /// Counts one; returns true the first time this cause occurs (log it then).
-    pub fn count(&mut self, r: Ignored) -> bool {
-        let c = &mut self.counts[r.index()];
-        *c += 1;
-        *c == 1
-    }
-    pub fn get(&self, r: Ignored) -> u64 {
-        self.counts[r.index()]
-    }
-    pub fn total(&self) -> u64 {
-        self.counts.iter().sum()
-    }
-    /// "n (cause: a; …)" for the node's final report.
-    pub fn summary(&self) -> String {
-        let parts: Vec<String> = Ignored::ALL
-            .iter()
-            .filter(|&&r| self.get(r) > 0)
-            .map(|&r| format!("{}: {}", r.describe(), self.get(r)))
-            .collect();
-        if parts.is_empty() {
-            "0".into()
-        } else {
-            format!("{} ({})", self.total(), parts.join("; "))
-        }
-    }
-}
+pub type IgnoredCounts = CauseCounts<Ignored>;
 
 /// The channel's lockstep bookkeeping: it has sent the "go" for `step` and waits for
 /// every vehicle's packet of that step. What it accepts passes the packet gate too

@@ -155,10 +155,7 @@ fn run_cli(cli: Cli) -> Result<ExitCode> {
                 .iter()
                 .map(|(o, _)| match certify {
                     false => Certificate::NotChecked,
-                    true => match campaign_runner::verdict(&s, o.kind) {
-                        Ok(()) => Certificate::Certified,
-                        Err(why) => Certificate::NotCertified(why),
-                    },
+                    true => Certificate::Checked(campaign_runner::verdict(&s, o.kind)),
                 })
                 .collect();
             let summary = summary_json(&s, &outputs, &certificates);
@@ -459,26 +456,32 @@ fn write_run(out: &Path, s: &Scenario, o: &RunOutput) -> Result<()> {
 enum Certificate {
     /// Without `--certify`.
     NotChecked,
-    Certified,
-    NotCertified(String),
+    /// With `--certify`: the verdict on the run (`certify::scenario::run_verdict`).
+    Checked(certify::RunVerdict),
 }
 
 impl Certificate {
     fn describe(&self, law: ControlLaw) -> String {
         match self {
             Certificate::NotChecked => "not checked (in-process run; pass --certify)".into(),
-            Certificate::Certified => format!("certified for the {law} law (every phase of the run)"),
-            Certificate::NotCertified(why) => format!("NOT certified for the {law} law: {why}"),
+            Certificate::Checked(certify::RunVerdict::Certified) => {
+                format!("certified for the {law} law (every phase of the run)")
+            }
+            Certificate::Checked(certify::RunVerdict::NotCertified(why)) => {
+                format!("NOT certified for the {law} law: {why}")
+            }
         }
     }
 
+    /// `{"law", "verdict": "not_checked"}`, or the verdict as data (`certify::verdict`)
+    /// with the law beside it.
     fn json(&self, law: ControlLaw) -> serde_json::Value {
-        let (verdict, reason) = match self {
-            Certificate::NotChecked => ("not_checked", None),
-            Certificate::Certified => ("certified", None),
-            Certificate::NotCertified(why) => ("not_certified", Some(why.as_str())),
+        let mut v = match self {
+            Certificate::NotChecked => serde_json::json!({ "verdict": "not_checked" }),
+            Certificate::Checked(v) => serde_json::to_value(v).unwrap_or_default(),
         };
-        serde_json::json!({ "law": law, "verdict": verdict, "reason": reason })
+        v["law"] = serde_json::json!(law);
+        v
     }
 }
 

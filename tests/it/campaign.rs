@@ -62,7 +62,7 @@ fn resumed_and_sharded_campaigns_equal_an_uninterrupted_one() {
     assert!(lines[0].starts_with("# campaign: test; runs 12; id "), "{}", lines[0]);
     assert_eq!(
         lines[1],
-        "run,gains.alpha,gains.beta,run.seed,certified,outcome,convergence_time_s,steady_state_error_m,final_error_m,max_error_m,diverged_at_s"
+        "run,gains.alpha,gains.beta,run.seed,certified,outcome,convergence_time_s,steady_state_error_m,final_error_m,max_error_m,diverged_at_s,refusal"
     );
     for (k, line) in lines[2..].iter().enumerate() {
         assert!(line.starts_with(&format!("{k},")), "rows sorted by run: {line}");
@@ -73,6 +73,16 @@ fn resumed_and_sharded_campaigns_equal_an_uninterrupted_one() {
     assert_eq!(certified[0..3], ["true"; 3]);
     for point in certified.chunks(3) {
         assert!(point.iter().all(|c| *c == point[0]), "{certified:?}");
+    }
+    // The refusal column is the verdict's kind (certify::Reason::kind), empty exactly
+    // for certified rows.
+    for line in &lines[2..] {
+        let cols: Vec<&str> = line.split(',').collect();
+        let (certified, refusal) = (cols[4], cols[11]);
+        match certified {
+            "true" => assert_eq!(refusal, "", "{line}"),
+            _ => assert!(["infeasible", "solver_status", "check_failed"].contains(&refusal), "{line}"),
+        }
     }
     assert!(stdout.contains("| certified |"), "{stdout}");
     // Stopped after 5 runs, then resumed: byte for byte the same file.

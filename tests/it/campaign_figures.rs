@@ -6,7 +6,7 @@ use std::path::{Path, PathBuf};
 use std::process::{Command, Output};
 
 const METRICS: &str =
-    "certified,outcome,convergence_time_s,steady_state_error_m,final_error_m,max_error_m,diverged_at_s";
+    "certified,outcome,convergence_time_s,steady_state_error_m,final_error_m,max_error_m,diverged_at_s,refusal";
 
 /// One synthetic run: its varied values and what the campaign would have recorded.
 struct Row {
@@ -37,7 +37,9 @@ fn csv(name: &str, keys: &[&str], rows: &[Row]) -> String {
     text += "\n";
     for (id, row) in rows.iter().enumerate() {
         let values: String = row.values.iter().map(|v| format!("{v},")).collect();
-        text += &format!("{id},{values}{},{},{}\n", row.certified, row.outcome, metrics(row.outcome, id));
+        // Not certified: the verdict's kind (certify::Reason::kind) in the last column.
+        let refusal = if row.certified { "" } else { "infeasible" };
+        text += &format!("{id},{values}{},{},{},{refusal}\n", row.certified, row.outcome, metrics(row.outcome, id));
     }
     text
 }
@@ -262,7 +264,7 @@ fn truncated_and_repeated_rows_are_refused() {
     let good = good_text();
     let cut = good.trim_end().rsplit_once(',').unwrap().0.to_string() + "\n";
     let (_, e) = refused("truncated", &cut);
-    assert!(e.contains("line 20, column 11 (`diverged_at_s`): missing"), "{e}");
+    assert!(e.contains("line 20, column 12 (`refusal`): missing"), "{e}");
     let repeated = good.replacen("\n1,2,", "\n0,2,", 1);
     let (_, e) = refused("repeated", &repeated);
     assert!(e.contains("line 4, column 1 (`run`): run 0 again (first on line 3)"), "{e}");

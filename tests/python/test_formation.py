@@ -92,7 +92,7 @@ def test_followers_hold_the_certified_gains(formation):
     pd = lambda: [g for g in formation.gains if g.law == "pd"]
     assert formation.wait_for(pd), "no CertifiedGains of the pd law on /formation/certified_gains"
     g = pd()[-1]
-    assert g.certified, g.reason
+    assert g.certified and g.reason_kind == "", (g.reason_kind, g.reason)
     assert (g.alpha, g.beta, g.gamma) == PAPER_GAINS
     assert g.h_d > 0.8 and g.modes == 4
     # Each follower says (as a parameter) that it steps with exactly those gains.

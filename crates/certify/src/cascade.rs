@@ -32,7 +32,7 @@ use crate::problem::{union_mode, MAX_FULL_FOLLOWERS};
 use crate::system::ErrorSystem;
 use crate::{
     solve_system, Certificate, CertifyError, CertifyProblem, Method, Options, Solution, SolverStatus, TopologyMode,
-    Variant, Verdict,
+    Variant, Reason, RunVerdict,
 };
 
 /// The scalings tried for the assembled certificate, in order: any `0 < s ≤ 1` is a
@@ -208,7 +208,7 @@ impl Totals {
         problem: &CertifyProblem,
         opts: &Options,
         t0: Instant,
-        verdict: Verdict,
+        verdict: RunVerdict,
         status: SolverStatus,
         check: Option<check::CheckReport>,
         margin: f64,
@@ -393,15 +393,17 @@ pub(crate) fn certify(
         let (c, sol) = solve_system(&sub_problem, &sub_sys, opts, neutral, t0)?;
         totals.add(&c);
         summary.distinct += 1;
-        let (Verdict::Certified, Some(sol)) = (&c.verdict, sol) else {
-            let why = match &c.verdict {
-                Verdict::NotCertified(why) => why.clone(),
-                Verdict::Certified => "no solution".into(),
+        let (RunVerdict::Certified, Some(sol)) = (&c.verdict, sol) else {
+            let refusal = match c.verdict.clone() {
+                RunVerdict::NotCertified(r) => r,
+                // Certified without matrices: never (a certified solve returns them).
+                RunVerdict::Certified => {
+                    Reason::CertificationFailed { error: "internal: a certified block without its matrices".into() }.into()
+                }
             };
             summary.failed_block = Some(one_based(members));
-            let text = format!("block of followers {:?}: {why}", one_based(members));
-            let failed =
-                totals.certificate(problem, opts, t0, Verdict::NotCertified(text), c.status, c.check, c.margin);
+            let verdict = RunVerdict::NotCertified(refusal.in_block(one_based(members)));
+            let failed = totals.certificate(problem, opts, t0, verdict, c.status, c.check, c.margin);
             return Ok((Certificate { cascade: Some(summary), ..failed }, None));
         };
         margin = margin.min(c.margin);
@@ -414,7 +416,7 @@ pub(crate) fn certify(
     let per_block: Vec<&(Layout, Decision)> = of_block.iter().map(|&i| &solved[i]).collect();
     let first = scaled_system(&modes, problem.gains, &levels, 1.0);
     let mut report = None;
-    let mut verdict = Verdict::NotCertified("the assembled certificate failed the check for every scaling".into());
+    let mut verdict = RunVerdict::from(Reason::AssembledCheckFailed);
     let mut solution = None;
     if let Some(sys) = first {
         let mut setup = Setup::new(problem, &sys, &Options { symmetry: false, ..*opts });
@@ -432,15 +434,15 @@ pub(crate) fn certify(
             }
             if passed {
                 summary.scaling = Some(s);
-                verdict = Verdict::Certified;
+                verdict = RunVerdict::Certified;
                 break;
             }
         }
         solution = Some(Solution { layout, decision, cascade_scaling: summary.scaling });
     } else {
-        verdict = Verdict::NotCertified("internal: a link runs against the block order".into());
+        verdict = Reason::BlockOrder.into();
     }
-    let certified = verdict == Verdict::Certified;
+    let certified = verdict.is_certified();
     let certificate = totals.certificate(problem, opts, t0, verdict, SolverStatus::Solved, report, margin);
     let certificate = Certificate { cascade: Some(summary), ..certificate };
     Ok((certificate, if certified { solution } else { None }))

@@ -27,7 +27,7 @@
 use nalgebra::DMatrix;
 
 use crate::packing::tri_index;
-use crate::problem::{DelayRate, Variant};
+use crate::problem::{DelayRate, LmiForm, Variant};
 use crate::system::ErrorSystem;
 
 /// Index of a matrix decision variable in [`Layout::blocks`].
@@ -124,19 +124,6 @@ impl Layout {
     pub fn psd_vars(&self) -> Vec<VarId> {
         [self.q1, self.q2, self.s].into_iter().flatten().collect()
     }
-}
-
-/// Which bound of the integral term `−h ∫_{t−h}^t ẋᵀRẋ` (docs §4.3).
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Default, serde::Serialize, serde::Deserialize)]
-#[serde(rename_all = "snake_case")]
-pub enum LmiForm {
-    /// Jensen on `[t−τ, t]` only (eq. (ΦJ)): `ξ` without `x(t−h)`, no `Q2`, no `X`.
-    /// LMI dimension `2n + n/2` instead of `3n + n/2`; more conservative.
-    #[default]
-    Jensen,
-    /// Jensen on both sub-intervals + reciprocally convex lemma (eq. (Φ)): `Q2`, `X`,
-    /// `[R X; Xᵀ R] ⪰ 0`.
-    ReciprocallyConvex,
 }
 
 /// Blocks of `ξ`: `x(t), x(t−τ)` (size `n`), `x(t−h)` (size `n`, only with
@@ -454,29 +441,35 @@ pub struct Decision {
     pub t: f64,
 }
 
+/// The decision blocks read from a vector of their scalars (each block from its
+/// `offset`: a symmetric block as its upper triangle column by column, a full block
+/// column-major); shared by this functional and [`crate::legendre`].
+pub(crate) fn block_matrices(blocks: &[Block], x: &[f64]) -> Vec<DMatrix<f64>> {
+    blocks
+        .iter()
+        .map(|b| match b.shape {
+            Shape::Sym(n) => {
+                let mut m = DMatrix::zeros(n, n);
+                let mut k = b.offset;
+                for j in 0..n {
+                    for i in 0..=j {
+                        m[(i, j)] = x[k];
+                        m[(j, i)] = x[k];
+                        k += 1;
+                    }
+                }
+                m
+            }
+            Shape::Full(n) => DMatrix::from_column_slice(n, n, &x[b.offset..b.offset + n * n]),
+        })
+        .collect()
+}
+
 impl Decision {
     /// Reads the solver vector `x` (one entry per solver column) back into matrices.
     pub fn from_x(layout: &Layout, x: &[f64]) -> Self {
         let x: Vec<f64> = layout.cols.iter().map(|&c| x[c]).collect();
-        let mats = layout
-            .blocks
-            .iter()
-            .map(|b| match b.shape {
-                Shape::Sym(n) => {
-                    let mut m = DMatrix::zeros(n, n);
-                    let mut k = b.offset;
-                    for j in 0..n {
-                        for i in 0..=j {
-                            m[(i, j)] = x[k];
-                            m[(j, i)] = x[k];
-                            k += 1;
-                        }
-                    }
-                    m
-                }
-                Shape::Full(n) => DMatrix::from_column_slice(n, n, &x[b.offset..b.offset + n * n]),
-            })
-            .collect();
+        let mats = block_matrices(&layout.blocks, &x);
         Decision { mats, t: x[layout.t_index] }
     }
 

@@ -35,12 +35,12 @@ use nalgebra::DMatrix;
 use serde::{Deserialize, Serialize};
 
 use crate::check::{eig_range, eig_rounding, CheckReport};
-use crate::functional::{vel_sel, Block, Lmi, Shape, Term, VarId};
+use crate::functional::{block_matrices, vel_sel, Block, Lmi, Shape, Term, VarId};
 use crate::problem::{CertifyProblem, DelayRate, KktSolver, Options, Variant, MAX_FULL_FOLLOWERS};
 use crate::sdp::{self, SolverStatus};
 use crate::sweep::MaxDelay;
 use crate::system::ErrorSystem;
-use crate::{spectral_radius, variant_system, CertifyError, Verdict};
+use crate::{spectral_radius, variant_system, verdict, CertifyError, Reason, RunVerdict};
 
 /// The highest Legendre order accepted (the LMI grows like `(N+3)·2N_f`; order 8 on the
 /// paper set is 84 rows, and the hierarchy has converged long before, docs §17).
@@ -72,7 +72,7 @@ pub struct LegendreSpec {
 /// Outcome of one Bessel–Legendre certification.
 #[derive(Clone, Debug, Serialize, Deserialize, PartialEq)]
 pub struct LegendreCertificate {
-    pub verdict: Verdict,
+    pub verdict: RunVerdict,
     pub spec: LegendreSpec,
     pub variant: Variant,
     pub h_d: f64,
@@ -90,7 +90,7 @@ pub struct LegendreCertificate {
 
 impl LegendreCertificate {
     pub fn is_certified(&self) -> bool {
-        self.verdict == Verdict::Certified
+        self.verdict.is_certified()
     }
 }
 
@@ -330,26 +330,7 @@ pub struct LegendreDecision {
 }
 
 fn decode(layout: &LegendreLayout, x: &[f64]) -> LegendreDecision {
-    let mats = layout
-        .blocks
-        .iter()
-        .map(|b| match b.shape {
-            Shape::Sym(n) => {
-                let mut m = DMatrix::zeros(n, n);
-                let mut k = b.offset;
-                for j in 0..n {
-                    for i in 0..=j {
-                        m[(i, j)] = x[k];
-                        m[(j, i)] = x[k];
-                        k += 1;
-                    }
-                }
-                m
-            }
-            Shape::Full(n) => DMatrix::from_column_slice(n, n, &x[b.offset..b.offset + n * n]),
-        })
-        .collect();
-    LegendreDecision { mats, t: x[layout.t_index] }
+    LegendreDecision { mats: block_matrices(&layout.blocks, x), t: x[layout.t_index] }
 }
 
 impl LegendreLayout {
@@ -533,8 +514,8 @@ pub fn certify(
     };
     let layout = d.layout(true);
     let size = (layout.t_index + 1, layout.xi.dim());
-    let refuse = |why: String| LegendreCertificate {
-        verdict: Verdict::NotCertified(why),
+    let refuse = |why: Reason| LegendreCertificate {
+        verdict: why.into(),
         spec,
         variant: opts.variant,
         h_d: problem.h_d,
@@ -548,15 +529,9 @@ pub fn certify(
         size,
     };
     let radius = sys.modes.iter().map(|(_, c)| spectral_radius(c)).fold(0.0, f64::max);
-    if radius >= 1.0 {
-        return Ok(refuse(format!("neutral difference operator unstable: ρ(C_k) = {radius:.3} ≥ 1 (reduce γ)")));
-    }
-    if sys.is_neutral() && layout.s.is_none() {
-        return Ok(refuse(
-            "neutral term γ·L1·Ė(t−τ) with unbounded delay rate: no delay-derivative-independent functional can \
-             bound Ė(t−τ) (docs §5); use γ = 0, a rate bound r < 1, or a constant-delay acceleration term"
-                .into(),
-        ));
+    // The same refusals as the other functional's (one wording, `verdict::Reason`).
+    if let Some(why) = verdict::before_solve(radius, sys.is_neutral(), layout.s.is_some()) {
+        return Ok(refuse(why));
     }
     let data = sdp::assemble_parts(&layout.blocks, &layout.lmis, layout.t_index);
     let mut res = sdp::solve(&data, opts)?;
@@ -584,15 +559,7 @@ pub fn certify(
     let dec = decode(&layout, &res.x);
     let check_layout = d.layout(false);
     let report = check(&d, &check_layout, &dec, opts);
-    let verdict = if res.status != SolverStatus::Solved {
-        Verdict::NotCertified(format!("solver status {}", res.status))
-    } else if !(dec.t > 0.0) {
-        Verdict::NotCertified(format!("LMIs infeasible: best margin t* = {:.3e} ≤ 0", dec.t))
-    } else if !report.passed {
-        Verdict::NotCertified(format!("independent check failed: {}", report.failure.clone().unwrap_or_default()))
-    } else {
-        Verdict::Certified
-    };
+    let verdict = verdict::of_solve(res.status, dec.t, &report);
     Ok(LegendreCertificate {
         verdict,
         spec,

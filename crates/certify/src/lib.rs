@@ -36,15 +36,17 @@ pub mod scenario;
 pub mod sdp;
 pub mod sweep;
 pub mod system;
+pub mod verdict;
 
 use std::time::Instant;
 
 use serde::{Deserialize, Serialize};
 
 pub use check::CheckReport;
-pub use functional::LmiForm;
+pub use problem::LmiForm;
 pub use problem::{CertifyProblem, DelayRate, Gains, KktSolver, Method, Options, TopologyMode, Variant};
 pub use sdp::SolverStatus;
+pub use verdict::{ChannelGap, Reason, Refusal, RunVerdict};
 
 use functional::{Decision, Layout, Setup};
 use system::ErrorSystem;
@@ -100,20 +102,11 @@ pub enum CertifyError {
     Solver(String),
 }
 
-/// Outcome of one certification.
-#[derive(Clone, Debug, Serialize, Deserialize, PartialEq)]
-#[serde(rename_all = "snake_case", tag = "verdict", content = "reason")]
-pub enum Verdict {
-    /// Solver `Solved`, margin > 0 and independent check passed.
-    Certified,
-    /// Anything else; the reason says which.
-    NotCertified(String),
-}
-
 /// The certificate (or its refusal) with the evidence.
 #[derive(Clone, Debug, Serialize, Deserialize, PartialEq)]
 pub struct Certificate {
-    pub verdict: Verdict,
+    /// Certified, or the refusal as data ([`verdict`]).
+    pub verdict: RunVerdict,
     pub variant: Variant,
     pub h_d: f64,
     pub r: DelayRate,
@@ -146,7 +139,7 @@ pub struct Certificate {
 
 impl Certificate {
     pub fn is_certified(&self) -> bool {
-        self.verdict == Verdict::Certified
+        self.verdict.is_certified()
     }
 }
 
@@ -289,8 +282,8 @@ pub(crate) fn solve_system(
     setup.neutral = neutral;
     let layout = setup.layout();
     let size = (layout.n_scalars(), layout.lmis[0].dim);
-    let refuse = |why: String| Certificate {
-        verdict: Verdict::NotCertified(why),
+    let refuse = |why: Reason| Certificate {
+        verdict: why.into(),
         variant: opts.variant,
         h_d: problem.h_d,
         r: problem.r,
@@ -309,17 +302,9 @@ pub(crate) fn solve_system(
         method: Method::Full,
         cascade: None,
     };
-    if neutral_radius >= 1.0 {
-        return Ok((refuse(format!(
-            "neutral difference operator unstable: ρ(C_k) = γ·ρ(L1k) = {neutral_radius:.3} ≥ 1 (unstable for arbitrarily small delays; reduce γ)"
-        )), None));
-    }
-    if neutral && problem.r == DelayRate::Unbounded && !opts.neutral_constant_delay {
-        return Ok((refuse(
-            "neutral term γ·L1·Ė(t−τ) with unbounded delay rate: no delay-derivative-independent functional can bound Ė(t−τ) \
-             (the LMI block of Ė(t−τ) is ⪰ 0, docs §5); use γ = 0, a rate bound r < 1, or a constant-delay acceleration term"
-                .into(),
-        ), None));
+    let bounded = !(problem.r == DelayRate::Unbounded && !opts.neutral_constant_delay);
+    if let Some(why) = verdict::before_solve(neutral_radius, neutral, bounded) {
+        return Ok((refuse(why), None));
     }
     let data = sdp::assemble(&layout);
     let mut res = sdp::solve(&data, opts)?;
@@ -353,15 +338,7 @@ pub(crate) fn solve_system(
     }
     let dec = Decision::from_x(&layout, &res.x);
     let report = check::check(&setup, &layout, &dec, opts.lmi_tol, opts.pos_tol);
-    let verdict = if res.status != SolverStatus::Solved {
-        Verdict::NotCertified(format!("solver status {}", res.status))
-    } else if !(dec.t > 0.0) {
-        Verdict::NotCertified(format!("LMIs infeasible: best margin t* = {:.3e} ≤ 0", dec.t))
-    } else if !report.passed {
-        Verdict::NotCertified(format!("independent check failed: {}", report.failure.clone().unwrap_or_default()))
-    } else {
-        Verdict::Certified
-    };
+    let verdict = verdict::of_solve(res.status, dec.t, &report);
     let certificate = Certificate {
         verdict,
         variant: opts.variant,

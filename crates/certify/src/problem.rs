@@ -7,7 +7,6 @@
 use nalgebra::DMatrix;
 use serde::{Deserialize, Serialize};
 
-use crate::functional::LmiForm;
 use crate::CertifyError;
 
 /// Matrices in JSON as a list of rows (`[[1, 0], [0, 1]]`).
@@ -104,6 +103,19 @@ pub enum Variant {
     FixedUnion,
     /// Fixed topology: mode `k` (0-based) held forever.
     FixedMode(usize),
+}
+
+/// Which bound of the integral term `−h ∫_{t−h}^t ẋᵀRẋ` (docs §4.3).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Default, serde::Serialize, serde::Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum LmiForm {
+    /// Jensen on `[t−τ, t]` only (eq. (ΦJ)): `ξ` without `x(t−h)`, no `Q2`, no `X`.
+    /// LMI dimension `2n + n/2` instead of `3n + n/2`; more conservative.
+    #[default]
+    Jensen,
+    /// Jensen on both sub-intervals + reciprocally convex lemma (eq. (Φ)): `Q2`, `X`,
+    /// `[R X; Xᵀ R] ⪰ 0`.
+    ReciprocallyConvex,
 }
 
 /// Tolerances of the solve and of the independent check.

@@ -26,7 +26,8 @@ use formation::control::ControlLaw;
 use serde::{Deserialize, Serialize};
 
 use crate::check::{self, CheckFailure, CheckReport};
-use crate::functional::{Decision, Layout, LmiForm, Setup, Shape};
+use crate::functional::{Decision, Layout, Setup, Shape};
+use crate::problem::LmiForm;
 use crate::problem::{CertifyProblem, DelayRate, Gains, Options, Variant};
 use crate::{spectral_radius, variant_system, Certificate, CertifyError};
 

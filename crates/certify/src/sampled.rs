@@ -114,6 +114,17 @@ pub struct SampledVerdict {
     pub law: LawForm,
 }
 
+impl SampledVerdict {
+    /// May this run (docs §18): mean-square stable, or refused with ρ.
+    pub fn run_verdict(&self) -> crate::RunVerdict {
+        if self.mean_square_stable {
+            crate::RunVerdict::Certified
+        } else {
+            crate::Reason::SampledUnstable { law: self.law, radius: self.radius }.into()
+        }
+    }
+}
+
 /// Largest pair operator solved densely (its Schur form).
 pub const MAX_OPERATOR: usize = 1600;
 /// Most GE links into one pair of blocks (2^k modes).

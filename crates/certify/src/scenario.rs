@@ -15,7 +15,7 @@ use std::path::Path;
 use formation::control::ControlLaw;
 use formation::scenario::{Scenario, ScenarioError};
 
-use crate::{CertifyProblem, DelayRate, Gains, Options, TopologyMode, Variant};
+use crate::{ChannelGap, CertifyProblem, DelayRate, Gains, Options, Reason, RunVerdict, TopologyMode, Variant};
 
 /// A stretch of a scenario's run with one kind of topology, and the condition of the
 /// certificate that covers it.
@@ -53,51 +53,77 @@ pub fn phases(s: &Scenario) -> Vec<Phase> {
 /// rate covers. Random losses (Gilbert–Elliott, SNR errors, ALOHA collisions) switch
 /// links on cycle boundaries: a discrete-time chain, not the continuous-time Markov
 /// switching of the certificate, and no sound bound of one by the other is known here.
-pub fn channel_refusal(s: &Scenario) -> Option<String> {
+pub fn channel_refusal(s: &Scenario) -> Option<ChannelGap> {
     let m = s.modem.as_ref()?;
     let d_max = formation_diameter(s) + m.separation_margin;
     if let formation::modem::Mac::Aloha { .. } = m.mac {
-        return Some("the ALOHA channel loses frames to random collisions, so links switch at random on cycle boundaries: a discrete-time chain the continuous-time Markov certificate does not cover (docs/certification.md §15); use TDMA without losses".into());
+        return Some(ChannelGap::Aloha);
     }
     if let Some(g) = m.loss.filter(|g| g.loss_rate() > 0.0) {
-        return Some(format!(
-            "the Gilbert–Elliott losses (long-run rate {:.3}) switch links at random on cycle boundaries: a discrete-time chain the continuous-time Markov certificate does not cover (docs/certification.md §15); remove [channel.modem.loss]",
-            g.loss_rate()
-        ));
+        return Some(ChannelGap::GilbertElliott { loss_rate: g.loss_rate() });
     }
     if let Some(snr) = &m.snr {
         let per = snr.packet_error(d_max, 8.0 * m.frame_bytes as f64, m.bit_rate);
         if per > 0.0 {
-            return Some(format!(
-                "SNR packet errors lose frames at random (PER {per:.3e} at d_max = {d_max:.0} m): links switch on cycle boundaries, which the certificate does not cover (docs/certification.md §15)"
-            ));
+            return Some(ChannelGap::SnrErrors { packet_error: per, d_max });
         }
     }
     if d_max > m.max_range {
-        return Some(format!(
-            "d_max = {d_max:.0} m (formation size + channel.modem.separation_margin) exceeds max_range = {} m: links beyond range are down",
-            m.max_range
-        ));
+        return Some(ChannelGap::BeyondRange { d_max, max_range: m.max_range });
     }
     if let formation::modem::Mac::Tdma { slot, .. } = m.mac {
-        let busy = m.frame_duration() + d_max / m.sound_speed;
-        if busy > slot {
-            return Some(format!(
-                "a frame ({:.3} s) and its propagation over d_max = {d_max:.0} m ({:.3} s) outlast the {slot} s slot: it may meet the next sender's frame; lengthen channel.modem.mac.slot to at least {busy:.3} s",
-                m.frame_duration(),
-                d_max / m.sound_speed
-            ));
+        let propagation = d_max / m.sound_speed;
+        if m.frame_duration() + propagation > slot {
+            return Some(ChannelGap::SlotTooShort { frame: m.frame_duration(), propagation, d_max, slot });
         }
         for link in &s.topology.union.links {
             if !m.order.contains(&link.from) {
-                return Some(format!(
-                    "vehicle {} has no TDMA slot (channel.modem.mac.order), so its link to {} is never up; give it a slot or drop the link",
-                    link.from, link.to
-                ));
+                return Some(ChannelGap::NoSlot { vehicle: link.from, to: link.to });
             }
         }
     }
     None
+}
+
+/// The verdict on a scenario's run under `law` (what a campaign row and `formation-sim
+/// run --certify` say): its channel ([`channel_refusal`]), then each phase's certificate
+/// ([`phases`]) with `base` options; the first refusal, naming its phase.
+pub fn run_verdict(s: &Scenario, law: ControlLaw, base: Options) -> RunVerdict {
+    if let Some(channel) = channel_refusal(s) {
+        return Reason::ChannelNotCovered { channel }.into();
+    }
+    let p = problem(s, law);
+    for phase in phases(s) {
+        let o = options(s, Options { variant: phase.variant, ..base });
+        if let Err(r) = phase_verdict(crate::certify(&p, &o)).into_result() {
+            return r.in_phase(phase.name, phase.from, phase.to).into();
+        }
+    }
+    RunVerdict::Certified
+}
+
+/// The verdict on what a proof of the switching phase does not cover (what the lmi-tool
+/// node and every follower add to the proof, docs §13): the channel, and the fixed-union
+/// phase after `topology.switching_ends` when the run has one, for problem `p`.
+pub fn beyond_proof_verdict(s: &Scenario, p: &CertifyProblem, base: Options) -> RunVerdict {
+    if let Some(channel) = channel_refusal(s) {
+        return Reason::ChannelNotCovered { channel }.into();
+    }
+    match union_phase_certificate(s, p, base) {
+        None => RunVerdict::Certified,
+        Some((phase, result)) => match phase_verdict(result).into_result() {
+            Ok(()) => RunVerdict::Certified,
+            Err(r) => r.in_phase(phase.name, phase.from, phase.to).into(),
+        },
+    }
+}
+
+/// A certificate's verdict, or the certifier's refusal of the problem as one.
+fn phase_verdict(result: Result<crate::Certificate, crate::CertifyError>) -> RunVerdict {
+    match result {
+        Ok(c) => c.verdict,
+        Err(e) => Reason::CertificationFailed { error: e.to_string() }.into(),
+    }
 }
 
 /// What the certificate takes from a modem channel, in one line (`None`: the paper's
@@ -391,7 +417,7 @@ mod tests {
     #[test]
     fn lossy_modem_channels_are_refused_with_the_reason() {
         let (s, _) = shipped("paper-aloha-modem");
-        assert!(channel_refusal(&s).unwrap().contains("ALOHA"));
+        assert_eq!(channel_refusal(&s), Some(ChannelGap::Aloha));
         // TDMA with a Gilbert–Elliott chain, or with SNR errors that can strike at d_max.
         let (t, _) = shipped("paper-tdma-modem");
         let mut lossy = t.clone();
@@ -402,7 +428,7 @@ mod tests {
             loss_good: 0.0,
             loss_bad: 1.0,
         });
-        assert!(channel_refusal(&lossy).unwrap().contains("Gilbert–Elliott"));
+        assert!(matches!(channel_refusal(&lossy), Some(ChannelGap::GilbertElliott { loss_rate }) if loss_rate > 0.0));
         let mut noisy = t.clone();
         noisy.modem.as_mut().unwrap().snr = Some(formation::modem::SnrModel {
             source_level_db: 150.0,
@@ -411,18 +437,18 @@ mod tests {
             bandwidth_hz: 5000.0,
             spreading: 1.5,
         });
-        assert!(channel_refusal(&noisy).unwrap().contains("SNR"));
+        assert!(matches!(channel_refusal(&noisy), Some(ChannelGap::SnrErrors { packet_error, .. }) if packet_error > 0.0));
         // A slot too short for the frame plus propagation over d_max; a range below d_max.
         let mut far = t.clone();
         far.modem.as_mut().unwrap().separation_margin = 5000.0;
-        assert!(channel_refusal(&far).unwrap().contains("max_range"));
+        assert!(matches!(channel_refusal(&far), Some(ChannelGap::BeyondRange { .. })), "{:?}", channel_refusal(&far));
         let mut tight = t.clone();
         tight.modem.as_mut().unwrap().separation_margin = 1500.0;
-        assert!(channel_refusal(&tight).unwrap().contains("slot"), "{:?}", channel_refusal(&tight));
+        assert!(matches!(channel_refusal(&tight), Some(ChannelGap::SlotTooShort { .. })), "{:?}", channel_refusal(&tight));
         // A sender without a slot.
         let mut silent = t;
         silent.modem.as_mut().unwrap().order = vec![0, 1, 2, 3];
-        assert!(channel_refusal(&silent).unwrap().contains("vehicle 4 has no TDMA slot"));
+        assert_eq!(channel_refusal(&silent), Some(ChannelGap::NoSlot { vehicle: 4, to: 3 }), "{:?}", channel_refusal(&silent));
         // The diameter: offsets from −20 to +20 m north.
         assert!((formation_diameter(&silent) - 40.0).abs() < 1e-12);
     }

@@ -335,6 +335,9 @@ pub struct RunResult {
     pub run: u64,
     pub values: Vec<toml::Value>,
     pub certified: bool,
+    /// Why not certified, as the verdict's snake_case kind (`certify::Reason::kind`:
+    /// `infeasible`, `channel_not_covered`, …); `None` when certified.
+    pub refusal: Option<String>,
     pub outcome: Outcome,
     /// Formation convergence time (s), if converged.
     pub convergence_time: Option<f64>,
@@ -376,7 +379,7 @@ fn opt(v: Option<f64>) -> String {
 }
 
 /// The result file's columns after `run` and the varied keys, in [`RunResult::line`]'s order.
-pub const METRIC_COLUMNS: [&str; 7] = [
+pub const METRIC_COLUMNS: [&str; 8] = [
     "certified",
     "outcome",
     "convergence_time_s",
@@ -384,6 +387,7 @@ pub const METRIC_COLUMNS: [&str; 7] = [
     "final_error_m",
     "max_error_m",
     "diverged_at_s",
+    "refusal",
 ];
 
 impl RunResult {
@@ -404,12 +408,14 @@ impl RunResult {
         cols.push(opt(self.final_error));
         cols.push(self.max_error.to_string());
         cols.push(opt(self.diverged_at));
+        cols.push(self.refusal.as_deref().map_or(String::new(), |k| cell(&toml::Value::String(k.into()))));
         cols.join(",")
     }
 }
 
-/// The result of a run from its output.
-pub fn result(spec: &RunSpec, certified: bool, out: &RunOutput) -> RunResult {
+/// The result of a run from its output; `refusal` is the verdict's kind when the run's
+/// parameter point is not certified (`None`: certified).
+pub fn result(spec: &RunSpec, refusal: Option<&str>, out: &RunOutput) -> RunResult {
     let outcome = classify(out);
     let worst =
         |f: fn(&crate::metrics::FollowerMetrics) -> f64| out.metrics.followers.iter().map(f).fold(0.0f64, f64::max);
@@ -417,7 +423,8 @@ pub fn result(spec: &RunSpec, certified: bool, out: &RunOutput) -> RunResult {
     RunResult {
         run: spec.run,
         values: spec.values.clone(),
-        certified,
+        certified: refusal.is_none(),
+        refusal: refusal.map(str::to_string),
         outcome,
         convergence_time: out.metrics.formation_convergence_time,
         steady_state_error: finished.then(|| worst(|m| m.steady_state_error)),

@@ -138,6 +138,7 @@ ros_message! {
         pub variant: String,
         pub certified: bool,
         pub reason: String,
+        pub reason_kind: String,
         pub proof_version: u32,
         pub lmi_form: String,
         pub acceleration_constant_delay: bool,

@@ -85,6 +85,7 @@ fn forge(domain: u16, period: f64, ready: Arc<AtomicBool>, stop: Arc<AtomicBool>
         variant: "Markov".into(),
         certified: true,
         reason: String::new(),
+        reason_kind: String::new(),
         // No proof: even without DDS Security a follower refuses it (gains.rs); secured,
         // it must not arrive at all.
         proof_version: 0,

@@ -335,6 +335,15 @@ fn parse_row(path: &Path, columns: &[&str], k: usize, line: usize, row: &str) ->
     cell(m + 4).optional(fields[m + 4], true)?;
     cell(m + 5).optional(fields[m + 5], true)?;
     cell(m + 6).optional(fields[m + 6], false)?;
+    // The verdict's kind (`certify::Reason::kind`): empty exactly when certified.
+    let refusal = fields[m + 7];
+    if certified != refusal.is_empty() {
+        return Err(cell(m + 7).error(if certified {
+            format!("a certified run with a refusal `{refusal}`; a certified run's refusal is empty")
+        } else {
+            "a run not certified without its refusal kind (e.g. `infeasible`)".to_string()
+        }));
+    }
     if outcome == Outcome::Converged && convergence_time_s.is_none() {
         return Err(cell(m + 2).error("a converged run without a convergence time"));
     }

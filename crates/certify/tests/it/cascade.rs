@@ -103,12 +103,15 @@ fn cascade_refuses_what_it_cannot_certify_with_the_reason() {
     let c = certify(&p, &opts(Method::Cascade, Variant::Markov)).unwrap();
     assert!(!c.is_certified());
     assert!(c.cascade.as_ref().unwrap().failed_block.is_some());
-    let certify::Verdict::NotCertified(why) = &c.verdict else { unreachable!() };
-    assert!(why.starts_with("block of followers ["), "{why}");
+    let certify::RunVerdict::NotCertified(why) = &c.verdict else { unreachable!() };
+    assert_eq!(why.block, c.cascade.as_ref().unwrap().failed_block, "{why}");
+    assert!(matches!(why.reason, certify::Reason::Infeasible { .. } | certify::Reason::SolverStatus { .. }), "{why}");
+    assert!(why.to_string().starts_with("block of followers ["), "{why}");
     // A neutral term that is unstable in a block: refused like the full LMI refuses it.
     let strong = CertifyProblem { gains: Gains { gamma: 1.2, ..Gains::PAPER }, ..p.clone() };
     let c = certify(&CertifyProblem { h_d: 0.1, ..strong }, &opts(Method::Cascade, Variant::Markov)).unwrap();
     assert!(!c.is_certified() && c.neutral_radius >= 1.0, "{:?}", c.verdict);
+    assert!(matches!(c.verdict.refusal().map(|r| &r.reason), Some(certify::Reason::NeutralUnstable { radius }) if *radius >= 1.0), "{:?}", c.verdict);
 }
 
 #[test]

@@ -182,7 +182,7 @@ fn unbounded_rate_refuses_neutral_term_but_certifies_pd_part() {
     let mut p = fixed(md, Gains { alpha: 0.2, beta: 0.8, gamma: 0.1 }, 0.5, DelayRate::Unbounded);
     let c = certify(&p, &opts(Variant::FixedMode(0))).unwrap();
     assert_eq!(c.status, SolverStatus::NotRun);
-    assert!(matches!(&c.verdict, Verdict::NotCertified(why) if why.contains("unbounded")));
+    assert_eq!(c.verdict, RunVerdict::from(Reason::NeutralUnboundedRate));
     // A constant-delay acceleration term needs no rate bound (docs §5.1).
     let o = Options { neutral_constant_delay: true, ..opts(Variant::FixedMode(0)) };
     let c = certify(&p, &o).unwrap();

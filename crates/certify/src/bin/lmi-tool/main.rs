@@ -442,11 +442,16 @@ fn form_line(spec: Option<LegendreSpec>, form: LmiForm) -> String {
     }
 }
 
+/// A certificate's verdict as the `verdict` line prints it.
+fn verdict_line(v: &certify::RunVerdict) -> String {
+    match v {
+        certify::RunVerdict::Certified => "CERTIFIED".to_string(),
+        certify::RunVerdict::NotCertified(why) => format!("NOT CERTIFIED ({why})"),
+    }
+}
+
 fn print_legendre(c: &LegendreCertificate) {
-    let verdict = match &c.verdict {
-        certify::Verdict::Certified => "CERTIFIED".to_string(),
-        certify::Verdict::NotCertified(why) => format!("NOT CERTIFIED ({why})"),
-    };
+    let verdict = verdict_line(&c.verdict);
     println!("form           {}", form_line(Some(c.spec), LmiForm::Jensen));
     println!("variant        {:?}", c.variant);
     match c.spec.class {
@@ -482,10 +487,7 @@ fn rate_str(r: DelayRate) -> String {
 }
 
 fn print_certificate(law: ControlLaw, c: &Certificate) {
-    let verdict = match &c.verdict {
-        certify::Verdict::Certified => "CERTIFIED".to_string(),
-        certify::Verdict::NotCertified(why) => format!("NOT CERTIFIED ({why})"),
-    };
+    let verdict = verdict_line(&c.verdict);
     println!("law            {law}");
     println!("variant        {:?}", c.variant);
     println!("gains          α = {}, β = {}, γ = {}", c.gains.alpha, c.gains.beta, c.gains.gamma);
@@ -601,7 +603,9 @@ fn sampled_verdicts(s: &formation::scenario::Scenario, json: bool) -> Result<(bo
                 secs
             );
         }
-        out.push(serde_json::json!({ "controller": kind.name(), "verdict": v, "seconds": secs }));
+        out.push(serde_json::json!({
+            "controller": kind.name(), "verdict": v, "run_verdict": v.run_verdict(), "seconds": secs,
+        }));
     }
     Ok((all, serde_json::Value::Array(out)))
 }
@@ -648,11 +652,12 @@ fn run(cli: Cli) -> Result<ExitCode> {
                 Some(s) if s.modem.is_some() => Some(sampled_verdicts(s, c.json)?),
                 _ => None,
             };
-            if let Some(why) = scenario.as_ref().and_then(certify::scenario::channel_refusal) {
+            if let Some(gap) = scenario.as_ref().and_then(certify::scenario::channel_refusal) {
                 // The channel is beyond the LMI certificate: no LMI is solved, the
                 // verdict is the sampled one.
                 let (stable, verdicts) = sampled.expect("a channel refusal is a modem channel's");
                 if c.json {
+                    let why = certify::Refusal::from(certify::Reason::ChannelNotCovered { channel: gap });
                     println!(
                         "{}",
                         serde_json::to_string_pretty(&serde_json::json!({
@@ -660,7 +665,7 @@ fn run(cli: Cli) -> Result<ExitCode> {
                         }))?
                     );
                 } else {
-                    println!("lmi            not applicable: {why}");
+                    println!("lmi            not applicable: {gap}");
                     println!(
                         "verdict        {}",
                         if stable {
