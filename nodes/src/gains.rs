@@ -648,7 +648,10 @@ mod tests {
             let wrong = CertifiedGains { cascade_scaling: 1.0, ..m.clone() };
             assert!(matches!(gate.judge(&wrong), Judgement::Reject(Cause::ProofFailed, _)));
             let p = certify::scenario::problem(&s, ControlLaw::Pd);
-            assert_eq!(certify::scenario::beyond_proof_verdict(&s, &p, certify::Options::default()), certify::RunVerdict::Certified);
+            assert_eq!(
+                certify::scenario::beyond_proof_verdict(&s, &p, certify::Options::default()),
+                certify::RunVerdict::Certified
+            );
         }
     }
 

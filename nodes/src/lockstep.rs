@@ -82,7 +82,6 @@ impl Reject {
             Reject::LateRejoin => "rejoining vehicle's packet one step late (it is awaited again)",
         }
     }
-
 }
 
 impl Cause for Reject {
@@ -123,7 +122,6 @@ impl Ignored {
             Ignored::Altered => "repeat of the step just taken that differs from the list taken (forged or corrupted)",
         }
     }
-
 }
 
 impl Cause for Ignored {

@@ -159,3 +159,38 @@ fn bad_modem_values_are_one_line_errors_naming_the_key() {
     let e = error_of("paper-no-delay", &format!("{}{}", &paper[..start], &paper[end..]));
     assert!(e.contains("channel.delay") && e.contains("modem"), "{e}");
 }
+
+/// `formation-sim run --certify` says each law's verdict as data in summary.json
+/// (`certify::RunVerdict`, docs/certification.md §7.1): the paper's short run certified,
+/// the ALOHA channel refused as a channel the certificate does not cover, with its line.
+#[test]
+fn run_certify_writes_the_verdict_as_data() {
+    let summary = |name: &str, text: &str| -> serde_json::Value {
+        let dir = temp_dir(name);
+        load_text(&dir, text).unwrap();
+        let out = std::process::Command::new(env!("CARGO_BIN_EXE_formation-sim"))
+            .args(["run", dir.join("scenario.toml").to_str().unwrap(), "--certify", "--json", "--controller", "pd"])
+            .args(["--out", dir.join("run").to_str().unwrap()])
+            .output()
+            .unwrap();
+        assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+        serde_json::from_slice(&out.stdout).unwrap()
+    };
+    let paper = edited(
+        &edited(&paper_text(), "duration = 1000.0", "duration = 20.0"),
+        "switching_ends = 800.0",
+        "switching_ends = 10.0",
+    );
+    let v = summary("certify-paper", &paper);
+    assert_eq!(v["controllers"][0]["certificate"], serde_json::json!({ "verdict": "certified", "law": "pd" }), "{v}");
+    let aloha = edited(&shipped_text("paper-aloha-modem"), "duration = 1000.0", "duration = 40.0");
+    let v = summary("certify-aloha", &aloha);
+    let c = &v["controllers"][0]["certificate"];
+    assert_eq!(
+        (&c["verdict"], &c["kind"], &c["channel"]["gap"]),
+        (&"not_certified".into(), &"channel_not_covered".into(), &"aloha".into()),
+        "{v}"
+    );
+    let line = c["reason"].as_str().unwrap();
+    assert!(line.starts_with("the modem channel is beyond the certificate: the ALOHA channel loses frames"), "{line}");
+}

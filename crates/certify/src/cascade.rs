@@ -31,8 +31,8 @@ use crate::functional::{Decision, Layout, Setup, Shape};
 use crate::problem::{union_mode, MAX_FULL_FOLLOWERS};
 use crate::system::ErrorSystem;
 use crate::{
-    solve_system, Certificate, CertifyError, CertifyProblem, Method, Options, Solution, SolverStatus, TopologyMode,
-    Variant, Reason, RunVerdict,
+    solve_system, Certificate, CertifyError, CertifyProblem, Method, Options, Reason, RunVerdict, Solution,
+    SolverStatus, TopologyMode, Variant,
 };
 
 /// The scalings tried for the assembled certificate, in order: any `0 < s ≤ 1` is a
@@ -398,7 +398,8 @@ pub(crate) fn certify(
                 RunVerdict::NotCertified(r) => r,
                 // Certified without matrices: never (a certified solve returns them).
                 RunVerdict::Certified => {
-                    Reason::CertificationFailed { error: "internal: a certified block without its matrices".into() }.into()
+                    Reason::CertificationFailed { error: "internal: a certified block without its matrices".into() }
+                        .into()
                 }
             };
             summary.failed_block = Some(one_based(members));

@@ -54,6 +54,16 @@ pub enum LawForm {
     Baseline,
 }
 
+impl LawForm {
+    /// The law's name, as serde writes it (`pd`, `baseline`).
+    pub fn name(self) -> &'static str {
+        match self {
+            LawForm::Pd => "pd",
+            LawForm::Baseline => "baseline",
+        }
+    }
+}
+
 /// One listening link: follower `to` (1..=N) hears `from` (0 = the leader).
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct SampledLink {

@@ -15,7 +15,7 @@ use std::path::Path;
 use formation::control::ControlLaw;
 use formation::scenario::{Scenario, ScenarioError};
 
-use crate::{ChannelGap, CertifyProblem, DelayRate, Gains, Options, Reason, RunVerdict, TopologyMode, Variant};
+use crate::{CertifyProblem, ChannelGap, DelayRate, Gains, Options, Reason, RunVerdict, TopologyMode, Variant};
 
 /// A stretch of a scenario's run with one kind of topology, and the condition of the
 /// certificate that covers it.
@@ -437,18 +437,29 @@ mod tests {
             bandwidth_hz: 5000.0,
             spreading: 1.5,
         });
-        assert!(matches!(channel_refusal(&noisy), Some(ChannelGap::SnrErrors { packet_error, .. }) if packet_error > 0.0));
+        assert!(
+            matches!(channel_refusal(&noisy), Some(ChannelGap::SnrErrors { packet_error, .. }) if packet_error > 0.0)
+        );
         // A slot too short for the frame plus propagation over d_max; a range below d_max.
         let mut far = t.clone();
         far.modem.as_mut().unwrap().separation_margin = 5000.0;
         assert!(matches!(channel_refusal(&far), Some(ChannelGap::BeyondRange { .. })), "{:?}", channel_refusal(&far));
         let mut tight = t.clone();
         tight.modem.as_mut().unwrap().separation_margin = 1500.0;
-        assert!(matches!(channel_refusal(&tight), Some(ChannelGap::SlotTooShort { .. })), "{:?}", channel_refusal(&tight));
+        assert!(
+            matches!(channel_refusal(&tight), Some(ChannelGap::SlotTooShort { .. })),
+            "{:?}",
+            channel_refusal(&tight)
+        );
         // A sender without a slot.
         let mut silent = t;
         silent.modem.as_mut().unwrap().order = vec![0, 1, 2, 3];
-        assert_eq!(channel_refusal(&silent), Some(ChannelGap::NoSlot { vehicle: 4, to: 3 }), "{:?}", channel_refusal(&silent));
+        assert_eq!(
+            channel_refusal(&silent),
+            Some(ChannelGap::NoSlot { vehicle: 4, to: 3 }),
+            "{:?}",
+            channel_refusal(&silent)
+        );
         // The diameter: offsets from −20 to +20 m north.
         assert!((formation_diameter(&silent) - 40.0).abs() < 1e-12);
     }

@@ -241,10 +241,7 @@ impl fmt::Display for Reason {
             Reason::SampledUnstable { law, radius } => write!(
                 f,
                 "the sampled channel is NOT mean-square stable under the {} law: spectral radius ρ = {radius:.6} ≥ 1 of the second-moment operator (exact test, docs §18)",
-                match law {
-                    LawForm::Pd => "pd",
-                    LawForm::Baseline => "baseline",
-                }
+                law.name()
             ),
         }
     }
@@ -345,7 +342,10 @@ mod tests {
         assert_eq!(json["kind"], "infeasible");
         assert_eq!(json["margin"], -1.5e-3);
         assert_eq!(json["phase"]["name"], "union");
-        assert_eq!(json["reason"], "union phase (800 – 1000 s) not certified: LMIs infeasible: best margin t* = -1.500e-3 ≤ 0");
+        assert_eq!(
+            json["reason"],
+            "union phase (800 – 1000 s) not certified: LMIs infeasible: best margin t* = -1.500e-3 ≤ 0"
+        );
         assert!(json.get("block").is_none());
         let back: RunVerdict = serde_json::from_value(json).unwrap();
         assert_eq!(back, v);
@@ -383,13 +383,18 @@ mod tests {
     fn each_line_reads_as_before() {
         // The wording users saw before the enum (crates/certify lib.rs, cascade.rs,
         // scenario.rs channel_refusal, nodes gains.rs).
-        assert_eq!(Reason::SolverStatus { status: SolverStatus::AlmostSolved }.to_string(), "solver status AlmostSolved");
+        assert_eq!(
+            Reason::SolverStatus { status: SolverStatus::AlmostSolved }.to_string(),
+            "solver status AlmostSolved"
+        );
         assert_eq!(
             Reason::CheckFailed { failure: "λ_max(Phi1) = 1e-3 > -1e-9".into() }.to_string(),
             "independent check failed: λ_max(Phi1) = 1e-3 > -1e-9"
         );
         assert_eq!(
-            Refusal::from(Reason::SolverStatus { status: SolverStatus::MaxIterations }).in_block(vec![1, 2]).to_string(),
+            Refusal::from(Reason::SolverStatus { status: SolverStatus::MaxIterations })
+                .in_block(vec![1, 2])
+                .to_string(),
             "block of followers [1, 2]: solver status MaxIterations"
         );
         assert_eq!(

@@ -111,7 +111,11 @@ fn cascade_refuses_what_it_cannot_certify_with_the_reason() {
     let strong = CertifyProblem { gains: Gains { gamma: 1.2, ..Gains::PAPER }, ..p.clone() };
     let c = certify(&CertifyProblem { h_d: 0.1, ..strong }, &opts(Method::Cascade, Variant::Markov)).unwrap();
     assert!(!c.is_certified() && c.neutral_radius >= 1.0, "{:?}", c.verdict);
-    assert!(matches!(c.verdict.refusal().map(|r| &r.reason), Some(certify::Reason::NeutralUnstable { radius }) if *radius >= 1.0), "{:?}", c.verdict);
+    assert!(
+        matches!(c.verdict.refusal().map(|r| &r.reason), Some(certify::Reason::NeutralUnstable { radius }) if *radius >= 1.0),
+        "{:?}",
+        c.verdict
+    );
 }
 
 #[test]

@@ -246,6 +246,7 @@ fn problem_json_round_trip() {
 }
 
 mod cli {
+    use certify::{Reason, RunVerdict};
     use std::process::Command;
 
     fn tool(args: &[&str]) -> (i32, String) {
@@ -263,7 +264,15 @@ mod cli {
         assert!(out.contains("\"verdict\": \"certified\""), "{out}");
         let (c, out) = tool(&["certify", "--set", "tdma", "--variant", "common"]);
         assert_eq!(c, 1, "{out}");
-        assert!(out.contains("NOT CERTIFIED"));
+        assert!(out.contains("NOT CERTIFIED (LMIs infeasible: best margin t* = "), "{out}");
+        // The same refusal as data (docs §7.1): its kind and margin beside the line.
+        let (c, out) = tool(&["certify", "--set", "tdma", "--variant", "common", "--json"]);
+        assert_eq!(c, 1, "{out}");
+        let v: serde_json::Value = serde_json::from_str(&out).unwrap();
+        let verdict: RunVerdict = serde_json::from_value(v["verdict"].clone()).unwrap();
+        let Some(Reason::Infeasible { margin }) = verdict.refusal().map(|r| r.reason.clone()) else { panic!("{out}") };
+        assert!(margin <= 0.0 && margin == v["margin"].as_f64().unwrap(), "{out}");
+        assert_eq!(v["verdict"]["kind"], "infeasible", "{out}");
         let (c, out) = tool(&["certify", "--r", "1.2"]);
         assert_eq!(c, 2, "{out}");
         assert_eq!(out.trim().lines().count(), 1, "{out}");
@@ -303,13 +312,29 @@ mod cli {
             tool(&["certify", "--scenario", path.to_str().unwrap(), "--law", "pd", "--variant", "markov", "--json"]);
         assert_eq!(c, 0, "{out}");
         let v: serde_json::Value = serde_json::from_str(&out).unwrap();
-        assert_eq!((&v["verdict"]["verdict"], &v["law"]), (&serde_json::json!("certified"), &serde_json::json!("pd")), "{out}");
+        assert_eq!(
+            (&v["verdict"]["verdict"], &v["law"]),
+            (&serde_json::json!("certified"), &serde_json::json!("pd")),
+            "{out}"
+        );
         // Without --law: each law the scenario runs (pd and baseline), each its own loop;
         // the baseline's without the γ term (γ = 0 in its certificate).
         let (_, out) = tool(&["certify", "--scenario", path.to_str().unwrap(), "--variant", "markov", "--json"]);
         let v: serde_json::Value = serde_json::from_str(&out).unwrap();
-        let laws: Vec<_> = v["certificates"].as_array().unwrap().iter().map(|c| (c["law"].clone(), c["gains"]["gamma"].clone())).collect();
-        assert_eq!(laws, [(serde_json::json!("pd"), serde_json::json!(0.0848)), (serde_json::json!("baseline"), serde_json::json!(0.0))], "{out}");
+        let laws: Vec<_> = v["certificates"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .map(|c| (c["law"].clone(), c["gains"]["gamma"].clone()))
+            .collect();
+        assert_eq!(
+            laws,
+            [
+                (serde_json::json!("pd"), serde_json::json!(0.0848)),
+                (serde_json::json!("baseline"), serde_json::json!(0.0))
+            ],
+            "{out}"
+        );
         // --gamma means nothing to the baseline: a one-line error.
         let (c, out) = tool(&["certify", "--scenario", path.to_str().unwrap(), "--law", "baseline", "--gamma", "0.1"]);
         assert_eq!(c, 2, "{out}");

@@ -44,11 +44,19 @@ fn lossless_tdma_is_the_one_mode_radius_squared_and_agrees_with_the_lmi() {
     // The LMI certifies these gains for every delay in [0, 40 s] (§15); the sawtooth is
     // one of them, so the exact test must agree.
     assert!(v.mean_square_stable, "{v:?}");
+    assert_eq!(v.run_verdict(), certify::RunVerdict::Certified);
     assert!(certify::scenario::channel_refusal(&s).is_none());
     // The paper's gains: exact margin 1.83 s on this union, far below 20–40 s.
     let mut paper = p.clone();
     (paper.alpha, paper.beta) = (0.0273, 0.8375);
-    assert!(!paper.verdict().unwrap().mean_square_stable);
+    let pv = paper.verdict().unwrap();
+    assert!(!pv.mean_square_stable);
+    // The refusal as data: the law and ρ.
+    assert_eq!(
+        pv.run_verdict(),
+        certify::RunVerdict::from(certify::Reason::SampledUnstable { law: pv.law, radius: pv.radius })
+    );
+    assert!(pv.radius >= 1.0, "{pv:?}");
 }
 
 #[test]
