@@ -260,6 +260,31 @@ fn non_number_names_line_and_column() {
 }
 
 #[test]
+fn a_refusal_goes_with_not_certified_only() {
+    // Line 3 holds run 0 (certified), line 4 run 1.
+    let text = good_text().replacen(
+        "\n0,1,0.1,0.5,true,converged,800,0.05,0.04,30,,\n",
+        "\n0,1,0.1,0.5,true,converged,800,0.05,0.04,30,,infeasible\n",
+        1,
+    );
+    assert_ne!(text, good_text(), "the edit applies");
+    let (_, e) = refused("certified-refusal", &text);
+    assert!(e.contains("line 3, column 12 (`refusal`): a certified run with a refusal `infeasible`"), "{e}");
+    let not_certified = good_text().replacen(",false,", ",false,", 1);
+    let line = not_certified.lines().position(|l| l.contains(",false,")).expect("a run not certified");
+    let text: String = not_certified
+        .lines()
+        .enumerate()
+        .map(|(i, l)| if i == line { l.trim_end_matches("infeasible").to_string() } else { l.to_string() } + "\n")
+        .collect();
+    let (_, e) = refused("missing-refusal", &text);
+    assert!(
+        e.contains(&format!("line {}, column 12 (`refusal`): a run not certified without its refusal kind", line + 1)),
+        "{e}"
+    );
+}
+
+#[test]
 fn truncated_and_repeated_rows_are_refused() {
     let good = good_text();
     let cut = good.trim_end().rsplit_once(',').unwrap().0.to_string() + "\n";
@@ -306,7 +331,7 @@ fn text_values_of_a_varied_key_are_points_too() {
     text += "\n";
     for (id, (set, seed)) in ["ring", "tdma", "ring", "tdma", "ring", "tdma"].iter().zip([1, 1, 2, 2, 3, 3]).enumerate()
     {
-        text += &format!("{id},{seed},{set},true,converged,{},0.1,0.1,30,\n", 700 + id);
+        text += &format!("{id},{seed},{set},true,converged,{},0.1,0.1,30,,\n", 700 + id);
     }
     let results = write(&dir, "results.csv", &text);
     let out = figures(&[&results]);
