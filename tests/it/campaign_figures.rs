@@ -270,7 +270,7 @@ fn a_refusal_goes_with_not_certified_only() {
     assert_ne!(text, good_text(), "the edit applies");
     let (_, e) = refused("certified-refusal", &text);
     assert!(e.contains("line 3, column 12 (`refusal`): a certified run with a refusal `infeasible`"), "{e}");
-    let not_certified = good_text().replacen(",false,", ",false,", 1);
+    let not_certified = good_text();
     let line = not_certified.lines().position(|l| l.contains(",false,")).expect("a run not certified");
     let text: String = not_certified
         .lines()

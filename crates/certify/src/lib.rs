@@ -302,7 +302,8 @@ pub(crate) fn solve_system(
         method: Method::Full,
         cascade: None,
     };
-    let bounded = !(problem.r == DelayRate::Unbounded && !opts.neutral_constant_delay);
+    // Only a rate bound or a constant-delay acceleration term bounds the neutral term.
+    let bounded = problem.r != DelayRate::Unbounded || opts.neutral_constant_delay;
     if let Some(why) = verdict::before_solve(neutral_radius, neutral, bounded) {
         return Ok((refuse(why), None));
     }

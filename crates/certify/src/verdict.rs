@@ -99,7 +99,7 @@ pub struct PhaseSpan {
 /// Why not certified: the reason, and where it was found (one phase of the run, one
 /// block of a cascade), both as data.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
-#[serde(into = "RefusalRepr", try_from = "RefusalRepr")]
+#[serde(into = "RefusalRepr", from = "RefusalRepr")]
 pub struct Refusal {
     pub reason: Reason,
     /// The phase of the run whose certificate refused (`None`: the whole run, or a
@@ -161,10 +161,9 @@ impl From<Refusal> for RefusalRepr {
     }
 }
 
-impl TryFrom<RefusalRepr> for Refusal {
-    type Error = std::convert::Infallible;
-    fn try_from(r: RefusalRepr) -> Result<Self, Self::Error> {
-        Ok(Refusal { reason: r.reason, phase: r.phase, block: r.block })
+impl From<RefusalRepr> for Refusal {
+    fn from(r: RefusalRepr) -> Self {
+        Refusal { reason: r.reason, phase: r.phase, block: r.block }
     }
 }
 
