@@ -6,7 +6,7 @@ use std::path::{Path, PathBuf};
 use std::process::{Command, Output};
 
 const METRICS: &str =
-    "certified,outcome,convergence_time_s,steady_state_error_m,final_error_m,max_error_m,diverged_at_s";
+    "certified,outcome,convergence_time_s,steady_state_error_m,final_error_m,max_error_m,diverged_at_s,refusal";
 
 /// One synthetic run: its varied values and what the campaign would have recorded.
 struct Row {
@@ -37,7 +37,9 @@ fn csv(name: &str, keys: &[&str], rows: &[Row]) -> String {
     text += "\n";
     for (id, row) in rows.iter().enumerate() {
         let values: String = row.values.iter().map(|v| format!("{v},")).collect();
-        text += &format!("{id},{values}{},{},{}\n", row.certified, row.outcome, metrics(row.outcome, id));
+        // Not certified: the verdict's kind (certify::Reason::kind) in the last column.
+        let refusal = if row.certified { "" } else { "infeasible" };
+        text += &format!("{id},{values}{},{},{},{refusal}\n", row.certified, row.outcome, metrics(row.outcome, id));
     }
     text
 }
@@ -258,11 +260,36 @@ fn non_number_names_line_and_column() {
 }
 
 #[test]
+fn a_refusal_goes_with_not_certified_only() {
+    // Line 3 holds run 0 (certified), line 4 run 1.
+    let text = good_text().replacen(
+        "\n0,1,0.1,0.5,true,converged,800,0.05,0.04,30,,\n",
+        "\n0,1,0.1,0.5,true,converged,800,0.05,0.04,30,,infeasible\n",
+        1,
+    );
+    assert_ne!(text, good_text(), "the edit applies");
+    let (_, e) = refused("certified-refusal", &text);
+    assert!(e.contains("line 3, column 12 (`refusal`): a certified run with a refusal `infeasible`"), "{e}");
+    let not_certified = good_text();
+    let line = not_certified.lines().position(|l| l.contains(",false,")).expect("a run not certified");
+    let text: String = not_certified
+        .lines()
+        .enumerate()
+        .map(|(i, l)| if i == line { l.trim_end_matches("infeasible").to_string() } else { l.to_string() } + "\n")
+        .collect();
+    let (_, e) = refused("missing-refusal", &text);
+    assert!(
+        e.contains(&format!("line {}, column 12 (`refusal`): a run not certified without its refusal kind", line + 1)),
+        "{e}"
+    );
+}
+
+#[test]
 fn truncated_and_repeated_rows_are_refused() {
     let good = good_text();
     let cut = good.trim_end().rsplit_once(',').unwrap().0.to_string() + "\n";
     let (_, e) = refused("truncated", &cut);
-    assert!(e.contains("line 20, column 11 (`diverged_at_s`): missing"), "{e}");
+    assert!(e.contains("line 20, column 12 (`refusal`): missing"), "{e}");
     let repeated = good.replacen("\n1,2,", "\n0,2,", 1);
     let (_, e) = refused("repeated", &repeated);
     assert!(e.contains("line 4, column 1 (`run`): run 0 again (first on line 3)"), "{e}");
@@ -304,7 +331,7 @@ fn text_values_of_a_varied_key_are_points_too() {
     text += "\n";
     for (id, (set, seed)) in ["ring", "tdma", "ring", "tdma", "ring", "tdma"].iter().zip([1, 1, 2, 2, 3, 3]).enumerate()
     {
-        text += &format!("{id},{seed},{set},true,converged,{},0.1,0.1,30,\n", 700 + id);
+        text += &format!("{id},{seed},{set},true,converged,{},0.1,0.1,30,,\n", 700 + id);
     }
     let results = write(&dir, "results.csv", &text);
     let out = figures(&[&results]);

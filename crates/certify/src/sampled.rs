@@ -54,6 +54,16 @@ pub enum LawForm {
     Baseline,
 }
 
+impl LawForm {
+    /// The law's name, as serde writes it (`pd`, `baseline`).
+    pub fn name(self) -> &'static str {
+        match self {
+            LawForm::Pd => "pd",
+            LawForm::Baseline => "baseline",
+        }
+    }
+}
+
 /// One listening link: follower `to` (1..=N) hears `from` (0 = the leader).
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct SampledLink {
@@ -112,6 +122,17 @@ pub struct SampledVerdict {
     pub pairs: usize,
     pub largest_operator: usize,
     pub law: LawForm,
+}
+
+impl SampledVerdict {
+    /// May this run (docs §18): mean-square stable, or refused with ρ.
+    pub fn run_verdict(&self) -> crate::RunVerdict {
+        if self.mean_square_stable {
+            crate::RunVerdict::Certified
+        } else {
+            crate::Reason::SampledUnstable { law: self.law, radius: self.radius }.into()
+        }
+    }
 }
 
 /// Largest pair operator solved densely (its Schur form).
