@@ -9,7 +9,7 @@
 //! 4. integrate the model over one control period with the input held (RK4 substeps).
 
 use crate::channel::{AcousticChannel, Delivery, Packet, PacketHistory};
-use crate::control::{tracking_command, ControlLaw};
+use crate::control::{tracking_command, ControlLaw, Present};
 use crate::integrate::rk4_step;
 use crate::linearization::{invert, output_acceleration};
 use crate::metrics::{Metrics, MetricsAccumulator};
@@ -207,7 +207,9 @@ impl Agent {
                         heard = deliveries.len().min(u8::MAX as usize) as u8;
                         // The own η̈ on the same schedule as the neighbours' (channel docs).
                         let own_acceleration = s.channel.acceleration(n, own_packet, own);
-                        self.kind.command(&s.gains, own_packet, &own_acceleration, deliveries, &s.offsets)?
+                        // Its own state now and the clock: the predictor's inputs.
+                        let present = Present { step: n, period, eta: self.state.eta, eta_dot };
+                        self.kind.command(&s.gains, &present, own_packet, &own_acceleration, deliveries, &s.offsets)?
                     }
                     None => Vector5::zeros(),
                 }

@@ -1,12 +1,15 @@
 //! Controllers on the linearized double integrator η̈ = U: the follower laws as values
-//! ([`ControlLaw`], one file each: [`pd`], [`baseline`]) and the leader's tracker
-//! ([`tracker`]).
+//! ([`ControlLaw`], one file each: [`pd`], [`baseline`], [`predictor`]) and the leader's
+//! tracker ([`tracker`]).
 //!
 //! Every follower law takes the same inputs: with σ the pose η (minus the formation
 //! offset), v its world-frame rate η̇ and v̇ its world-frame acceleration η̈, all taken at
-//! t − τ(t) as the channel delivers them. The follower's own terms σ_i, v_i, v̇_i are its
-//! own packet of the same delayed step, as in the paper's error system (28), which
-//! multiplies the whole E(t − τ). Angle differences (θ, ψ) wrap to (−π, π].
+//! t − τ(t) as the channel delivers them; the follower's own packet of the same delayed
+//! step; and [`Present`]: its own state now and the clock, which give every delivered
+//! sample its exact age. The PD law and the baseline use the own delayed packet, as in
+//! the paper's error system (28), which multiplies the whole E(t − τ), and ignore
+//! `Present`; the predictor closes its loop on `Present` and predicts the samples over
+//! their ages. Angle differences (θ, ψ) wrap to (−π, π].
 //!
 //! Each law also states its closed loop in the form the certificate takes
 //! ([`ClosedLoop`]: the gains `crates/certify` turns into eq. (28)'s `B_k`, `C_k`), so the
@@ -15,6 +18,7 @@
 
 pub mod baseline;
 pub mod pd;
+pub mod predictor;
 pub mod tracker;
 
 use std::fmt;
@@ -49,6 +53,33 @@ pub enum ControlLaw {
     /// The delayed second-order consensus of ref. [13], eq. (27) without the γ term:
     /// [`baseline`].
     Baseline,
+    /// Samples predicted over their exact age, the own present state, the neighbours'
+    /// accelerations fed forward (docs/predictor-law.md): [`predictor`]. Not of eq. (28)'s
+    /// form: the LMI certificate does not apply (`certify::predictor`).
+    Predictor,
+}
+
+/// What a follower knows at step n besides the packets: its own present state (its
+/// sensors at t_n, never delayed) and the clock. A packet carries its step m, so its
+/// age is exactly `(n − m)·T` ([`Present::age`]).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Present {
+    /// The step n being computed.
+    pub step: u64,
+    /// The control period T, s.
+    pub period: f64,
+    /// η(t_n).
+    pub eta: Vector5,
+    /// η̇(t_n) = J(η) ν.
+    pub eta_dot: Vector5,
+}
+
+impl Present {
+    /// The age t_n − t_m of `packet`'s sample, s (negative only for a packet from the
+    /// future, which `sim::Agent::check_step` refuses before any law runs).
+    pub fn age(&self, packet: &Packet) -> f64 {
+        (self.step as f64 - packet.step as f64) * self.period
+    }
 }
 
 /// The closed loop of a follower law in the form of the error system eq. (28),
@@ -69,23 +100,25 @@ pub struct ClosedLoop {
 
 impl ControlLaw {
     /// Every law, in the order they are listed and run.
-    pub const ALL: [ControlLaw; 2] = [ControlLaw::Pd, ControlLaw::Baseline];
+    pub const ALL: [ControlLaw; 3] = [ControlLaw::Pd, ControlLaw::Baseline, ControlLaw::Predictor];
 
     /// The one spelling table: `--controller`, `run.controllers`, the wire, file names.
-    pub const SPELLINGS: [(ControlLaw, &'static str); 2] = [(ControlLaw::Pd, "pd"), (ControlLaw::Baseline, "baseline")];
+    pub const SPELLINGS: [(ControlLaw, &'static str); 3] =
+        [(ControlLaw::Pd, "pd"), (ControlLaw::Baseline, "baseline"), (ControlLaw::Predictor, "predictor")];
 
-    /// The law's spelling (`pd`, `baseline`).
+    /// The law's spelling (`pd`, `baseline`, `predictor`).
     pub fn name(self) -> &'static str {
         Self::SPELLINGS.iter().find(|(l, _)| *l == self).map(|(_, s)| *s).unwrap_or("?")
     }
 
-    /// The spellings, `pd, baseline`, for messages.
+    /// The spellings, `pd, baseline, predictor`, for messages.
     pub fn names() -> String {
         Self::SPELLINGS.iter().map(|(_, s)| *s).collect::<Vec<_>>().join(", ")
     }
 
-    /// The follower's command for follower `own.sender` from its own delayed packet and
-    /// the deliveries of the same step; γ terms use `own_acceleration` and each delivery's
+    /// The follower's command for follower `own.sender` from its present state and clock
+    /// (`present`, used by the predictor only), its own delayed packet and the deliveries
+    /// of the same step; γ terms use `own_acceleration` and each delivery's
     /// `acceleration` (the packets' η̈, or with an acceleration playout those of step
     /// n − K, see `channel`). `offsets[i]` is vehicle i's desired pose offset from the
     /// leader (zero for the leader). Deliveries from sender 0 are the leader pinning
@@ -94,6 +127,7 @@ impl ControlLaw {
     pub fn command(
         self,
         gains: &Gains,
+        present: &Present,
         own: &Packet,
         own_acceleration: &Vector5,
         deliveries: &[Delivery],
@@ -102,14 +136,27 @@ impl ControlLaw {
         match self {
             ControlLaw::Pd => pd::command(gains, own, own_acceleration, deliveries, offsets),
             ControlLaw::Baseline => baseline::command(gains, own, deliveries, offsets),
+            ControlLaw::Predictor => predictor::command(gains, present, own, deliveries, offsets),
         }
     }
 
-    /// The law's closed loop with the scenario's gains, for the certificate.
+    /// The law's closed loop with the scenario's gains, for the certificate. For the
+    /// predictor these are only the gains it uses: its loop is not eq. (28)'s and
+    /// `certify` refuses the LMI for it ([`ControlLaw::has_eq28_loop`]).
     pub fn closed_loop(self, gains: &Gains) -> ClosedLoop {
         match self {
             ControlLaw::Pd => pd::closed_loop(gains),
             ControlLaw::Baseline => baseline::closed_loop(gains),
+            ControlLaw::Predictor => predictor::closed_loop(gains),
+        }
+    }
+
+    /// Whether the law's closed loop is eq. (28) (the delayed own state), the form the
+    /// LMI certificate is about. The predictor's is not (docs/predictor-law.md §2).
+    pub fn has_eq28_loop(self) -> bool {
+        match self {
+            ControlLaw::Pd | ControlLaw::Baseline => true,
+            ControlLaw::Predictor => false,
         }
     }
 }
@@ -216,7 +263,8 @@ mod tests {
         assert_eq!("baseline".parse(), Ok(ControlLaw::Baseline));
         assert_eq!("pid".parse::<ControlLaw>(), Err(UnknownLaw("pid".into())));
         let e = toml::from_str::<Listed>("laws = [\"pid\"]").unwrap_err().to_string();
-        assert!(e.contains("unknown control law `pid`: use one of pd, baseline"), "{e}");
+        assert!(e.contains("unknown control law `pid`: use one of pd, baseline, predictor"), "{e}");
+        assert_eq!("predictor".parse(), Ok(ControlLaw::Predictor));
     }
 
     #[test]
@@ -226,5 +274,7 @@ mod tests {
         assert_eq!((pd.position, pd.velocity, pd.acceleration_between_followers), (0.5, 0.25, 0.1));
         let b = ControlLaw::Baseline.closed_loop(&g);
         assert_eq!((b.position, b.velocity, b.acceleration_between_followers), (0.5, 0.25, 0.0));
+        assert!(ControlLaw::Pd.has_eq28_loop() && ControlLaw::Baseline.has_eq28_loop());
+        assert!(!ControlLaw::Predictor.has_eq28_loop());
     }
 }

@@ -32,7 +32,12 @@ pub fn closed_loop(gains: &Gains) -> ClosedLoop {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::control::ControlLaw;
+    use crate::control::{ControlLaw, Present};
+
+    /// The follower's present as its own packet at zero age (pd and baseline ignore it).
+    fn present(own: &Packet) -> Present {
+        Present { step: own.step, period: 0.05, eta: own.eta, eta_dot: own.eta_dot }
+    }
 
     pub(crate) fn packet(sender: usize, eta: [f64; 5], eta_dot: [f64; 5], eta_ddot: [f64; 5]) -> Packet {
         Packet { sender, step: 10, eta: eta.into(), eta_dot: eta_dot.into(), eta_ddot: eta_ddot.into() }
@@ -47,7 +52,9 @@ mod tests {
         let leader = packet(0, [1.0, 0.0, 0.0, 0.0, -3.0], [0.5, 0.0, 0.0, 0.0, 0.0], [9.0, 0.0, 0.0, 0.0, 0.0]);
         let nb = packet(1, [-9.0, 0.0, 0.0, 0.0, 3.0], [0.0, 0.0, 0.0, 0.0, 0.0], [0.1, 0.0, 0.0, 0.0, 0.0]);
         let d = |p: Packet, w| Delivery { receiver: 2, weight: w, packet: p, acceleration: p.eta_ddot };
-        let u = ControlLaw::Pd.command(&gains, &own, &own.eta_ddot, &[d(leader, 2.0), d(nb, 1.0)], &offsets).unwrap();
+        let u = ControlLaw::Pd
+            .command(&gains, &present(&own), &own, &own.eta_ddot, &[d(leader, 2.0), d(nb, 1.0)], &offsets)
+            .unwrap();
         // x: leader: σ̃ diff = (12−10) − 1 = 1 → −2(0.5·1 + 0.25·0.5) = −1.25 (no γ for the leader);
         //    neighbour: (12−10) − (−9+10) = 1 → −(0.5 + 0.25·1 + 0.1·0.1) = −0.76.
         assert!((u[0] - (-1.25 - 0.76)).abs() < 1e-12, "{}", u[0]);
@@ -56,13 +63,22 @@ mod tests {
         // ψ: own 3, leader −3: wrapped difference 6 − 2π = −0.2832 → −2·0.5·(−0.2832).
         let wrapped = 6.0 - 2.0 * std::f64::consts::PI;
         assert!((u[4] - (-2.0 * 0.5 * wrapped)).abs() < 1e-12);
-        let b = ControlLaw::Baseline.command(&gains, &own, &own.eta_ddot, &[d(leader, 2.0), d(nb, 1.0)], &offsets);
+        let b = ControlLaw::Baseline.command(
+            &gains,
+            &present(&own),
+            &own,
+            &own.eta_ddot,
+            &[d(leader, 2.0), d(nb, 1.0)],
+            &offsets,
+        );
         assert!((b.unwrap()[0] - (-1.25 - 0.75)).abs() < 1e-12);
         // With a playout the γ term uses the accelerations handed in, not the packets':
         // own 0.5, neighbour 0.3 → −0.1·(0.5 − 0.3) instead of −0.1·(0.2 − 0.1).
         let played = Delivery { acceleration: Vector5::new(0.3, 0.0, 0.0, 0.0, 0.0), ..d(nb, 1.0) };
         let own_acc = Vector5::new(0.5, 0.0, 0.0, 0.0, 0.0);
-        let p = ControlLaw::Pd.command(&gains, &own, &own_acc, &[d(leader, 2.0), played], &offsets).unwrap();
+        let p = ControlLaw::Pd
+            .command(&gains, &present(&own), &own, &own_acc, &[d(leader, 2.0), played], &offsets)
+            .unwrap();
         assert!((p[0] - (-1.25 - 0.75 - 0.1 * 0.2)).abs() < 1e-12, "{}", p[0]);
     }
 
@@ -75,7 +91,7 @@ mod tests {
             packet(1, [-5.0, 6.0, 7.0, 0.1, 1.0 + 2.0 * std::f64::consts::PI], [0.3, 0.1, 0.03, 0.0, 0.01], [0.0; 5]);
         let deliveries = [Delivery { receiver: 1, weight: 1.0, packet: leader, acceleration: leader.eta_ddot }];
         for law in ControlLaw::ALL {
-            let u = law.command(&gains, &own, &own.eta_ddot, &deliveries, &offsets).unwrap();
+            let u = law.command(&gains, &present(&own), &own, &own.eta_ddot, &deliveries, &offsets).unwrap();
             assert!(u.norm() < 1e-12, "{law}");
         }
     }
@@ -90,9 +106,9 @@ mod tests {
         let d = Delivery { receiver: 1, weight: 1.0, packet: stranger, acceleration: stranger.eta_ddot };
         let lost = packet(9, [0.0; 5], [0.0; 5], [0.0; 5]);
         for law in ControlLaw::ALL {
-            let r = law.command(&gains, &own, &own.eta_ddot, &[d], &offsets);
+            let r = law.command(&gains, &present(&own), &own, &own.eta_ddot, &[d], &offsets);
             assert_eq!(r, Err(UnknownVehicle { id: 7, vehicles: 2 }), "{law}");
-            assert!(law.command(&gains, &lost, &lost.eta_ddot, &[], &offsets).is_err(), "{law}");
+            assert!(law.command(&gains, &present(&lost), &lost, &lost.eta_ddot, &[], &offsets).is_err(), "{law}");
         }
     }
 }
