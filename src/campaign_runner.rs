@@ -142,6 +142,13 @@ pub fn verdict(s: &Scenario, law: ControlLaw) -> std::result::Result<(), String>
     if let Some(why) = certify::scenario::channel_refusal(s) {
         return Err(format!("the channel is beyond the certificate: {why}"));
     }
+    if !law.has_eq28_loop() {
+        // Not an eq.-(28) loop (the predictor): its own exact check, never the LMI.
+        for (phase, v) in certify::scenario::predictor_verdicts(s) {
+            v.map_err(|why| format!("{} phase ({} – {} s) not certified: {why}", phase.name, phase.from, phase.to))?;
+        }
+        return Ok(());
+    }
     let p = certify::scenario::problem(s, law);
     for phase in certify::scenario::phases(s) {
         let o = certify::scenario::options(s, certify::Options { variant: phase.variant, ..Default::default() });

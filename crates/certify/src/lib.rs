@@ -29,6 +29,7 @@ pub mod legendre;
 pub mod margin;
 pub mod packing;
 pub mod paper;
+pub mod predictor;
 pub mod problem;
 pub mod proof;
 pub mod sampled;
@@ -92,6 +93,9 @@ pub enum CertifyError {
     NoSpanningTree,
     #[error("fixed mode {0} does not exist: pick an index in 0..number of modes")]
     NoSuchMode(usize),
+    /// The law's closed loop is not eq. (28)'s ([`scenario::lmi_refusal`]).
+    #[error("{why}")]
+    NotEq28 { why: String },
     #[error("options.channels must be ≥ 1")]
     BadChannels,
     #[error("bad search parameters: {0}")]

@@ -72,6 +72,9 @@ pub enum ProofError {
     Version { got: u32 },
     #[error("the certificate is for the {certified} law, this follower runs the {running} law: certify the running law (lmi-tool certify --law {running}) or run --controller {certified}")]
     LawMismatch { certified: ControlLaw, running: ControlLaw },
+    /// A law whose loop is not eq. (28)'s ([`crate::scenario::lmi_refusal`]).
+    #[error("{why}")]
+    NotEq28 { why: String },
     #[error("gains α={alpha} β={beta} γ={gamma} are not usable: α and β must be finite and > 0, γ finite and ≥ 0")]
     BadGains { alpha: f64, beta: f64, gamma: f64 },
     #[error("the proof is for another problem: {what} is {got}, this scenario's is {expected}")]
@@ -182,6 +185,9 @@ pub fn certify_with_proof(
     opts: &Options,
     law: ControlLaw,
 ) -> Result<(Certificate, Option<Proof>), CertifyError> {
+    if let Some(why) = crate::scenario::lmi_refusal(law) {
+        return Err(CertifyError::NotEq28 { why });
+    }
     let (certificate, solution) = crate::certify_solution(problem, opts)?;
     let proof = solution.map(|sol| Proof {
         version: PROOF_VERSION,
@@ -228,6 +234,9 @@ pub fn verify(
     }
     if proof.law != law {
         return Err(ProofError::LawMismatch { certified: proof.law, running: law });
+    }
+    if let Some(why) = crate::scenario::lmi_refusal(law) {
+        return Err(ProofError::NotEq28 { why });
     }
     let Gains { alpha, beta, gamma } = gains;
     if !(alpha.is_finite() && alpha > 0.0 && beta.is_finite() && beta > 0.0 && gamma.is_finite() && gamma >= 0.0) {

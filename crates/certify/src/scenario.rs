@@ -175,12 +175,60 @@ pub fn sampled_problem(s: &Scenario, law: crate::sampled::LawForm) -> Option<cra
     })
 }
 
-/// The law form of a controller of the formation crate.
-pub fn law_form(kind: formation::control::ControlLaw) -> crate::sampled::LawForm {
+/// The law form of a controller of the formation crate for the sampled verdict of §18;
+/// `None` for a law it has no per-cycle form of: the predictor (its own loop runs on the
+/// present state, docs/predictor-law.md §3 (b) says what that verdict would need).
+pub fn law_form(kind: formation::control::ControlLaw) -> Option<crate::sampled::LawForm> {
     match kind {
-        formation::control::ControlLaw::Pd => crate::sampled::LawForm::Pd,
-        formation::control::ControlLaw::Baseline => crate::sampled::LawForm::Baseline,
+        formation::control::ControlLaw::Pd => Some(crate::sampled::LawForm::Pd),
+        formation::control::ControlLaw::Baseline => Some(crate::sampled::LawForm::Baseline),
+        formation::control::ControlLaw::Predictor => None,
     }
+}
+
+/// Why the LMI certificate (eq. 28) does not apply to `law`, if it does not: the
+/// predictor's loop closes on the present own state (docs/predictor-law.md §2), so an
+/// eq.-(28) certificate of its gains would be a certificate of another system. Every
+/// path that certifies or verifies a law by the LMI refuses with this line.
+pub fn lmi_refusal(law: ControlLaw) -> Option<String> {
+    (!law.has_eq28_loop()).then(|| {
+        format!(
+            "the {law} law's closed loop is not eq. (28)'s (it uses its own present state and predicted samples, docs/predictor-law.md §2): the LMI certificate does not apply; its own check is `lmi-tool certify --scenario FILE --law {law}` (certify::predictor, §3), and distributed followers run it only with --allow-uncertified"
+        )
+    })
+}
+
+/// The predictor law's verdict for each phase of a scenario's run (docs/predictor-law.md
+/// §3): the switching phase over the scenario's modes and rates, the union held after.
+/// A modem channel: the fixed union, and the channel must deliver every link every
+/// cycle ([`channel_refusal`]; random link fates are outside the check, §3 (b)).
+pub fn predictor_verdicts(
+    s: &Scenario,
+) -> Vec<(Phase, Result<crate::predictor::PredictorCertificate, crate::predictor::PredictorRefusal>)> {
+    use crate::predictor::{certify_predictor, PredictorPhase, PredictorRefusal};
+    let mode = |t: &formation::topology::Topology| TopologyMode { l1: t.follower_laplacian(), l2: t.leader_pinning() };
+    let (alpha, beta, period) = (s.gains.alpha, s.gains.beta, s.run.control_period);
+    let union = vec![mode(&s.topology.union)];
+    let fixed = nalgebra::DMatrix::zeros(1, 1);
+    if s.modem.is_some() {
+        let phase = Phase { name: "union", variant: Variant::FixedUnion, from: 0.0, to: s.run.duration };
+        let verdict = match channel_refusal(s) {
+            Some(why) => Err(PredictorRefusal::Channel { why }),
+            None => certify_predictor(&union, &fixed, alpha, beta, period, PredictorPhase::Union),
+        };
+        return vec![(phase, verdict)];
+    }
+    let modes: Vec<TopologyMode> = s.topology.modes.iter().map(mode).collect();
+    phases(s)
+        .into_iter()
+        .map(|phase| {
+            let verdict = match phase.variant {
+                Variant::FixedUnion => certify_predictor(&union, &fixed, alpha, beta, period, PredictorPhase::Union),
+                _ => certify_predictor(&modes, &s.rates, alpha, beta, period, PredictorPhase::Switching),
+            };
+            (phase, verdict)
+        })
+        .collect()
 }
 
 fn geometry_distance(a: &[f64; 3], b: &[f64; 3]) -> f64 {

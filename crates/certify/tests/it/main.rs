@@ -8,5 +8,6 @@ mod certificate;
 mod legendre;
 mod lmi_tool_cli;
 mod lmi_tool_limits;
+mod predictor;
 mod sampled;
 mod simulate;

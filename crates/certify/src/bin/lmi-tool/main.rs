@@ -316,6 +316,9 @@ impl Common {
 
     /// `p` (gains as eq. (27) takes them) as `law`'s closed loop (the baseline's γ = 0).
     fn law_problem(&self, p: &CertifyProblem, law: ControlLaw) -> Result<CertifyProblem> {
+        if let Some(why) = certify::scenario::lmi_refusal(law) {
+            return Err(BadInput(why).into());
+        }
         let gains = certify::scenario::closed_loop_of(law, p.gains);
         if self.gamma.is_some_and(|g| g != 0.0) && gains.gamma == 0.0 {
             return Err(BadInput(format!(
@@ -540,6 +543,7 @@ fn certify_phases(
     s: &formation::scenario::Scenario,
     json: bool,
     sampled: Option<&serde_json::Value>,
+    predictor: Option<&serde_json::Value>,
 ) -> Result<ExitCode> {
     let mut all = true;
     let mut out = Vec::new();
@@ -567,6 +571,9 @@ fn certify_phases(
         if let Some(v) = sampled {
             doc["sampled"] = v.clone();
         }
+        if let Some(v) = predictor {
+            doc["predictor"] = v.clone();
+        }
         println!("{}", serde_json::to_string_pretty(&doc)?);
     }
     Ok(if all { ExitCode::SUCCESS } else { ExitCode::from(1) })
@@ -578,7 +585,16 @@ fn sampled_verdicts(s: &formation::scenario::Scenario, json: bool) -> Result<(bo
     let mut all = true;
     let mut out = Vec::new();
     for &kind in &s.run.controllers {
-        let law = certify::scenario::law_form(kind);
+        let Some(law) = certify::scenario::law_form(kind) else {
+            // No per-cycle form of this law: the sampled verdict does not cover it.
+            all = false;
+            let why = format!("the sampled verdict (§18) has no per-cycle form of the {kind} law: not covered (docs/predictor-law.md §3 (b))");
+            if !json {
+                println!("sampled        law {kind}: {why}");
+            }
+            out.push(serde_json::json!({ "controller": kind.name(), "not_covered": why }));
+            continue;
+        };
         let problem = certify::scenario::sampled_problem(s, law).expect("a modem scenario");
         let t0 = std::time::Instant::now();
         let v = problem.verdict().map_err(|e| BadInput(format!("sampled verdict: {e}")))?;
@@ -604,6 +620,39 @@ fn sampled_verdicts(s: &formation::scenario::Scenario, json: bool) -> Result<(bo
         out.push(serde_json::json!({ "controller": kind.name(), "verdict": v, "seconds": secs }));
     }
     Ok((all, serde_json::Value::Array(out)))
+}
+
+/// The predictor law's exact check for each phase of the scenario (docs/predictor-law.md
+/// §3; no LMI, no proof): whether every phase is certified, and the verdicts as JSON
+/// (printed unless `json`; printed as the whole JSON document when `alone`).
+fn predictor_verdicts(s: &formation::scenario::Scenario, json: bool, alone: bool) -> (bool, serde_json::Value) {
+    let mut all = true;
+    let mut out = Vec::new();
+    for (phase, verdict) in certify::scenario::predictor_verdicts(s) {
+        all &= verdict.is_ok();
+        let line = match &verdict {
+            Ok(c) => format!(
+                "CERTIFIED (exact, delay-independent: acyclic union, own loops stable; worst follower {} radius {:.9}{})",
+                c.follower,
+                c.radius,
+                if c.phase == certify::predictor::PredictorPhase::Switching { " of the second-moment operator" } else { "" }
+            ),
+            Err(e) => format!("NOT CERTIFIED ({e})"),
+        };
+        if !json {
+            println!("predictor      phase {} ({} – {} s): {line}", phase.name, phase.from, phase.to);
+        }
+        out.push(match verdict {
+            Ok(c) => serde_json::json!({ "phase": phase.name, "from": phase.from, "to": phase.to, "certificate": c }),
+            Err(e) => serde_json::json!({ "phase": phase.name, "from": phase.from, "to": phase.to, "refusal": e, "why": e.to_string() }),
+        });
+    }
+    let v = serde_json::Value::Array(out);
+    if json && alone {
+        let doc = serde_json::json!({ "law": "predictor", "predictor": v, "certified": all });
+        println!("{}", serde_json::to_string_pretty(&doc).unwrap_or_default());
+    }
+    (all, v)
 }
 
 /// The result of a delay search in words: only what was tested.
@@ -672,11 +721,27 @@ fn run(cli: Cli) -> Result<ExitCode> {
                 }
                 return Ok(if stable { ExitCode::SUCCESS } else { ExitCode::from(1) });
             }
-            let laws = c
-                .laws(scenario.as_ref())
-                .into_iter()
-                .map(|law| Ok((law, c.law_problem(&p, law)?)))
-                .collect::<Result<Vec<_>>>()?;
+            // A law outside the LMI (the predictor) gets its own exact check with a
+            // scenario, and is refused in one line without one.
+            let (lmi_laws, own_check): (Vec<_>, Vec<_>) =
+                c.laws(scenario.as_ref()).into_iter().partition(|l| l.has_eq28_loop());
+            let predictor = match (&scenario, own_check.is_empty()) {
+                (_, true) => None,
+                (Some(s), false) if c.variant.is_none() && c.legendre()?.is_none() => {
+                    Some(predictor_verdicts(s, c.json, lmi_laws.is_empty() && sampled.is_none()))
+                }
+                _ => return Err(BadInput(certify::scenario::lmi_refusal(own_check[0]).unwrap_or_default()).into()),
+            };
+            if lmi_laws.is_empty() {
+                let (ok, v) = predictor.expect("a law outside the LMI has its check");
+                if c.json && sampled.is_some() {
+                    let doc = serde_json::json!({ "predictor": v, "sampled": sampled.as_ref().map(|x| &x.1), "certified": ok });
+                    println!("{}", serde_json::to_string_pretty(&doc)?);
+                }
+                return Ok(if ok { ExitCode::SUCCESS } else { ExitCode::from(1) });
+            }
+            let laws =
+                lmi_laws.into_iter().map(|law| Ok((law, c.law_problem(&p, law)?))).collect::<Result<Vec<_>>>()?;
             if let Some(spec) = c.legendre()? {
                 // The Bessel–Legendre form of each law's own closed loop.
                 let mut all = true;
@@ -698,10 +763,17 @@ fn run(cli: Cli) -> Result<ExitCode> {
                 return Ok(if all { ExitCode::SUCCESS } else { ExitCode::from(1) });
             }
             if let (Some(s), None) = (&scenario, &c.variant) {
-                let code = certify_phases(&laws, &o, s, c.json, sampled.as_ref().map(|x| &x.1))?;
-                // Both must hold: the LMI certificate and the sampled verdict.
-                return Ok(match sampled {
-                    Some((false, _)) => ExitCode::from(1),
+                let code = certify_phases(
+                    &laws,
+                    &o,
+                    s,
+                    c.json,
+                    sampled.as_ref().map(|x| &x.1),
+                    predictor.as_ref().map(|x| &x.1),
+                )?;
+                // All must hold: the LMI certificate, the sampled verdict, the predictor's.
+                return Ok(match (sampled, predictor) {
+                    (Some((false, _)), _) | (_, Some((false, _))) => ExitCode::from(1),
                     _ => code,
                 });
             }
