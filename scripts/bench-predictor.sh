@@ -4,7 +4,7 @@
 #   1. per follower (seed 2022): steady formation error (summary.json's steady_state_error,
 #      RMS over the last 100 s), gathering and convergence times, on the paper scenario,
 #      the TDMA modem scenario with its shipped gains, and the TDMA modem scenario with the
-#      predictor's gains (PREDICTOR_TDMA_GAINS, default "0.002 0.06");
+#      predictor's gains (PREDICTOR_TDMA_GAINS, default "0.001 0.05");
 #   2. a chain of 16 followers (a column at 10 m) on the paper channel and on TDMA (17
 #      slots of 4 s: a 68 s cycle, samples 68–136 s old): the error against depth and its
 #      least-squares growth per hop;
@@ -17,7 +17,7 @@ set -euo pipefail
 cd "$(dirname "$0")/.."
 SEEDS=200
 [[ "${1:-}" == "--seeds" ]] && SEEDS="$2"
-read -r PA PB <<<"${PREDICTOR_TDMA_GAINS:-0.002 0.06}"
+read -r PA PB <<<"${PREDICTOR_TDMA_GAINS:-0.001 0.05}"
 OUT=runs/bench-predictor
 rm -rf "$OUT" && mkdir -p "$OUT/scenarios/vehicles" "$OUT/campaigns"
 cp scenarios/vehicles/paper-auv.toml "$OUT/scenarios/vehicles/"
@@ -34,7 +34,7 @@ s = open(f).read()
 for kv in pairs:
     section, rest = kv.split(".", 1) if kv.split("=")[0].count(".") else ("", kv)
     key, value = rest.split("=", 1)
-    head = re.search(r"^\[" + re.escape(section) + r"\]\s*$", s, re.M) if section else None
+    head = re.search(r"^\[" + re.escape(section) + r"\][ \t]*(#.*)?$", s, re.M) if section else None
     start = head.end() if head else 0
     nxt = re.search(r"^\[", s[start:], re.M)
     end = start + nxt.start() if nxt else len(s)

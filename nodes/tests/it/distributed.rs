@@ -51,6 +51,33 @@ fn the_baseline_runs_on_its_own_certificate_and_equals_the_in_process_run() {
 }
 
 #[test]
+fn the_predictor_runs_uncertified_and_equals_the_in_process_run_on_the_paper_and_tdma_channels() {
+    // Issue 21: the predictor law (docs/predictor-law.md) takes each packet's exact age
+    // from its step and the follower's own present state; distributed it must give the
+    // in-process trajectories bit for bit. Its check is not an LMI certificate, so the
+    // lmi-tool node does not certify it and the followers run --allow-uncertified.
+    let _one = serial();
+    for (base, duration, d) in [("paper", 30.0, 2), ("paper-tdma-modem", 60.0, 3)] {
+        let dir = TempDir::new(&format!("predictor-{base}"));
+        let scenario = short_scenario(&dir.path, base, duration, 2022);
+        let text = std::fs::read_to_string(&scenario).unwrap();
+        let line = text.lines().find(|l| l.trim_start().starts_with("controllers")).unwrap().to_string();
+        std::fs::write(&scenario, text.replace(&line, r#"controllers = ["predictor"]"#)).unwrap();
+        let f = Formation::start_with(
+            &dir.path,
+            &scenario,
+            domain(d),
+            &Order::Normal,
+            &[],
+            &["lmi-tool"],
+            &["--allow-uncertified"],
+        );
+        f.expect_success(120.0);
+        assert!(assert_equal_to_in_process(&scenario, &dir.path.join("run")), "{base}: bit for bit");
+    }
+}
+
+#[test]
 fn distributed_modem_runs_equal_in_process_runs() {
     // The modem channel (issue 15) in the channel node: TDMA (certified: the lmi-tool
     // node's proof, checked by every follower) and ALOHA with bursty losses and SNR

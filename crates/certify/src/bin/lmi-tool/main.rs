@@ -581,10 +581,14 @@ fn certify_phases(
 
 /// The sampled verdict of a modem scenario for each of its controllers (printed unless
 /// `json`): whether all are mean-square stable, and the verdicts as JSON.
-fn sampled_verdicts(s: &formation::scenario::Scenario, json: bool) -> Result<(bool, serde_json::Value)> {
+fn sampled_verdicts(
+    s: &formation::scenario::Scenario,
+    laws: &[ControlLaw],
+    json: bool,
+) -> Result<(bool, serde_json::Value)> {
     let mut all = true;
     let mut out = Vec::new();
-    for &kind in &s.run.controllers {
+    for &kind in laws {
         let Some(law) = certify::scenario::law_form(kind) else {
             // No per-cycle form of this law: the sampled verdict does not cover it.
             all = false;
@@ -694,7 +698,7 @@ fn run(cli: Cli) -> Result<ExitCode> {
             }
             // A modem channel: the exact mean-square verdict of the sampled loop (§18).
             let sampled = match &scenario {
-                Some(s) if s.modem.is_some() => Some(sampled_verdicts(s, c.json)?),
+                Some(s) if s.modem.is_some() => Some(sampled_verdicts(s, &c.laws(Some(s)), c.json)?),
                 _ => None,
             };
             if let Some(why) = scenario.as_ref().and_then(certify::scenario::channel_refusal) {
@@ -714,6 +718,8 @@ fn run(cli: Cli) -> Result<ExitCode> {
                         "verdict        {}",
                         if stable {
                             "MEAN-SQUARE STABLE (exact test of the sampled channel, §18)"
+                        } else if c.laws(scenario.as_ref()).iter().any(|l| certify::scenario::law_form(*l).is_none()) {
+                            "NOT CERTIFIED (the sampled verdict, §18, does not cover every law asked)"
                         } else {
                             "NOT MEAN-SQUARE STABLE (exact test of the sampled channel, §18)"
                         }
