@@ -12,14 +12,23 @@
 #      worst follower per seed (the campaign runner, `formation-sim campaign`), with the
 #      certificate's verdict of each run.
 # Not part of the test command. Results in runs/bench-predictor/, tables on stdout.
-# Usage: scripts/bench-predictor.sh [--seeds N]
+#   4. the same on the ALOHA modem with losses (scenarios/paper-aloha-modem.toml).
+# Usage: scripts/bench-predictor.sh [--seeds N] [--seeds-only]   (--seeds-only: part 3–4)
 set -euo pipefail
 cd "$(dirname "$0")/.."
 SEEDS=200
-[[ "${1:-}" == "--seeds" ]] && SEEDS="$2"
+ONLY_SEEDS=0
+while (($#)); do
+    case "$1" in
+        --seeds) SEEDS="$2" && shift 2 ;;
+        --seeds-only) ONLY_SEEDS=1 && shift ;;
+        *) echo "bench-predictor: unknown argument $1 (use --seeds N, --seeds-only)" >&2 && exit 2 ;;
+    esac
+done
 read -r PA PB <<<"${PREDICTOR_TDMA_GAINS:-0.001 0.05}"
 OUT=runs/bench-predictor
-rm -rf "$OUT" && mkdir -p "$OUT/scenarios/vehicles" "$OUT/campaigns"
+((ONLY_SEEDS)) && rm -rf "$OUT"/campaign* || rm -rf "$OUT"
+mkdir -p "$OUT/scenarios/vehicles" "$OUT/campaigns"
 cp scenarios/vehicles/paper-auv.toml "$OUT/scenarios/vehicles/"
 cargo build -q --locked --bin formation-sim
 SIM=./target/debug/formation-sim
@@ -46,7 +55,7 @@ open(f, "w").write(s)
 PY
 }
 LAWS='["pd", "baseline", "predictor"]'
-cp scenarios/paper.toml scenarios/paper-tdma-modem.toml "$S/"
+cp scenarios/paper.toml scenarios/paper-tdma-modem.toml scenarios/paper-aloha-modem.toml "$S/"
 edit "$S/paper.toml" "run.controllers=$LAWS"
 edit "$S/paper-tdma-modem.toml" "run.controllers=$LAWS"
 cp "$S/paper-tdma-modem.toml" "$S/tdma-predictor-gains.toml"
@@ -75,6 +84,7 @@ edit "$S/chain-16-tdma.toml" 'run.controllers=["pd"]' 'gains.alpha=0.0001' 'gain
 edit "$S/chain-16-tdma-predictor-gains.toml" 'name="chain-16-tdma-predictor-gains"' 'run.controllers=["predictor"]' \
     "gains.alpha=$PA" "gains.beta=$PB" 'gains.gamma=0.0'
 
+if ((ONLY_SEEDS == 0)); then
 run() { # scenario label
     local dir="$OUT/runs/$1"
     $SIM run "$S/$1.toml" --certify --out "$dir" >/dev/null
@@ -125,6 +135,7 @@ for sc in chain-16 chain-16-tdma chain-16-tdma-predictor-gains; do
 done
 echo
 echo "chain summaries:"; cat "$OUT"/chain-16*.line
+fi
 
 # Seeds: the campaign runner, one campaign per law (worst follower per run).
 campaign() { # name scenario law extra-vary
@@ -136,7 +147,9 @@ controller = "$3"
 "run.seed" = { range = [1, $SEEDS] }
 $4
 EOF
-    $SIM campaign "$OUT/campaigns/$1.toml" --out "$OUT/campaign-$1" >/dev/null 2>&1
+    # The runner exits non-zero when a certified run does not converge (its soundness
+    # flag); that is a result here, read from its CSV.
+    $SIM campaign "$OUT/campaigns/$1.toml" --out "$OUT/campaign-$1" >"$OUT/campaign-$1.log" 2>&1 || true
     python3 - "$OUT/campaign-$1" "$1" <<'PY'
 import csv, glob, sys
 d, name = sys.argv[1:]
@@ -157,3 +170,12 @@ campaign tdma-pd paper-tdma-modem pd ""
 campaign tdma-baseline paper-tdma-modem baseline ""
 campaign tdma-predictor paper-tdma-modem predictor ""
 campaign tdma-predictor-gains tdma-predictor-gains predictor ""
+echo
+echo "## ALOHA modem with losses, seeds 1…$SEEDS (shipped gains; the predictor also with α=$PA β=$PB)"
+echo "| campaign | runs | certified | diverged | best | median | worst | runs > 1 m |"
+echo "|---|---|---|---|---|---|---|---|"
+cp "$S/paper-aloha-modem.toml" "$S/aloha-predictor-gains.toml"
+edit "$S/aloha-predictor-gains.toml" 'name="aloha-predictor-gains"' "gains.alpha=$PA" "gains.beta=$PB"
+campaign aloha-pd paper-aloha-modem pd ""
+campaign aloha-predictor paper-aloha-modem predictor ""
+campaign aloha-predictor-gains aloha-predictor-gains predictor ""
