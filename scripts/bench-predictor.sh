@@ -151,9 +151,9 @@ EOF
     # flag); that is a result here, read from its CSV.
     $SIM campaign "$OUT/campaigns/$1.toml" --out "$OUT/campaign-$1" >"$OUT/campaign-$1.log" 2>&1 || true
     python3 - "$OUT/campaign-$1" "$1" <<'PY'
-import csv, glob, sys
+import csv, sys
 d, name = sys.argv[1:]
-rows = list(csv.DictReader(open(glob.glob(d + "/*.csv")[0])))
+rows = list(csv.DictReader(l for l in open(d + "/results.csv") if not l.startswith("#")))
 err = sorted(float(r["steady_state_error_m"]) for r in rows if r["steady_state_error_m"])
 cert = sum(r["certified"] == "true" for r in rows)
 div = sum(bool(r["diverged_at_s"]) for r in rows)

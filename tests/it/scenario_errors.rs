@@ -79,7 +79,7 @@ fn rates_rows_must_sum_to_zero() {
 #[test]
 fn unknown_controller_is_rejected() {
     let e = error_for("ctrl", "controllers = [\"pd\", \"baseline\"]", "controllers = [\"pid\"]");
-    assert!(e.contains("unknown control law `pid`: use one of pd, baseline"), "{e}");
+    assert!(e.contains("unknown control law `pid`: use one of pd, baseline, predictor"), "{e}");
 }
 
 #[test]

@@ -121,3 +121,38 @@ fn exact_margin_says_why_there_is_no_margin() {
     let stdout = text(&out.stdout);
     assert!(stdout.contains("exact delay margin τ* = ") && !stdout.contains("NaN"), "{stdout}");
 }
+
+#[test]
+fn the_predictor_gets_its_own_check_with_a_scenario_and_a_one_line_refusal_of_the_lmi() {
+    // Issue 21: the predictor's loop is not eq. (28)'s. With a scenario, lmi-tool prints
+    // its exact check per phase (docs/predictor-law.md §3); every LMI path refuses it in
+    // one line rather than certifying another system.
+    let root = concat!(env!("CARGO_MANIFEST_DIR"), "/../../scenarios/");
+    let paper = format!("{root}paper.toml");
+    let out = lmi_tool(&["certify", "--scenario", &paper, "--law", "predictor", "--json"]);
+    assert_eq!(out.status.code(), Some(0), "{}{}", text(&out.stdout), text(&out.stderr));
+    let v = json(&out);
+    let phases: Vec<_> = v["predictor"].as_array().unwrap().iter().map(|p| p["phase"].clone()).collect();
+    assert_eq!(phases, [serde_json::json!("switching"), serde_json::json!("union")], "{v}");
+    assert_eq!(v["certified"], serde_json::json!(true), "{v}");
+    // A cycle among followers: refused, exit 1, the reason named.
+    let ring = format!("{root}paper-ring.toml");
+    let out = lmi_tool(&["certify", "--scenario", &ring, "--law", "predictor"]);
+    assert_eq!(out.status.code(), Some(1), "{}", text(&out.stderr));
+    assert!(text(&out.stdout).contains("NOT CERTIFIED (followers [1, 2, 3, 4] hear each other in a cycle"), "{}", text(&out.stdout));
+    // ALOHA with losses: neither the LMI nor the sampled verdict covers it; never "stable".
+    let aloha = format!("{root}paper-aloha-modem.toml");
+    let out = lmi_tool(&["certify", "--scenario", &aloha, "--law", "predictor"]);
+    let stdout = text(&out.stdout);
+    assert_eq!(out.status.code(), Some(1), "{stdout}");
+    assert!(stdout.contains("law predictor: the sampled verdict (§18) has no per-cycle form") && !stdout.contains("MEAN-SQUARE STABLE ("), "{stdout}");
+    // The LMI paths: one line naming the law and its own check.
+    for args in [
+        &["certify", "--law", "predictor"][..],
+        &["certify", "--scenario", &paper, "--law", "predictor", "--variant", "markov"],
+        &["max-delay", "--law", "predictor"],
+        &["exact-margin", "--law", "predictor"],
+    ] {
+        assert_bad_input(args, "the predictor law's closed loop is not eq. (28)'s");
+    }
+}
