@@ -739,7 +739,9 @@ fn run(cli: Cli) -> Result<ExitCode> {
                 _ => return Err(BadInput(certify::scenario::lmi_refusal(own_check[0]).unwrap_or_default()).into()),
             };
             if lmi_laws.is_empty() {
-                let (ok, v) = predictor.expect("a law outside the LMI has its check");
+                let Some((ok, v)) = predictor else {
+                    return Err(BadInput("no follower law to certify: give --law or list run.controllers".into()).into());
+                };
                 if c.json && sampled.is_some() {
                     let doc = serde_json::json!({ "predictor": v, "sampled": sampled.as_ref().map(|x| &x.1), "certified": ok });
                     println!("{}", serde_json::to_string_pretty(&doc)?);
