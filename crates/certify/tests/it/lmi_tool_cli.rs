@@ -139,13 +139,21 @@ fn the_predictor_gets_its_own_check_with_a_scenario_and_a_one_line_refusal_of_th
     let ring = format!("{root}paper-ring.toml");
     let out = lmi_tool(&["certify", "--scenario", &ring, "--law", "predictor"]);
     assert_eq!(out.status.code(), Some(1), "{}", text(&out.stderr));
-    assert!(text(&out.stdout).contains("NOT CERTIFIED (followers [1, 2, 3, 4] hear each other in a cycle"), "{}", text(&out.stdout));
+    assert!(
+        text(&out.stdout).contains("NOT CERTIFIED (followers [1, 2, 3, 4] hear each other in a cycle"),
+        "{}",
+        text(&out.stdout)
+    );
     // ALOHA with losses: neither the LMI nor the sampled verdict covers it; never "stable".
     let aloha = format!("{root}paper-aloha-modem.toml");
     let out = lmi_tool(&["certify", "--scenario", &aloha, "--law", "predictor"]);
     let stdout = text(&out.stdout);
     assert_eq!(out.status.code(), Some(1), "{stdout}");
-    assert!(stdout.contains("law predictor: the sampled verdict (§18) has no per-cycle form") && !stdout.contains("MEAN-SQUARE STABLE ("), "{stdout}");
+    assert!(
+        stdout.contains("law predictor: the sampled verdict (§18) has no per-cycle form")
+            && !stdout.contains("MEAN-SQUARE STABLE ("),
+        "{stdout}"
+    );
     // The LMI paths: one line naming the law and its own check.
     for args in [
         &["certify", "--law", "predictor"][..],

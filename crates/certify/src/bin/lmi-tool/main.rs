@@ -740,7 +740,9 @@ fn run(cli: Cli) -> Result<ExitCode> {
             };
             if lmi_laws.is_empty() {
                 let Some((ok, v)) = predictor else {
-                    return Err(BadInput("no follower law to certify: give --law or list run.controllers".into()).into());
+                    return Err(
+                        BadInput("no follower law to certify: give --law or list run.controllers".into()).into()
+                    );
                 };
                 if c.json && sampled.is_some() {
                     let doc = serde_json::json!({ "predictor": v, "sampled": sampled.as_ref().map(|x| &x.1), "certified": ok });
