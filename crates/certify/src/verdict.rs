@@ -198,6 +198,9 @@ pub enum Reason {
     ChannelNotCovered { channel: ChannelGap },
     /// The exact test of the sampled channel says not mean-square stable (docs §18).
     SampledUnstable { law: LawForm, radius: f64 },
+    /// The predictor law's own check refuses (it has no eq.-(28) loop, so no LMI;
+    /// docs/predictor-law.md §3).
+    PredictorRefused { refusal: crate::predictor::PredictorRefusal },
 }
 
 impl Reason {
@@ -214,6 +217,7 @@ impl Reason {
             Reason::CertificationFailed { .. } => "certification_failed",
             Reason::ChannelNotCovered { .. } => "channel_not_covered",
             Reason::SampledUnstable { .. } => "sampled_unstable",
+            Reason::PredictorRefused { .. } => "predictor_refused",
         }
     }
 }
@@ -242,6 +246,7 @@ impl fmt::Display for Reason {
                 "the sampled channel is NOT mean-square stable under the {} law: spectral radius ρ = {radius:.6} ≥ 1 of the second-moment operator (exact test, docs §18)",
                 law.name()
             ),
+            Reason::PredictorRefused { refusal } => write!(f, "the predictor check refuses: {refusal}"),
         }
     }
 }

@@ -9,5 +9,6 @@ mod design;
 mod legendre;
 mod lmi_tool_cli;
 mod lmi_tool_limits;
+mod predictor;
 mod sampled;
 mod simulate;
