@@ -592,6 +592,148 @@ fn opcode_name(op: u8) -> &'static str {
     }
 }
 
+/// Whether every length-prefixed field of one record (opcode, body) fits inside the
+/// body. The `mcap` crate's record parser reserves a string's or byte array's declared
+/// length before reading it, so a 41-byte file declaring a 4-GB header string made it
+/// allocate 4 GB (found by the `bag` fuzz target, fuzz/regressions/bag/; a chunk nested
+/// in a chunk with a 4-GB compression name, the second finding). Layouts as in the MCAP
+/// specification; the records left to the parser (footer, data end, summary offset,
+/// unknown opcodes) declare no inner lengths.
+pub fn record_fields_fit(opcode: u8, body: &[u8]) -> bool {
+    // The fields after the fixed prefix, in order: S = u32-prefixed string or bytes,
+    // B8 = u64-prefixed bytes, M = u32-prefixed map<string, string>, F(n) = n fixed bytes.
+    enum F {
+        Fixed(usize),
+        Str,
+        Bytes64,
+        StrMap,
+        Blob32,
+    }
+    use F::*;
+    let layout: &[F] = match opcode {
+        op::HEADER => &[Str, Str],
+        op::SCHEMA => &[Fixed(2), Str, Str, Blob32],
+        op::CHANNEL => &[Fixed(4), Str, Str, StrMap],
+        op::MESSAGE => &[Fixed(22)],
+        op::CHUNK => &[Fixed(28), Str, Bytes64], // times, size, crc; compression; records
+        0x07 => &[Fixed(2), Blob32],             // message index
+        0x08 => &[Fixed(32), Blob32, Fixed(8), Str, Fixed(16)], // chunk index
+        0x09 => &[Fixed(16), Str, Str, Bytes64, Fixed(4)], // attachment
+        0x0A => &[Fixed(40), Str, Str],          // attachment index
+        0x0B => &[Fixed(42), Blob32],            // statistics
+        0x0C => &[Str, StrMap],                  // metadata
+        0x0D => &[Fixed(16), Str],               // metadata index
+        _ => return true,
+    };
+    let mut at = 0usize;
+    let take = |at: &mut usize, n: u64| -> bool {
+        match usize::try_from(n).ok().and_then(|n| at.checked_add(n)).filter(|&e| e <= body.len()) {
+            Some(e) => {
+                *at = e;
+                true
+            }
+            None => false,
+        }
+    };
+    for field in layout {
+        let ok = match field {
+            Fixed(n) => take(&mut at, *n as u64),
+            Str | Blob32 => le_u32(body, at).is_some_and(|n| take(&mut at, 4) && take(&mut at, n as u64)),
+            Bytes64 => le_u64(body, at).is_some_and(|n| take(&mut at, 8) && take(&mut at, n)),
+            StrMap => match le_u32(body, at) {
+                Some(n) if take(&mut at, 4) => {
+                    let start = at;
+                    if !take(&mut at, n as u64) {
+                        return false;
+                    }
+                    // Each entry: two u32-prefixed strings inside the map's bytes.
+                    let map = &body[start..at];
+                    let mut p = 0usize;
+                    while p < map.len() {
+                        for _ in 0..2 {
+                            let Some(l) = le_u32(map, p) else { return false };
+                            match usize::try_from(l)
+                                .ok()
+                                .and_then(|l| (p + 4).checked_add(l))
+                                .filter(|&e| e <= map.len())
+                            {
+                                Some(e) => p = e,
+                                None => return false,
+                            }
+                        }
+                    }
+                    true
+                }
+                _ => false,
+            },
+        };
+        if !ok {
+            return false;
+        }
+    }
+    true
+}
+
+/// Whether every record of an MCAP file, in its data section, its uncompressed chunks
+/// and its summary, declares only lengths that fit ([`record_fields_fit`]): checked
+/// before a file is handed to the `mcap` crate's readers (`MessageStream`,
+/// `Summary::read`), which would otherwise allocate what a damaged or hostile file
+/// declares. `Err` names the first record that does not fit.
+pub fn lengths_fit(bytes: &[u8]) -> std::result::Result<(), String> {
+    records_fit(bytes, mcap::MAGIC.len())
+}
+
+/// [`lengths_fit`] for the records from byte `start` on.
+fn records_fit(bytes: &[u8], start: usize) -> std::result::Result<(), String> {
+    let mut p = start;
+    while p + 9 <= bytes.len() {
+        let (opcode, l) = (bytes[p], le_u64(bytes, p + 1).unwrap_or(0));
+        let body = p + 9;
+        let Some(end) = usize::try_from(l).ok().and_then(|l| body.checked_add(l)).filter(|&e| e <= bytes.len()) else {
+            return Ok(()); // cut short: the readers stop there without allocating it
+        };
+        let data = &bytes[body..end];
+        if opcode == op::CHUNK {
+            // message_start/end_time, uncompressed_size (u64 each), crc (u32),
+            // compression (u32-prefixed), records (u64-prefixed).
+            let Some(c) = le_u32(data, 28) else { return Err(format!("a chunk at byte {p} with a cut header")) };
+            let records_at = 32 + c as usize;
+            let Some(n) = le_u64(data, records_at) else {
+                return Err(format!("a chunk at byte {p} whose compression name runs past it"));
+            };
+            let records = records_at + 8;
+            let Some(records_end) =
+                usize::try_from(n).ok().and_then(|n| records.checked_add(n)).filter(|&e| e <= data.len())
+            else {
+                return Err(format!("a chunk at byte {p} whose records run past it"));
+            };
+            if c == 0 {
+                let inner = &data[records..records_end];
+                let mut q = 0usize;
+                while q + 9 <= inner.len() {
+                    let (o, l) = (inner[q], le_u64(inner, q + 1).unwrap_or(0));
+                    let Some(e) =
+                        usize::try_from(l).ok().and_then(|l| (q + 9).checked_add(l)).filter(|&e| e <= inner.len())
+                    else {
+                        return Err(format!("a record at byte {q} of the chunk at byte {p} runs past the chunk"));
+                    };
+                    if !record_fields_fit(o, &inner[q + 9..e]) {
+                        return Err(format!(
+                            "a {} record in the chunk at byte {p} declares a field longer than itself",
+                            opcode_name(o)
+                        ));
+                    }
+                    q = e;
+                }
+            }
+        } else if !record_fields_fit(opcode, data) {
+            return Err(format!("the {} record at byte {p} declares a field longer than itself", opcode_name(opcode)));
+        }
+        p = end;
+    }
+    Ok(())
+}
+
 /// Reads every complete record of an MCAP file's data section, also of a file cut
 /// short anywhere (inside the magic, the header, a chunk, a message, the summary).
 /// Errors only when the bytes are not an uncompressed MCAP file.
@@ -646,6 +788,10 @@ pub fn walk(bytes: &[u8]) -> Result<Walk<'_>> {
         let data = &bytes[body..end];
         match opcode {
             op::HEADER => {
+                if !record_fields_fit(opcode, data) {
+                    w.stop = format!("a damaged {} record at byte {pos}", opcode_name(opcode));
+                    break;
+                }
                 if let Ok(records::Record::Header(h)) = mcap::parse_record(opcode, data) {
                     w.header = Some(h);
                 }
@@ -660,7 +806,9 @@ pub fn walk(bytes: &[u8]) -> Result<Walk<'_>> {
             op::DATA_END => {
                 w.complete_until = end as u64;
                 // Intact if the summary and footer after it read, and nothing follows.
-                w.intact = matches!(mcap::Summary::read(bytes), Ok(Some(_))) && bytes.ends_with(mcap::MAGIC);
+                w.intact = records_fit(bytes, end).is_ok()
+                    && matches!(mcap::Summary::read(bytes), Ok(Some(_)))
+                    && bytes.ends_with(mcap::MAGIC);
                 w.stop = if w.intact {
                     "complete file".into()
                 } else {
@@ -757,6 +905,9 @@ fn take_item<'a>(
     w: &mut Walk<'a>,
     channels: &mut std::collections::BTreeSet<u16>,
 ) -> Result<bool> {
+    if !record_fields_fit(opcode, data) {
+        return Ok(false);
+    }
     let record = match mcap::parse_record(opcode, data) {
         Ok(r) => r,
         Err(_) => return Ok(false),
@@ -921,6 +1072,74 @@ pub fn reindex(bag: &Path) -> Result<Reindexed> {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    fn lp(s: &[u8]) -> Vec<u8> {
+        let mut v = (s.len() as u32).to_le_bytes().to_vec();
+        v.extend_from_slice(s);
+        v
+    }
+
+    #[test]
+    fn declared_lengths_must_fit_their_record() {
+        // Header: two strings. By hand: 4+4 "ros2" + 4+0 "" = 12 bytes.
+        let header = [lp(b"ros2"), lp(b"")].concat();
+        assert_eq!(header.len(), 12);
+        assert!(record_fields_fit(op::HEADER, &header));
+        assert!(!record_fields_fit(op::HEADER, &header[..11]), "the second prefix cut");
+        let mut long = header.clone();
+        long[..4].copy_from_slice(&0xf1f1_f16cu32.to_le_bytes()); // the fuzzer's 4-GB string
+        assert!(!record_fields_fit(op::HEADER, &long));
+        // Channel: id, schema id, topic, encoding, map<string, string> of byte length 14.
+        let entry = [lp(b"k"), lp(b"v")].concat(); // 4+1 + 4+1 = 10
+        let map = [(entry.len() as u32).to_le_bytes().to_vec(), entry.clone()].concat();
+        let channel = [vec![1, 0, 1, 0], lp(b"/t"), lp(b"cdr"), map.clone()].concat();
+        assert!(record_fields_fit(op::CHANNEL, &channel));
+        // An entry string that claims more than the map holds.
+        let mut bad = channel.clone();
+        let at = channel.len() - entry.len();
+        bad[at..at + 4].copy_from_slice(&100u32.to_le_bytes());
+        assert!(!record_fields_fit(op::CHANNEL, &bad));
+        // Message: 22 fixed bytes, then data running to the end.
+        assert!(record_fields_fit(op::MESSAGE, &[0; 22]));
+        assert!(!record_fields_fit(op::MESSAGE, &[0; 21]));
+        // The fuzzer's file: refused whole, and the salvaging walk stops at the header.
+        let found =
+            std::fs::read(concat!(env!("CARGO_MANIFEST_DIR"), "/../fuzz/regressions/bag/header-string-4gb.mcap"))
+                .unwrap();
+        assert!(lengths_fit(&found).unwrap_err().contains("header record at byte 8"));
+        let w = walk(&found).unwrap();
+        assert!(w.stop.contains("a damaged header record at byte 8"), "{}", w.stop);
+        // The second finding: a chunk inside a chunk whose compression name claims 4 GB.
+        let nested =
+            std::fs::read(concat!(env!("CARGO_MANIFEST_DIR"), "/../fuzz/regressions/bag/chunk-in-chunk-4gb.mcap"))
+                .unwrap();
+        assert!(walk(&nested).is_ok_and(|w| w.stop.contains("a damaged chunk record")));
+        // The third: a chunk index in a chunk whose compression name claims 2.3 GB (the
+        // layout once missed message_index_length before that name).
+        let index = std::fs::read(concat!(
+            env!("CARGO_MANIFEST_DIR"),
+            "/../fuzz/regressions/bag/chunk-index-compression-2gb.mcap"
+        ))
+        .unwrap();
+        assert!(walk(&index).is_ok_and(|w| w.stop.contains("a damaged")), "{:?}", walk(&index).map(|w| w.stop));
+        // A chunk index by hand: 32 + (4 + 10) + 8 + (4 + 4) + 16 = 78 bytes.
+        let map = [10u32.to_le_bytes().to_vec(), vec![1, 0], 7u64.to_le_bytes().to_vec()].concat();
+        let chunk_index = [vec![0; 32], map, vec![0; 8], lp(b"zstd"), vec![0; 16]].concat();
+        assert_eq!(chunk_index.len(), 78);
+        assert!(record_fields_fit(0x08, &chunk_index));
+        assert!(!record_fields_fit(0x08, &chunk_index[..77]));
+        // A real bag passes.
+        let dir = temp_dir("fit");
+        let _ = std::fs::remove_dir_all(&dir);
+        let mut bag = BagWriter::create(&dir).unwrap();
+        let qos = OfferedQos { reliable: true, transient_local: false, depth: 10 };
+        let t = bag.add_topic::<msg::Link>("/l", qos).unwrap();
+        bag.write(t, 1, &msg::Link { sender: 0, receiver: 1, weight: 1.0 }).unwrap();
+        let file = bag.file();
+        bag.finish().unwrap();
+        assert_eq!(lengths_fit(&std::fs::read(&file).unwrap()), Ok(()));
+        let _ = std::fs::remove_dir_all(&dir);
+    }
 
     fn temp_dir(tag: &str) -> PathBuf {
         std::env::temp_dir().join(format!("auv-bag-{tag}-{}", std::process::id()))

@@ -99,6 +99,10 @@ fn main() -> ExitCode {
 fn read_bag(bag: &Path) -> Result<(PathBuf, Vec<u8>)> {
     let file = mcap_file(bag)?;
     let bytes = std::fs::read(&file).with_context(|| format!("cannot read {}", file.display()))?;
+    // Before the mcap crate's readers see it: they allocate what a record declares.
+    if let Err(why) = bag::lengths_fit(&bytes) {
+        bail!("{} is damaged ({why}): `formation-bag reindex {}` keeps what is intact", file.display(), bag.display());
+    }
     if mcap::Summary::read(&bytes).is_err() || !bytes.ends_with(mcap::MAGIC) {
         let what = match bag::walk(&bytes) {
             Ok(w) => format!("{} recoverable", w.recovered(&file).describe()),

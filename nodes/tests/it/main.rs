@@ -11,6 +11,7 @@ mod cli;
 mod composition;
 mod distributed;
 mod forged_gains;
+mod fuzz_replay;
 mod hosts;
 mod launcher;
 mod live;
