@@ -608,6 +608,10 @@ pub fn record_fields_fit(opcode: u8, body: &[u8]) -> bool {
         Bytes64,
         StrMap,
         Blob32,
+        // u32 byte length of fixed-size entries: the parser reads whole entries while it
+        // is short of that length, so a length that is no multiple of the entry
+        // overshoots into the next field (the third finding).
+        Entries32(u64),
     }
     use F::*;
     let layout: &[F] = match opcode {
@@ -616,11 +620,11 @@ pub fn record_fields_fit(opcode: u8, body: &[u8]) -> bool {
         op::CHANNEL => &[Fixed(4), Str, Str, StrMap],
         op::MESSAGE => &[Fixed(22)],
         op::CHUNK => &[Fixed(28), Str, Bytes64], // times, size, crc; compression; records
-        0x07 => &[Fixed(2), Blob32],             // message index
-        0x08 => &[Fixed(32), Blob32, Fixed(8), Str, Fixed(16)], // chunk index
+        0x07 => &[Fixed(2), Entries32(16)],      // message index
+        0x08 => &[Fixed(32), Entries32(10), Fixed(8), Str, Fixed(16)], // chunk index
         0x09 => &[Fixed(16), Str, Str, Bytes64, Fixed(4)], // attachment
         0x0A => &[Fixed(40), Str, Str],          // attachment index
-        0x0B => &[Fixed(42), Blob32],            // statistics
+        0x0B => &[Fixed(42), Entries32(10)],     // statistics
         0x0C => &[Str, StrMap],                  // metadata
         0x0D => &[Fixed(16), Str],               // metadata index
         _ => return true,
@@ -639,6 +643,9 @@ pub fn record_fields_fit(opcode: u8, body: &[u8]) -> bool {
         let ok = match field {
             Fixed(n) => take(&mut at, *n as u64),
             Str | Blob32 => le_u32(body, at).is_some_and(|n| take(&mut at, 4) && take(&mut at, n as u64)),
+            Entries32(size) => {
+                le_u32(body, at).is_some_and(|n| n as u64 % size == 0 && take(&mut at, 4) && take(&mut at, n as u64))
+            }
             Bytes64 => le_u64(body, at).is_some_and(|n| take(&mut at, 8) && take(&mut at, n)),
             StrMap => match le_u32(body, at) {
                 Some(n) if take(&mut at, 4) => {
@@ -1171,6 +1178,18 @@ mod tests {
         assert_eq!(chunk_index.len(), 78);
         assert!(record_fields_fit(0x08, &chunk_index));
         assert!(!record_fields_fit(0x08, &chunk_index[..77]));
+        // The fourth: a map of (u16, u64) entries whose byte length (4) is no multiple of
+        // 10, so the parser reads a whole entry past it and takes the next bytes as the
+        // compression name's length (3.5 GB).
+        let mut short_map = chunk_index.clone();
+        short_map[32..36].copy_from_slice(&4u32.to_le_bytes());
+        assert!(!record_fields_fit(0x08, &short_map));
+        let overshoot = std::fs::read(concat!(
+            env!("CARGO_MANIFEST_DIR"),
+            "/../fuzz/regressions/bag/chunk-index-map-overshoot-3gb.mcap"
+        ))
+        .unwrap();
+        assert!(walk(&overshoot).is_ok_and(|w| w.stop.contains("a damaged")), "{:?}", walk(&overshoot).map(|w| w.stop));
         // A real bag passes.
         let dir = temp_dir("fit");
         let _ = std::fs::remove_dir_all(&dir);

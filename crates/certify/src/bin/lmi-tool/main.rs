@@ -979,7 +979,13 @@ fn design_gains(d: &DesignArgs) -> Result<ExitCode> {
     use certify::design::{design, DesignError, DesignOptions, Helix, Objective};
     let s = formation::files::load_scenario(&d.scenario).map_err(|e| BadInput(e.to_string()))?;
     let law = d.law.unwrap_or(s.run.controllers[0]);
-    let Some(base) = certify::scenario::sampled_problem(&s, certify::scenario::law_form(law)) else {
+    let Some(form) = certify::scenario::law_form(law) else {
+        return Err(BadInput(format!(
+            "the {law} law has no sampled closed loop of eq. (27)'s form to design for (docs §18.1); use --law pd or --law baseline"
+        ))
+        .into());
+    };
+    let Some(base) = certify::scenario::sampled_problem(&s, form) else {
         return Err(BadInput(format!(
             "{}: not a modem channel; `design` designs for the sampled modem loop (docs §18.1)",
             d.scenario.display()
