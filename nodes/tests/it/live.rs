@@ -555,9 +555,23 @@ fn page_in_headless_chromium_draws_the_vehicles_where_the_odometry_says() {
     let Some((fit_shot, fit_dom)) = chromium_shot(&browser, &dir.path, "live-page-fit", &fit_url, (w, h)) else {
         return;
     };
-    // The legend says what a user needs, in words: no query syntax.
-    for d in [&dom, &fit_dom] {
-        let legend = element_text(d, "info");
+    // The legend says what a user needs, in words: no query syntax. Chromium dumps the
+    // DOM when its virtual-time budget ends, which once (CI, 1 of 4 runs) came before the
+    // page's first frame: the legend still said "connecting…". A page that has not
+    // connected yet is loaded again (at most twice more), not judged.
+    for (name, url, first) in [("live-page", &url, dom), ("live-page-fit", &fit_url, fit_dom)] {
+        let mut d = first;
+        for again in 1..=2 {
+            if !element_text(&d, "info").starts_with("connecting") {
+                break;
+            }
+            eprintln!("{name}: the DOM was dumped before the page's first frame; loading it again ({again} of 2)");
+            let Some((_, next)) = chromium_shot(&browser, &dir.path, &format!("{name}-dom{again}"), url, (w, h)) else {
+                return;
+            };
+            d = next;
+        }
+        let legend = element_text(&d, "info");
         assert!(legend.starts_with("t = ") && legend.contains("(paused)"), "legend: {legend:?}");
         assert!(legend.contains("formation error max") && legend.contains("links up"), "legend: {legend:?}");
         assert!(!legend.contains('?') && !legend.contains("until"), "legend shows query syntax: {legend:?}");
