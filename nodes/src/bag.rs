@@ -600,8 +600,8 @@ fn opcode_name(op: u8) -> &'static str {
 /// specification; the records left to the parser (footer, data end, summary offset,
 /// unknown opcodes) declare no inner lengths.
 pub fn record_fields_fit(opcode: u8, body: &[u8]) -> bool {
-    // The fields after the fixed prefix, in order: S = u32-prefixed string or bytes,
-    // B8 = u64-prefixed bytes, M = u32-prefixed map<string, string>, F(n) = n fixed bytes.
+    // A record's fields in order: Fixed(n) = n bytes; Str, Blob32 = u32-prefixed string
+    // or bytes; Bytes64 = u64-prefixed bytes; StrMap = u32-prefixed map<string, string>.
     enum F {
         Fixed(usize),
         Str,
@@ -610,7 +610,7 @@ pub fn record_fields_fit(opcode: u8, body: &[u8]) -> bool {
         Blob32,
         // u32 byte length of fixed-size entries: the parser reads whole entries while it
         // is short of that length, so a length that is no multiple of the entry
-        // overshoots into the next field (the third finding).
+        // overshoots into the next field (the fourth finding).
         Entries32(u64),
     }
     use F::*;
